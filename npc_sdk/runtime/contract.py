@@ -1,0 +1,162 @@
+"""The npc-sdk contract: every constant a host relies on, held once.
+
+``spec/`` documents these values and ``tests/test_spec_agreement.py`` keeps the two equal; the ONNX
+exporter copies them into model metadata. Change a value here, in the spec, and in the version:
+a change a host would notice bumps the major version of :data:`CONTRACT_VERSION`.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+CONTRACT_VERSION = "1.0.0"
+"""Semantic version of the contract. A host refuses a model whose major version differs."""
+
+
+# ---------------------------------------------------------------------------------------------------
+# Commands (paper section III-C): level 1 emits a code, level 2 maps it to an action vector.
+# ---------------------------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True, slots=True)
+class Command:
+    """One row of the command table."""
+
+    code: int
+    name: str
+    paper_name: str
+    action_vector: tuple[float, float, float, float]
+    """``(fb, lr, ju, jf)``: forward/backward magnitude, left(+)/right(-) turn, jump up, jump forward."""
+
+
+# The paper's fixed positive magnitudes f, b, l, r (section III-C). They are fractions of the
+# controller's walk speed and turn rate: walking backwards is half as fast as walking forwards.
+F_FORWARD = 1.0
+B_BACKWARD = 0.5
+L_LEFT = 1.0
+R_RIGHT = 1.0
+
+COMMANDS: tuple[Command, ...] = (
+    Command(0, "forward", "Forward", (F_FORWARD, 0.0, 0.0, 0.0)),
+    Command(1, "backward", "Backward", (-B_BACKWARD, 0.0, 0.0, 0.0)),
+    Command(2, "turn_left", "Turn Left", (0.0, L_LEFT, 0.0, 0.0)),
+    Command(3, "turn_right", "Turn Right", (0.0, -R_RIGHT, 0.0, 0.0)),
+    Command(4, "jump", "Jump", (0.0, 0.0, 1.0, 0.0)),
+    Command(5, "jump_forward", "Jump Forward", (0.0, 0.0, 0.0, 1.0)),
+)
+NUM_COMMANDS = len(COMMANDS)
+
+NO_COMMAND = -1
+"""Host-only code: no command, the character idles. The policy never emits it."""
+NO_COMMAND_NAME = "none"
+
+COMMAND_CODES: dict[str, int] = {c.name: c.code for c in COMMANDS} | {NO_COMMAND_NAME: NO_COMMAND}
+ACTION_VECTORS: tuple[tuple[float, float, float, float], ...] = tuple(c.action_vector for c in COMMANDS)
+
+
+# ---------------------------------------------------------------------------------------------------
+# Visual sensor (paper section III-C, Fig. 6).
+# ---------------------------------------------------------------------------------------------------
+
+IMAGE_SIZE = 30
+"""The visual sensor is an IMAGE_SIZE x IMAGE_SIZE image of object codes."""
+FIELD_OF_VIEW = math.pi / 2
+"""Horizontal and vertical field of view (rad) of the symmetric perspective frustum."""
+DEFAULT_MAX_RANGE = 40.0
+"""Rays that hit nothing within this range (m) see code ``none``. Configurable per sensor."""
+
+
+@dataclass(frozen=True, slots=True)
+class ObjectCode:
+    """One row of the object-code table: what a ray hit, and the float the image stores for it."""
+
+    code: int
+    name: str
+    description: str
+
+    @property
+    def value(self) -> float:
+        """The normalised value in the image: ``code / (number of codes - 1)``, in [0, 1]."""
+        return self.code / (len(OBJECT_CODES) - 1)
+
+
+OBJECT_CODES: tuple[ObjectCode, ...] = (
+    ObjectCode(0, "none", "nothing within range (sky)"),
+    ObjectCode(1, "ground", "the ground floor"),
+    ObjectCode(2, "wall", "walls and boxes"),
+    ObjectCode(3, "building", "buildings and towers"),
+    ObjectCode(4, "ramp", "ramps"),
+    ObjectCode(5, "stairs", "stairs"),
+    ObjectCode(6, "platform", "slabs, platforms and walkways"),
+    ObjectCode(7, "obstacle", "obstacles placed at random (test phase)"),
+    ObjectCode(8, "goal", "the goal"),
+)
+OBJECT_CODE_BY_NAME: dict[str, int] = {o.name: o.code for o in OBJECT_CODES}
+
+
+# ---------------------------------------------------------------------------------------------------
+# Linear sensor L_t (paper section III-C) and frame stacking.
+# ---------------------------------------------------------------------------------------------------
+
+DISTANCE_SCALE = 30.0
+"""Goal distance is reported as ``min(D / DISTANCE_SCALE, 1)`` (m)."""
+HEIGHT_SCALE = 35.0
+"""Height h_t is reported as ``clip(z / HEIGHT_SCALE, 0, 1)``: 35 m is the paper map's height."""
+REWARD_CLIP = 1.0
+"""The reward r_t in the observation is clipped to ``[-REWARD_CLIP, REWARD_CLIP]``."""
+
+
+@dataclass(frozen=True, slots=True)
+class LinearField:
+    """One field of the linear sensor, in order."""
+
+    name: str
+    symbol: str
+    size: int
+    animation_status: bool = False
+    """True for the fields of S_t, which the VAR1 configuration drops."""
+
+
+LINEAR_FIELDS: tuple[LinearField, ...] = (
+    LinearField("goal_direction", "d_t", 3),
+    LinearField("goal_distance", "D_t", 1),
+    LinearField("forward", "f_t", 3),
+    LinearField("goal_alignment", "δ_t", 1),
+    LinearField("grounded", "g_t", 1, animation_status=True),
+    LinearField("height", "h_t", 1, animation_status=True),
+    LinearField("touch_wall", "T_w", 1),
+    LinearField("touch_goal", "T_g", 1),
+    LinearField("previous_command", "a_{t-1}", NUM_COMMANDS),
+    LinearField("reward", "r_t", 1),
+)
+
+
+def linear_fields(animation_status: bool = True) -> tuple[LinearField, ...]:
+    """The linear sensor's fields in order; without S_t when ``animation_status`` is False (VAR1)."""
+    return tuple(f for f in LINEAR_FIELDS if animation_status or not f.animation_status)
+
+
+def linear_size(animation_status: bool = True) -> int:
+    """F, the number of floats in one frame of the linear sensor."""
+    return sum(f.size for f in linear_fields(animation_status))
+
+
+FRAME_STACK_FF = 4
+"""Frames stacked for the feed-forward presets (O_t holds L_{t-3..t} and I_{t-3..t})."""
+FRAME_STACK_LSTM = 8
+"""Frames stacked for the LSTM presets (paper section III-B: "a sequence of size eight")."""
+
+
+# ---------------------------------------------------------------------------------------------------
+# Reward (paper Eq. 2).
+# ---------------------------------------------------------------------------------------------------
+
+DEFAULT_ALPHA = 0.01
+"""Per-decision penalty alpha of Eq. 2."""
+GOAL_REWARD = 100.0
+"""Reward for touching the goal (the 100 of Eq. 2)."""
+GOAL_RADIUS = 0.5
+"""Radius (m) of the goal cylinder; the agent touches it when its body overlaps the cylinder."""
+GOAL_HEIGHT = 1.0
+"""Height (m) of the goal cylinder above its base."""

@@ -58,7 +58,7 @@ def test_support_height(world):
 def test_walls_block_and_are_touched(body):
     body.reset(5.0, 5.0, 0.0, 0.0)
     walk(body, 0, 5.0)
-    x, y, z = body.position
+    x, _y, _z = body.position
     assert x == pytest.approx(10.0 - body.params.radius, abs=0.02)
     assert body.touched_wall
 

@@ -1,0 +1,140 @@
+"""The observation of ``spec/observation.md``: linear sensor frames, visual frames and the frame stack.
+
+One implementation: the reference simulation builds its observations with it, and so does the
+runtime on a host, so a policy sees the same numbers in training and in play. numpy only.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+
+import numpy as np
+
+from npc_sdk.errors import InputError
+from npc_sdk.runtime.contract import (
+    DISTANCE_SCALE,
+    HEIGHT_SCALE,
+    IMAGE_SIZE,
+    NUM_COMMANDS,
+    OBJECT_CODES,
+    REWARD_CLIP,
+    linear_size,
+)
+
+__all__ = ["CODE_VALUES", "FrameStack", "linear_frame", "visual_frame"]
+
+CODE_VALUES = np.array([o.value for o in OBJECT_CODES], np.float32)
+"""Normalised image value of each object code (``code / 8``)."""
+
+
+def linear_frame(
+    position: Sequence[float],
+    goal: Sequence[float],
+    yaw: float,
+    grounded: bool,
+    height: float,
+    touch_wall: bool,
+    touch_goal: bool,
+    previous_command: int | None,
+    reward: float,
+    *,
+    animation_status: bool = True,
+    out: np.ndarray | None = None,
+) -> np.ndarray:
+    """One frame L_t of the linear sensor, float32, in the order of ``spec/observation.md``.
+
+    Args:
+        position: the agent's feet (x, y, z) in metres.
+        goal: the goal's base point (x, y, z).
+        yaw: heading (rad) around +z from +x.
+        grounded, height: the animation status S_t = (g_t, h_t); dropped when ``animation_status``
+            is False (VAR1).
+        touch_wall, touch_goal: T_t = (T_w, T_g).
+        previous_command: a_{t-1}, a code 0..5, or None at episode start (all zeros).
+        reward: r_t, the reward of the previous decision (clipped to +-REWARD_CLIP).
+        out: an optional float32 array of size F to write into.
+    """
+    px, py, pz = (float(v) for v in position)
+    gx, gy, gz = (float(v) for v in goal)
+    values = (px, py, pz, gx, gy, gz, float(yaw), float(height), float(reward))
+    if not all(math.isfinite(v) for v in values):
+        raise InputError(
+            "linear sensor input is not finite: "
+            f"position={tuple(position)}, goal={tuple(goal)}, yaw={yaw}, height={height}, reward={reward}"
+        )
+    if previous_command is not None and not 0 <= previous_command < NUM_COMMANDS:
+        raise InputError(f"previous command {previous_command} out of range [0, {NUM_COMMANDS - 1}]")
+    size = linear_size(animation_status)
+    f = np.zeros(size, np.float32) if out is None else out
+    if f.shape != (size,):
+        raise InputError(f"linear frame buffer has shape {f.shape}, expected ({size},)")
+    dx, dy, dz = gx - px, gy - py, gz - pz
+    dist = math.sqrt(dx * dx + dy * dy + dz * dz)
+    if dist > 0.0:
+        dx, dy, dz = dx / dist, dy / dist, dz / dist
+    else:
+        dx = dy = dz = 0.0
+    fx, fy = math.cos(yaw), math.sin(yaw)
+    f[0], f[1], f[2] = dx, dy, dz
+    f[3] = min(dist / DISTANCE_SCALE, 1.0)
+    f[4], f[5], f[6] = fx, fy, 0.0
+    f[7] = fx * dx + fy * dy
+    i = 8
+    if animation_status:
+        f[8] = 1.0 if grounded else 0.0
+        f[9] = min(max(height / HEIGHT_SCALE, 0.0), 1.0)
+        i = 10
+    f[i] = 1.0 if touch_wall else 0.0
+    f[i + 1] = 1.0 if touch_goal else 0.0
+    f[i + 2 : i + 2 + NUM_COMMANDS] = 0.0
+    if previous_command is not None:
+        f[i + 2 + previous_command] = 1.0
+    f[i + 2 + NUM_COMMANDS] = min(max(reward, -REWARD_CLIP), REWARD_CLIP)
+    return f
+
+
+def visual_frame(codes: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
+    """One frame I_t: object codes (IMAGE_SIZE x IMAGE_SIZE integers 0..8) to their float32 values."""
+    codes = np.asarray(codes)
+    if codes.shape != (IMAGE_SIZE, IMAGE_SIZE):
+        raise InputError(f"visual sensor has shape {codes.shape}, expected ({IMAGE_SIZE}, {IMAGE_SIZE})")
+    if codes.dtype.kind not in "iu":
+        raise InputError(f"visual sensor has dtype {codes.dtype}, expected integer object codes")
+    if codes.size and (int(codes.min()) < 0 or int(codes.max()) >= len(CODE_VALUES)):
+        raise InputError(f"visual sensor holds codes outside [0, {len(CODE_VALUES) - 1}]")
+    return np.take(CODE_VALUES, codes, out=out)
+
+
+class FrameStack:
+    """The last ``frames`` visual and linear frames, oldest first; padded by repeating the first frame.
+
+    Args:
+        frames: T (4 for the feed-forward presets, 8 for the LSTM presets).
+        animation_status: whether L_t includes S_t (False for VAR1).
+    """
+
+    def __init__(self, frames: int, animation_status: bool = True) -> None:
+        if frames < 1:
+            raise InputError(f"frame stack of {frames} frames, expected at least 1")
+        self.frames = frames
+        self.animation_status = animation_status
+        self.linear_size = linear_size(animation_status)
+        self.visual = np.zeros((frames, IMAGE_SIZE, IMAGE_SIZE), np.float32)
+        self.linear = np.zeros((frames, self.linear_size), np.float32)
+
+    def reset(self, visual: np.ndarray, linear: np.ndarray) -> None:
+        """Start an episode: every slot holds the first frame."""
+        self.visual[:] = visual
+        self.linear[:] = linear
+
+    def push(self, visual: np.ndarray, linear: np.ndarray) -> None:
+        """Append the newest frame, dropping the oldest."""
+        self.visual[:-1] = self.visual[1:]
+        self.linear[:-1] = self.linear[1:]
+        self.visual[-1] = visual
+        self.linear[-1] = linear
+
+    def observation(self) -> dict[str, np.ndarray]:
+        """``{"visual": (T, 30, 30), "linear": (T * F,)}``, float32 copies."""
+        return {"visual": self.visual.copy(), "linear": self.linear.reshape(-1).copy()}

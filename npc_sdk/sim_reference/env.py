@@ -1,0 +1,299 @@
+"""``npc_sdk/Nav-v0``: point-to-point navigation of an animated character (paper sections III, IV)."""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+from gymnasium import spaces
+
+from npc_sdk.anim_graph import AnimGraph
+from npc_sdk.errors import InputError
+from npc_sdk.runtime.contract import (
+    DEFAULT_ALPHA,
+    DEFAULT_MAX_RANGE,
+    FRAME_STACK_FF,
+    IMAGE_SIZE,
+    NUM_COMMANDS,
+    linear_size,
+)
+from npc_sdk.runtime.controller import ControllerParams
+from npc_sdk.runtime.observation import FrameStack, linear_frame, visual_frame
+from npc_sdk.runtime.reward import ProgressReward, touches_goal
+from npc_sdk.sim_reference.body import AgentBody
+from npc_sdk.sim_reference.navgraph import WalkGraph
+from npc_sdk.sim_reference.raycast import RaySensor
+from npc_sdk.sim_reference.scene import Scene, load_scene
+from npc_sdk.sim_reference.tasks import DIFFICULTIES, Task, TaskSampler
+from npc_sdk.sim_reference.world import World
+
+__all__ = ["DEFAULT_TICKS_PER_DECISION", "NavEnv"]
+
+DEFAULT_TICKS_PER_DECISION = 6
+"""Physics ticks a command is repeated for (paper Fig. 7's k): 6 x 1/60 s = one decision every 0.1 s."""
+DEFAULT_MAX_DECISIONS = 500
+"""Decisions before truncation: 50 s of play, over twice the time a 30 m hard task needs at walking speed."""
+
+_WORLDS: dict[tuple, tuple[World, WalkGraph]] = {}
+
+
+def _world(scene: Scene, params: ControllerParams, cache: bool) -> tuple[World, WalkGraph]:
+    """One world and walk graph per scene and body size in a process (read-only, shared by envs)."""
+    key = (scene.to_json(), params.height, params.step_height, params.jump_height, cache)
+    if key not in _WORLDS:
+        world = World.from_scene(scene, cache=cache)
+        _WORLDS[key] = (world, WalkGraph.from_world(world, params))
+    return _WORLDS[key]
+
+
+class NavEnv(gym.Env):
+    """Navigate an animated character to a goal in a 2.5-D city, through the two-level control.
+
+    ## Description
+
+    The paper's point-to-point navigation task (Gomes et al., sections III–IV). The policy (level 1)
+    picks one of six commands every decision; the character controller and animation graph of
+    ``npc_sdk.runtime`` (level 2) execute it for ``ticks_per_decision`` physics ticks of 1/60 s. The
+    animation decides when effects happen: a jump's impulse fires at the take-off clip's event, and
+    commands are ignored while a jump plays. The world is a layered heightfield plus a pymunk space
+    (walls block by vertical overlap); the goal is a cylinder of radius 0.5 m and height 1 m.
+
+    ## Action Space
+
+    ``Discrete(6)`` (``spec/commands.md``):
+
+    | code | command | action vector (fb, lr, ju, jf) |
+    |---|---|---|
+    | 0 | forward | (1, 0, 0, 0) |
+    | 1 | backward | (-0.5, 0, 0, 0) |
+    | 2 | turn left | (0, 1, 0, 0) |
+    | 3 | turn right | (0, -1, 0, 0) |
+    | 4 | jump | (0, 0, 1, 0) |
+    | 5 | jump forward | (0, 0, 0, 1) |
+
+    ## Observation Space
+
+    ``Dict(visual=Box(0, 1, (T, 30, 30), float32), linear=Box(-1, 1, (T·F,), float32))``: the last
+    ``T`` frames (``frame_stack``, 4 or 8), oldest first, padded at reset by repeating the first
+    frame. One linear frame (``spec/observation.md``; ``F`` = 19, or 17 without the animation status):
+
+    | offset | field | size | normalisation |
+    |---|---|---|---|
+    | 0 | goal_direction d_t | 3 | unit vector to the goal |
+    | 3 | goal_distance D_t | 1 | min(D / 30 m, 1) |
+    | 4 | forward f_t | 3 | unit vector |
+    | 7 | goal_alignment δ_t | 1 | f_t · d_t |
+    | 8 | grounded g_t | 1 | 0 or 1 (dropped in VAR1) |
+    | 9 | height h_t | 1 | clip(z / 35 m, 0, 1) (dropped in VAR1) |
+    | 10 | touch_wall T_w | 1 | 0 or 1 |
+    | 11 | touch_goal T_g | 1 | 0 or 1 |
+    | 12 | previous_command a_{t-1} | 6 | one-hot |
+    | 18 | reward r_t | 1 | clip(r, -1, 1) |
+
+    The visual frame is the 30 × 30 ray-cast image of object codes through a 90° frustum from the
+    eyes, each code stored as ``code / 8`` (0 none, 1 ground, 2 wall, 3 building, 4 ramp, 5 stairs,
+    6 platform, 7 obstacle, 8 goal).
+
+    ## Rewards
+
+    Eq. 2 as ``spec/reward.md`` states it: progress beyond the best distance so far, minus ``alpha``
+    per decision, plus 100 on touching the goal.
+
+    ## Starting State
+
+    The agent stands idle on open ground in one of the scene's spawn regions, facing a random yaw.
+    The goal is drawn by difficulty: ``easy`` within 4.5 m, ``hard`` on a roof, platform or high on
+    stairs within ``hard_max_distance``; every goal is reachable through the walkable graph with jump
+    links. With ``random_obstacles`` > 0, that many boxes are placed at random (test phase).
+
+    ## Episode End
+
+    Terminated when the agent touches the goal (success). Truncated after ``max_decisions``.
+
+    ## Arguments
+
+    - ``scene``: a ``Scene``, a path to a scene JSON, or a bundled name (``"city"``, the default 400 ×
+      400 × 35 m map; ``"playground"``).
+    - ``difficulty``: ``"easy"`` or ``"hard"``; ``reset(options={"difficulty": ...})`` overrides it.
+    - ``frame_stack``: T (default 4). ``animation_status``: include S_t (False for VAR1).
+    - ``random_obstacles``: obstacle boxes per episode (default 0).
+    - ``alpha``: the per-decision penalty (default 0.01).
+    - ``ticks_per_decision`` (default 6), ``max_decisions`` (default 500), ``max_range`` (default
+      40 m), ``hard_max_distance`` (default 30 m), ``params`` (``ControllerParams``), ``graph``
+      (``AnimGraph``), ``cache`` (use the on-disk heightfield cache).
+
+    ``info`` holds ``success``, ``distance`` (m to the goal), ``path_length`` (m walked),
+    ``shortest_path`` (m, for SPL), ``difficulty``, ``decisions``, ``animation_state``.
+
+    ## Version History
+
+    - v0: first version.
+    """
+
+    metadata = {"render_modes": ["rgb_array"], "render_fps": 10}
+
+    def __init__(
+        self,
+        scene: Scene | str | Path = "city",
+        *,
+        difficulty: str = "easy",
+        frame_stack: int = FRAME_STACK_FF,
+        animation_status: bool = True,
+        random_obstacles: int = 0,
+        alpha: float = DEFAULT_ALPHA,
+        ticks_per_decision: int = DEFAULT_TICKS_PER_DECISION,
+        max_decisions: int = DEFAULT_MAX_DECISIONS,
+        max_range: float = DEFAULT_MAX_RANGE,
+        hard_max_distance: float = 30.0,
+        params: ControllerParams | None = None,
+        graph: AnimGraph | None = None,
+        render_mode: str | None = None,
+        cache: bool = True,
+    ) -> None:
+        if difficulty not in DIFFICULTIES:
+            raise InputError(f"difficulty {difficulty!r}: expected one of {', '.join(DIFFICULTIES)}")
+        if ticks_per_decision < 1 or max_decisions < 1:
+            raise InputError("ticks_per_decision and max_decisions must be >= 1")
+        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
+            raise InputError(f"render_mode {render_mode!r}: expected one of {self.metadata['render_modes']}")
+        self.scene = scene if isinstance(scene, Scene) else load_scene(scene)
+        self.params = params or ControllerParams()
+        self.world, self.walk_graph = _world(self.scene, self.params, cache)
+        self.body = AgentBody(self.world, self.params, graph)
+        self.sensor = RaySensor(self.world.heightfield, max_range=max_range)
+        self.sampler = TaskSampler(
+            self.walk_graph, hard_max_distance=hard_max_distance, obstacles=random_obstacles
+        )
+        self.difficulty = difficulty
+        self.animation_status = animation_status
+        self.ticks_per_decision = ticks_per_decision
+        self.max_decisions = max_decisions
+        self.render_mode = render_mode
+        self.reward_fn = ProgressReward(alpha)
+        self.stack = FrameStack(frame_stack, animation_status)
+        f = linear_size(animation_status)
+        self.action_space = spaces.Discrete(NUM_COMMANDS)
+        self.observation_space = spaces.Dict(
+            {
+                "visual": spaces.Box(0.0, 1.0, (frame_stack, IMAGE_SIZE, IMAGE_SIZE), np.float32),
+                "linear": spaces.Box(-1.0, 1.0, (frame_stack * f,), np.float32),
+            }
+        )
+        self._visual = np.zeros((IMAGE_SIZE, IMAGE_SIZE), np.float32)
+        self._linear = np.zeros(f, np.float32)
+        self.task: Task | None = None
+        self.trajectory: list[tuple[float, float, float, int, bool]] = []
+        """Per decision: x, y, z, command (-1 at reset), grounded."""
+
+    # -- sensors ---------------------------------------------------------------------------------
+
+    def _goal_cylinder(self) -> tuple[float, float, float, float, float]:
+        from npc_sdk.runtime.contract import GOAL_HEIGHT, GOAL_RADIUS
+
+        assert self.task is not None
+        gx, gy, gz = self.task.goal
+        return gx, gy, gz, GOAL_RADIUS, GOAL_HEIGHT
+
+    def _sense(self, touch_wall: bool, touch_goal: bool, previous: int | None, reward: float) -> None:
+        c = self.body.controller
+        eye = (c.x, c.y, c.z + self.params.eye_height)
+        boxes = self._boxes
+        codes = self.sensor.cast(eye, c.yaw, self._goal_cylinder(), boxes)
+        visual_frame(codes, out=self._visual)
+        assert self.task is not None
+        linear_frame(
+            (c.x, c.y, c.z),
+            self.task.goal,
+            c.yaw,
+            c.grounded,
+            c.z,
+            touch_wall,
+            touch_goal,
+            previous,
+            reward,
+            animation_status=self.animation_status,
+            out=self._linear,
+        )
+
+    def _touching_goal(self) -> bool:
+        assert self.task is not None
+        c = self.body.controller
+        return touches_goal((c.x, c.y, c.z), self.task.goal, self.params.radius, self.params.height)
+
+    def _distance(self) -> float:
+        assert self.task is not None
+        c = self.body.controller
+        return math.dist((c.x, c.y, c.z), self.task.goal)
+
+    # -- gymnasium API ---------------------------------------------------------------------------
+
+    def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
+        super().reset(seed=seed)
+        options = dict(options or {})
+        difficulty = options.pop("difficulty", self.difficulty)
+        if options:
+            raise InputError(f"unknown reset options: {', '.join(sorted(options))}; expected difficulty")
+        self.task = self.sampler.sample(self.np_random, difficulty)
+        self.body.set_obstacles(self.task.obstacles)
+        self._boxes = np.array(
+            [[o.x0, o.y0, o.bottom, o.x1, o.y1, o.top] for o in self.task.obstacles], np.float64
+        ).reshape(-1, 6)
+        x, y, z = self.task.spawn
+        self.body.reset(x, y, z, self.task.yaw)
+        self.reward_fn.reset(self._distance())
+        self.decisions = 0
+        self.path_length = 0.0
+        self.trajectory = [(x, y, z, -1, True)]
+        self._sense(False, False, None, 0.0)
+        self.stack.reset(self._visual, self._linear)
+        return self.stack.observation(), self._info(False)
+
+    def step(self, action):
+        if self.task is None:
+            raise InputError("step() before reset(): call reset() first")
+        if not self.action_space.contains(action):
+            raise InputError(
+                f"action {action!r} is not in Discrete({NUM_COMMANDS}): expected an integer 0..5"
+            )
+        command = int(action)
+        body = self.body
+        body.touched_wall = False
+        c = body.controller
+        touched = False
+        for _ in range(self.ticks_per_decision):
+            x0, y0, z0 = c.x, c.y, c.z
+            body.tick(command)
+            self.path_length += math.dist((x0, y0, z0), (c.x, c.y, c.z))
+            if self._touching_goal():
+                touched = True
+                break
+        self.decisions += 1
+        self.trajectory.append((c.x, c.y, c.z, command, c.grounded))
+        reward = self.reward_fn.step(self._distance(), touched)
+        self._sense(body.touched_wall, touched, command, reward)
+        self.stack.push(self._visual, self._linear)
+        truncated = not touched and self.decisions >= self.max_decisions
+        return self.stack.observation(), float(reward), touched, truncated, self._info(touched)
+
+    def _info(self, success: bool) -> dict[str, Any]:
+        assert self.task is not None
+        return {
+            "success": success,
+            "distance": self._distance(),
+            "path_length": self.path_length,
+            "shortest_path": self.task.shortest_path,
+            "difficulty": self.task.difficulty,
+            "decisions": self.decisions,
+            "animation_state": self.body.controller.player.state_name,
+        }
+
+    def render(self):
+        """The agent's view as an RGB image (``rgb_array``), one colour per object code."""
+        if self.render_mode != "rgb_array":
+            return None
+        from npc_sdk.sim_reference.render import view_rgb
+
+        return view_rgb(self.sensor.codes)

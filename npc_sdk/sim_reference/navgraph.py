@@ -1,0 +1,210 @@
+"""The layered walkable graph of a world, with jump links: reachability for tasks, shortest paths for SPL.
+
+A node is a walkable surface in a heightfield cell: the ground (level 0) or the top of span k
+(level k + 1), when there is headroom for the body above it. Edges join 4-neighbour cells:
+
+- **walk**: the height changes by at most ``step_height``;
+- **drop**: the neighbour is lower by more than that (the agent falls);
+- **jump up**: the neighbour is higher by at most ``jump_reach`` (a jump, paper Fig. 11 "jumping
+  stairs");
+- **jump across**: a straight forward jump over 1-2 lower cells to a surface at most ``jump_reach``
+  higher, when nothing on the way is higher than the jump clears.
+
+Costs are metres walked; a jump link costs its horizontal length plus ``jump_penalty`` metres.
+"""
+
+from __future__ import annotations
+
+import heapq
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from numba import njit
+
+from npc_sdk.runtime.controller import ControllerParams
+from npc_sdk.sim_reference.world import Obstacle, World
+
+__all__ = ["WalkGraph"]
+
+UNREACHABLE = np.float32(np.inf)
+
+
+@njit(cache=True)
+def _surfaces(count, bottom, top, code, clearance):
+    layers, ny, nx = bottom.shape
+    h = np.full((layers + 1, ny, nx), np.nan, np.float32)
+    c = np.zeros((layers + 1, ny, nx), np.uint8)
+    for iy in range(ny):
+        for ix in range(nx):
+            n = count[iy, ix]
+            # Ground: walkable if the first span starts at least `clearance` above it.
+            if n == 0 or bottom[0, iy, ix] >= clearance:
+                h[0, iy, ix] = 0.0
+                c[0, iy, ix] = 1
+            for k in range(n):
+                above = bottom[k + 1, iy, ix] if k + 1 < n else np.inf
+                if above - top[k, iy, ix] >= clearance:
+                    h[k + 1, iy, ix] = top[k, iy, ix]
+                    c[k + 1, iy, ix] = code[k, iy, ix]
+    return h, c
+
+
+@njit(cache=True)
+def _dijkstra(h, blocked, start, max_cost, cell, step, reach, penalty, dist, parent):
+    levels, ny, nx = h.shape
+    plane = ny * nx
+    dist[:] = np.inf
+    parent[:] = -1
+    dist[start] = 0.0
+    heap = [(0.0, start)]
+    dxs = (1, -1, 0, 0)
+    dys = (0, 0, 1, -1)
+    while heap:
+        d, u = heapq.heappop(heap)
+        if d > dist[u] or d > max_cost:
+            continue
+        lu = u // plane
+        rem = u - lu * plane
+        iy = rem // nx
+        ix = rem - iy * nx
+        hu = h[lu, iy, ix]
+        for k in range(4):
+            for span in range(1, 4):  # 1: neighbour; 2, 3: forward jump across a gap
+                jx = ix + dxs[k] * span
+                jy = iy + dys[k] * span
+                if jx < 0 or jx >= nx or jy < 0 or jy >= ny or blocked[jy, jx]:
+                    break
+                for lv in range(levels):
+                    hv = h[lv, jy, jx]
+                    if hv != hv:  # NaN: not walkable
+                        continue
+                    dh = hv - hu
+                    cost = cell * span
+                    if span == 1:
+                        if dh > reach:
+                            continue
+                        if dh > step:
+                            cost += penalty
+                    else:
+                        if dh > reach or dh < -1.0:
+                            continue
+                        # Every cell on the way must be a gap: all its surfaces lower than a step
+                        # below the take-off (anything higher is walked to, or is in the way).
+                        ok = True
+                        for m in range(1, span):
+                            mx = ix + dxs[k] * m
+                            my = iy + dys[k] * m
+                            if blocked[my, mx]:
+                                ok = False
+                            for lm in range(levels):
+                                hm = h[lm, my, mx]
+                                if hm == hm and hm >= hu - step:
+                                    ok = False
+                        if not ok:
+                            continue
+                        cost += penalty
+                    v = (lv * ny + jy) * nx + jx
+                    nd = d + cost
+                    if nd < dist[v]:
+                        dist[v] = nd
+                        parent[v] = u
+                        heapq.heappush(heap, (nd, v))
+
+
+@dataclass
+class WalkGraph:
+    """Walkable surfaces of a world and the search over them."""
+
+    world: World
+    heights: np.ndarray  # (L + 1, ny, nx) float32, NaN where not walkable
+    codes: np.ndarray  # (L + 1, ny, nx) uint8 surface object code
+    step_height: float
+    jump_reach: float
+    jump_penalty: float = 1.0
+
+    @classmethod
+    def from_world(
+        cls, world: World, params: ControllerParams | None = None, jump_margin: float = 0.05
+    ) -> WalkGraph:
+        p = params or ControllerParams()
+        hf = world.heightfield
+        h, c = _surfaces(hf.count, hf.bottom, hf.top, hf.code, float(p.height))
+        return cls(world, h, c, p.step_height, p.jump_height - jump_margin)
+
+    @property
+    def shape(self) -> tuple[int, int, int]:
+        return self.heights.shape  # type: ignore[return-value]
+
+    def node(self, level: int, ix: int, iy: int) -> int:
+        _, ny, nx = self.shape
+        return (level * ny + iy) * nx + ix
+
+    def unravel(self, node: int) -> tuple[int, int, int]:
+        """(level, ix, iy) of a node."""
+        _, ny, nx = self.shape
+        level, rem = divmod(int(node), ny * nx)
+        iy, ix = divmod(rem, nx)
+        return level, ix, iy
+
+    def position(self, node: int) -> tuple[float, float, float]:
+        """The centre of a node's cell at its surface height."""
+        level, ix, iy = self.unravel(node)
+        cell = self.world.heightfield.cell
+        return (ix + 0.5) * cell, (iy + 0.5) * cell, float(self.heights[level, iy, ix])
+
+    def node_at(self, x: float, y: float, z: float, tolerance: float = 0.35) -> int | None:
+        """The node under the feet at (x, y, z): the surface within ``tolerance`` below or at z."""
+        cell = self.world.heightfield.cell
+        ix, iy = int(x // cell), int(y // cell)
+        _, ny, nx = self.shape
+        if not (0 <= ix < nx and 0 <= iy < ny):
+            return None
+        col = self.heights[:, iy, ix]
+        best = None
+        for level, h in enumerate(col):
+            if not math.isnan(h) and h <= z + 1e-3 and z - h <= tolerance and (best is None or h > col[best]):
+                best = level
+        return None if best is None else self.node(best, ix, iy)
+
+    def blocked_mask(self, obstacles: tuple[Obstacle, ...] = ()) -> np.ndarray:
+        """Cells whose centre lies under a run-time obstacle."""
+        _, ny, nx = self.shape
+        mask = np.zeros((ny, nx), np.bool_)
+        cell = self.world.heightfield.cell
+        for o in obstacles:
+            ix0, ix1 = int(math.floor(o.x0 / cell - 0.5)) + 1, int(math.floor(o.x1 / cell - 0.5))
+            iy0, iy1 = int(math.floor(o.y0 / cell - 0.5)) + 1, int(math.floor(o.y1 / cell - 0.5))
+            mask[max(iy0, 0) : max(iy1 + 1, 0), max(ix0, 0) : max(ix1 + 1, 0)] = True
+        return mask
+
+    def search(
+        self, start: int, max_cost: float = np.inf, obstacles: tuple[Obstacle, ...] = ()
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """Dijkstra from ``start``: (cost in metres per node, parent per node), inf/-1 where unreached."""
+        n = self.heights.size
+        dist = np.empty(n, np.float64)
+        parent = np.empty(n, np.int64)
+        _dijkstra(
+            self.heights,
+            self.blocked_mask(obstacles),
+            int(start),
+            float(max_cost),
+            self.world.heightfield.cell,
+            self.step_height,
+            self.jump_reach,
+            self.jump_penalty,
+            dist,
+            parent,
+        )
+        return dist, parent
+
+    @staticmethod
+    def path(parent: np.ndarray, goal: int) -> list[int]:
+        """Nodes from the search's start to ``goal`` (empty when unreached)."""
+        if parent[goal] < 0:
+            return []
+        out = [goal]
+        while parent[out[-1]] >= 0:
+            out.append(int(parent[out[-1]]))
+        return out[::-1]

@@ -1,0 +1,157 @@
+"""Tasks of the curriculum (paper section III-F): a spawn, a goal, and optionally random obstacles.
+
+- **easy**: a goal within ``easy_radius`` (4.5 m) of the spawn, anywhere walkable;
+- **hard**: a goal on a building's roof, a platform or high on stairs, up to ``hard_max_distance``
+  (30 m) away.
+
+Every goal is reachable: the sampler searches the layered walkable graph (with jump links) from the
+spawn and draws goals only among the nodes it reached. All draws come from the generator passed in.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from npc_sdk.errors import NpcSdkError
+from npc_sdk.runtime.contract import OBJECT_CODE_BY_NAME
+from npc_sdk.sim_reference.navgraph import WalkGraph
+from npc_sdk.sim_reference.world import Obstacle
+
+__all__ = ["DIFFICULTIES", "Task", "TaskSampler"]
+
+DIFFICULTIES = ("easy", "hard")
+HARD_CODES = (OBJECT_CODE_BY_NAME["building"], OBJECT_CODE_BY_NAME["platform"], OBJECT_CODE_BY_NAME["stairs"])
+
+
+@dataclass(frozen=True)
+class Task:
+    """One episode's task."""
+
+    difficulty: str
+    spawn: tuple[float, float, float]
+    yaw: float
+    goal: tuple[float, float, float]
+    shortest_path: float
+    """Length (m) of the graph's shortest path from spawn to goal, for SPL."""
+    obstacles: tuple[Obstacle, ...] = ()
+
+
+class TaskSampler:
+    """Draws reachable tasks in a world.
+
+    Args:
+        graph: the world's walkable graph.
+        easy_radius: easy goals lie within this straight-line distance (m) of the spawn.
+        hard_max_distance: hard goals lie within this straight-line distance (m).
+        obstacles: number of random obstacle boxes per task (test phase, section V); 0 for none.
+    """
+
+    def __init__(
+        self,
+        graph: WalkGraph,
+        easy_radius: float = 4.5,
+        hard_max_distance: float = 30.0,
+        obstacles: int = 0,
+        min_distance: float = 1.5,
+    ) -> None:
+        self.graph = graph
+        self.easy_radius = easy_radius
+        self.hard_max_distance = hard_max_distance
+        self.obstacles = obstacles
+        self.min_distance = min_distance
+        scene = graph.world.scene
+        self._spawn_weights = np.array([r.area for r in scene.spawns])
+        self._spawn_weights /= self._spawn_weights.sum()
+        hard = np.isin(graph.codes, HARD_CODES) & ~np.isnan(graph.heights)
+        stairs = graph.codes == OBJECT_CODE_BY_NAME["stairs"]
+        hard &= ~stairs | (graph.heights >= 1.0)  # high on stairs, not their first step
+        self._hard = hard.reshape(-1)
+
+    def _spawn(self, rng: np.random.Generator) -> int:
+        g = self.graph
+        hf = g.world.heightfield
+        for _ in range(1000):
+            r = g.world.scene.spawns[int(rng.choice(len(self._spawn_weights), p=self._spawn_weights))]
+            x, y = rng.uniform(r.x0, r.x1), rng.uniform(r.y0, r.y1)
+            ix, iy = int(x // hf.cell), int(y // hf.cell)
+            if not (1 <= ix < hf.nx - 1 and 1 <= iy < hf.ny - 1):
+                continue
+            # Open ground: this cell and its 8 neighbours walkable at ground level (not against a wall).
+            if np.isnan(g.heights[0, iy - 1 : iy + 2, ix - 1 : ix + 2]).any():
+                continue
+            return g.node(0, ix, iy)
+        raise NpcSdkError(f"scene {g.world.scene.name!r}: no open ground found in its spawn regions")
+
+    def _obstacles(self, rng: np.random.Generator, spawn: tuple, goal: tuple) -> tuple[Obstacle, ...]:
+        g = self.graph
+        out = []
+        sx, sy, _ = spawn
+        gx, gy, _ = goal
+        cx, cy = (sx + gx) / 2, (sy + gy) / 2
+        spread = max(6.0, math.dist((sx, sy), (gx, gy)) / 2 + 4.0)
+        for _ in range(self.obstacles * 20):
+            if len(out) == self.obstacles:
+                break
+            x, y = cx + rng.uniform(-spread, spread), cy + rng.uniform(-spread, spread)
+            w, d = rng.uniform(0.6, 1.6), rng.uniform(0.6, 1.6)
+            if min(math.dist((x, y), (sx, sy)), math.dist((x, y), (gx, gy))) < 2.0 + max(w, d):
+                continue
+            node = g.node_at(x, y, 0.0)
+            if node is None:
+                continue
+            out.append(
+                Obstacle(x - w / 2, y - d / 2, x + w / 2, y + d / 2, 0.0, float(rng.uniform(1.0, 2.0)))
+            )
+        return tuple(out)
+
+    def sample(self, rng: np.random.Generator, difficulty: str) -> Task:
+        """A reachable task of ``difficulty`` ("easy" or "hard")."""
+        if difficulty not in DIFFICULTIES:
+            raise NpcSdkError(f"difficulty {difficulty!r}: expected one of {', '.join(DIFFICULTIES)}")
+        g = self.graph
+        limit = self.easy_radius if difficulty == "easy" else self.hard_max_distance
+        for _ in range(200):
+            start = self._spawn(rng)
+            spawn = g.position(start)
+            dist, _ = g.search(start, max_cost=4.0 * limit + 10.0)
+            reached = np.isfinite(dist)
+            if difficulty == "hard":
+                reached &= self._hard
+            candidates = np.flatnonzero(reached)
+            if candidates.size == 0:
+                continue
+            pos = self._positions(candidates)
+            straight = np.linalg.norm(pos - np.asarray(spawn), axis=1)
+            ok = candidates[(straight <= limit) & (straight >= self.min_distance)]
+            if ok.size == 0:
+                continue
+            goal_node = int(rng.choice(ok))
+            goal = g.position(goal_node)
+            obstacles: tuple[Obstacle, ...] = ()
+            path = float(dist[goal_node])
+            if self.obstacles:
+                for _ in range(10):
+                    obstacles = self._obstacles(rng, spawn, goal)
+                    d2, _ = g.search(start, max_cost=4.0 * limit + 10.0, obstacles=obstacles)
+                    if np.isfinite(d2[goal_node]):
+                        path = float(d2[goal_node])
+                        break
+                else:
+                    obstacles = ()
+            yaw = float(rng.uniform(-math.pi, math.pi))
+            return Task(difficulty, spawn, yaw, goal, path, obstacles)
+        raise NpcSdkError(
+            f"scene {g.world.scene.name!r}: no reachable {difficulty} goal found after 200 spawns "
+            f"(limit {limit:g} m)"
+        )
+
+    def _positions(self, nodes: np.ndarray) -> np.ndarray:
+        g = self.graph
+        _, ny, nx = g.shape
+        level, rem = np.divmod(nodes, ny * nx)
+        iy, ix = np.divmod(rem, nx)
+        cell = g.world.heightfield.cell
+        return np.stack([(ix + 0.5) * cell, (iy + 0.5) * cell, g.heights[level, iy, ix]], axis=1)

@@ -17,6 +17,9 @@ EPILOG = """\
 commands:
   anim validate FILE        check an animation graph document
   anim simulate ...         drive the character controller with a command schedule
+  scene generate ...        build a procedural city scene (Fig. 8)
+  scene validate FILE       check a scene document
+  scene render SCENE ...    top-down picture of a scene, with an episode overlay (Fig. 11)
 
 Run `npc-sdk COMMAND --help` for the options of each. Contracts: spec/ in the source tree.
 """
@@ -104,6 +107,48 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--every", type=int, default=1, help="print every Nth frame")
     s.add_argument("--summary", action="store_true", help="print only the state segments and events")
     s.set_defaults(func=_anim_simulate)
+
+    scene = sub.add_parser("scene", help="scene tools", description="Scene tools (needs npc-sdk[train]).")
+    scene_sub = scene.add_subparsers(dest="scene_command", metavar="SUBCOMMAND", required=True)
+    g = scene_sub.add_parser(
+        "generate",
+        help="generate a procedural city scene",
+        description="Generate a city of streets, open squares, buildings and towers, ramps, stairs (some "
+        "needing jumps), walls, low obstacles and walkways over streets, like the paper's Fig. 8.",
+        formatter_class=argparse.ArgumentDefaultsHelpFormatter,
+    )
+    g.add_argument("--size", type=float, default=400.0, help="width and depth in metres")
+    g.add_argument("--height", type=float, default=35.0, help="scene height in metres (tallest tower)")
+    g.add_argument("--seed", type=int, default=7, help="random seed (the bundled city uses 7)")
+    g.add_argument("-o", "--output", required=True, help="scene JSON file to write")
+    g.set_defaults(func=_scene_generate)
+    sv = scene_sub.add_parser(
+        "validate",
+        help="validate a scene document",
+        description="Validate a scene JSON document (spec/scene.md); exits 1 on error.",
+    )
+    sv.add_argument("file", help="scene JSON, or a bundled scene name: city, playground")
+    sv.set_defaults(func=_scene_validate)
+    r = scene_sub.add_parser(
+        "render",
+        help="render a scene top-down, optionally with an episode",
+        description="Write a top-down PNG of a scene: heights as colours, walls, ramps and stairs outlined. "
+        "With --episode, overlay an episode in the style of Fig. 11: red walking, blue jumps, the goal "
+        "green; the picture is then cropped around the episode unless --full.",
+        formatter_class=argparse.ArgumentDefaultsHelpFormatter,
+    )
+    r.add_argument("scene", help="scene JSON, or a bundled scene name: city, playground")
+    r.add_argument(
+        "--episode", help="an episode record JSON, or a built-in agent to play one: greedy, random"
+    )
+    r.add_argument("--seed", type=int, default=0, help="seed of the played episode")
+    r.add_argument(
+        "--difficulty", choices=("easy", "hard"), default="hard", help="task of the played episode"
+    )
+    r.add_argument("--save-episode", metavar="JSON", help="also write the played episode's record here")
+    r.add_argument("--full", action="store_true", help="show the whole scene even with an episode")
+    r.add_argument("-o", "--output", required=True, help="PNG file to write")
+    r.set_defaults(func=_scene_render)
     return parser
 
 
@@ -131,6 +176,46 @@ def _anim_simulate(args: argparse.Namespace) -> int:
         from npc_sdk.plotting import plot_timeline
 
         print(f"plot written to {plot_timeline(tl, args.plot)}")
+    return 0
+
+
+def _scene_generate(args: argparse.Namespace) -> int:
+    from npc_sdk.sim_reference.scene_io import write_generated_city
+
+    out, scene = write_generated_city(args.size, args.height, args.seed, args.output)
+    print(f"wrote {out}: {scene.name}, {len(scene.solids)} solids, {len(scene.spawns)} spawn regions")
+    return 0
+
+
+def _scene_validate(args: argparse.Namespace) -> int:
+    from npc_sdk.sim_reference.scene import load_scene
+
+    s = load_scene(args.file)
+    print(
+        f"OK: {args.file}: scene {s.name!r}, {s.width:g} x {s.depth:g} x {s.height:g} m, {len(s.solids)} solids"
+    )
+    return 0
+
+
+def _scene_render(args: argparse.Namespace) -> int:
+    from npc_sdk.sim_reference.scene_io import render_with_episode
+
+    out, record = render_with_episode(
+        args.scene,
+        args.output,
+        episode=args.episode,
+        seed=args.seed,
+        difficulty=args.difficulty,
+        full=args.full,
+        save_episode=args.save_episode,
+    )
+    if record is not None:
+        print(
+            f"episode: {record['difficulty']} task, seed {record['seed']}, "
+            f"{'success' if record['success'] else 'no success'} after {record['decisions']} decisions, "
+            f"walked {record['path_length']:.1f} m (shortest path {record['shortest_path']:.1f} m)"
+        )
+    print(f"wrote {out}")
     return 0
 
 

@@ -72,3 +72,52 @@ def test_simulate_bad_arguments(capsys):
 def test_console_script_entry_point():
     out = subprocess.run([sys.executable, "-m", "npc_sdk.cli", "--version"], capture_output=True, text=True)
     assert out.returncode == 0 and __version__ in out.stdout
+
+
+def test_scene_generate_validate_render(tmp_path, capsys):
+    out = tmp_path / "small.json"
+    assert main(["scene", "generate", "--size", "120", "--height", "20", "--seed", "3", "-o", str(out)]) == 0
+    assert f"wrote {out}" in capsys.readouterr().out
+    assert main(["scene", "validate", str(out)]) == 0
+    assert "120 x 120 x 20 m" in capsys.readouterr().out
+    png = tmp_path / "small.png"
+    assert main(["scene", "render", str(out), "-o", str(png)]) == 0
+    assert png.read_bytes()[:4] == b"\x89PNG"
+    ep_png, ep_json = tmp_path / "ep.png", tmp_path / "ep.json"
+    assert (
+        main(
+            [
+                "scene",
+                "render",
+                "playground",
+                "--episode",
+                "greedy",
+                "--difficulty",
+                "easy",
+                "--seed",
+                "2",
+                "-o",
+                str(ep_png),
+                "--save-episode",
+                str(ep_json),
+            ]
+        )
+        == 0
+    )
+    text = capsys.readouterr().out
+    assert "episode: easy task, seed 2" in text and ep_png.exists()
+    record = json.loads(ep_json.read_text())
+    assert record["points"][0][3] == -1 and len(record["points"]) == record["decisions"] + 1
+    assert (
+        main(["scene", "render", "playground", "--episode", str(ep_json), "-o", str(tmp_path / "again.png")])
+        == 0
+    )
+
+
+def test_scene_errors(tmp_path, capsys):
+    bad = tmp_path / "bad.json"
+    bad.write_text(json.dumps({"format": "npc-sdk/scene"}))
+    assert main(["scene", "validate", str(bad)]) == 1
+    assert f"{bad}: $.version: is missing" in capsys.readouterr().err
+    assert main(["scene", "render", "playground", "--episode", "wander", "-o", str(tmp_path / "x.png")]) == 1
+    assert "not a built-in agent" in capsys.readouterr().err

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import math
 from pathlib import Path
-from typing import Any
+from typing import Any, ClassVar
 
 import gymnasium as gym
 import numpy as np
@@ -117,7 +117,8 @@ class NavEnv(gym.Env):
 
     - ``scene``: a ``Scene``, a path to a scene JSON, or a bundled name (``"city"``, the default 400 ×
       400 × 35 m map; ``"playground"``).
-    - ``difficulty``: ``"easy"`` or ``"hard"``; ``reset(options={"difficulty": ...})`` overrides it.
+    - ``difficulty``: ``"easy"`` or ``"hard"``; ``reset(options={"difficulty": ...})`` overrides it,
+      and ``reset(options={"task": Task(...)})`` plays a given task (scripted tests, evaluation).
     - ``frame_stack``: T (default 4). ``animation_status``: include S_t (False for VAR1).
     - ``random_obstacles``: obstacle boxes per episode (default 0).
     - ``alpha``: the per-decision penalty (default 0.01).
@@ -133,7 +134,7 @@ class NavEnv(gym.Env):
     - v0: first version.
     """
 
-    metadata = {"render_modes": ["rgb_array"], "render_fps": 10}
+    metadata: ClassVar[dict[str, Any]] = {"render_modes": ["rgb_array"], "render_fps": 10}
 
     def __init__(
         self,
@@ -234,9 +235,16 @@ class NavEnv(gym.Env):
         super().reset(seed=seed)
         options = dict(options or {})
         difficulty = options.pop("difficulty", self.difficulty)
+        task = options.pop("task", None)
         if options:
-            raise InputError(f"unknown reset options: {', '.join(sorted(options))}; expected difficulty")
-        self.task = self.sampler.sample(self.np_random, difficulty)
+            raise InputError(
+                f"unknown reset options: {', '.join(sorted(options))}; expected difficulty, task"
+            )
+        if task is not None and not isinstance(task, Task):
+            raise InputError(
+                f"reset option task is {type(task).__name__}, expected a sim_reference.tasks.Task"
+            )
+        self.task = task if task is not None else self.sampler.sample(self.np_random, difficulty)
         self.body.set_obstacles(self.task.obstacles)
         self._boxes = np.array(
             [[o.x0, o.y0, o.bottom, o.x1, o.y1, o.top] for o in self.task.obstacles], np.float64

@@ -1,7 +1,8 @@
 """The layered walkable graph of a world, with jump links: reachability for tasks, shortest paths for SPL.
 
 A node is a walkable surface in a heightfield cell: the ground (level 0) or the top of span k
-(level k + 1), when there is headroom for the body above it. Edges join 4-neighbour cells:
+(level k + 1), when there is headroom for the body above it. Edges join 4-neighbour cells (and
+diagonal neighbours for walking, when neither cell beside the diagonal is in the way):
 
 - **walk**: the height changes by at most ``step_height``;
 - **drop**: the neighbour is lower by more than that (the agent falls);
@@ -110,6 +111,41 @@ def _dijkstra(h, blocked, start, max_cost, cell, step, reach, penalty, dist, par
                         dist[v] = nd
                         parent[v] = u
                         heapq.heappush(heap, (nd, v))
+        # Diagonal walks, when both cells beside the diagonal are walkable at this height (no corner cutting).
+        for ddx in (-1, 1):
+            for ddy in (-1, 1):
+                jx = ix + ddx
+                jy = iy + ddy
+                if (
+                    jx < 0
+                    or jx >= nx
+                    or jy < 0
+                    or jy >= ny
+                    or blocked[jy, jx]
+                    or blocked[iy, jx]
+                    or blocked[jy, ix]
+                ):
+                    continue
+                side_a = False
+                side_b = False
+                for lm in range(levels):
+                    ha = h[lm, iy, jx]
+                    hb = h[lm, jy, ix]
+                    if ha == ha and abs(ha - hu) <= step:
+                        side_a = True
+                    if hb == hb and abs(hb - hu) <= step:
+                        side_b = True
+                if not (side_a and side_b):
+                    continue
+                for lv in range(levels):
+                    hv = h[lv, jy, jx]
+                    if hv == hv and abs(hv - hu) <= step:
+                        v = (lv * ny + jy) * nx + jx
+                        nd = d + cell * 1.4142135623730951
+                        if nd < dist[v]:
+                            dist[v] = nd
+                            parent[v] = u
+                            heapq.heappush(heap, (nd, v))
 
 
 @dataclass

@@ -278,6 +278,10 @@ class RaySensor:
         self.distances = np.zeros((size, size), np.float64)
         self._no_obstacles = np.zeros((0, 6))
         self._bmin, self._bmax = block_ranges(heightfield, BLOCK)
+        hf = heightfield
+        self._grid = (hf.count, hf.bottom, hf.top, hf.code, float(hf.cell), int(hf.nx), int(hf.ny))
+        self._blocks = (self._bmin, self._bmax, BLOCK, int(self._bmin.shape[1]), int(self._bmin.shape[0]))
+        self._goal = np.zeros(6)
 
     def cast(
         self,
@@ -292,8 +296,12 @@ class RaySensor:
             goal: (x, y, z, radius, height) of the goal cylinder, or None.
             obstacles: (k, 6) boxes ``x0, y0, z0, x1, y1, z1``, or None.
         """
-        hf = self.hf
-        g = np.zeros(6) if goal is None else np.array([*goal, 1.0])
+        g = self._goal
+        if goal is None:
+            g[5] = 0.0
+        else:
+            g[0], g[1], g[2], g[3], g[4] = goal
+            g[5] = 1.0
         obs = (
             self._no_obstacles
             if obstacles is None or len(obstacles) == 0
@@ -308,20 +316,10 @@ class RaySensor:
             float(eye[2]),
             float(yaw),
             self.max_range,
-            hf.count,
-            hf.bottom,
-            hf.top,
-            hf.code,
-            hf.cell,
-            hf.nx,
-            hf.ny,
+            *self._grid,
             g,
             obs,
-            self._bmin,
-            self._bmax,
-            BLOCK,
-            self._bmin.shape[1],
-            self._bmin.shape[0],
+            *self._blocks,
         )
         return self.codes
 

@@ -67,7 +67,10 @@ def render_scene(
     top, code = _top_surface(hf)
     fig, ax = plt.subplots(figsize=(9, 8))
     extent = (0, hf.nx * hf.cell, 0, hf.ny * hf.cell)
-    im = ax.imshow(top, origin="lower", extent=extent, cmap="viridis", vmin=0, vmax=max(scene.height, 1.0))
+    from matplotlib.colors import PowerNorm
+
+    norm = PowerNorm(0.45, vmin=0.0, vmax=max(scene.height, 1.0))  # low roofs and steps stay visible
+    im = ax.imshow(top, origin="lower", extent=extent, cmap="viridis", norm=norm)
     fig.colorbar(im, ax=ax, label="top surface height (m)", shrink=0.8)
     from npc_sdk.runtime.contract import OBJECT_CODE_BY_NAME as C
 

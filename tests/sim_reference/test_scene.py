@@ -134,3 +134,24 @@ def test_unreadable_and_unknown(tmp_path):
         load_scene(f)
     with pytest.raises(SceneError, match="no bundled scene 'moon'"):
         bundled_scene_path("moon")
+
+
+def test_schema_accepts_the_bundled_scenes_and_the_spec_example():
+    import re
+    from pathlib import Path
+
+    import jsonschema
+
+    spec = Path(__file__).resolve().parents[2] / "spec"
+    schema = json.loads((spec / "scene.schema.json").read_text())
+    for name in ("city", "playground"):
+        jsonschema.validate(json.loads(bundled_scene_path(name).read_text()), schema)
+    example = re.search(r"```json\n(.*?)```", (spec / "scene.md").read_text(), re.S).group(1)
+    doc = json.loads(example)
+    jsonschema.validate(doc, schema)
+    scene = parse_scene(doc)
+    assert [s.kind for s in scene.solids] == ["prism", "prism", "stairs", "prism"]
+    bad = copy.deepcopy(doc)
+    bad["objects"][0]["colour"] = "red"
+    with pytest.raises(jsonschema.ValidationError):
+        jsonschema.validate(bad, schema)

@@ -1,0 +1,119 @@
+"""Recorded episodes: run a policy in a NavEnv and keep what a Fig. 11-style picture needs.
+
+An episode record is JSON-friendly: ``{"scene", "seed", "difficulty", "goal", "success",
+"decisions", "points": [[x, y, z, command, grounded], ...], "obstacles": [[x0, y0, z0, x1, y1, z1],
+...]}``. Two built-in policies serve demos and smoke tests: ``random`` (uniform commands) and
+``greedy`` (turn towards the goal, walk, jump forward when blocked): a scripted agent, not a learned one.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from npc_sdk.errors import NpcSdkError
+from npc_sdk.runtime.contract import linear_fields
+from npc_sdk.sim_reference.env import NavEnv
+from npc_sdk.sim_reference.world import Obstacle
+
+__all__ = ["POLICIES", "greedy_policy", "load_episode", "record_episode", "save_episode"]
+
+Policy = Callable[[dict[str, np.ndarray], np.random.Generator], int]
+
+
+def _slices(animation_status: bool) -> dict[str, slice]:
+    out, i = {}, 0
+    for f in linear_fields(animation_status):
+        out[f.name] = slice(i, i + f.size)
+        i += f.size
+    return out
+
+
+def greedy_policy(animation_status: bool = True) -> Policy:
+    """A scripted agent: turn towards the goal, walk, jump forward when a wall is touched."""
+    s = _slices(animation_status)
+    size = s["reward"].stop
+
+    def act(obs: dict[str, np.ndarray], rng: np.random.Generator) -> int:
+        frame = obs["linear"][-size:]
+        d = frame[s["goal_direction"]]
+        f = frame[s["forward"]]
+        if frame[s["touch_wall"]][0] > 0.5:
+            return 5
+        planar = math.hypot(d[0], d[1])
+        if planar < 1e-6:
+            return 4  # the goal is straight above: jump
+        # Steer in the plane: the goal may be above (on a roof), which lowers f . d.
+        cross = (f[0] * d[1] - f[1] * d[0]) / planar
+        dot = (f[0] * d[0] + f[1] * d[1]) / planar
+        if dot < 0.97:
+            return 2 if cross > 0 else 3
+        return 0
+
+    return act
+
+
+def random_policy(obs: dict[str, np.ndarray], rng: np.random.Generator) -> int:
+    return int(rng.integers(6))
+
+
+POLICIES = {"greedy": greedy_policy, "random": lambda animation_status=True: random_policy}
+
+
+def record_episode(env: NavEnv, policy: Policy, seed: int, difficulty: str = "easy") -> dict[str, Any]:
+    """Play one episode with ``policy`` and return its record."""
+    rng = np.random.default_rng(seed)
+    obs, info = env.reset(seed=seed, options={"difficulty": difficulty})
+    done = False
+    while not done:
+        obs, _, terminated, truncated, info = env.step(policy(obs, rng))
+        done = terminated or truncated
+    task = env.task
+    assert task is not None
+    return {
+        "scene": env.scene.name,
+        "seed": seed,
+        "difficulty": difficulty,
+        "goal": list(task.goal),
+        "success": bool(info["success"]),
+        "decisions": int(info["decisions"]),
+        "path_length": float(info["path_length"]),
+        "shortest_path": float(task.shortest_path),
+        "points": [[float(x), float(y), float(z), int(c), bool(g)] for x, y, z, c, g in env.trajectory],
+        "obstacles": [[o.x0, o.y0, o.bottom, o.x1, o.y1, o.top] for o in task.obstacles],
+    }
+
+
+def save_episode(record: dict[str, Any], path: str | Path) -> Path:
+    out = Path(path)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    tmp = out.with_name(f".{out.name}.tmp{os.getpid()}")
+    tmp.write_text(json.dumps(record) + "\n")
+    tmp.replace(out)
+    return out
+
+
+def load_episode(path: str | Path) -> dict[str, Any]:
+    p = Path(path)
+    try:
+        rec = json.loads(p.read_text())
+        points = [tuple(pt) for pt in rec["points"]]
+        goal = tuple(rec["goal"])
+        obstacles = [Obstacle(o[0], o[1], o[3], o[4], o[2], o[5]) for o in rec.get("obstacles", [])]
+    except (OSError, ValueError, KeyError, TypeError, IndexError) as e:
+        raise NpcSdkError(f"{p}: not an episode record ({e}); expected JSON with points and goal") from e
+    return {**rec, "points": points, "goal": goal, "obstacles": obstacles}
+
+
+def overlay(record: dict[str, Any]) -> dict[str, Any]:
+    """The parts of a record that :func:`~npc_sdk.sim_reference.render.render_scene` draws."""
+    obstacles = record.get("obstacles", [])
+    if obstacles and not isinstance(obstacles[0], Obstacle):
+        obstacles = [Obstacle(o[0], o[1], o[3], o[4], o[2], o[5]) for o in obstacles]
+    return {"points": record["points"], "goal": tuple(record["goal"]), "obstacles": obstacles}

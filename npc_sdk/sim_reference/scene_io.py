@@ -1,0 +1,80 @@
+"""The work behind ``npc-sdk scene``: writing generated scenes and rendering scenes with episodes."""
+
+from __future__ import annotations
+
+import json
+import os
+from pathlib import Path
+from typing import Any
+
+from npc_sdk.errors import NpcSdkError
+from npc_sdk.sim_reference.generator import city_document
+from npc_sdk.sim_reference.scene import Scene, load_scene, parse_scene
+
+__all__ = ["render_with_episode", "write_generated_city"]
+
+
+def write_generated_city(size: float, height: float, seed: int, path: str | Path) -> tuple[Path, Scene]:
+    """Generate a city, validate it, and write it atomically to ``path``."""
+    doc = city_document(size, height, seed)
+    scene = parse_scene(doc, file=path)
+    out = Path(path)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    tmp = out.with_name(f".{out.name}.tmp{os.getpid()}")
+    tmp.write_text(json.dumps(doc, indent=1) + "\n")
+    tmp.replace(out)
+    return out, scene
+
+
+def render_with_episode(
+    scene_ref: str,
+    output: str | Path,
+    *,
+    episode: str | None = None,
+    seed: int = 0,
+    difficulty: str = "hard",
+    full: bool = False,
+    save_episode: str | None = None,
+) -> tuple[Path, dict[str, Any] | None]:
+    """Render ``scene_ref`` to ``output``; with ``episode`` (a record file or a built-in agent) overlay it."""
+    from npc_sdk.sim_reference.episodes import POLICIES, load_episode, overlay, record_episode
+    from npc_sdk.sim_reference.episodes import save_episode as save
+    from npc_sdk.sim_reference.render import render_scene
+    from npc_sdk.sim_reference.world import World
+
+    scene = load_scene(scene_ref)
+    record = None
+    if episode is None:
+        world = World.from_scene(scene)
+    elif episode in POLICIES:
+        from npc_sdk.sim_reference.env import NavEnv
+
+        env = NavEnv(scene, difficulty=difficulty)
+        world = env.world
+        record = record_episode(env, POLICIES[episode](), seed, difficulty)
+        if save_episode:
+            save(record, save_episode)
+    elif Path(episode).exists():
+        world = World.from_scene(scene)
+        record = load_episode(episode)
+    else:
+        raise NpcSdkError(
+            f"--episode {episode!r}: no such file, and not a built-in agent ({', '.join(POLICIES)})"
+        )
+    trajectories = [] if record is None else [overlay(record)]
+    view = None
+    if record is not None and not full:
+        xs = [p[0] for p in record["points"]] + [record["goal"][0]]
+        ys = [p[1] for p in record["points"]] + [record["goal"][1]]
+        pad = 8.0
+        half = max(max(xs) - min(xs), max(ys) - min(ys)) / 2 + pad
+        cx, cy = (max(xs) + min(xs)) / 2, (max(ys) + min(ys)) / 2
+        view = (cx - half, cy - half, cx + half, cy + half)
+    title = None
+    if record is not None:
+        title = (
+            f"{scene.name}: {record['difficulty']} episode, seed {record['seed']}, "
+            f"{'success' if record['success'] else 'failure'} in {record['decisions']} decisions"
+        )
+    out = render_scene(scene, world.heightfield, output, trajectories=trajectories, title=title, view=view)
+    return out, record

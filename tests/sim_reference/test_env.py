@@ -1,0 +1,136 @@
+"""NavEnv: gymnasium's checker, determinism, vector envs, reward on scripted trajectories, errors."""
+
+from __future__ import annotations
+
+import math
+import warnings
+
+import gymnasium as gym
+import numpy as np
+import pytest
+from gymnasium.utils.env_checker import check_env
+
+import npc_sdk.sim_reference  # noqa: F401  (registers npc_sdk/Nav-v0)
+from npc_sdk.errors import InputError
+from npc_sdk.runtime.contract import DEFAULT_ALPHA, GOAL_RADIUS
+from npc_sdk.sim_reference.env import NavEnv
+from npc_sdk.sim_reference.tasks import Task
+
+
+def make(**kw) -> NavEnv:
+    return NavEnv("playground", **kw)
+
+
+def test_check_env_has_no_warnings():
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        check_env(gym.make("npc_sdk/Nav-v0", scene="playground").unwrapped)
+    assert [str(w.message) for w in caught] == []
+
+
+def test_spaces_and_options():
+    env = make()
+    assert env.action_space == gym.spaces.Discrete(6)
+    assert env.observation_space["visual"].shape == (4, 30, 30)
+    assert env.observation_space["linear"].shape == (4 * 19,)
+    var1 = make(animation_status=False, frame_stack=8)
+    obs, _ = var1.reset(seed=0)
+    assert obs["visual"].shape == (8, 30, 30) and obs["linear"].shape == (8 * 17,)
+    _, info = make().reset(seed=0, options={"difficulty": "hard"})
+    assert info["difficulty"] == "hard"
+    assert set(info) == {
+        "success",
+        "distance",
+        "path_length",
+        "shortest_path",
+        "difficulty",
+        "decisions",
+        "animation_state",
+    }
+
+
+def rollout(env, seed, n=120):
+    obs, _ = env.reset(seed=seed)
+    rng = np.random.default_rng(seed)
+    out = [obs]
+    for _ in range(n):
+        obs, r, term, trunc, info = env.step(int(rng.integers(6)))
+        out.append((obs, r, info["distance"]))
+        if term or trunc:
+            obs, _ = env.reset()
+    return out, env.trajectory
+
+
+def _same(a, b):
+    if isinstance(a, dict):
+        return all(np.array_equal(a[k], b[k]) for k in a)
+    if isinstance(a, tuple):
+        return all(_same(x, y) for x, y in zip(a, b, strict=True))
+    return a == b
+
+
+def test_same_seed_same_trajectory_bit_for_bit():
+    a, ta = rollout(make(random_obstacles=3), 11)
+    b, tb = rollout(make(random_obstacles=3), 11)
+    assert ta == tb
+    assert all(_same(x, y) for x, y in zip(a, b, strict=True))
+    _, tc = rollout(make(random_obstacles=3), 12)
+    assert tc != ta
+
+
+def test_async_vector_env():
+    envs = gym.vector.AsyncVectorEnv([lambda: gym.make("npc_sdk/Nav-v0", scene="playground")] * 2)
+    try:
+        obs, infos = envs.reset(seed=[1, 2])
+        assert obs["visual"].shape == (2, 4, 30, 30)
+        obs, rewards, _term, _trunc, _infos = envs.step(np.array([0, 2]))
+        assert rewards.shape == (2,) and obs["linear"].shape == (2, 76)
+    finally:
+        envs.close()
+
+
+def test_reward_on_a_scripted_walk_to_the_goal():
+    env = make()
+    task = Task("easy", (3.0, 5.0, 0.0), 0.0, (7.0, 5.0, 0.0), 4.0)
+    env.reset(seed=0, options={"task": task})
+    rewards, infos = [], []
+    terminated = False
+    while not terminated:
+        _, r, terminated, truncated, info = env.step(0)
+        rewards.append(r)
+        infos.append(info)
+        assert not truncated
+    # Each full decision walks 6 ticks x 1.4 m/s / 60 = 0.14 m closer: reward 0.14 - alpha.
+    assert rewards[0] == pytest.approx(0.14 - DEFAULT_ALPHA, abs=1e-9)
+    assert all(r == pytest.approx(0.14 - DEFAULT_ALPHA, abs=1e-9) for r in rewards[:-1])
+    # The touch ends the decision early, when the body reaches the goal cylinder: 4 - 0.8 = 3.2 m.
+    last = infos[-1]
+    assert last["success"] and last["distance"] <= GOAL_RADIUS + env.params.radius + 1e-9
+    assert sum(rewards) == pytest.approx(4.0 - last["distance"] - len(rewards) * DEFAULT_ALPHA + 100.0)
+    assert len(rewards) == math.ceil(3.2 / 0.14)
+    assert last["path_length"] == pytest.approx(4.0 - last["distance"])
+
+
+def test_moving_away_costs_only_alpha():
+    env = make()
+    env.reset(seed=0, options={"task": Task("easy", (3.0, 5.0, 0.0), 0.0, (7.0, 5.0, 0.0), 4.0)})
+    for _ in range(3):
+        _, r, *_ = env.step(1)  # backwards
+        assert r == pytest.approx(-DEFAULT_ALPHA)
+    _, r, *_ = env.step(0)  # forward again: not beyond the best distance yet
+    assert r == pytest.approx(-DEFAULT_ALPHA)
+
+
+def test_truncation_and_errors():
+    env = make(max_decisions=3)
+    env.reset(seed=0, options={"task": Task("easy", (3.0, 5.0, 0.0), 0.0, (7.0, 5.0, 0.0), 4.0)})
+    with pytest.raises(InputError, match="action 6 is not in Discrete"):
+        env.step(6)
+    results = [env.step(2) for _ in range(3)]
+    assert [r[3] for r in results] == [False, False, True]
+    with pytest.raises(InputError, match="step\\(\\) before reset"):
+        make().step(0)
+    with pytest.raises(InputError, match="unknown reset options: speed"):
+        make().reset(seed=0, options={"speed": 2})
+    with pytest.raises(InputError, match="difficulty 'medium'"):
+        make(difficulty="medium")

@@ -191,9 +191,8 @@ def _scene_validate(args: argparse.Namespace) -> int:
     from npc_sdk.sim_reference.scene import load_scene
 
     s = load_scene(args.file)
-    print(
-        f"OK: {args.file}: scene {s.name!r}, {s.width:g} x {s.depth:g} x {s.height:g} m, {len(s.solids)} solids"
-    )
+    size = f"{s.width:g} x {s.depth:g} x {s.height:g} m"
+    print(f"OK: {args.file}: scene {s.name!r}, {size}, {len(s.solids)} solids")
     return 0
 
 

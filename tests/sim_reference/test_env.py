@@ -81,7 +81,7 @@ def test_same_seed_same_trajectory_bit_for_bit():
 def test_async_vector_env():
     envs = gym.vector.AsyncVectorEnv([lambda: gym.make("npc_sdk/Nav-v0", scene="playground")] * 2)
     try:
-        obs, infos = envs.reset(seed=[1, 2])
+        obs, _ = envs.reset(seed=[1, 2])
         assert obs["visual"].shape == (2, 4, 30, 30)
         obs, rewards, _term, _trunc, _infos = envs.step(np.array([0, 2]))
         assert rewards.shape == (2,) and obs["linear"].shape == (2, 76)

@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import copy
 import json
+import os
+import tempfile
 from pathlib import Path
 
 import pytest
@@ -13,6 +15,9 @@ settings.register_profile(
     "npc", deadline=None, max_examples=150, suppress_health_check=[HealthCheck.too_slow]
 )
 settings.load_profile("npc")
+
+# Built heightfields go to a throw-away cache, never the user's ~/.cache/npc-sdk.
+os.environ.setdefault("NPC_SDK_CACHE", tempfile.mkdtemp(prefix="npc-sdk-test-cache-"))
 
 ROOT = Path(__file__).resolve().parents[1]
 SPEC = ROOT / "spec"

@@ -26,7 +26,7 @@ from numba import njit
 from npc_sdk.runtime.controller import ControllerParams
 from npc_sdk.sim_reference.world import Obstacle, World
 
-__all__ = ["WalkGraph"]
+__all__ = ["SearchResult", "WalkGraph"]
 
 UNREACHABLE = np.float32(np.inf)
 
@@ -216,31 +216,79 @@ class WalkGraph:
 
     def search(
         self, start: int, max_cost: float = np.inf, obstacles: tuple[Obstacle, ...] = ()
-    ) -> tuple[np.ndarray, np.ndarray]:
-        """Dijkstra from ``start``: (cost in metres per node, parent per node), inf/-1 where unreached."""
-        n = self.heights.size
-        dist = np.empty(n, np.float64)
-        parent = np.empty(n, np.int64)
+    ) -> SearchResult:
+        """Dijkstra from ``start`` over the window of cells within ``max_cost`` metres of it."""
+        _, ny, nx = self.shape
+        cell = self.world.heightfield.cell
+        _, sx, sy = self.unravel(start)
+        r = nx + ny if not math.isfinite(max_cost) else int(math.ceil(max_cost / cell)) + 2
+        x0, x1 = max(sx - r, 0), min(sx + r + 1, nx)
+        y0, y1 = max(sy - r, 0), min(sy + r + 1, ny)
+        h = np.ascontiguousarray(self.heights[:, y0:y1, x0:x1])
+        blocked = self.blocked_mask(obstacles)[y0:y1, x0:x1]
+        wy, wx = y1 - y0, x1 - x0
+        local = ((start // (ny * nx)) * wy + (sy - y0)) * wx + (sx - x0)
+        dist = np.empty(h.size, np.float64)
+        parent = np.empty(h.size, np.int64)
         _dijkstra(
-            self.heights,
-            self.blocked_mask(obstacles),
-            int(start),
+            h,
+            np.ascontiguousarray(blocked),
+            int(local),
             float(max_cost),
-            self.world.heightfield.cell,
+            cell,
             self.step_height,
             self.jump_reach,
             self.jump_penalty,
             dist,
             parent,
         )
-        return dist, parent
+        return SearchResult(self, (x0, y0, wx, wy), dist, parent, float(max_cost))
 
-    @staticmethod
-    def path(parent: np.ndarray, goal: int) -> list[int]:
-        """Nodes from the search's start to ``goal`` (empty when unreached)."""
-        if parent[goal] < 0:
+
+@dataclass
+class SearchResult:
+    """Costs and parents of a Dijkstra search over a window of the graph (local node indices)."""
+
+    graph: WalkGraph
+    window: tuple[int, int, int, int]
+    """(x0, y0, width, height) in cells."""
+    dist: np.ndarray
+    parent: np.ndarray
+    max_cost: float = np.inf
+    """Costs up to this are exact; the search stopped expanding beyond it."""
+
+    def _local(self, node: int) -> int | None:
+        level, ix, iy = self.graph.unravel(node)
+        x0, y0, w, h = self.window
+        if not (x0 <= ix < x0 + w and y0 <= iy < y0 + h):
+            return None
+        return (level * h + (iy - y0)) * w + (ix - x0)
+
+    def _global(self, local: np.ndarray) -> np.ndarray:
+        x0, y0, w, h = self.window
+        _, ny, nx = self.graph.shape
+        level, rem = np.divmod(local, w * h)
+        iy, ix = np.divmod(rem, w)
+        return (level * ny + iy + y0) * nx + ix + x0
+
+    def cost(self, node: int) -> float:
+        """Metres from the start to ``node`` (inf when not reached within ``max_cost``)."""
+        i = self._local(node)
+        if i is None or self.dist[i] > self.max_cost:
+            return np.inf
+        return float(self.dist[i])
+
+    def reached(self) -> tuple[np.ndarray, np.ndarray]:
+        """Global ids of the nodes reached within ``max_cost``, and their costs."""
+        local = np.flatnonzero(self.dist <= self.max_cost)
+        return self._global(local), self.dist[local]
+
+    def path(self, node: int) -> list[int]:
+        """Nodes (global ids) from the start to ``node``; empty when not reached."""
+        i = self._local(node)
+        if i is None or not self.dist[i] <= self.max_cost:
             return []
-        out = [goal]
-        while parent[out[-1]] >= 0:
-            out.append(int(parent[out[-1]]))
-        return out[::-1]
+        out = [i]
+        while self.parent[out[-1]] >= 0:
+            out.append(int(self.parent[out[-1]]))
+        return [int(n) for n in self._global(np.array(out[::-1], np.int64))]

@@ -116,11 +116,11 @@ class TaskSampler:
         for _ in range(200):
             start = self._spawn(rng)
             spawn = g.position(start)
-            dist, _ = g.search(start, max_cost=4.0 * limit + 10.0)
-            reached = np.isfinite(dist)
+            result = g.search(start, max_cost=4.0 * limit + 10.0)
+            candidates, costs = result.reached()
             if difficulty == "hard":
-                reached &= self._hard
-            candidates = np.flatnonzero(reached)
+                keep = self._hard[candidates]
+                candidates, costs = candidates[keep], costs[keep]
             if candidates.size == 0:
                 continue
             pos = self._positions(candidates)
@@ -131,13 +131,13 @@ class TaskSampler:
             goal_node = int(rng.choice(ok))
             goal = g.position(goal_node)
             obstacles: tuple[Obstacle, ...] = ()
-            path = float(dist[goal_node])
+            path = result.cost(goal_node)
             if self.obstacles:
                 for _ in range(10):
                     obstacles = self._obstacles(rng, spawn, goal)
-                    d2, _ = g.search(start, max_cost=4.0 * limit + 10.0, obstacles=obstacles)
-                    if np.isfinite(d2[goal_node]):
-                        path = float(d2[goal_node])
+                    cost = g.search(start, max_cost=4.0 * limit + 10.0, obstacles=obstacles).cost(goal_node)
+                    if np.isfinite(cost):
+                        path = cost
                         break
                 else:
                     obstacles = ()

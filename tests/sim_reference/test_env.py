@@ -134,3 +134,32 @@ def test_truncation_and_errors():
         make().reset(seed=0, options={"speed": 2})
     with pytest.raises(InputError, match="difficulty 'medium'"):
         make(difficulty="medium")
+
+
+def test_render_shows_the_agents_view():
+    from npc_sdk.sim_reference.render import PALETTE
+
+    env = make(render_mode="rgb_array")
+    env.reset(seed=0, options={"task": Task("easy", (3.0, 5.0, 0.0), 0.0, (6.0, 5.0, 0.0), 3.0)})
+    img = env.render()
+    assert img.shape == (240, 240, 3) and img.dtype == np.uint8
+    # The goal 3 m ahead, 1 m tall, seen from eyes at 1.6 m: below the horizon, in the centre columns.
+    goal = (img == PALETTE[8]).all(axis=-1)
+    rows, cols = np.nonzero(goal)
+    assert rows.size and rows.min() > 120 and abs(cols.mean() - 120) < 8
+    assert make().render() is None
+
+
+def test_docstring_observation_table_matches_the_contract():
+    import re
+
+    from npc_sdk.runtime.contract import linear_fields
+
+    section = NavEnv.__doc__.split("## Observation Space", 1)[1].split("## Rewards", 1)[0]
+    rows = re.findall(r"^\s*\| (\d+) \| (\w+) ", section, re.M)
+    table = [(int(o), name) for o, name in rows if name in {f.name for f in linear_fields()}]
+    offset, expected = 0, []
+    for f in linear_fields():
+        expected.append((offset, f.name))
+        offset += f.size
+    assert table == expected

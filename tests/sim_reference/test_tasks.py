@@ -28,10 +28,9 @@ def test_surfaces_and_headroom(graph):
 
 
 def _cost(graph, a, b):
-    start = graph.node_at(*a)
-    dist, parent = graph.search(start)
+    result = graph.search(graph.node_at(*a))
     goal = graph.node_at(*b)
-    return dist[goal], graph.path(parent, goal)
+    return result.cost(goal), result.path(goal)
 
 
 def test_walk_and_jump_links(graph):
@@ -54,6 +53,18 @@ def test_diagonal_walks_without_cutting_corners(graph):
     # Past the wall's end at (10..10.3, 12): no diagonal across the wall's corner cell.
     d, _ = _cost(graph, (9.75, 11.75, 0.0), (10.75, 12.25, 0.0))
     assert d > math.hypot(1.0, 0.5)
+
+
+def test_windowed_search_matches_the_full_search(graph):
+    start = graph.node_at(12.25, 7.25, 0.0)
+    full = graph.search(start)
+    near = graph.search(start, max_cost=6.0)
+    nodes, costs = near.reached()
+    assert nodes.size > 50 and costs.max() <= 6.0
+    for n, c in zip(nodes, costs, strict=True):
+        assert full.cost(int(n)) == pytest.approx(c)
+    path = near.path(int(nodes[int(np.argmax(costs))]))
+    assert path[0] == start and len(path) >= 2
 
 
 def test_walls_cut_the_graph(graph):
@@ -83,9 +94,8 @@ def test_sampler_is_seeded_and_obstacles_keep_the_goal_reachable(graph):
     for _ in range(5):
         t = s.sample(rng, "hard")
         assert len(t.obstacles) == 5
-        start = graph.node_at(*t.spawn)
-        dist, _ = graph.search(start, obstacles=t.obstacles)
-        assert dist[graph.node_at(*t.goal)] == pytest.approx(t.shortest_path)
+        result = graph.search(graph.node_at(*t.spawn), obstacles=t.obstacles)
+        assert result.cost(graph.node_at(*t.goal)) == pytest.approx(t.shortest_path)
         for o in t.obstacles:
             assert math.dist(((o.x0 + o.x1) / 2, (o.y0 + o.y1) / 2), t.spawn[:2]) >= 2.0
 

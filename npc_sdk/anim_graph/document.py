@@ -9,14 +9,14 @@ plays.
 from __future__ import annotations
 
 import json
-import math
-from collections.abc import Mapping, Sequence
+from collections.abc import Mapping
 from dataclasses import dataclass
 from importlib import resources
 from pathlib import Path
 from typing import Any
 
 from npc_sdk.errors import AnimGraphError
+from npc_sdk.validation import FieldChecker, describe
 
 __all__ = [
     "FORMAT",
@@ -124,79 +124,7 @@ class AnimGraph:
         return json.dumps(self.document, separators=(",", ":"), sort_keys=False)
 
 
-# ---------------------------------------------------------------------------------------------------
-# Field checks. Each raises AnimGraphError with the JSON path of the bad field.
-# ---------------------------------------------------------------------------------------------------
-
-
-class _Checker:
-    def __init__(self, file: str | None) -> None:
-        self.file = file
-
-    def fail(self, path: str, message: str, expected: str | None = None) -> AnimGraphError:
-        return AnimGraphError(message, file=self.file, path=path, expected=expected)
-
-    def obj(
-        self, value: Any, path: str, required: Sequence[str], optional: Sequence[str]
-    ) -> Mapping[str, Any]:
-        if not isinstance(value, Mapping):
-            raise self.fail(path, f"is {_type_name(value)}", "an object")
-        allowed = set(required) | set(optional)
-        for key in value:
-            if key not in allowed:
-                raise self.fail(f"{path}.{key}", "unknown key", "one of " + ", ".join(sorted(allowed)))
-        for key in required:
-            if key not in value:
-                raise self.fail(f"{path}.{key}", "is missing", "a value")
-        return value
-
-    def string(self, value: Any, path: str) -> str:
-        if not isinstance(value, str) or not value:
-            raise self.fail(path, f"is {_type_name(value)}", "a non-empty string")
-        return value
-
-    def boolean(self, value: Any, path: str) -> bool:
-        if not isinstance(value, bool):
-            raise self.fail(path, f"is {_type_name(value)}", "true or false")
-        return value
-
-    def number(self, value: Any, path: str, lo: float, hi: float = math.inf, *, lo_open=False) -> float:
-        if isinstance(value, bool) or not isinstance(value, (int, float)):
-            raise self.fail(path, f"is {_type_name(value)}", "a number")
-        x = float(value)
-        if not math.isfinite(x):
-            raise self.fail(path, f"is {value}", "a finite number")
-        if x < lo or (lo_open and x == lo) or x > hi:
-            lo_text = f"> {lo:g}" if lo_open else f">= {lo:g}"
-            rng = lo_text if hi == math.inf else f"{lo_text} and <= {hi:g}"
-            raise self.fail(path, f"is {x:g}", f"a number {rng}")
-        return x
-
-    def array(self, value: Any, path: str, *, non_empty: bool = False) -> list[Any]:
-        if not isinstance(value, list):
-            raise self.fail(path, f"is {_type_name(value)}", "an array")
-        if non_empty and not value:
-            raise self.fail(path, "is empty", "at least one entry")
-        return value
-
-
-def _type_name(value: Any) -> str:
-    if value is None:
-        return "null"
-    if isinstance(value, bool):
-        return "a boolean"
-    if isinstance(value, (int, float)):
-        return f"the number {value}"
-    if isinstance(value, str):
-        return "an empty string" if not value else f"the string {value!r}"
-    if isinstance(value, list):
-        return "an array"
-    if isinstance(value, Mapping):
-        return "an object"
-    return type(value).__name__
-
-
-def _parse_state(c: _Checker, raw: Any, path: str) -> State:
+def _parse_state(c: FieldChecker, raw: Any, path: str) -> State:
     d = c.obj(
         raw,
         path,
@@ -221,7 +149,7 @@ def _parse_state(c: _Checker, raw: Any, path: str) -> State:
     )
 
 
-def _parse_condition(c: _Checker, raw: Any, path: str) -> Condition:
+def _parse_condition(c: FieldChecker, raw: Any, path: str) -> Condition:
     d = c.obj(raw, path, required=(), optional=("command", "grounded", "vz_sign", "min_time", "finished"))
     commands = None
     if "command" in d:
@@ -242,7 +170,7 @@ def _parse_condition(c: _Checker, raw: Any, path: str) -> Condition:
     if "vz_sign" in d:
         if d["vz_sign"] not in VZ_SIGNS:
             raise c.fail(
-                f"{path}.vz_sign", f"is {_type_name(d['vz_sign'])}", '"negative", "zero" or "positive"'
+                f"{path}.vz_sign", f"is {describe(d['vz_sign'])}", '"negative", "zero" or "positive"'
             )
         vz_sign = VZ_SIGNS[d["vz_sign"]]
     return Condition(
@@ -254,14 +182,14 @@ def _parse_condition(c: _Checker, raw: Any, path: str) -> Condition:
     )
 
 
-def _state_ref(c: _Checker, value: Any, path: str, index: Mapping[str, int]) -> int:
+def _state_ref(c: FieldChecker, value: Any, path: str, index: Mapping[str, int]) -> int:
     name = c.string(value, path)
     if name not in index:
         raise c.fail(path, f"names unknown state {name!r}", "one of " + ", ".join(index))
     return index[name]
 
 
-def _parse_transition(c: _Checker, raw: Any, path: str, index: Mapping[str, int]) -> Transition:
+def _parse_transition(c: FieldChecker, raw: Any, path: str, index: Mapping[str, int]) -> Transition:
     d = c.obj(raw, path, required=("from", "to"), optional=("conditions", "blend", "description"))
     if "description" in d:
         c.string(d["description"], f"{path}.description")
@@ -293,7 +221,7 @@ def parse_graph(document: Any, *, file: str | Path | None = None) -> AnimGraph:
     Raises:
         AnimGraphError: naming ``file``, the JSON path of the bad field and what was expected.
     """
-    c = _Checker(None if file is None else str(file))
+    c = FieldChecker(AnimGraphError, None if file is None else str(file))
     d = c.obj(
         document,
         "$",
@@ -301,9 +229,9 @@ def parse_graph(document: Any, *, file: str | Path | None = None) -> AnimGraph:
         optional=("description",),
     )
     if d["format"] != FORMAT:
-        raise c.fail("$.format", f"is {_type_name(d['format'])}", f'"{FORMAT}"')
+        raise c.fail("$.format", f"is {describe(d['format'])}", f'"{FORMAT}"')
     if isinstance(d["version"], bool) or d["version"] != VERSION:
-        raise c.fail("$.version", f"is {_type_name(d['version'])}", f"{VERSION}")
+        raise c.fail("$.version", f"is {describe(d['version'])}", f"{VERSION}")
     name = c.string(d["name"], "$.name")
     if "description" in d:
         c.string(d["description"], "$.description")
@@ -353,7 +281,7 @@ def parse_graph(document: Any, *, file: str | Path | None = None) -> AnimGraph:
     return graph
 
 
-def _check_reachability(c: _Checker, graph: AnimGraph) -> None:
+def _check_reachability(c: FieldChecker, graph: AnimGraph) -> None:
     seen = {graph.initial}
     frontier = [graph.initial]
     while frontier:
@@ -372,7 +300,7 @@ def _check_reachability(c: _Checker, graph: AnimGraph) -> None:
             )
 
 
-def _check_exits(c: _Checker, graph: AnimGraph) -> None:
+def _check_exits(c: FieldChecker, graph: AnimGraph) -> None:
     for i, s in enumerate(graph.states):
         if s.interruptible:
             continue

@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import json
 import math
-from collections.abc import Mapping, Sequence
+from collections.abc import Mapping
 from dataclasses import dataclass
 from importlib import resources
 from pathlib import Path
@@ -17,6 +17,7 @@ from typing import Any
 
 from npc_sdk.errors import SceneError
 from npc_sdk.runtime.contract import OBJECT_CODE_BY_NAME
+from npc_sdk.validation import FieldChecker, describe
 
 __all__ = [
     "FORMAT",
@@ -112,67 +113,13 @@ class Scene:
         return json.dumps(self.document, separators=(",", ":"))
 
 
-class _Checker:
-    def __init__(self, file: str | None) -> None:
-        self.file = file
-
-    def fail(self, path: str, message: str, expected: str | None = None) -> SceneError:
-        return SceneError(message, file=self.file, path=path, expected=expected)
-
-    def obj(self, value: Any, path: str, required: Sequence[str], optional: Sequence[str] = ()) -> Mapping:
-        if not isinstance(value, Mapping):
-            raise self.fail(path, f"is {_kind(value)}", "an object")
-        allowed = set(required) | set(optional)
-        for key in value:
-            if key not in allowed:
-                raise self.fail(f"{path}.{key}", "unknown key", "one of " + ", ".join(sorted(allowed)))
-        for key in required:
-            if key not in value:
-                raise self.fail(f"{path}.{key}", "is missing", "a value")
-        return value
-
-    def number(self, value: Any, path: str, lo: float = -math.inf, hi: float = math.inf) -> float:
-        if isinstance(value, bool) or not isinstance(value, (int, float)):
-            raise self.fail(path, f"is {_kind(value)}", "a number")
-        x = float(value)
-        if not math.isfinite(x):
-            raise self.fail(path, f"is {value}", "a finite number")
-        if not lo <= x <= hi:
-            raise self.fail(path, f"is {x:g}", f"a number in [{lo:g}, {hi:g}]")
-        return x
-
-    def integer(self, value: Any, path: str, lo: int, hi: int) -> int:
-        if isinstance(value, bool) or not isinstance(value, int) or not lo <= value <= hi:
-            raise self.fail(path, f"is {_kind(value)}", f"an integer in [{lo}, {hi}]")
-        return value
-
-    def string(self, value: Any, path: str) -> str:
-        if not isinstance(value, str) or not value:
-            raise self.fail(path, f"is {_kind(value)}", "a non-empty string")
-        return value
-
-
-def _kind(value: Any) -> str:
-    if value is None:
-        return "null"
-    if isinstance(value, bool):
-        return "a boolean"
-    if isinstance(value, (int, float)):
-        return f"the number {value}"
-    if isinstance(value, str):
-        return f"the string {value!r}"
-    if isinstance(value, list):
-        return "an array"
-    return "an object" if isinstance(value, Mapping) else type(value).__name__
-
-
 class _SceneParser:
-    def __init__(self, c: _Checker, width: float, depth: float, height: float) -> None:
+    def __init__(self, c: FieldChecker, width: float, depth: float, height: float) -> None:
         self.c, self.width, self.depth, self.height = c, width, depth, height
 
     def point(self, value: Any, path: str) -> tuple[float, float]:
         if not isinstance(value, list) or len(value) != 2:
-            raise self.c.fail(path, f"is {_kind(value)}", "a point [x, y]")
+            raise self.c.fail(path, f"is {describe(value)}", "a point [x, y]")
         x = self.c.number(value[0], f"{path}[0]", 0.0, self.width)
         y = self.c.number(value[1], f"{path}[1]", 0.0, self.depth)
         return x, y
@@ -195,7 +142,7 @@ class _SceneParser:
         if not isinstance(value, list) or len(value) < 3:
             raise self.c.fail(
                 path,
-                "has fewer than 3 points" if isinstance(value, list) else f"is {_kind(value)}",
+                "has fewer than 3 points" if isinstance(value, list) else f"is {describe(value)}",
                 "a polygon of at least 3 [x, y] points",
             )
         pts = tuple(self.point(p, f"{path}[{i}]") for i, p in enumerate(value))
@@ -219,14 +166,13 @@ class _SceneParser:
     def code(self, d: Mapping, path: str, default: str) -> int:
         name = d.get("code", default)
         if name not in OBJECT_CODE_BY_NAME or name in ("none", "ground", "goal"):
-            raise self.c.fail(
-                f"{path}.code", f"is {_kind(name)}", "one of wall, building, ramp, stairs, platform, obstacle"
-            )
+            kinds = "one of wall, building, ramp, stairs, platform, obstacle"
+            raise self.c.fail(f"{path}.code", f"is {describe(name)}", kinds)
         return OBJECT_CODE_BY_NAME[name]
 
     def up(self, d: Mapping, path: str) -> str:
         if d["up"] not in DIRECTIONS:
-            raise self.c.fail(f"{path}.up", f"is {_kind(d['up'])}", '"+x", "-x", "+y" or "-y"')
+            raise self.c.fail(f"{path}.up", f"is {describe(d['up'])}", '"+x", "-x", "+y" or "-y"')
         return d["up"]
 
     def top_above(self, bottom: float, top: float, path: str) -> None:
@@ -238,7 +184,7 @@ class _SceneParser:
         if not isinstance(raw, Mapping) or "type" not in raw:
             raise c.fail(
                 path,
-                f"is {_kind(raw)} without a type" if isinstance(raw, Mapping) else f"is {_kind(raw)}",
+                f"is {describe(raw)} without a type" if isinstance(raw, Mapping) else f"is {describe(raw)}",
                 "an object with a type: slab, ramp, stairs, wall, box, building",
             )
         t = raw["type"]
@@ -287,12 +233,12 @@ class _SceneParser:
             out = [Solid("prism", self.code(d, path, "building"), 0.0, h, path, r.polygon, rect=r)]
             access = d.get("access", [])
             if not isinstance(access, list):
-                raise c.fail(f"{path}.access", f"is {_kind(access)}", "an array of ramps and stairs")
+                raise c.fail(f"{path}.access", f"is {describe(access)}", "an array of ramps and stairs")
             for i, a in enumerate(access):
                 ap = f"{path}.access[{i}]"
                 out.append(self.access(a, ap, r, h))
             return out
-        raise c.fail(f"{path}.type", f"is {_kind(t)}", "slab, ramp, stairs, wall, box or building")
+        raise c.fail(f"{path}.type", f"is {describe(t)}", "slab, ramp, stairs, wall, box or building")
 
     def incline(self, d: Mapping, path: str, kind: str) -> Solid:
         r = self.rect(d, path)
@@ -318,10 +264,10 @@ class _SceneParser:
         c = self.c
         d = c.obj(raw, path, ("type", "side", "offset", "width", "length"), ("steps", "code"))
         if d["type"] not in ("ramp", "stairs"):
-            raise c.fail(f"{path}.type", f"is {_kind(d['type'])}", '"ramp" or "stairs"')
+            raise c.fail(f"{path}.type", f"is {describe(d['type'])}", '"ramp" or "stairs"')
         side = d["side"]
         if side not in DIRECTIONS:
-            raise c.fail(f"{path}.side", f"is {_kind(side)}", '"+x", "-x", "+y" or "-y"')
+            raise c.fail(f"{path}.side", f"is {describe(side)}", '"+x", "-x", "+y" or "-y"')
         off = c.number(d["offset"], f"{path}.offset", 0.0)
         w = c.number(d["width"], f"{path}.width", 0.0)
         length = c.number(d["length"], f"{path}.length", 0.0)
@@ -366,19 +312,19 @@ def _segments_cross(a, b, c, d) -> bool:
 
 def parse_scene(document: Any, *, file: str | Path | None = None) -> Scene:
     """Validate a parsed scene document. Raises :class:`SceneError` naming the file and JSON path."""
-    c = _Checker(None if file is None else str(file))
+    c = FieldChecker(SceneError, None if file is None else str(file))
     d = c.obj(
         document, "$", ("format", "version", "metadata", "ground", "objects"), ("spawns", "description")
     )
     if d["format"] != FORMAT:
-        raise c.fail("$.format", f"is {_kind(d['format'])}", f'"{FORMAT}"')
+        raise c.fail("$.format", f"is {describe(d['format'])}", f'"{FORMAT}"')
     if isinstance(d["version"], bool) or d["version"] != VERSION:
-        raise c.fail("$.version", f"is {_kind(d['version'])}", str(VERSION))
+        raise c.fail("$.version", f"is {describe(d['version'])}", str(VERSION))
     m = c.obj(d["metadata"], "$.metadata", ("name", "size", "height"), ("seed", "description"))
     name = c.string(m["name"], "$.metadata.name")
     size = m["size"]
     if not isinstance(size, list) or len(size) != 2:
-        raise c.fail("$.metadata.size", f"is {_kind(size)}", "[width, depth] in metres")
+        raise c.fail("$.metadata.size", f"is {describe(size)}", "[width, depth] in metres")
     width = c.number(size[0], "$.metadata.size[0]", 1.0, 10000.0)
     depth = c.number(size[1], "$.metadata.size[1]", 1.0, 10000.0)
     height = c.number(m["height"], "$.metadata.height", 1.0, 1000.0)
@@ -389,13 +335,13 @@ def parse_scene(document: Any, *, file: str | Path | None = None) -> Scene:
     p = _SceneParser(c, width, depth, height)
     objects = d["objects"]
     if not isinstance(objects, list):
-        raise c.fail("$.objects", f"is {_kind(objects)}", "an array of primitives")
+        raise c.fail("$.objects", f"is {describe(objects)}", "an array of primitives")
     solids: list[Solid] = []
     for i, raw in enumerate(objects):
         solids.extend(p.solid(raw, f"$.objects[{i}]"))
     spawns_raw = d.get("spawns", [{"min": [0, 0], "max": [width, depth]}])
     if not isinstance(spawns_raw, list) or not spawns_raw:
-        raise c.fail("$.spawns", f"is {_kind(spawns_raw)}", "a non-empty array of {min, max} regions")
+        raise c.fail("$.spawns", f"is {describe(spawns_raw)}", "a non-empty array of {min, max} regions")
     spawns = tuple(
         p.rect(c.obj(s, f"$.spawns[{i}]", ("min", "max")), f"$.spawns[{i}]") for i, s in enumerate(spawns_raw)
     )

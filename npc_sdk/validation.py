@@ -1,0 +1,102 @@
+"""Strict field checks for JSON-like documents, shared by every loader (anim graphs, scenes, configs).
+
+Each check returns the value or raises the loader's :class:`~npc_sdk.errors.DocumentError` subclass
+with the file, the JSON path of the field and what was expected.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping, Sequence
+from typing import Any
+
+from npc_sdk.errors import DocumentError
+
+__all__ = ["FieldChecker", "describe"]
+
+
+def describe(value: Any) -> str:
+    """How a value reads in an error message: ``the number -0.5``, ``the string 'up'``, ``an array``."""
+    if value is None:
+        return "null"
+    if isinstance(value, bool):
+        return "a boolean"
+    if isinstance(value, (int, float)):
+        return f"the number {value}"
+    if isinstance(value, str):
+        return "an empty string" if not value else f"the string {value!r}"
+    if isinstance(value, list):
+        return "an array"
+    if isinstance(value, Mapping):
+        return "an object"
+    return type(value).__name__
+
+
+class FieldChecker:
+    """Field checks that raise ``error`` (a DocumentError subclass) naming ``file``."""
+
+    def __init__(self, error: type[DocumentError], file: str | None) -> None:
+        self.error = error
+        self.file = file
+
+    def fail(self, path: str, message: str, expected: str | None = None) -> DocumentError:
+        return self.error(message, file=self.file, path=path, expected=expected)
+
+    def obj(
+        self, value: Any, path: str, required: Sequence[str], optional: Sequence[str] = ()
+    ) -> Mapping[str, Any]:
+        """An object with exactly the allowed keys: every unknown key and missing required key is an error."""
+        if not isinstance(value, Mapping):
+            raise self.fail(path, f"is {describe(value)}", "an object")
+        allowed = set(required) | set(optional)
+        for key in value:
+            if key not in allowed:
+                raise self.fail(f"{path}.{key}", "unknown key", "one of " + ", ".join(sorted(allowed)))
+        for key in required:
+            if key not in value:
+                raise self.fail(f"{path}.{key}", "is missing", "a value")
+        return value
+
+    def string(self, value: Any, path: str) -> str:
+        if not isinstance(value, str) or not value:
+            raise self.fail(path, f"is {describe(value)}", "a non-empty string")
+        return value
+
+    def boolean(self, value: Any, path: str) -> bool:
+        if not isinstance(value, bool):
+            raise self.fail(path, f"is {describe(value)}", "true or false")
+        return value
+
+    def number(
+        self, value: Any, path: str, lo: float = -math.inf, hi: float = math.inf, *, lo_open: bool = False
+    ) -> float:
+        """A finite number in [lo, hi] (or (lo, hi] with ``lo_open``); booleans are not numbers."""
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            raise self.fail(path, f"is {describe(value)}", "a number")
+        x = float(value)
+        if not math.isfinite(x):
+            raise self.fail(path, f"is {value}", "a finite number")
+        if x < lo or (lo_open and x == lo) or x > hi:
+            lo_text = f"> {lo:g}" if lo_open else f">= {lo:g}"
+            if hi == math.inf:
+                rng = f"a number {lo_text}"
+            elif lo == -math.inf:
+                rng = f"a number <= {hi:g}"
+            elif lo_open:
+                rng = f"a number {lo_text} and <= {hi:g}"
+            else:
+                rng = f"a number in [{lo:g}, {hi:g}]"
+            raise self.fail(path, f"is {x:g}", rng)
+        return x
+
+    def integer(self, value: Any, path: str, lo: int, hi: int) -> int:
+        if isinstance(value, bool) or not isinstance(value, int) or not lo <= value <= hi:
+            raise self.fail(path, f"is {describe(value)}", f"an integer in [{lo}, {hi}]")
+        return value
+
+    def array(self, value: Any, path: str, *, non_empty: bool = False) -> list[Any]:
+        if not isinstance(value, list):
+            raise self.fail(path, f"is {describe(value)}", "an array")
+        if non_empty and not value:
+            raise self.fail(path, "is empty", "at least one entry")
+        return value

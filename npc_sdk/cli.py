@@ -20,6 +20,7 @@ commands:
   scene generate ...        build a procedural city scene (Fig. 8)
   scene validate FILE       check a scene document
   scene render SCENE ...    top-down picture of a scene, with an episode overlay (Fig. 11)
+  train --preset base ...   train a policy with A3C and the curriculum (Table I presets)
 
 Run `npc-sdk COMMAND --help` for the options of each. Contracts: spec/ in the source tree.
 """
@@ -149,6 +150,36 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--full", action="store_true", help="show the whole scene even with an episode")
     r.add_argument("-o", "--output", required=True, help="PNG file to write")
     r.set_defaults(func=_scene_render)
+
+    t = sub.add_parser(
+        "train",
+        help="train a navigation policy with A3C and curriculum learning",
+        description="Train a policy (paper section III-F): easy goals within 4.5 m until 50 % moving-average "
+        "success, then hard goals until 90 % or the episode budget. Presets follow Table I: base (FF, with "
+        "animation status), var1 (FF, without), var2 (LSTM, 1 layer), var3 (LSTM, 2 layers). The run "
+        "directory gets config.json, metrics.csv, checkpoints/latest.pt and summary.json. Ctrl-C stops "
+        "cleanly and saves; --resume continues from the latest checkpoint.",
+    )
+    t.add_argument(
+        "--preset",
+        default="base",
+        choices=("base", "var1", "var2", "var3"),
+        help="Table I preset (default: base)",
+    )
+    t.add_argument(
+        "--config", help="YAML, TOML or JSON file overriding preset fields (strict: unknown keys fail)"
+    )
+    t.add_argument("--scene", help="scene file or bundled name (default: the preset's, the city)")
+    t.add_argument("--workers", type=int, help="worker processes (default: one per core)")
+    t.add_argument("--episodes", type=int, help="episode budget (default 6000)")
+    t.add_argument("--seed", type=int, help="run seed (default 0)")
+    t.add_argument("--out", default="runs/base", help="run directory (default: runs/base)")
+    t.add_argument(
+        "--resume", action="store_true", help="continue the run in --out from its latest checkpoint"
+    )
+    t.add_argument("--max-minutes", type=float, help="stop and checkpoint after this many minutes")
+    t.add_argument("--no-progress", action="store_true", help="no progress bar")
+    t.set_defaults(func=_train)
     return parser
 
 
@@ -216,6 +247,32 @@ def _scene_render(args: argparse.Namespace) -> int:
         )
     print(f"wrote {out}")
     return 0
+
+
+def _train(args: argparse.Namespace) -> int:
+    from npc_sdk.train.config import load_config
+    from npc_sdk.train.trainer import train
+
+    overrides: dict = {}
+    if args.scene:
+        overrides.setdefault("env", {})["scene"] = args.scene
+    if args.workers is not None:
+        overrides.setdefault("a3c", {})["workers"] = args.workers
+    if args.episodes is not None:
+        overrides.setdefault("curriculum", {})["max_episodes"] = args.episodes
+    if args.seed is not None:
+        overrides["seed"] = args.seed
+    config = None
+    if not args.resume or args.config or overrides or args.preset != "base":
+        config = load_config(args.config, args.preset, overrides)
+    max_seconds = None if args.max_minutes is None else args.max_minutes * 60
+    r = train(config, args.out, resume=args.resume, progress=not args.no_progress, max_seconds=max_seconds)
+    state = "interrupted, resume with --resume" if r.interrupted else f"stage {r.stage}"
+    print(
+        f"{r.run_dir}: {r.episodes} episodes in {r.seconds / 60:.1f} min, {state}, "
+        f"moving-average success {r.success_rate:.2f}"
+    )
+    return 130 if r.interrupted and r.stage != "done" else 0
 
 
 def main(argv: Sequence[str] | None = None) -> int:

@@ -1,0 +1,261 @@
+"""A3C (Mnih et al. 2016): asynchronous workers, n-step returns, Hogwild updates of a shared model.
+
+Each worker owns an environment and a local copy of the network. It syncs from the shared model,
+plays ``n_steps`` decisions, computes n-step (or GAE) returns, and applies its gradient to the shared
+parameters through an optimizer whose statistics live in shared memory. Episode outcomes go to the
+main process, which runs the curriculum (``npc_sdk.train.trainer``).
+"""
+
+from __future__ import annotations
+
+import math
+import signal
+import traceback
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+import torch
+import torch.nn.functional as F
+from torch import nn
+
+from npc_sdk.errors import NpcSdkError
+from npc_sdk.train.models import NavNet
+
+__all__ = ["SharedAdam", "SharedRMSprop", "Worker", "WorkerArgs", "a3c_loss", "make_optimizer", "worker_main"]
+
+
+class SharedAdam(torch.optim.Adam):
+    """Adam whose moment estimates and step counts are in shared memory, for Hogwild workers."""
+
+    def __init__(self, params, lr: float) -> None:
+        super().__init__(params, lr=lr)
+        for group in self.param_groups:
+            for p in group["params"]:
+                state = self.state[p]
+                state["step"] = torch.zeros(())
+                state["exp_avg"] = torch.zeros_like(p.data)
+                state["exp_avg_sq"] = torch.zeros_like(p.data)
+                for v in state.values():
+                    v.share_memory_()
+
+
+class SharedRMSprop(torch.optim.RMSprop):
+    """RMSprop with shared statistics (the optimizer of the original A3C paper)."""
+
+    def __init__(self, params, lr: float) -> None:
+        super().__init__(params, lr=lr, alpha=0.99, eps=0.1)
+        for group in self.param_groups:
+            for p in group["params"]:
+                state = self.state[p]
+                state["step"] = torch.zeros(())
+                state["square_avg"] = torch.zeros_like(p.data)
+                for v in state.values():
+                    v.share_memory_()
+
+
+def make_optimizer(name: str, model: nn.Module, lr: float) -> torch.optim.Optimizer:
+    return (SharedAdam if name == "adam" else SharedRMSprop)(model.parameters(), lr)
+
+
+def load_shared_optimizer_state(optimizer: torch.optim.Optimizer, state: dict[str, Any]) -> None:
+    """Copy a saved optimizer state into the shared tensors in place (load_state_dict would unshare them)."""
+    saved = state["state"]
+    params = [p for g in optimizer.param_groups for p in g["params"]]
+    for i, p in enumerate(params):
+        for key, value in saved[i].items():
+            optimizer.state[p][key].copy_(value)
+    for group, g in zip(optimizer.param_groups, state["param_groups"], strict=True):
+        group["lr"] = g["lr"]
+
+
+def a3c_loss(
+    logits: torch.Tensor,
+    values: torch.Tensor,
+    actions: torch.Tensor,
+    rewards: torch.Tensor,
+    dones: torch.Tensor,
+    bootstrap: torch.Tensor,
+    gamma: float,
+    gae_lambda: float,
+    entropy_coef: float,
+    value_coef: float,
+) -> tuple[torch.Tensor, dict[str, float]]:
+    """The A3C loss of one rollout of L steps.
+
+    ``bootstrap[t]`` is V(s_{t+1}) where the episode continued past step t (the next rollout state, or
+    the last state of a truncated episode) and 0 where it terminated; ``dones[t]`` marks steps after
+    which the next value is not ``values[t + 1]``.
+    """
+    L = rewards.shape[0]
+    v = values.detach()
+    next_v = torch.empty_like(v)
+    next_v[:-1] = v[1:]
+    next_v[-1] = bootstrap[-1]
+    next_v = torch.where(dones, bootstrap, next_v)
+    deltas = rewards + gamma * next_v - v
+    adv = torch.empty_like(v)
+    running = torch.zeros(())
+    for t in reversed(range(L)):
+        if dones[t]:
+            running = torch.zeros(())
+        running = deltas[t] + gamma * gae_lambda * running
+        adv[t] = running
+    returns = adv + v
+    logp = F.log_softmax(logits, dim=-1)
+    entropy = -(logp.exp() * logp).sum(-1)
+    policy_loss = -(logp.gather(1, actions[:, None]).squeeze(1) * adv).mean()
+    value_loss = 0.5 * (returns - values).pow(2).mean()
+    loss = policy_loss + value_coef * value_loss - entropy_coef * entropy.mean()
+    stats = {"policy_loss": policy_loss, "value_loss": value_loss, "entropy": entropy.mean(), "loss": loss}
+    return loss, {k: float(v.detach()) for k, v in stats.items()}
+
+
+@dataclass
+class WorkerArgs:
+    rank: int
+    seed: int
+    config: dict[str, Any]
+    spec: dict[str, Any]
+
+
+def worker_main(
+    args: WorkerArgs, shared: NavNet, optimizer: torch.optim.Optimizer, stage, stop, queue, decisions
+) -> None:
+    """Body of one worker process. Any exception is reported to the main process, then the worker exits."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)  # the main process handles Ctrl-C and stops us
+    try:
+        _run_worker(args, shared, optimizer, stage, stop, queue, decisions)
+    except NpcSdkError as e:  # an expected failure (bad scene, bad input): its message says it all
+        queue.put(("error", args.rank, str(e)))
+        raise SystemExit(1) from None
+    except Exception:
+        queue.put(("error", args.rank, traceback.format_exc()))
+        raise SystemExit(1) from None
+
+
+def _obs_tensors(obs: dict[str, np.ndarray]) -> tuple[torch.Tensor, torch.Tensor]:
+    return torch.from_numpy(obs["visual"]).unsqueeze(0), torch.from_numpy(obs["linear"]).unsqueeze(0)
+
+
+class Worker:
+    """One A3C learner: an env, a local network, and the rollout-then-update step.
+
+    ``difficulty`` is a callable giving the curriculum's current stage. The worker process runs
+    :meth:`step` until told to stop; tests drive it directly.
+    """
+
+    def __init__(
+        self, env, shared: NavNet, optimizer: torch.optim.Optimizer, config, seed: int, difficulty
+    ) -> None:
+        self.env = env
+        self.shared = shared
+        self.optimizer = optimizer
+        self.a = config.a3c
+        self.difficulty = difficulty
+        self.local = NavNet(shared.spec)
+        self.gen = torch.Generator().manual_seed(seed)
+        self.obs, _ = env.reset(seed=seed, options={"difficulty": difficulty()})
+        self.state = self.local.initial_state(1)
+        self.ep_return, self.ep_len = 0.0, 0
+
+    def step(self) -> tuple[list[dict[str, Any]], dict[str, float] | None, int]:
+        """Sync, play up to n_steps decisions, update the shared model.
+
+        Returns the episodes finished (their reports), the loss statistics, and the decisions played.
+        Stops the rollout early, without an update if nothing was played, once the stage is "done".
+        """
+        a, env, local = self.a, self.env, self.local
+        local.load_state_dict(self.shared.state_dict())
+        state = self.state
+        state0 = None if state is None else (state[0].detach(), state[1].detach())
+        vis, lin, actions, rewards, dones, boots, episodes = [], [], [], [], [], [], []
+        obs = self.obs
+        for _ in range(a.n_steps):
+            v, li = _obs_tensors(obs)
+            with torch.no_grad():
+                logits, _, state = local(v, li, state)
+            action = int(torch.multinomial(F.softmax(logits, -1)[0], 1, generator=self.gen))
+            obs, reward, terminated, truncated, info = env.step(action)
+            vis.append(v[0])
+            lin.append(li[0])
+            actions.append(action)
+            rewards.append(reward * a.reward_scale)
+            self.ep_return += reward
+            self.ep_len += 1
+            boot = 0.0
+            if truncated and not terminated:
+                with torch.no_grad():
+                    boot = float(local(*_obs_tensors(obs), state)[1])
+            dones.append(terminated or truncated)
+            boots.append(boot)
+            if terminated or truncated:
+                episodes.append(
+                    {
+                        "difficulty": info["difficulty"],
+                        "success": bool(info["success"]),
+                        "return": self.ep_return,
+                        "length": self.ep_len,
+                        "final_distance": info["distance"],
+                        "path_length": info["path_length"],
+                        "shortest_path": info["shortest_path"],
+                    }
+                )
+                self.ep_return, self.ep_len = 0.0, 0
+                stage = self.difficulty()
+                if stage == "done":
+                    break
+                obs, _ = env.reset(options={"difficulty": stage})
+                state = local.initial_state(1)
+        self.obs, self.state = obs, state
+        if not actions:
+            return episodes, None, 0
+        if not dones[-1]:
+            with torch.no_grad():
+                boots[-1] = float(local(*_obs_tensors(obs), state)[1])
+        logits, values = local.forward_sequence(
+            torch.stack(vis), torch.stack(lin), state0, torch.tensor(dones)
+        )
+        loss, stats = a3c_loss(
+            logits,
+            values,
+            torch.tensor(actions),
+            torch.tensor(rewards, dtype=torch.float32),
+            torch.tensor(dones),
+            torch.tensor(boots, dtype=torch.float32),
+            a.gamma,
+            a.gae_lambda,
+            a.entropy_coef,
+            a.value_coef,
+        )
+        if not math.isfinite(stats["loss"]):
+            raise FloatingPointError(f"loss is {stats['loss']} ({stats})")
+        self.optimizer.zero_grad()
+        local.zero_grad()
+        loss.backward()
+        nn.utils.clip_grad_norm_(local.parameters(), a.max_grad_norm)
+        for lp, sp in zip(local.parameters(), self.shared.parameters(), strict=True):
+            sp._grad = lp.grad  # Hogwild: this worker's gradient, applied to the shared parameters
+        self.optimizer.step()
+        return episodes, stats, len(actions)
+
+
+def _run_worker(args: WorkerArgs, shared: NavNet, optimizer, stage, stop, queue, decisions) -> None:
+    from npc_sdk.train.config import config_from_dict
+    from npc_sdk.train.curriculum import STAGES
+    from npc_sdk.train.envs import make_env
+
+    config = config_from_dict(args.config)
+    torch.set_num_threads(config.a3c.torch_threads)
+    torch.manual_seed(args.seed)
+    worker = Worker(make_env(config), shared, optimizer, config, args.seed, lambda: STAGES[stage.value])
+    while not stop.is_set():
+        episodes, stats, played = worker.step()
+        for e in episodes:
+            queue.put(("episode", args.rank, e))
+        if stats is not None:
+            with decisions.get_lock():
+                decisions.value += played
+            queue.put(("update", args.rank, stats))
+        if STAGES[stage.value] == "done":
+            break

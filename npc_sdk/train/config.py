@@ -1,0 +1,268 @@
+"""Training configuration: typed dataclasses, the Table I presets, strict YAML/TOML loading.
+
+A config file holds any subset of the sections below; it overrides the chosen preset field by field.
+Every unknown key or mistyped value is a :class:`~npc_sdk.errors.ConfigError` naming the file and the
+JSON path of the field. The resolved config is saved in every run directory.
+"""
+
+from __future__ import annotations
+
+import copy
+import dataclasses
+import json
+import os
+import tomllib
+from dataclasses import asdict, dataclass, field, fields
+from pathlib import Path
+from typing import Any
+
+from npc_sdk.errors import ConfigError
+from npc_sdk.runtime.contract import DEFAULT_ALPHA, DEFAULT_MAX_RANGE, FRAME_STACK_FF, FRAME_STACK_LSTM
+from npc_sdk.validation import FieldChecker, describe
+
+__all__ = [
+    "PRESETS",
+    "A3CConfig",
+    "CurriculumConfig",
+    "EnvConfig",
+    "ModelConfig",
+    "TrainConfig",
+    "config_from_dict",
+    "load_config",
+]
+
+
+@dataclass
+class EnvConfig:
+    """The environment every worker trains in."""
+
+    scene: str = "city"
+    """Scene file, or a bundled scene name (city, playground)."""
+    frame_stack: int = FRAME_STACK_FF
+    """T, frames stacked in the observation (4 for FF, 8 for LSTM presets)."""
+    animation_status: bool = True
+    """Include S_t = (g_t, h_t) in the observation (False for VAR1)."""
+    ticks_per_decision: int = 6
+    """Physics ticks of 1/60 s a command is repeated for (one decision every 0.1 s)."""
+    max_decisions: int = 500
+    """Decisions before an episode is truncated."""
+    alpha: float = DEFAULT_ALPHA
+    """Per-decision penalty of Eq. 2."""
+    max_range: float = DEFAULT_MAX_RANGE
+    """Range (m) of the visual sensor's rays."""
+    hard_max_distance: float = 30.0
+    """Hard goals lie within this straight-line distance (m) of the spawn."""
+    random_obstacles: int = 0
+    """Obstacle boxes placed at random per training episode (the test phase uses its own)."""
+
+
+@dataclass
+class ModelConfig:
+    """The network (``npc_sdk.train.models``)."""
+
+    core: str = "ff"
+    """``ff`` (Fig. 3) or ``lstm`` (Fig. 4)."""
+    hidden: int = 256
+    """Width of the FF core's two dense layers."""
+    lstm_layers: int = 1
+    """Stacked LSTM layers (1 for VAR2, 2 for VAR3)."""
+    lstm_size: int = 128
+    """Units per LSTM layer."""
+
+
+@dataclass
+class A3CConfig:
+    """A3C (Mnih et al. 2016) with asynchronous Hogwild updates."""
+
+    workers: int = 0
+    """Worker processes; 0 means one per core."""
+    n_steps: int = 20
+    """Rollout length for the n-step returns."""
+    gamma: float = 0.99
+    """Discount factor."""
+    gae_lambda: float = 1.0
+    """GAE lambda; 1.0 gives plain n-step returns."""
+    entropy_coef: float = 0.01
+    """Weight of the entropy bonus."""
+    value_coef: float = 0.5
+    """Weight of the value loss."""
+    lr: float = 1e-4
+    """Learning rate of the shared optimizer."""
+    optimizer: str = "adam"
+    """``adam`` or ``rmsprop``, with statistics shared by all workers."""
+    reward_scale: float = 0.1
+    """The learner multiplies rewards by this (the env's reward stays Eq. 2): the +100 of a goal touch
+    becomes 10, so value targets stay small next to the policy gradient that shares the network."""
+    max_grad_norm: float = 40.0
+    """Gradient clipping (global L2 norm) per worker update."""
+    torch_threads: int = 1
+    """Torch threads per worker (1 avoids oversubscribing the cores)."""
+
+
+@dataclass
+class CurriculumConfig:
+    """The two-step curriculum of section III-F."""
+
+    easy_radius: float = 4.5
+    """Easy goals lie within this distance (m)."""
+    easy_threshold: float = 0.5
+    """Move to hard tasks when the moving-average success reaches this."""
+    hard_threshold: float = 0.9
+    """Stop when the moving-average success on hard tasks reaches this."""
+    window: int = 100
+    """Episodes in the moving average."""
+    max_episodes: int = 6000
+    """Episode budget of the whole run."""
+
+
+@dataclass
+class TrainConfig:
+    """A whole training run."""
+
+    preset: str = "base"
+    seed: int = 0
+    env: EnvConfig = field(default_factory=EnvConfig)
+    model: ModelConfig = field(default_factory=ModelConfig)
+    a3c: A3CConfig = field(default_factory=A3CConfig)
+    curriculum: CurriculumConfig = field(default_factory=CurriculumConfig)
+    checkpoint_every: int = 100
+    """Write a checkpoint every this many episodes (and at the end)."""
+
+    def to_dict(self) -> dict[str, Any]:
+        return asdict(self)
+
+    def resolved_workers(self) -> int:
+        return self.a3c.workers or (
+            len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count() or 1
+        )
+
+    def save(self, path: str | Path) -> Path:
+        out = Path(path)
+        tmp = out.with_name(f".{out.name}.tmp{os.getpid()}")
+        tmp.write_text(json.dumps(self.to_dict(), indent=2) + "\n")
+        tmp.replace(out)
+        return out
+
+
+def _preset(name: str, **changes: dict[str, Any]) -> TrainConfig:
+    c = TrainConfig(preset=name)
+    for section, values in changes.items():
+        setattr(c, section, dataclasses.replace(getattr(c, section), **values))
+    return c
+
+
+PRESETS: dict[str, TrainConfig] = {
+    # Table I: Base = FF with the animation status; VAR1 = FF without it; VAR2 = LSTM, one layer;
+    # VAR3 = LSTM, two layers of 128, visual sequence of 8 (section III-B). LSTM presets stack 8 frames.
+    "base": _preset("base"),
+    "var1": _preset("var1", env={"animation_status": False}),
+    "var2": _preset("var2", env={"frame_stack": FRAME_STACK_LSTM}, model={"core": "lstm", "lstm_layers": 1}),
+    "var3": _preset("var3", env={"frame_stack": FRAME_STACK_LSTM}, model={"core": "lstm", "lstm_layers": 2}),
+}
+
+_CHOICES = {("model", "core"): ("ff", "lstm"), ("a3c", "optimizer"): ("adam", "rmsprop")}
+_POSITIVE = {
+    "reward_scale",
+    "frame_stack",
+    "ticks_per_decision",
+    "max_decisions",
+    "max_range",
+    "hard_max_distance",
+    "hidden",
+    "lstm_layers",
+    "lstm_size",
+    "n_steps",
+    "lr",
+    "max_grad_norm",
+    "torch_threads",
+    "easy_radius",
+    "window",
+    "max_episodes",
+    "checkpoint_every",
+}
+_FRACTIONS = {"gamma", "gae_lambda", "easy_threshold", "hard_threshold"}
+
+
+def _apply(obj: Any, data: Any, path: str, c: FieldChecker) -> None:
+    names = [f.name for f in fields(obj)]
+    d = c.obj(data, path, required=(), optional=tuple(names))
+    for key, value in d.items():
+        p = f"{path}.{key}"
+        current = getattr(obj, key)
+        if dataclasses.is_dataclass(current):
+            _apply(current, value, p, c)
+            continue
+        if isinstance(current, bool):
+            setattr(obj, key, c.boolean(value, p))
+        elif isinstance(current, int):
+            lo = 1 if key in _POSITIVE else 0
+            setattr(obj, key, c.integer(value, p, lo, 2**31 - 1))
+        elif isinstance(current, float):
+            if key in _FRACTIONS:
+                setattr(obj, key, c.number(value, p, 0.0, 1.0))
+            else:
+                setattr(obj, key, c.number(value, p, 0.0, lo_open=key in _POSITIVE))
+        else:
+            text = c.string(value, p)
+            section = path.rsplit(".", 1)[-1]
+            choices = _CHOICES.get((section, key))
+            if choices and text not in choices:
+                raise c.fail(p, f"is {describe(value)}", "one of " + ", ".join(choices))
+            setattr(obj, key, text)
+
+
+def load_config(
+    path: str | Path | None = None, preset: str = "base", overrides: dict[str, Any] | None = None
+) -> TrainConfig:
+    """The ``preset``, updated by the YAML/TOML/JSON file at ``path`` and then by ``overrides``."""
+    if preset not in PRESETS:
+        raise ConfigError(
+            f"unknown preset {preset!r}", path="$.preset", expected="one of " + ", ".join(PRESETS)
+        )
+    config = copy.deepcopy(PRESETS[preset])
+    if path is not None:
+        p = Path(path)
+        c = FieldChecker(ConfigError, str(p))
+        try:
+            text = p.read_text(encoding="utf-8")
+        except OSError as e:
+            raise ConfigError(f"cannot be read: {e.strerror or e}", file=p) from e
+        data = _parse(text, p)
+        if isinstance(data, dict) and "preset" in data:
+            raise c.fail("$.preset", "cannot be set in a config file", "the --preset option")
+        _apply(config, data, "$", c)
+    if overrides:
+        _apply(config, overrides, "$", FieldChecker(ConfigError, "command line"))
+    return config
+
+
+def config_from_dict(data: dict[str, Any], file: str | None = None) -> TrainConfig:
+    """Rebuild a config saved with :meth:`TrainConfig.to_dict` (run directories, checkpoints)."""
+    c = FieldChecker(ConfigError, file)
+    d = c.obj(data, "$", required=("preset",), optional=tuple(f.name for f in fields(TrainConfig)))
+    preset = d["preset"]
+    if preset not in PRESETS:
+        raise c.fail("$.preset", f"is {describe(preset)}", "one of " + ", ".join(PRESETS))
+    config = copy.deepcopy(PRESETS[preset])
+    _apply(config, {k: v for k, v in d.items() if k != "preset"}, "$", c)
+    return config
+
+
+def _parse(text: str, path: Path) -> Any:
+    suffix = path.suffix.lower()
+    try:
+        if suffix == ".toml":
+            return tomllib.loads(text)
+        if suffix in (".yaml", ".yml"):
+            import yaml
+
+            return yaml.safe_load(text) or {}
+        if suffix == ".json":
+            return json.loads(text)
+    except (tomllib.TOMLDecodeError, json.JSONDecodeError, ValueError) as e:
+        raise ConfigError(f"is not valid {suffix[1:].upper()}: {e}", file=path) from e
+    except Exception as e:  # yaml.YAMLError, without importing yaml where it is not needed
+        if type(e).__module__.startswith("yaml"):
+            raise ConfigError(f"is not valid YAML: {e}", file=path) from e
+        raise
+    raise ConfigError(f"has suffix {suffix!r}", file=path, expected=".yaml, .yml, .toml or .json")

@@ -1,0 +1,41 @@
+"""Building the training environment and the network spec from a config."""
+
+from __future__ import annotations
+
+from npc_sdk.runtime.contract import linear_size
+from npc_sdk.sim_reference.env import NavEnv
+from npc_sdk.train.config import TrainConfig
+from npc_sdk.train.models import ModelSpec
+
+__all__ = ["make_env", "model_spec"]
+
+
+def make_env(config: TrainConfig, *, random_obstacles: int | None = None) -> NavEnv:
+    """A NavEnv as the config describes (``random_obstacles`` overrides the config, for the test phase)."""
+    e = config.env
+    env = NavEnv(
+        e.scene,
+        difficulty="easy",
+        frame_stack=e.frame_stack,
+        animation_status=e.animation_status,
+        random_obstacles=e.random_obstacles if random_obstacles is None else random_obstacles,
+        alpha=e.alpha,
+        ticks_per_decision=e.ticks_per_decision,
+        max_decisions=e.max_decisions,
+        max_range=e.max_range,
+        hard_max_distance=e.hard_max_distance,
+    )
+    env.sampler.easy_radius = config.curriculum.easy_radius
+    return env
+
+
+def model_spec(config: TrainConfig) -> ModelSpec:
+    m = config.model
+    return ModelSpec(
+        frames=config.env.frame_stack,
+        linear_size=linear_size(config.env.animation_status),
+        core=m.core,
+        hidden=m.hidden,
+        lstm_layers=m.lstm_layers,
+        lstm_size=m.lstm_size,
+    )

@@ -1,0 +1,148 @@
+"""The paper's network (section III-B, Figs. 2-4) as encoder -> core -> heads.
+
+- Visual encoder (Fig. 2): conv 128 filters 4 x 4 stride 2, ReLU, conv 64 filters 2 x 2 stride 1, ReLU;
+  the T stacked frames are its input channels.
+- Linear encoder: two dense ReLU layers of 30.
+- Core: ``ff`` (Fig. 3) two dense ReLU layers of ``hidden`` units, or ``lstm`` (Fig. 4) 1 or 2 stacked
+  LSTM layers of 128 whose state ``(h, c)`` is an explicit input and output.
+- Heads: policy logits over the 6 commands, and the state value.
+
+The trainer and the ONNX exporter both build the network from this module, so they cannot drift.
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass
+
+import torch
+from torch import nn
+
+from npc_sdk.runtime.contract import IMAGE_SIZE, NUM_COMMANDS
+
+__all__ = ["ModelSpec", "NavNet"]
+
+State = tuple[torch.Tensor, torch.Tensor]
+
+
+@dataclass(frozen=True)
+class ModelSpec:
+    """Everything needed to rebuild a network (stored in checkpoints and model metadata)."""
+
+    frames: int
+    """T, the stacked frames (visual channels)."""
+    linear_size: int
+    """F, floats per linear frame (19, or 17 without the animation status)."""
+    core: str = "ff"
+    """``ff`` or ``lstm``."""
+    hidden: int = 256
+    """Width of the two dense layers of the ff core."""
+    lstm_layers: int = 1
+    lstm_size: int = 128
+
+    def to_dict(self) -> dict:
+        return asdict(self)
+
+
+class VisualEncoder(nn.Module):
+    def __init__(self, frames: int) -> None:
+        super().__init__()
+        self.net = nn.Sequential(
+            nn.Conv2d(frames, 128, kernel_size=4, stride=2),
+            nn.ReLU(),
+            nn.Conv2d(128, 64, kernel_size=2, stride=1),
+            nn.ReLU(),
+            nn.Flatten(),
+        )
+        side = (IMAGE_SIZE - 4) // 2 + 1 - 1  # 14 after conv 1, 13 after conv 2
+        self.out_features = 64 * side * side
+
+    def forward(self, visual: torch.Tensor) -> torch.Tensor:
+        return self.net(visual)
+
+
+class LinearEncoder(nn.Module):
+    def __init__(self, in_features: int) -> None:
+        super().__init__()
+        self.net = nn.Sequential(nn.Linear(in_features, 30), nn.ReLU(), nn.Linear(30, 30), nn.ReLU())
+        self.out_features = 30
+
+    def forward(self, linear: torch.Tensor) -> torch.Tensor:
+        return self.net(linear)
+
+
+class NavNet(nn.Module):
+    """The policy and value network.
+
+    ``forward(visual [N, T, 30, 30], linear [N, T*F], state)`` returns ``(logits [N, 6], value [N],
+    state)``; ``state`` is ``(h, c)`` of shape ``[layers, N, 128]`` for the LSTM core and None for ff.
+    """
+
+    def __init__(self, spec: ModelSpec) -> None:
+        super().__init__()
+        if spec.core not in ("ff", "lstm"):
+            raise ValueError(f"core {spec.core!r}: expected 'ff' or 'lstm'")
+        self.spec = spec
+        self.visual = VisualEncoder(spec.frames)
+        self.linear = LinearEncoder(spec.frames * spec.linear_size)
+        features = self.visual.out_features + self.linear.out_features
+        if spec.core == "ff":
+            self.core = nn.Sequential(
+                nn.Linear(features, spec.hidden), nn.ReLU(), nn.Linear(spec.hidden, spec.hidden), nn.ReLU()
+            )
+            width = spec.hidden
+        else:
+            self.core = nn.LSTM(features, spec.lstm_size, num_layers=spec.lstm_layers)
+            width = spec.lstm_size
+        self.policy = nn.Linear(width, NUM_COMMANDS)
+        self.value = nn.Linear(width, 1)
+        # Small initial logits: a near-uniform policy, so early episodes explore every command.
+        nn.init.orthogonal_(self.policy.weight, gain=0.01)
+        nn.init.zeros_(self.policy.bias)
+        nn.init.orthogonal_(self.value.weight, gain=1.0)
+        nn.init.zeros_(self.value.bias)
+
+    @property
+    def recurrent(self) -> bool:
+        return self.spec.core == "lstm"
+
+    def initial_state(self, batch: int) -> State | None:
+        if not self.recurrent:
+            return None
+        shape = (self.spec.lstm_layers, batch, self.spec.lstm_size)
+        return torch.zeros(shape), torch.zeros(shape)
+
+    def features(self, visual: torch.Tensor, linear: torch.Tensor) -> torch.Tensor:
+        return torch.cat([self.visual(visual), self.linear(linear)], dim=-1)
+
+    def forward(
+        self, visual: torch.Tensor, linear: torch.Tensor, state: State | None = None
+    ) -> tuple[torch.Tensor, torch.Tensor, State | None]:
+        x = self.features(visual, linear)
+        if self.recurrent:
+            if state is None:
+                state = self.initial_state(x.shape[0])
+            out, state = self.core(x.unsqueeze(0), state)
+            x = out.squeeze(0)
+        else:
+            x = self.core(x)
+        return self.policy(x), self.value(x).squeeze(-1), state
+
+    def forward_sequence(
+        self, visual: torch.Tensor, linear: torch.Tensor, state: State | None, dones: torch.Tensor
+    ) -> tuple[torch.Tensor, torch.Tensor]:
+        """A rollout of L steps of one agent ([L, T, 30, 30], [L, T*F]).
+
+        The LSTM state resets after the steps marked in ``dones``.
+        """
+        x = self.features(visual, linear)
+        if not self.recurrent:
+            x = self.core(x)
+            return self.policy(x), self.value(x).squeeze(-1)
+        outs = []
+        for t in range(x.shape[0]):
+            out, state = self.core(x[t : t + 1].unsqueeze(1), state)
+            outs.append(out[0, 0])
+            if dones[t]:
+                state = self.initial_state(1)
+        h = torch.stack(outs)
+        return self.policy(h), self.value(h).squeeze(-1)

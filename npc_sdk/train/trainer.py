@@ -1,0 +1,381 @@
+"""A training run: worker processes, the curriculum, metrics, checkpoints, resume.
+
+Run directory::
+
+    RUN/config.json           the resolved config
+    RUN/metrics.csv           one row per episode
+    RUN/checkpoints/latest.pt written atomically every ``checkpoint_every`` episodes and at the end
+    RUN/summary.json          written at the end: episodes, stage reached, success, wall-clock
+    RUN/tb/                   TensorBoard events, when tensorboard is installed
+
+Checkpoints hold only tensors and plain data, so ``torch.load(weights_only=True)`` reads them.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import multiprocessing as mp
+import os
+import queue as queue_mod
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+
+from npc_sdk.errors import ConfigError, NpcSdkError
+from npc_sdk.sim_reference.scene import load_scene
+from npc_sdk.train.a3c import WorkerArgs, load_shared_optimizer_state, make_optimizer, worker_main
+from npc_sdk.train.config import TrainConfig, config_from_dict
+from npc_sdk.train.curriculum import STAGES, Curriculum
+from npc_sdk.train.envs import model_spec
+from npc_sdk.train.models import ModelSpec, NavNet
+
+__all__ = [
+    "CHECKPOINT_FORMAT",
+    "METRICS_COLUMNS",
+    "TrainingError",
+    "build_model",
+    "load_checkpoint",
+    "restore",
+    "train",
+]
+
+CHECKPOINT_FORMAT = "npc-sdk/checkpoint"
+METRICS_COLUMNS = (
+    "episode",
+    "worker",
+    "stage",
+    "success",
+    "return",
+    "length",
+    "final_distance",
+    "path_length",
+    "shortest_path",
+    "time",
+)
+
+
+class TrainingError(NpcSdkError):
+    """A training run failed (a worker died, a loss went non-finite)."""
+
+
+def _atomic_torch_save(obj: Any, path: Path) -> None:
+    tmp = path.with_name(f".{path.name}.tmp{os.getpid()}")
+    torch.save(obj, tmp)
+    os.replace(tmp, path)
+
+
+def load_checkpoint(path: str | Path) -> dict[str, Any]:
+    """Read a checkpoint file, or the latest checkpoint of a run directory, with weights_only=True."""
+    p = Path(path)
+    if p.is_dir():
+        p = p / "checkpoints" / "latest.pt"
+    try:
+        ckpt = torch.load(p, weights_only=True, map_location="cpu")
+    except FileNotFoundError as e:
+        raise NpcSdkError(f"{p}: no checkpoint there (train first, or pass a run directory)") from e
+    except Exception as e:
+        raise NpcSdkError(f"{p}: not a readable npc-sdk checkpoint ({e})") from e
+    if not isinstance(ckpt, dict) or ckpt.get("format") != CHECKPOINT_FORMAT:
+        raise NpcSdkError(f"{p}: not an npc-sdk checkpoint (format {_format_of(ckpt)!r})")
+    ckpt["path"] = str(p)
+    return ckpt
+
+
+def _format_of(obj: Any) -> Any:
+    return obj.get("format") if isinstance(obj, dict) else None
+
+
+def build_model(ckpt: dict[str, Any]) -> NavNet:
+    model = NavNet(ModelSpec(**ckpt["model_spec"]))
+    model.load_state_dict(ckpt["model"])
+    return model
+
+
+def restore(
+    ckpt: dict[str, Any], shared: NavNet, optimizer: torch.optim.Optimizer, curriculum: Curriculum
+) -> None:
+    """Load a checkpoint's model, shared optimizer statistics and curriculum in place."""
+    shared.load_state_dict(ckpt["model"])
+    load_shared_optimizer_state(optimizer, ckpt["optimizer"])
+    curriculum.load_state_dict(ckpt["curriculum"])
+
+
+@dataclass
+class TrainResult:
+    run_dir: Path
+    episodes: int
+    stage: str
+    success_rate: float
+    seconds: float
+    interrupted: bool = False
+
+
+class _Metrics:
+    def __init__(self, path: Path, keep_until: int | None) -> None:
+        self.path = path
+        rows = []
+        if keep_until is not None and path.exists():
+            with path.open(newline="") as f:
+                rows = [r for r in csv.DictReader(f) if int(r["episode"]) <= keep_until]
+        tmp = path.with_name(f".{path.name}.tmp{os.getpid()}")
+        with tmp.open("w", newline="") as f:
+            w = csv.DictWriter(f, METRICS_COLUMNS)
+            w.writeheader()
+            w.writerows(rows)
+        os.replace(tmp, path)
+        self.file = path.open("a", newline="")
+        self.writer = csv.DictWriter(self.file, METRICS_COLUMNS)
+
+    def write(self, row: dict[str, Any]) -> None:
+        self.writer.writerow(row)
+        self.file.flush()
+
+    def close(self) -> None:
+        self.file.close()
+
+
+def _tensorboard(run_dir: Path):
+    try:
+        from torch.utils.tensorboard import SummaryWriter
+    except ImportError:
+        return None
+    return SummaryWriter(str(run_dir / "tb"))
+
+
+def _dead_worker_report(q, proc) -> str:
+    """Why a worker died: its own error report if it sent one, else its exit code."""
+    deadline = time.perf_counter() + 1.0
+    while time.perf_counter() < deadline:
+        try:
+            kind, rank, payload = q.get(timeout=0.1)
+        except queue_mod.Empty:
+            continue
+        if kind == "error":
+            return f"worker {rank} failed:\n{payload}"
+    return f"worker {proc.name} died with exit code {proc.exitcode} and no report (killed, or out of memory)"
+
+
+def train(
+    config: TrainConfig | None,
+    run_dir: str | Path,
+    *,
+    resume: bool = False,
+    progress: bool = True,
+    max_seconds: float | None = None,
+) -> TrainResult:
+    """Train (or resume) the run in ``run_dir``.
+
+    Args:
+        config: the run's config; with ``resume`` it must be None or equal the saved one.
+        max_seconds: stop (and checkpoint) after this much wall-clock, e.g. to fit a session.
+    """
+    run = Path(run_dir)
+    ckpt_dir = run / "checkpoints"
+    latest = ckpt_dir / "latest.pt"
+    if resume:
+        if not (run / "config.json").exists():
+            raise ConfigError("no run to resume here (config.json missing)", file=run, path="$")
+        saved = config_from_dict(json.loads((run / "config.json").read_text()), file=str(run / "config.json"))
+        if config is not None and config.to_dict() != saved.to_dict():
+            raise ConfigError(
+                "differs from the run being resumed",
+                file=run / "config.json",
+                path="$",
+                expected="no --preset/--config/--workers/--episodes/--seed changes with --resume",
+            )
+        config = saved
+    else:
+        if config is None:
+            raise ConfigError("a config is needed to start a run", path="$")
+        if latest.exists():
+            raise ConfigError(
+                "already holds a run", file=run, path="$", expected="--resume, or another --out"
+            )
+    assert config is not None
+    load_scene(config.env.scene)  # a bad scene fails here, once, before any worker starts
+    run.mkdir(parents=True, exist_ok=True)
+    ckpt_dir.mkdir(exist_ok=True)
+    config.save(run / "config.json")
+
+    spec = model_spec(config)
+    torch.manual_seed(config.seed)
+    shared = NavNet(spec)
+    shared.share_memory()
+    optimizer = make_optimizer(config.a3c.optimizer, shared, config.a3c.lr)
+    curriculum = Curriculum(config.curriculum)
+    generation, elapsed0, decisions0 = 0, 0.0, 0
+    ckpt = None
+    if resume and latest.exists():
+        ckpt = load_checkpoint(latest)
+        restore(ckpt, shared, optimizer, curriculum)
+        generation = int(ckpt["generation"]) + 1
+        elapsed0 = float(ckpt["elapsed"])
+        decisions0 = int(ckpt["decisions"])
+    metrics = _Metrics(run / "metrics.csv", keep_until=curriculum.episodes if resume else None)
+    tb = _tensorboard(run)
+
+    ctx = mp.get_context("fork")
+    stage = ctx.Value("i", STAGES.index(curriculum.stage))
+    stop = ctx.Event()
+    q = ctx.Queue()
+    decisions = ctx.Value("q", decisions0)
+    n_workers = config.resolved_workers()
+    seeds = np.random.SeedSequence([config.seed, generation]).generate_state(n_workers)
+    procs = []
+    for rank in range(n_workers):
+        args = WorkerArgs(rank, int(seeds[rank]), config.to_dict(), spec.to_dict())
+        p = ctx.Process(
+            target=worker_main,
+            args=(args, shared, optimizer, stage, stop, q, decisions),
+            name=f"npc-sdk-worker-{rank}",
+            daemon=True,
+        )
+        p.start()
+        procs.append(p)
+
+    def save(final: bool = False) -> None:
+        state = {
+            "format": CHECKPOINT_FORMAT,
+            "version": 1,
+            "model": {k: v.detach().clone() for k, v in shared.state_dict().items()},
+            "optimizer": optimizer.state_dict(),
+            "model_spec": spec.to_dict(),
+            "config": config.to_dict(),
+            "curriculum": curriculum.state_dict(),
+            "episodes": curriculum.episodes,
+            "decisions": int(decisions.value),
+            "generation": generation,
+            "elapsed": elapsed0 + time.perf_counter() - t0,
+            "final": final,
+        }
+        _atomic_torch_save(state, latest)
+
+    bar = None
+    if progress:
+        from tqdm import tqdm
+
+        bar = tqdm(
+            total=config.curriculum.max_episodes,
+            initial=curriculum.episodes,
+            unit="ep",
+            desc=f"train {config.preset}",
+            dynamic_ncols=True,
+        )
+    t0 = time.perf_counter()
+    last_dec, last_t = decisions.value, t0
+    rate = 0.0
+    interrupted = False
+    error = None
+    last_losses: dict[str, float] = {}
+    last_check = t0
+    try:
+        while not curriculum.done:
+            if max_seconds is not None and time.perf_counter() - t0 > max_seconds:
+                interrupted = True
+                break
+            if time.perf_counter() - last_check > 0.5:
+                last_check = time.perf_counter()
+                dead = [p for p in procs if not p.is_alive()]
+                if dead:
+                    error = _dead_worker_report(q, dead[0])
+                    break
+            try:
+                kind, rank, payload = q.get(timeout=0.5)
+            except queue_mod.Empty:
+                continue
+            if kind == "error":
+                error = f"worker {rank} failed:\n{payload}"
+                break
+            if kind == "update":
+                last_losses = payload
+                if tb is not None:
+                    for k, v in payload.items():
+                        tb.add_scalar(f"loss/{k}", v, int(decisions.value))
+                continue
+            new_stage = curriculum.record(payload["difficulty"], payload["success"])
+            now = time.perf_counter()
+            if now - last_t >= 2.0:
+                rate = (decisions.value - last_dec) / (now - last_t)
+                last_dec, last_t = decisions.value, now
+            metrics.write(
+                {
+                    "episode": curriculum.episodes,
+                    "worker": rank,
+                    "stage": payload["difficulty"],
+                    "success": int(payload["success"]),
+                    "return": f"{payload['return']:.4f}",
+                    "length": payload["length"],
+                    "final_distance": f"{payload['final_distance']:.3f}",
+                    "path_length": f"{payload['path_length']:.3f}",
+                    "shortest_path": f"{payload['shortest_path']:.3f}",
+                    "time": f"{elapsed0 + now - t0:.2f}",
+                }
+            )
+            if tb is not None:
+                tb.add_scalar("episode/success_ma", curriculum.success_rate, curriculum.episodes)
+                tb.add_scalar("episode/return", payload["return"], curriculum.episodes)
+            if new_stage is not None:
+                stage.value = STAGES.index(new_stage)
+            if bar is not None:
+                bar.update(1)
+                bar.set_postfix(
+                    stage=curriculum.stage,
+                    success=f"{curriculum.success_rate:.2f}",
+                    dec_s=f"{rate:.0f}",
+                    refresh=False,
+                )
+            if curriculum.episodes % config.checkpoint_every == 0:
+                save()
+    except KeyboardInterrupt:
+        interrupted = True
+    finally:
+        stop.set()
+        deadline = time.perf_counter() + 15.0
+        while any(p.is_alive() for p in procs) and time.perf_counter() < deadline:
+            try:  # a worker cannot exit while its queued reports are unread
+                while True:
+                    q.get_nowait()
+            except queue_mod.Empty:
+                pass
+            for p in procs:
+                p.join(timeout=0.1)
+        for p in procs:
+            if p.is_alive():
+                p.terminate()
+                p.join(timeout=5)
+        if bar is not None:
+            bar.close()
+        metrics.close()
+        if tb is not None:
+            tb.close()
+    if error is not None:
+        save()
+        raise TrainingError(
+            f"{run}: {error}\nThe last checkpoint is kept; fix the cause and run with --resume."
+        )
+    save(final=curriculum.done)
+    seconds = elapsed0 + time.perf_counter() - t0
+    result = TrainResult(
+        run, curriculum.episodes, curriculum.stage, curriculum.success_rate, seconds, interrupted
+    )
+    summary = {
+        "preset": config.preset,
+        "episodes": curriculum.episodes,
+        "stage": curriculum.stage,
+        "stage_started": curriculum.stage_started,
+        "success_rate": curriculum.success_rate,
+        "decisions": int(decisions.value),
+        "seconds": round(seconds, 1),
+        "interrupted": interrupted,
+        "workers": n_workers,
+        "last_losses": last_losses,
+    }
+    tmp = run / f".summary.json.tmp{os.getpid()}"
+    tmp.write_text(json.dumps(summary, indent=2) + "\n")
+    os.replace(tmp, run / "summary.json")
+    return result

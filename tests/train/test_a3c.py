@@ -1,0 +1,140 @@
+"""The A3C pieces in numbers: the loss and returns, the shared optimizer, the network shapes, learning."""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+import pytest
+import torch
+
+from npc_sdk.sim_reference.env import NavEnv
+from npc_sdk.sim_reference.tasks import Task
+from npc_sdk.train.a3c import SharedAdam, Worker, a3c_loss, make_optimizer
+from npc_sdk.train.config import load_config
+from npc_sdk.train.curriculum import Curriculum
+from npc_sdk.train.envs import model_spec
+from npc_sdk.train.models import ModelSpec, NavNet
+
+
+def test_network_shapes_and_recurrent_state():
+    ff = NavNet(ModelSpec(4, 19))
+    logits, value, state = ff(torch.zeros(3, 4, 30, 30), torch.zeros(3, 76))
+    assert logits.shape == (3, 6) and value.shape == (3,) and state is None
+    assert ff.visual.out_features == 64 * 13 * 13
+    convs = [m for m in ff.visual.net if isinstance(m, torch.nn.Conv2d)]
+    assert [(c.out_channels, c.kernel_size, c.stride) for c in convs] == [
+        (128, (4, 4), (2, 2)),
+        (64, (2, 2), (1, 1)),
+    ]
+    lstm = NavNet(ModelSpec(8, 19, core="lstm", lstm_layers=2))
+    _, _, (h, c) = lstm(torch.zeros(2, 8, 30, 30), torch.zeros(2, 152))
+    assert h.shape == c.shape == (2, 2, 128)
+    # A sequence with a done in the middle equals two separate runs from a fresh state.
+    v, li = torch.randn(4, 8, 30, 30), torch.randn(4, 152)
+    seq_logits, _ = lstm.forward_sequence(v, li, None, torch.tensor([False, True, False, False]))
+    _, _, s = lstm(v[:1], li[:1], None)
+    b, _, _ = lstm(v[1:2], li[1:2], s)
+    c2, _, _ = lstm(v[2:3], li[2:3], None)
+    assert torch.allclose(seq_logits[1], b[0], atol=1e-6) and torch.allclose(seq_logits[2], c2[0], atol=1e-6)
+
+
+def test_nstep_returns_by_hand():
+    # Three steps, no done, bootstrap V(s3) = 2: returns 1 + .9(0 + .9(1 + .9 * 2)) etc. with values 0.
+    logits = torch.zeros(3, 6, requires_grad=True)
+    values = torch.zeros(3, requires_grad=True)
+    rewards = torch.tensor([1.0, 0.0, 1.0])
+    dones = torch.tensor([False, False, False])
+    boot = torch.tensor([0.0, 0.0, 2.0])
+    loss, stats = a3c_loss(logits, values, torch.tensor([0, 1, 2]), rewards, dones, boot, 0.9, 1.0, 0.0, 1.0)
+    r2 = 1.0 + 0.9 * 2.0
+    r1 = 0.0 + 0.9 * r2
+    r0 = 1.0 + 0.9 * r1
+    assert stats["value_loss"] == pytest.approx(0.5 * (r0**2 + r1**2 + r2**2) / 3)
+    assert stats["entropy"] == pytest.approx(np.log(6))
+    # A terminal step cuts the return: after done the bootstrap is 0.
+    loss, stats = a3c_loss(
+        logits,
+        values,
+        torch.tensor([0, 1, 2]),
+        rewards,
+        torch.tensor([False, True, False]),
+        torch.tensor([0.0, 0.0, 2.0]),
+        0.9,
+        1.0,
+        0.0,
+        1.0,
+    )
+    assert stats["value_loss"] == pytest.approx(0.5 * (1.0**2 + 0.0**2 + 2.8**2) / 3)  # R0 = 1 + .9 * R1 = 1
+    loss.backward()
+    assert torch.isfinite(logits.grad).all()
+
+
+def test_shared_adam_state_is_shared():
+    model = NavNet(ModelSpec(4, 19))
+    model.share_memory()
+    opt = make_optimizer("adam", model, 1e-3)
+    assert isinstance(opt, SharedAdam)
+    for group in opt.param_groups:
+        for p in group["params"]:
+            assert all(v.is_shared() for v in opt.state[p].values())
+    rms = make_optimizer("rmsprop", model, 1e-3)
+    assert all(v.is_shared() for g in rms.param_groups for p in g["params"] for v in rms.state[p].values())
+
+
+TASK = Task("easy", (3.0, 5.0, 0.0), 0.0, (7.0, 5.0, 0.0), 4.0)
+
+
+class StraightAhead(NavEnv):
+    """The trivial task: the goal 4 m straight ahead; 30 decisions to reach it (23 must be forward)."""
+
+    def reset(self, *, seed=None, options=None):
+        return super().reset(seed=seed, options={"task": TASK})
+
+
+def test_learns_a_goal_straight_ahead_above_chance():
+    torch.set_num_threads(1)
+    config = load_config(None, "base", {"env": {"scene": "playground"}, "a3c": {"lr": 3e-4}})
+    torch.manual_seed(0)
+    shared = NavNet(model_spec(config))
+    worker = Worker(
+        StraightAhead("playground", max_decisions=30),
+        shared,
+        make_optimizer("adam", shared, 3e-4),
+        config,
+        seed=0,
+        difficulty=lambda: "easy",
+    )
+    episodes = []
+    losses = []
+    start = time.perf_counter()
+    while len(episodes) < 260 and time.perf_counter() - start < 45:
+        finished, stats, _ = worker.step()
+        episodes += finished
+        losses.append(stats["loss"])
+    assert all(np.isfinite(losses))
+    success = [e["success"] for e in episodes]
+    first, last = np.mean(success[:40]), np.mean(success[-40:])
+    # The near-uniform initial policy (chance) reaches the goal in about 1 of 4 episodes.
+    assert first < 0.5
+    assert last >= 0.8, f"success went from {first:.2f} to {last:.2f} in {len(episodes)} episodes"
+
+
+def test_curriculum_thresholds_and_budget():
+    from npc_sdk.train.config import CurriculumConfig
+
+    c = Curriculum(CurriculumConfig(window=4, max_episodes=20))
+    for s in (1, 0, 1, 0):
+        assert c.record("easy", bool(s)) is None or c.stage == "hard"
+    assert c.stage == "hard" and c.stage_started["hard"] == 4  # 50 % over a full window of 4
+    assert c.record("easy", True) is None and len(c.recent) == 0  # a late easy episode: budget only
+    for _ in range(3):
+        assert c.record("hard", True) is None
+    assert c.record("hard", True) == "done" and c.done
+    d = Curriculum(CurriculumConfig(window=4, max_episodes=6))
+    for _ in range(6):
+        d.record("easy", False)
+    assert d.stage == "done" and d.episodes == 6
+    e = Curriculum(CurriculumConfig(window=4, max_episodes=20))
+    e.load_state_dict(c.state_dict())
+    assert e.state_dict() == c.state_dict()

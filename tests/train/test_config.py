@@ -1,0 +1,96 @@
+"""Training config: Table I presets, strict loading from YAML/TOML/JSON, round trips."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+
+from npc_sdk.errors import ConfigError
+from npc_sdk.train.config import PRESETS, config_from_dict, load_config
+
+
+def test_presets_match_table_1():
+    base, var1, var2, var3 = (PRESETS[k] for k in ("base", "var1", "var2", "var3"))
+    assert (base.model.core, base.env.animation_status, base.env.frame_stack) == ("ff", True, 4)
+    assert (var1.model.core, var1.env.animation_status, var1.env.frame_stack) == ("ff", False, 4)
+    assert (var2.model.core, var2.model.lstm_layers, var2.env.animation_status, var2.env.frame_stack) == (
+        "lstm",
+        1,
+        True,
+        8,
+    )
+    assert (var3.model.core, var3.model.lstm_layers, var3.model.lstm_size, var3.env.frame_stack) == (
+        "lstm",
+        2,
+        128,
+        8,
+    )
+    for p in PRESETS.values():
+        assert p.curriculum.easy_radius == 4.5 and p.curriculum.easy_threshold == 0.5
+        assert p.curriculum.hard_threshold == 0.9 and p.curriculum.max_episodes == 6000
+        assert p.curriculum.window == 100
+
+
+def test_yaml_toml_json_override_the_preset(tmp_path):
+    y = tmp_path / "c.yaml"
+    y.write_text("a3c:\n  lr: 0.0003\n  workers: 2\nenv:\n  scene: playground\n")
+    c = load_config(y, "var1")
+    assert (c.a3c.lr, c.a3c.workers, c.env.scene, c.env.animation_status) == (0.0003, 2, "playground", False)
+    t = tmp_path / "c.toml"
+    t.write_text("seed = 4\n[curriculum]\nmax_episodes = 100\n")
+    c = load_config(t)
+    assert (c.seed, c.curriculum.max_episodes, c.preset) == (4, 100, "base")
+    j = tmp_path / "c.json"
+    j.write_text(json.dumps({"model": {"hidden": 128}}))
+    assert load_config(j).model.hidden == 128
+
+
+@pytest.mark.parametrize(
+    ("text", "path", "fragment"),
+    [
+        ("a3c:\n  learning_rate: 0.1\n", "$.a3c.learning_rate", "unknown key"),
+        ("colour: red\n", "$.colour", "unknown key"),
+        ("a3c:\n  lr: -1\n", "$.a3c.lr", "is -1"),
+        ("a3c:\n  lr: fast\n", "$.a3c.lr", "is the string 'fast'"),
+        ("a3c:\n  workers: 1.5\n", "$.a3c.workers", "is the number 1.5"),
+        ("a3c:\n  optimizer: sgd\n", "$.a3c.optimizer", "is the string 'sgd'"),
+        ("model:\n  core: gru\n", "$.model.core", "is the string 'gru'"),
+        ("env:\n  animation_status: 1\n", "$.env.animation_status", "is the number 1"),
+        ("curriculum:\n  hard_threshold: 1.5\n", "$.curriculum.hard_threshold", "is 1.5"),
+        ("env: [1, 2]\n", "$.env", "is an array"),
+        ("preset: var2\n", "$.preset", "cannot be set in a config file"),
+    ],
+)
+def test_strictness_names_file_and_field(tmp_path, text, path, fragment):
+    f = tmp_path / "bad.yaml"
+    f.write_text(text)
+    with pytest.raises(ConfigError) as e:
+        load_config(f)
+    assert e.value.path == path and fragment in str(e.value) and str(f) in str(e.value)
+
+
+def test_bad_files_and_presets(tmp_path):
+    with pytest.raises(ConfigError, match="unknown preset 'var9'"):
+        load_config(None, "var9")
+    f = tmp_path / "c.ini"
+    f.write_text("x=1")
+    with pytest.raises(ConfigError, match=r"has suffix '\.ini'"):
+        load_config(f)
+    f = tmp_path / "c.toml"
+    f.write_text("[a3c\n")
+    with pytest.raises(ConfigError, match="is not valid TOML"):
+        load_config(f)
+    f = tmp_path / "c.yaml"
+    f.write_text("a3c: [\n")
+    with pytest.raises(ConfigError, match="is not valid YAML"):
+        load_config(f)
+    with pytest.raises(ConfigError, match="cannot be read"):
+        load_config(tmp_path / "missing.yaml")
+
+
+def test_round_trip_through_a_run_directory(tmp_path):
+    c = load_config(None, "var3", {"seed": 9, "a3c": {"workers": 1}})
+    c.save(tmp_path / "config.json")
+    again = config_from_dict(json.loads((tmp_path / "config.json").read_text()))
+    assert again == c

@@ -1,0 +1,142 @@
+"""Training runs end to end: smoke run, checkpoints and resume, a killed worker, Ctrl-C."""
+
+from __future__ import annotations
+
+import csv
+import json
+import multiprocessing as mp
+import os
+import signal
+import threading
+
+import pytest
+import torch
+
+from npc_sdk.train.a3c import make_optimizer
+from npc_sdk.train.config import load_config
+from npc_sdk.train.curriculum import Curriculum
+from npc_sdk.train.envs import model_spec
+from npc_sdk.train.models import NavNet
+from npc_sdk.train.trainer import TrainingError, load_checkpoint, restore, train
+
+
+def tiny(episodes=24, **a3c):
+    return load_config(
+        None,
+        "base",
+        {
+            "env": {"scene": "playground", "max_decisions": 40},
+            "curriculum": {"max_episodes": episodes, "window": 8},
+            "a3c": {"workers": 2, **a3c},
+            "checkpoint_every": 8,
+        },
+    )
+
+
+def rows(run):
+    with (run / "metrics.csv").open(newline="") as f:
+        return list(csv.DictReader(f))
+
+
+def test_smoke_train_writes_the_run_directory(tmp_path):
+    run = tmp_path / "run"
+    result = train(tiny(), run, progress=False)
+    assert result.episodes == 24 and result.stage == "done" and not result.interrupted
+    m = rows(run)
+    assert [int(r["episode"]) for r in m] == list(range(1, 25))
+    assert {r["worker"] for r in m} == {"0", "1"}
+    assert all(r["stage"] == "easy" and int(r["length"]) <= 40 for r in m)
+    summary = json.loads((run / "summary.json").read_text())
+    assert summary["episodes"] == 24 and summary["workers"] == 2
+    assert summary["last_losses"] and all(v == v and abs(v) < 1e6 for v in summary["last_losses"].values())
+    ckpt = load_checkpoint(run)  # weights_only=True
+    assert ckpt["episodes"] == 24 and ckpt["final"] and ckpt["config"]["preset"] == "base"
+    assert json.loads((run / "config.json").read_text()) == tiny().to_dict()
+    with pytest.raises(Exception, match="already holds a run"):
+        train(tiny(), run, progress=False)
+
+
+def test_checkpoint_restores_the_same_state(tmp_path):
+    run = tmp_path / "run"
+    train(tiny(16), run, progress=False)
+    ckpt = load_checkpoint(run)
+    config = tiny(16)
+    shared = NavNet(model_spec(config))
+    shared.share_memory()
+    optimizer = make_optimizer("adam", shared, config.a3c.lr)
+    curriculum = Curriculum(config.curriculum)
+    restore(ckpt, shared, optimizer, curriculum)
+    for k, v in shared.state_dict().items():
+        assert torch.equal(v, ckpt["model"][k])
+    params = [p for g in optimizer.param_groups for p in g["params"]]
+    for i, p in enumerate(params):
+        for key, value in optimizer.state[p].items():
+            assert torch.equal(value, ckpt["optimizer"]["state"][i][key]) and value.is_shared()
+    assert curriculum.state_dict() == ckpt["curriculum"]
+    assert float(ckpt["optimizer"]["state"][0]["step"]) > 0
+
+
+def test_resume_continues_the_budget(tmp_path):
+    run = tmp_path / "run"
+    first = train(tiny(40), run, progress=False, max_seconds=3.0)
+    assert first.interrupted and first.episodes < 40
+    saved = load_checkpoint(run)["episodes"]
+    again = train(None, run, resume=True, progress=False)
+    assert again.episodes == 40 and again.stage == "done"
+    eps = [int(r["episode"]) for r in rows(run)]
+    assert eps == list(range(1, 41)), "no episode lost or counted twice across the resume"
+    assert load_checkpoint(run)["generation"] == 1 and saved <= 40
+    with pytest.raises(Exception, match="differs from the run being resumed"):
+        train(tiny(80), run, resume=True, progress=False)
+
+
+def test_a_killed_worker_stops_the_run_with_a_clear_error(tmp_path):
+    run = tmp_path / "run"
+
+    def kill_one():
+        children = [p for p in mp.active_children() if p.name.startswith("npc-sdk-worker")]
+        if children:
+            os.kill(children[0].pid, signal.SIGKILL)
+
+    timer = threading.Timer(4.0, kill_one)
+    timer.start()
+    try:
+        with pytest.raises(TrainingError, match=r"worker npc-sdk-worker-\d died with exit code -9"):
+            train(tiny(10_000), run, progress=False, max_seconds=60)
+    finally:
+        timer.cancel()
+    assert load_checkpoint(run)["episodes"] >= 0  # the checkpoint is kept for --resume
+
+
+def test_ctrl_c_stops_cleanly_and_saves(tmp_path):
+    run = tmp_path / "run"
+    timer = threading.Timer(4.0, lambda: os.kill(os.getpid(), signal.SIGINT))
+    timer.start()
+    try:
+        result = train(tiny(10_000), run, progress=False, max_seconds=60)
+    finally:
+        timer.cancel()
+    assert result.interrupted and result.episodes < 10_000
+    assert load_checkpoint(run)["episodes"] == result.episodes
+    assert len(rows(run)) == result.episodes
+
+
+def test_a_failing_worker_reports_its_traceback(tmp_path, monkeypatch):
+    from npc_sdk.train import a3c
+
+    def boom(self):
+        raise RuntimeError("boom from a worker")
+
+    monkeypatch.setattr(a3c.Worker, "step", boom)  # inherited by the forked workers
+    with pytest.raises(TrainingError, match=r"worker \d failed:\nTraceback(.|\n)*boom from a worker"):
+        train(tiny(10_000), tmp_path / "run", progress=False, max_seconds=60)
+
+
+def test_a_bad_scene_fails_before_any_worker_starts(tmp_path):
+    from npc_sdk.errors import SceneError
+
+    config = tiny()
+    config.env.scene = str(tmp_path / "missing-scene.json")
+    with pytest.raises(SceneError, match=r"missing-scene.json: \$: cannot be read"):
+        train(config, tmp_path / "run", progress=False)
+    assert not (tmp_path / "run").exists()

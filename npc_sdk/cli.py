@@ -21,6 +21,8 @@ commands:
   scene validate FILE       check a scene document
   scene render SCENE ...    top-down picture of a scene, with an episode overlay (Fig. 11)
   train --preset base ...   train a policy with A3C and the curriculum (Table I presets)
+  eval RUN_OR_CHECKPOINT    test phase: success with a 95 % interval, SPL, Fig. 10 curve
+  plot RUN... -o fig.png    training success curves of runs on one figure (Fig. 9)
 
 Run `npc-sdk COMMAND --help` for the options of each. Contracts: spec/ in the source tree.
 """
@@ -180,6 +182,40 @@ def build_parser() -> argparse.ArgumentParser:
     t.add_argument("--max-minutes", type=float, help="stop and checkpoint after this many minutes")
     t.add_argument("--no-progress", action="store_true", help="no progress bar")
     t.set_defaults(func=_train)
+
+    e = sub.add_parser(
+        "eval",
+        help="test phase of a trained policy",
+        description="The test phase of section V: the policy is frozen, obstacles are placed at random, seeds "
+        "are disjoint from training. Reports the success rate with its 95 % Wilson interval, the mean episode "
+        "length and SPL, and writes eval.json and a Fig. 10-style curve (test_success.png) to --out "
+        "(default: RUN/eval-DIFFICULTY-seedS).",
+    )
+    e.add_argument("source", metavar="RUN_OR_CHECKPOINT", help="a run directory or a checkpoint file")
+    e.add_argument("--episodes", type=int, default=100, help="test episodes (default 100)")
+    e.add_argument("--seed", type=int, default=0, help="test seed (default 0)")
+    e.add_argument(
+        "--difficulty", choices=("easy", "hard"), default="hard", help="task difficulty (default hard)"
+    )
+    e.add_argument("--obstacles", type=int, default=8, help="random obstacles per episode (default 8)")
+    e.add_argument("--greedy", action="store_true", help="take the most likely command instead of sampling")
+    e.add_argument(
+        "--render", type=int, default=0, metavar="N", help="write Fig. 11-style pictures of N episodes"
+    )
+    e.add_argument("--out", help="output directory")
+    e.add_argument("--no-progress", action="store_true", help="no progress bar")
+    e.set_defaults(func=_eval)
+
+    pl = sub.add_parser(
+        "plot",
+        help="plot training success curves (Fig. 9)",
+        description="Training success per episode, moving average of the last --window episodes, for one or "
+        "several runs on one figure; dashed lines mark curriculum stage changes.",
+    )
+    pl.add_argument("runs", nargs="+", metavar="RUN", help="run directories")
+    pl.add_argument("-o", "--output", required=True, help="PNG file to write")
+    pl.add_argument("--window", type=int, default=100, help="moving-average window (default 100)")
+    pl.set_defaults(func=_plot)
     return parser
 
 
@@ -273,6 +309,37 @@ def _train(args: argparse.Namespace) -> int:
         f"moving-average success {r.success_rate:.2f}"
     )
     return 130 if r.interrupted and r.stage != "done" else 0
+
+
+def _eval(args: argparse.Namespace) -> int:
+    from npc_sdk.train.evaluate import evaluate
+
+    r = evaluate(
+        args.source,
+        episodes=args.episodes,
+        seed=args.seed,
+        difficulty=args.difficulty,
+        obstacles=args.obstacles,
+        greedy=args.greedy,
+        render=args.render,
+        out=args.out,
+        progress=not args.no_progress,
+    )
+    lo, hi = r.success_ci95
+    print(
+        f"{r.preset} on {r.difficulty} tasks, {r.episodes} test episodes (seed {r.seed}, {r.obstacles} obstacles): "
+        f"success {r.success_rate:.3f} [95 % CI {lo:.3f}, {hi:.3f}], mean length {r.mean_length:.1f} decisions, "
+        f"SPL {r.spl:.3f}"
+    )
+    print(f"wrote {r.output_dir}/eval.json and test_success.png")
+    return 0
+
+
+def _plot(args: argparse.Namespace) -> int:
+    from npc_sdk.train.reports import plot_runs
+
+    print(f"wrote {plot_runs(args.runs, args.output, args.window)}")
+    return 0
 
 
 def main(argv: Sequence[str] | None = None) -> int:

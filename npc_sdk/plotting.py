@@ -10,7 +10,7 @@ from npc_sdk.errors import NpcSdkError
 if TYPE_CHECKING:
     from npc_sdk.runtime.timeline import Timeline
 
-__all__ = ["plot_timeline", "pyplot"]
+__all__ = ["moving_average", "plot_success_curves", "plot_timeline", "pyplot"]
 
 
 def pyplot() -> Any:
@@ -76,6 +76,48 @@ def plot_timeline(timeline: Timeline, path: str | Path, title: str = "npc-sdk an
     ax_s.set_ylabel("anim state")
     handles = [plt.Rectangle((0, 0), 1, 1, color=colour[s]) for s in states]
     ax_s.legend(handles, states, loc="upper center", bbox_to_anchor=(0.5, -0.45), ncol=6, fontsize=8)
+    fig.tight_layout()
+    out = _save(fig, path)
+    plt.close(fig)
+    return out
+
+
+def moving_average(values, window: int = 100) -> list[float]:
+    """Moving average over the last ``window`` values at each point (fewer at the start)."""
+    out, total, q = [], 0.0, []
+    for v in values:
+        q.append(float(v))
+        total += float(v)
+        if len(q) > window:
+            total -= q.pop(0)
+        out.append(total / len(q))
+    return out
+
+
+def plot_success_curves(
+    curves: dict[str, list],
+    path: str | Path,
+    *,
+    window: int = 100,
+    title: str = "Success rate, moving average of the last 100 episodes",
+    stage_marks: dict[str, dict[str, int]] | None = None,
+) -> Path:
+    """Moving-average success per episode for one or several runs (Figs. 9 and 10)."""
+    plt = pyplot()
+    fig, ax = plt.subplots(figsize=(9, 5))
+    for k, (label, successes) in enumerate(curves.items()):
+        ma = moving_average(successes, window)
+        (line,) = ax.plot(range(1, len(ma) + 1), ma, label=label, lw=1.5)
+        for stage, episode in (stage_marks or {}).get(label, {}).items():
+            if stage != "easy" and episode > 0:
+                ax.axvline(episode, color=line.get_color(), ls="--", lw=0.8)
+                ax.text(episode, 1.01 - 0.05 * k, f" {stage}", color=line.get_color(), fontsize=8, va="top")
+    ax.set_xlabel("episode")
+    ax.set_ylabel(f"success (moving average of {window})")
+    ax.set_ylim(0, 1.05)
+    ax.grid(alpha=0.3)
+    ax.set_title(title)
+    ax.legend(loc="lower right", fontsize=8)
     fig.tight_layout()
     out = _save(fig, path)
     plt.close(fig)

@@ -111,7 +111,9 @@ class NavEnv(gym.Env):
 
     ## Episode End
 
-    Terminated when the agent touches the goal (success). Truncated after ``max_decisions``.
+    Terminated when the agent touches the goal (success). Truncated after ``max_decisions``, or
+    sooner: after ``time_limit_factor`` (3) times the decisions the shortest path needs at walking
+    speed, plus 5 s (50 decisions); 0 turns this off. An easy goal 3 m away gets 114 decisions.
 
     ## Arguments
 
@@ -123,7 +125,7 @@ class NavEnv(gym.Env):
     - ``random_obstacles``: obstacle boxes per episode (default 0).
     - ``alpha``: the per-decision penalty (default 0.01).
     - ``ticks_per_decision`` (default 6), ``max_decisions`` (default 500), ``max_range`` (default
-      40 m), ``hard_max_distance`` (default 30 m), ``params`` (``ControllerParams``), ``graph``
+      40 m), ``hard_max_distance`` (default 30 m), ``time_limit_factor`` (default 3), ``params`` (``ControllerParams``), ``graph``
       (``AnimGraph``), ``cache`` (use the on-disk heightfield cache).
 
     ``info`` holds ``success``, ``distance`` (m to the goal), ``path_length`` (m walked),
@@ -149,6 +151,7 @@ class NavEnv(gym.Env):
         max_decisions: int = DEFAULT_MAX_DECISIONS,
         max_range: float = DEFAULT_MAX_RANGE,
         hard_max_distance: float = 30.0,
+        time_limit_factor: float = 3.0,
         params: ControllerParams | None = None,
         graph: AnimGraph | None = None,
         render_mode: str | None = None,
@@ -172,6 +175,7 @@ class NavEnv(gym.Env):
         self.animation_status = animation_status
         self.ticks_per_decision = ticks_per_decision
         self.max_decisions = max_decisions
+        self.time_limit_factor = time_limit_factor
         self.render_mode = render_mode
         self.reward_fn = ProgressReward(alpha)
         self.stack = FrameStack(frame_stack, animation_status)
@@ -253,6 +257,7 @@ class NavEnv(gym.Env):
         self.body.reset(x, y, z, self.task.yaw)
         self.reward_fn.reset(self._distance())
         self.decisions = 0
+        self.decision_limit = self._decision_limit(self.task)
         self.path_length = 0.0
         self.trajectory = [(x, y, z, -1, True)]
         self._sense(False, False, None, 0.0)
@@ -283,8 +288,17 @@ class NavEnv(gym.Env):
         reward = self.reward_fn.step(self._distance(), touched)
         self._sense(body.touched_wall, touched, command, reward)
         self.stack.push(self._visual, self._linear)
-        truncated = not touched and self.decisions >= self.max_decisions
+        truncated = not touched and self.decisions >= self.decision_limit
         return self.stack.observation(), float(reward), touched, truncated, self._info(touched)
+
+    def _decision_limit(self, task: Task) -> int:
+        """``max_decisions``, or fewer: ``time_limit_factor`` x the time the shortest path takes at walking
+        speed, plus 5 s, so an easy task does not run for the hard tasks' 50 s."""
+        if self.time_limit_factor <= 0 or not math.isfinite(task.shortest_path):
+            return self.max_decisions
+        interval = self.ticks_per_decision * self.params.tick
+        walk = task.shortest_path / (self.params.walk_speed * interval)
+        return min(self.max_decisions, math.ceil(self.time_limit_factor * walk + 5.0 / interval))
 
     def _info(self, success: bool) -> dict[str, Any]:
         assert self.task is not None

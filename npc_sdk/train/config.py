@@ -46,6 +46,8 @@ class EnvConfig:
     """Physics ticks of 1/60 s a command is repeated for (one decision every 0.1 s)."""
     max_decisions: int = 500
     """Decisions before an episode is truncated."""
+    time_limit_factor: float = 3.0
+    """Truncate sooner: after this many times the decisions the shortest path needs, plus 5 s (0: off)."""
     alpha: float = DEFAULT_ALPHA
     """Per-decision penalty of Eq. 2."""
     max_range: float = DEFAULT_MAX_RANGE

@@ -24,6 +24,7 @@ def make_env(config: TrainConfig, *, random_obstacles: int | None = None) -> Nav
         max_decisions=e.max_decisions,
         max_range=e.max_range,
         hard_max_distance=e.hard_max_distance,
+        time_limit_factor=e.time_limit_factor,
     )
     env.sampler.easy_radius = config.curriculum.easy_radius
     return env

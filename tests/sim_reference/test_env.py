@@ -163,3 +163,14 @@ def test_docstring_observation_table_matches_the_contract():
         expected.append((offset, f.name))
         offset += f.size
     assert table == expected
+
+
+def test_time_limit_follows_the_shortest_path():
+    env = make()
+    env.reset(seed=0, options={"task": Task("easy", (3.0, 5.0, 0.0), 0.0, (6.0, 5.0, 0.0), 3.0)})
+    assert env.decision_limit == math.ceil(3 * 3.0 / 0.14 + 50) == 115
+    results = [env.step(2) for _ in range(115)]  # turning in place never arrives
+    assert [r[3] for r in results].index(True) == 114
+    off = make(time_limit_factor=0, max_decisions=77)
+    off.reset(seed=0, options={"task": Task("easy", (3.0, 5.0, 0.0), 0.0, (6.0, 5.0, 0.0), 3.0)})
+    assert off.decision_limit == 77

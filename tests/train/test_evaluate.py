@@ -1,0 +1,77 @@
+"""The test phase and the training plots."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+
+from npc_sdk.cli import main
+from npc_sdk.train.config import load_config
+from npc_sdk.train.evaluate import evaluate, wilson_interval
+from npc_sdk.train.trainer import train
+
+
+@pytest.fixture(scope="module")
+def run(tmp_path_factory):
+    out = tmp_path_factory.mktemp("runs") / "tiny"
+    config = load_config(
+        None,
+        "base",
+        {
+            "env": {"scene": "playground", "max_decisions": 40},
+            "curriculum": {"max_episodes": 12, "window": 4},
+            "a3c": {"workers": 2},
+        },
+    )
+    train(config, out, progress=False)
+    return out
+
+
+def test_wilson_interval_numbers():
+    assert wilson_interval(5, 10) == pytest.approx((0.2366, 0.7634), abs=1e-4)
+    assert wilson_interval(0, 10) == pytest.approx((0.0, 0.2775), abs=1e-4)
+    assert wilson_interval(10, 10) == pytest.approx((0.7225, 1.0), abs=1e-4)
+    assert wilson_interval(0, 0) == (0.0, 1.0)
+
+
+def test_eval_is_deterministic_on_a_fixed_seed(run, tmp_path):
+    a = evaluate(run, episodes=4, seed=3, difficulty="easy", obstacles=2, out=tmp_path / "a", progress=False)
+    b = evaluate(run, episodes=4, seed=3, difficulty="easy", obstacles=2, out=tmp_path / "b", progress=False)
+    assert (a.successes, a.lengths, a.spl) == (b.successes, b.lengths, b.spl)
+    c = evaluate(run, episodes=4, seed=4, difficulty="easy", obstacles=2, out=tmp_path / "c", progress=False)
+    assert (c.successes, c.lengths) != (a.successes, a.lengths)
+    data = json.loads((tmp_path / "a" / "eval.json").read_text())
+    assert data["episodes"] == 4 and data["success_ci95"] == list(wilson_interval(sum(a.successes), 4))
+    assert 0.0 <= a.spl <= a.success_rate <= 1.0
+    assert (tmp_path / "a" / "test_success.png").read_bytes()[:4] == b"\x89PNG"
+
+
+def test_eval_and_plot_commands(run, tmp_path, capsys):
+    out = tmp_path / "ev"
+    assert (
+        main(
+            [
+                "eval",
+                str(run),
+                "--episodes",
+                "3",
+                "--difficulty",
+                "easy",
+                "--render",
+                "1",
+                "--out",
+                str(out),
+                "--no-progress",
+            ]
+        )
+        == 0
+    )
+    text = capsys.readouterr().out
+    assert "3 test episodes" in text and "95 % CI" in text and "SPL" in text
+    assert (out / "episode_000.png").exists()
+    png = tmp_path / "fig9.png"
+    assert main(["plot", str(run), str(run), "-o", str(png)]) == 0
+    assert png.read_bytes()[:4] == b"\x89PNG"
+    assert main(["eval", str(tmp_path / "nothing"), "--no-progress"]) == 1
+    assert "no checkpoint there" in capsys.readouterr().err

@@ -186,9 +186,9 @@ def build_parser() -> argparse.ArgumentParser:
     e = sub.add_parser(
         "eval",
         help="test phase of a trained policy",
-        description="The test phase of section V: the policy is frozen, obstacles are placed at random, seeds "
-        "are disjoint from training. Reports the success rate with its 95 % Wilson interval, the mean episode "
-        "length and SPL, and writes eval.json and a Fig. 10-style curve (test_success.png) to --out "
+        description="The test phase of section V: the policy is frozen, obstacles are placed at random, "
+        "seeds are disjoint from training. Reports the success rate with its 95 % Wilson interval, the "
+        "mean episode length and SPL, and writes eval.json and a Fig. 10-style curve (test_success.png) to --out "
         "(default: RUN/eval-DIFFICULTY-seedS).",
     )
     e.add_argument("source", metavar="RUN_OR_CHECKPOINT", help="a run directory or a checkpoint file")
@@ -327,8 +327,9 @@ def _eval(args: argparse.Namespace) -> int:
     )
     lo, hi = r.success_ci95
     print(
-        f"{r.preset} on {r.difficulty} tasks, {r.episodes} test episodes (seed {r.seed}, {r.obstacles} obstacles): "
-        f"success {r.success_rate:.3f} [95 % CI {lo:.3f}, {hi:.3f}], mean length {r.mean_length:.1f} decisions, "
+        f"{r.preset} on {r.difficulty} tasks, {r.episodes} test episodes (seed {r.seed}, "
+        f"{r.obstacles} obstacles): success {r.success_rate:.3f} [95 % CI {lo:.3f}, {hi:.3f}], "
+        f"mean length {r.mean_length:.1f} decisions, "
         f"SPL {r.spl:.3f}"
     )
     print(f"wrote {r.output_dir}/eval.json and test_success.png")

@@ -125,8 +125,8 @@ class NavEnv(gym.Env):
     - ``random_obstacles``: obstacle boxes per episode (default 0).
     - ``alpha``: the per-decision penalty (default 0.01).
     - ``ticks_per_decision`` (default 6), ``max_decisions`` (default 500), ``max_range`` (default
-      40 m), ``hard_max_distance`` (default 30 m), ``time_limit_factor`` (default 3), ``params`` (``ControllerParams``), ``graph``
-      (``AnimGraph``), ``cache`` (use the on-disk heightfield cache).
+      40 m), ``hard_max_distance`` (default 30 m), ``time_limit_factor`` (default 3), ``params``
+      (``ControllerParams``), ``graph`` (``AnimGraph``), ``cache`` (use the on-disk heightfield cache).
 
     ``info`` holds ``success``, ``distance`` (m to the goal), ``path_length`` (m walked),
     ``shortest_path`` (m, for SPL), ``difficulty``, ``decisions``, ``animation_state``.

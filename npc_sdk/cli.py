@@ -188,7 +188,8 @@ def build_parser() -> argparse.ArgumentParser:
         help="test phase of a trained policy",
         description="The test phase of section V: the policy is frozen, obstacles are placed at random, "
         "seeds are disjoint from training. Reports the success rate with its 95 % Wilson interval, the "
-        "mean episode length and SPL, and writes eval.json and a Fig. 10-style curve (test_success.png) to --out "
+        "mean episode length and SPL, and writes eval.json and a Fig. 10-style curve (test_success.png) "
+        "to --out "
         "(default: RUN/eval-DIFFICULTY-seedS).",
     )
     e.add_argument("source", metavar="RUN_OR_CHECKPOINT", help="a run directory or a checkpoint file")

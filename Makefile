@@ -25,18 +25,23 @@ format: $(STAMP)
 	$(VENV)/bin/ruff format .
 	$(VENV)/bin/ruff check --fix .
 
-# The main job on the embedded default scene. Today: render the city, play scripted episodes in it,
-# and show the two-level controller's jump timeline. (Training arrives with the A3C issue.)
+# The main job on the embedded default scene: train the base preset briefly (progress bar), evaluate it
+# in the test phase, plot the training curve; render the city with a scripted episode; plot the
+# two-level controller's jump timeline. About 4 minutes on 2 cores. The full 6,000-episode training:
+#   .venv/bin/npc-sdk train --preset base --out runs/base    (resumable with --resume)
+DEMO_EPISODES ?= 300
 demo: $(STAMP)
 	@mkdir -p $(DEMO_OUT)
+	rm -rf $(DEMO_OUT)/run
+	$(VENV)/bin/npc-sdk train --preset base --episodes $(DEMO_EPISODES) --max-minutes 3 --out $(DEMO_OUT)/run
+	$(VENV)/bin/npc-sdk eval $(DEMO_OUT)/run --episodes 30 --difficulty easy --render 2 --out $(DEMO_OUT)/eval
+	$(VENV)/bin/npc-sdk plot $(DEMO_OUT)/run -o $(DEMO_OUT)/training_success.png
 	$(VENV)/bin/npc-sdk scene render city -o $(DEMO_OUT)/city.png
-	$(VENV)/bin/npc-sdk scene render city --episode greedy --difficulty easy --seed 1 \
-		-o $(DEMO_OUT)/episode_easy.png --save-episode $(DEMO_OUT)/episode_easy.json
 	$(VENV)/bin/npc-sdk scene render city --episode greedy --difficulty hard --seed 3 \
-		-o $(DEMO_OUT)/episode_hard.png --save-episode $(DEMO_OUT)/episode_hard.json
+		-o $(DEMO_OUT)/episode_scripted.png --save-episode $(DEMO_OUT)/episode_scripted.json
 	$(VENV)/bin/npc-sdk anim simulate --commands 0,0,4,0,5,2,2,0 --hold 0.6 --dt 0.02 \
 		--plot $(DEMO_OUT)/anim_timeline.png --summary
-	@echo "demo pictures in $(DEMO_OUT)/"
+	@echo "demo outputs in $(DEMO_OUT)/"
 
 bench: $(STAMP)
 	$(PY) bench/sim_throughput.py

@@ -23,6 +23,7 @@ commands:
   train --preset base ...   train a policy with A3C and the curriculum (Table I presets)
   eval RUN_OR_CHECKPOINT    test phase: success with a 95 % interval, SPL, Fig. 10 curve
   plot RUN... -o fig.png    training success curves of runs on one figure (Fig. 9)
+  export-fmu -o ctl.fmu     the character controller as an FMI 2.0 co-simulation FMU
 
 Run `npc-sdk COMMAND --help` for the options of each. Contracts: spec/ in the source tree.
 """
@@ -217,6 +218,26 @@ def build_parser() -> argparse.ArgumentParser:
     pl.add_argument("-o", "--output", required=True, help="PNG file to write")
     pl.add_argument("--window", type=int, default=100, help="moving-average window (default 100)")
     pl.set_defaults(func=_plot)
+
+    fm = sub.add_parser(
+        "export-fmu",
+        help="package the character controller as an FMI 2.0 co-simulation FMU",
+        description="Build an FMI 2.0 co-simulation FMU of the level-2 character controller and its "
+        "animation graph (pythonfmu). Inputs: command, ground_height; outputs: position, yaw, velocity, "
+        "animation status and state; every controller parameter is an FMU parameter (spec/fmu.md). The "
+        "FMU runs in the host's Python 3 (standard library only).",
+    )
+    fm.add_argument("-o", "--output", required=True, help="the .fmu file to write")
+    fm.add_argument("--anim-graph", help="animation graph JSON (default: the shipped humanoid graph)")
+    fm.add_argument(
+        "--param",
+        type=_param,
+        action="append",
+        default=[],
+        metavar="NAME=VALUE",
+        help="bake in a controller parameter default (repeatable), e.g. --param walk_speed=1.2",
+    )
+    fm.set_defaults(func=_export_fmu)
     return parser
 
 
@@ -341,6 +362,14 @@ def _plot(args: argparse.Namespace) -> int:
     from npc_sdk.train.reports import plot_runs
 
     print(f"wrote {plot_runs(args.runs, args.output, args.window)}")
+    return 0
+
+
+def _export_fmu(args: argparse.Namespace) -> int:
+    from npc_sdk.export.fmu import build_fmu
+
+    out = build_fmu(args.output, args.anim_graph, dict(args.param))
+    print(f"wrote {out} ({out.stat().st_size / 1024:.0f} KiB)")
     return 0
 
 

@@ -87,8 +87,8 @@ class ControllerParams:
         "A grounded character follows the floor down by up to this much per tick (stairs, ramps); "
         "a larger drop makes it fall.",
     )
-    radius: float = _p(0.3, "m", "Body radius: shoulder half-width of an adult.")
-    height: float = _p(1.8, "m", "Body height: a tall adult, so doorways sized for people fit.")
+    body_radius: float = _p(0.3, "m", "Body radius: shoulder half-width of an adult.")
+    body_height: float = _p(1.8, "m", "Body height: a tall adult, so doorways sized for people fit.")
     eye_height: float = _p(1.6, "m", "Height of the eyes above the feet, where rays are cast from.")
 
     def __post_init__(self) -> None:
@@ -98,11 +98,11 @@ class ControllerParams:
                 raise ConfigError(
                     f"is {v!r}", path=f"$.{f.name}", expected=f"a finite number > 0 ({f.metadata['unit']})"
                 )
-        if self.eye_height > self.height:
+        if self.eye_height > self.body_height:
             raise ConfigError(
-                f"is {self.eye_height} m, above the body height {self.height} m",
+                f"is {self.eye_height} m, above the body height {self.body_height} m",
                 path="$.eye_height",
-                expected="eye_height <= height",
+                expected="eye_height <= body_height",
             )
 
     @classmethod

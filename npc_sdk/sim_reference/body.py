@@ -53,7 +53,7 @@ class AgentBody:
             shapes.append(seg)
         space.add(*shapes)
         self.body = pymunk.Body(70.0, math.inf)
-        self.shape = pymunk.Circle(self.body, self.params.radius)
+        self.shape = pymunk.Circle(self.body, self.params.body_radius)
         self.shape.collision_type = AGENT
         self.shape.friction = 0.0
         self.shape.elasticity = 0.0
@@ -70,7 +70,7 @@ class AgentBody:
         other = arbiter.shapes[1] if first else arbiter.shapes[0]
         bottom, top = self._zrange[other]
         z = self.controller.z
-        if z + self.params.step_height < top and z + self.params.height > bottom:
+        if z + self.params.step_height < top and z + self.params.body_height > bottom:
             self.touched_wall = True
             n = arbiter.normal  # from shapes[0] to shapes[1]
             self._normals.append((n.x, n.y) if first else (-n.x, -n.y))

@@ -42,7 +42,7 @@ _WORLDS: dict[tuple, tuple[World, WalkGraph]] = {}
 
 def _world(scene: Scene, params: ControllerParams, cache: bool) -> tuple[World, WalkGraph]:
     """One world and walk graph per scene and body size in a process (read-only, shared by envs)."""
-    key = (scene.to_json(), params.height, params.step_height, params.jump_height, cache)
+    key = (scene.to_json(), params.body_height, params.step_height, params.jump_height, cache)
     if key not in _WORLDS:
         world = World.from_scene(scene, cache=cache)
         _WORLDS[key] = (world, WalkGraph.from_world(world, params))
@@ -226,7 +226,7 @@ class NavEnv(gym.Env):
     def _touching_goal(self) -> bool:
         assert self.task is not None
         c = self.body.controller
-        return touches_goal((c.x, c.y, c.z), self.task.goal, self.params.radius, self.params.height)
+        return touches_goal((c.x, c.y, c.z), self.task.goal, self.params.body_radius, self.params.body_height)
 
     def _distance(self) -> float:
         assert self.task is not None

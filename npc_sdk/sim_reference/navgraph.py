@@ -165,7 +165,7 @@ class WalkGraph:
     ) -> WalkGraph:
         p = params or ControllerParams()
         hf = world.heightfield
-        h, c = _surfaces(hf.count, hf.bottom, hf.top, hf.code, float(p.height))
+        h, c = _surfaces(hf.count, hf.bottom, hf.top, hf.code, float(p.body_height))
         return cls(world, h, c, p.step_height, p.jump_height - jump_margin)
 
     @property

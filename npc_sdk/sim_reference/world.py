@@ -8,7 +8,7 @@ cache read-only, so the operating system shares one copy between them.
 
 The pymunk space holds static segments along every solid's vertical faces, each tagged with its z
 range. A contact with the agent is processed only when the faces overlap the agent's body between
-``feet + step_height`` and ``feet + height``: an agent standing on a box is not blocked by it, an
+``feet + step_height`` and ``feet + body_height``: an agent standing on a box is not blocked by it, an
 agent under a walkway walks through, and a ledge higher than a step blocks like a wall.
 """
 

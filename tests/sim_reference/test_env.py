@@ -105,7 +105,7 @@ def test_reward_on_a_scripted_walk_to_the_goal():
     assert all(r == pytest.approx(0.14 - DEFAULT_ALPHA, abs=1e-9) for r in rewards[:-1])
     # The touch ends the decision early, when the body reaches the goal cylinder: 4 - 0.8 = 3.2 m.
     last = infos[-1]
-    assert last["success"] and last["distance"] <= GOAL_RADIUS + env.params.radius + 1e-9
+    assert last["success"] and last["distance"] <= GOAL_RADIUS + env.params.body_radius + 1e-9
     assert sum(rewards) == pytest.approx(4.0 - last["distance"] - len(rewards) * DEFAULT_ALPHA + 100.0)
     assert len(rewards) == math.ceil(3.2 / 0.14)
     assert last["path_length"] == pytest.approx(4.0 - last["distance"])

@@ -59,7 +59,7 @@ def test_walls_block_and_are_touched(body):
     body.reset(5.0, 5.0, 0.0, 0.0)
     walk(body, 0, 5.0)
     x, _y, _z = body.position
-    assert x == pytest.approx(10.0 - body.params.radius, abs=0.02)
+    assert x == pytest.approx(10.0 - body.params.body_radius, abs=0.02)
     assert body.touched_wall
 
 
@@ -69,7 +69,7 @@ def test_low_step_walks_high_ledge_blocks_jump_climbs(body):
     assert body.position[0] > 14.5 and body.position[2] == pytest.approx(0.25)
     body.reset(12.5, 7.0, 0.0, 0.0)
     walk(body, 0, 2.0)
-    assert body.position[0] == pytest.approx(14.0 - body.params.radius, abs=0.02)
+    assert body.position[0] == pytest.approx(14.0 - body.params.body_radius, abs=0.02)
     assert body.position[2] == 0.0
     # Jumping forward while pressed against the ledge goes up, not forward (the wall takes the momentum)...
     walk(body, 5, 0.3)
@@ -118,7 +118,7 @@ def test_obstacles_block(world):
     b.set_obstacles((Obstacle(6.0, 4.0, 7.0, 6.0, 0.0, 1.5),))
     b.reset(3.0, 5.0, 0.0, 0.0)
     walk(b, 0, 4.0)
-    assert b.position[0] == pytest.approx(6.0 - b.params.radius, abs=0.02)
+    assert b.position[0] == pytest.approx(6.0 - b.params.body_radius, abs=0.02)
     b.set_obstacles(())
     walk(b, 0, 1.0)
     assert b.position[0] > 7.0

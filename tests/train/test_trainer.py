@@ -140,3 +140,22 @@ def test_a_bad_scene_fails_before_any_worker_starts(tmp_path):
     with pytest.raises(SceneError, match=r"missing-scene.json: \$: cannot be read"):
         train(config, tmp_path / "run", progress=False)
     assert not (tmp_path / "run").exists()
+
+
+def test_lstm_preset_trains_and_carries_its_state(tmp_path):
+    config = load_config(
+        None,
+        "var3",
+        {
+            "env": {"scene": "playground", "max_decisions": 30},
+            "curriculum": {"max_episodes": 6, "window": 4},
+            "a3c": {"workers": 1, "n_steps": 8},
+        },
+    )
+    result = train(config, tmp_path / "run", progress=False)
+    assert result.episodes == 6
+    ckpt = load_checkpoint(tmp_path / "run")
+    assert ckpt["model_spec"]["core"] == "lstm" and ckpt["model_spec"]["lstm_layers"] == 2
+    assert ckpt["model_spec"]["frames"] == 8
+    summary = json.loads((tmp_path / "run" / "summary.json").read_text())
+    assert all(v == v for v in summary["last_losses"].values())

@@ -1,0 +1,221 @@
+"""The FMI 2.0 co-simulation slave of the npc-sdk character controller (built by ``npc-sdk export-fmu``).
+
+This module is copied into the FMU as its model script, next to a copy of the ``npc_sdk`` modules the
+controller needs (``runtime.controller``, ``runtime.contract``, ``anim_graph``: standard library
+only). It drives ``npc_sdk.runtime.controller.CharacterController`` itself: no second implementation.
+One FMU step of ``h`` seconds is one ``CharacterController.step(command, ground_height, h)``.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from dataclasses import fields
+from pathlib import Path
+from xml.etree.ElementTree import Element, SubElement
+
+from pythonfmu import Fmi2Causality, Fmi2Slave, Fmi2Variability, Integer, Real
+from pythonfmu.enums import Fmi2Initial, Fmi2Status
+
+from npc_sdk.anim_graph import parse_graph
+from npc_sdk.errors import NpcSdkError
+from npc_sdk.runtime.contract import CONTRACT_VERSION, NO_COMMAND, NUM_COMMANDS
+from npc_sdk.runtime.controller import CharacterController, ControllerParams
+
+GRAPH_RESOURCE = "anim_graph.json"
+PARAMS_RESOURCE = "params.json"
+UNITS = {
+    "m": {"m": 1},
+    "s": {"s": 1},
+    "m/s": {"m": 1, "s": -1},
+    "m/s^2": {"m": 1, "s": -2},
+    "rad": {"rad": 1},
+    "rad/s": {"rad": 1, "s": -1},
+}
+
+
+class UnitReal(Real):
+    """A Real variable with an FMI unit (pythonfmu's Real has none)."""
+
+    def __init__(self, name: str, unit: str | None = None, **kwargs) -> None:
+        super().__init__(name, **kwargs)
+        self.unit = unit
+
+    def to_xml(self) -> Element:
+        node = super().to_xml()
+        if self.unit:
+            node.find("Real").set("unit", self.unit)
+        return node
+
+
+class NpcController(Fmi2Slave):
+    """The level-2 character controller and its animation graph as a co-simulation unit."""
+
+    author = "npc-sdk"
+    description = "npc-sdk character controller (level 2 of the two-level control) with its animation graph"
+    version = CONTRACT_VERSION
+
+    def __init__(self, **kwargs) -> None:
+        super().__init__(**kwargs)
+        defaults = ControllerParams()
+        start = dict(defaults.to_dict())
+        resources = Path(self.resources) if self.resources else None
+        if resources is not None and (resources / PARAMS_RESOURCE).exists():
+            start.update(json.loads((resources / PARAMS_RESOURCE).read_text()))
+        for f in fields(ControllerParams):
+            setattr(self, f.name, float(start[f.name]))
+            self.register_variable(
+                UnitReal(
+                    f.name,
+                    unit=f.metadata["unit"],
+                    causality=Fmi2Causality.parameter,
+                    variability=Fmi2Variability.fixed,
+                    description=f.metadata["doc"][:200],
+                )
+            )
+        self.x0 = self.y0 = self.z0 = self.yaw0 = 0.0
+        for name, unit, doc in (
+            ("x0", "m", "initial x"),
+            ("y0", "m", "initial y"),
+            ("z0", "m", "initial height"),
+            ("yaw0", "rad", "initial yaw around +z from +x"),
+        ):
+            self.register_variable(
+                UnitReal(
+                    name,
+                    unit=unit,
+                    causality=Fmi2Causality.parameter,
+                    variability=Fmi2Variability.fixed,
+                    description=doc,
+                )
+            )
+        self.command = NO_COMMAND
+        self.ground_height = 0.0
+        self.register_variable(
+            Integer(
+                "command",
+                causality=Fmi2Causality.input,
+                variability=Fmi2Variability.discrete,
+                description="command 0..5 (spec/commands.md), -1 for none",
+            )
+        )
+        self.register_variable(
+            UnitReal(
+                "ground_height",
+                unit="m",
+                causality=Fmi2Causality.input,
+                variability=Fmi2Variability.continuous,
+                description="support height under the feet (highest walkable top "
+                "at or below feet + step_height)",
+            )
+        )
+        self.x = self.y = self.z = self.yaw = self.vx = self.vy = self.vz = 0.0
+        self.height = self.anim_time = 0.0
+        self.grounded = 1
+        self.anim_state = 0
+        self.accepted_command = NO_COMMAND
+        outputs = (
+            ("x", "m", "position x"),
+            ("y", "m", "position y"),
+            ("z", "m", "height of the feet"),
+            ("yaw", "rad", "heading around +z from +x"),
+            ("vx", "m/s", "velocity x"),
+            ("vy", "m/s", "velocity y"),
+            ("vz", "m/s", "vertical velocity"),
+            ("height", "m", "h_t of the animation status: feet above the ground floor"),
+            ("anim_time", None, "normalised time in the current clip, [0, 1]"),
+        )
+        for name, unit, doc in outputs:
+            self.register_variable(
+                UnitReal(
+                    name,
+                    unit=unit,
+                    causality=Fmi2Causality.output,
+                    variability=Fmi2Variability.continuous,
+                    initial=Fmi2Initial.calculated,
+                    description=doc,
+                )
+            )
+        for name, doc in (
+            ("grounded", "g_t of the animation status: 1 on a floor, 0 in flight"),
+            ("anim_state", "animation state id (its index in the graph's states)"),
+            ("accepted_command", "the command the controller is executing"),
+        ):
+            self.register_variable(
+                Integer(
+                    name,
+                    causality=Fmi2Causality.output,
+                    variability=Fmi2Variability.discrete,
+                    initial=Fmi2Initial.calculated,
+                    description=doc,
+                )
+            )
+        self._ctl: CharacterController | None = None
+
+    def to_xml(self, model_options=None):
+        root = super().to_xml(model_options or {})
+        units = Element("UnitDefinitions")
+        for name, base in UNITS.items():
+            u = SubElement(units, "Unit", {"name": name})
+            SubElement(u, "BaseUnit", {k: str(v) for k, v in base.items()})
+        # Outputs computed at initialisation are InitialUnknowns (FMI 2.0 section 2.2.8).
+        structure = root.find("ModelStructure")
+        initial = Element("InitialUnknowns")
+        for i, v in enumerate(self.vars.values()):
+            if v.causality == Fmi2Causality.output:
+                SubElement(initial, "Unknown", {"index": str(i + 1)})
+        structure.append(initial)
+        tags = [child.tag for child in root]
+        after = tags.index("CoSimulation") + 1 if "CoSimulation" in tags else 0  # FMI 2.0 element order
+        root.insert(after, units)
+        return root
+
+    def _graph(self):
+        if not self.resources:
+            return None
+        path = Path(self.resources) / GRAPH_RESOURCE
+        return parse_graph(json.loads(path.read_text()), file=GRAPH_RESOURCE) if path.exists() else None
+
+    def exit_initialization_mode(self) -> None:
+        try:
+            params = ControllerParams(
+                **{f.name: float(getattr(self, f.name)) for f in fields(ControllerParams)}
+            )
+            self._ctl = CharacterController(
+                params, self._graph(), x=self.x0, y=self.y0, z=self.z0, yaw=self.yaw0
+            )
+        except NpcSdkError as e:
+            self.log(f"bad parameters: {e}", Fmi2Status.error)
+            raise
+        self._publish(self._ctl.reset(self.x0, self.y0, self.z0, self.yaw0))
+
+    def _publish(self, o) -> None:
+        self.x, self.y, self.z, self.yaw = o.x, o.y, o.z, o.yaw
+        self.vx, self.vy, self.vz = o.vx, o.vy, o.vz
+        self.height, self.anim_time = o.height, o.anim_time
+        self.grounded = 1 if o.grounded else 0
+        self.anim_state = o.anim_state
+        self.accepted_command = o.accepted_command
+
+    def do_step(self, current_time: float, step_size: float) -> bool:
+        """One step; a bad input logs an error and refuses the step (fmi2Discard), changing nothing.
+
+        pythonfmu reports a False return as fmi2Discard and a raised exception as fmi2Fatal, which would
+        leave the instance unusable; refusing the step lets the host correct the input and retry.
+        """
+        if self._ctl is None:
+            self.log("do_step before initialization", Fmi2Status.error)
+            return False
+        command, ground = int(self.command), float(self.ground_height)
+        if not NO_COMMAND <= command < NUM_COMMANDS:
+            self.log(f"input command is {command}: expected -1..{NUM_COMMANDS - 1}", Fmi2Status.error)
+            return False
+        if not math.isfinite(ground):
+            self.log(f"input ground_height is {ground}: expected a finite height (m)", Fmi2Status.error)
+            return False
+        try:
+            self._publish(self._ctl.step(command, ground, float(step_size)))
+        except NpcSdkError as e:
+            self.log(str(e), Fmi2Status.error)
+            return False
+        return True

@@ -1,0 +1,263 @@
+"""The controller FMU: fmpy validates it, and it reproduces the in-process controller exactly."""
+
+from __future__ import annotations
+
+import json
+import math
+import zipfile
+
+import numpy as np
+import pytest
+from fmpy import extract, read_model_description, simulate_fmu
+from fmpy.fmi1 import FMICallException
+from fmpy.fmi2 import FMU2Slave
+from fmpy.validation import validate_fmu
+
+from npc_sdk.cli import main
+from npc_sdk.errors import NpcSdkError
+from npc_sdk.export.fmu import build_fmu
+from npc_sdk.runtime.controller import CharacterController, ControllerParams
+
+OUTPUTS = (
+    "x",
+    "y",
+    "z",
+    "yaw",
+    "vx",
+    "vy",
+    "vz",
+    "height",
+    "grounded",
+    "anim_state",
+    "anim_time",
+    "accepted_command",
+)
+
+
+@pytest.fixture(scope="module")
+def fmu(tmp_path_factory):
+    return str(build_fmu(tmp_path_factory.mktemp("fmu") / "controller.fmu"))
+
+
+def test_validates_and_describes_every_variable(fmu):
+    assert validate_fmu(fmu) == []
+    md = read_model_description(fmu)
+    v = {x.name: x for x in md.modelVariables}
+    assert v["command"].causality == "input" and v["command"].type == "Integer"
+    assert v["ground_height"].causality == "input" and v["ground_height"].unit == "m"
+    for name in OUTPUTS:
+        assert v[name].causality == "output", name
+    from dataclasses import fields
+
+    for f in fields(ControllerParams):
+        assert v[f.name].causality == "parameter" and v[f.name].unit == f.metadata["unit"], f.name
+        assert float(v[f.name].start) == pytest.approx(f.default)
+    names = zipfile.ZipFile(fmu).namelist()
+    assert "resources/anim_graph.json" in names and "resources/npc_sdk/runtime/controller.py" in names
+
+
+def _schedule_input(schedule):
+    rows = []
+    for i, (t, c, g) in enumerate(schedule):
+        if i:
+            rows.append((t, schedule[i - 1][1], schedule[i - 1][2]))  # the left limit: a step, not a ramp
+        rows.append((t, c, g))
+    return np.array(rows, dtype=[("time", float), ("command", np.int32), ("ground_height", float)])
+
+
+def _reference(schedule, stop, dt, params=None):
+    ctl = CharacterController(params)
+    out = []
+    for k in range(round(stop / dt)):
+        t = k * dt
+        c, g = next((c, g) for ts, c, g in reversed(schedule) if ts <= t + 1e-12)
+        o = ctl.step(c, g, dt)
+        out.append(
+            [
+                o.x,
+                o.y,
+                o.z,
+                o.yaw,
+                o.vx,
+                o.vy,
+                o.vz,
+                o.height,
+                int(o.grounded),
+                o.anim_state,
+                o.anim_time,
+                o.accepted_command,
+            ]
+        )
+    return np.array(out)
+
+
+SCHEDULES = {
+    "walk-jump-turn": [(0.0, 0, 0.0), (0.6, 4, 0.0), (1.6, 2, 0.0), (2.2, 0, 0.0)],
+    "jump-forward": [(0.0, 5, 0.0), (1.0, 0, 0.0), (1.4, 5, 0.0)],
+    "ground-steps": [
+        (0.0, 0, 0.0),
+        (0.5, 0, 0.25),
+        (1.0, 4, 0.25),
+        (1.9, 0, 0.5),
+        (2.5, 0, -1.5),
+        (3.0, -1, -1.5),
+    ],
+}
+
+
+@pytest.mark.parametrize("name", sorted(SCHEDULES))
+@pytest.mark.parametrize("dt", [0.02, 0.01])
+def test_reproduces_the_in_process_controller(fmu, name, dt):
+    schedule = SCHEDULES[name]
+    stop = 3.5
+    r = simulate_fmu(
+        fmu,
+        stop_time=stop,
+        step_size=dt,
+        output_interval=dt,
+        input=_schedule_input(schedule),
+        output=list(OUTPUTS),
+    )
+    got = np.array([[row[k] for k in OUTPUTS] for row in r[1:]], float)
+    ref = _reference(schedule, stop, dt)
+    assert got.shape == ref.shape
+    assert np.abs(got - ref).max() <= 1e-9
+    if name != "ground-steps":
+        assert got[:, 2].max() > 0.4  # the jumps happened
+
+
+WALK = [(0.0, 0, 0.0), (5.0, 0, 0.0)]
+
+
+def test_baked_parameters_and_start_values(tmp_path):
+    out = build_fmu(tmp_path / "fast.fmu", params={"walk_speed": 2.0})
+    r = simulate_fmu(
+        str(out),
+        stop_time=1.0,
+        step_size=0.02,
+        output_interval=0.02,
+        input=_schedule_input(WALK),
+        output=["x"],
+    )
+    assert r[-1]["x"] == pytest.approx(_reference(WALK, 1.0, 0.02, ControllerParams(walk_speed=2.0))[-1, 0])
+    r = simulate_fmu(
+        str(out),
+        stop_time=1.0,
+        step_size=0.02,
+        output_interval=0.02,
+        input=_schedule_input(WALK),
+        output=["x", "y"],
+        start_values={"walk_speed": 1.0, "x0": 5.0, "yaw0": math.pi / 2},
+    )
+    assert r[-1]["x"] == pytest.approx(5.0) and r[-1]["y"] == pytest.approx(1.0 - 1.0 / 60, abs=0.02)
+
+
+def _instance(fmu, name="a"):
+    md = read_model_description(fmu)
+    unzipdir = extract(fmu)
+    vr = {v.name: v.valueReference for v in md.modelVariables}
+    slave = FMU2Slave(
+        guid=md.guid,
+        unzipDirectory=unzipdir,
+        modelIdentifier=md.coSimulation.modelIdentifier,
+        instanceName=name,
+    )
+    slave.instantiate(loggingOn=True)
+    slave.setupExperiment(startTime=0.0)
+    slave.enterInitializationMode()
+    slave.exitInitializationMode()
+    return slave, vr
+
+
+def test_invalid_inputs_return_an_error_status_with_a_logged_message(fmu, capfd):
+    slave, vr = _instance(fmu)
+    slave.setInteger([vr["command"]], [0])
+    slave.doStep(currentCommunicationPoint=0.0, communicationStepSize=0.1)
+    before = slave.getReal([vr["x"], vr["z"]])
+    slave.setInteger([vr["command"]], [9])
+    with pytest.raises(FMICallException) as e:
+        slave.doStep(currentCommunicationPoint=0.1, communicationStepSize=0.1)
+    assert "status 2 (discard)" in str(e.value)  # the step is refused; the instance stays usable
+    assert "input command is 9: expected -1..5" in capfd.readouterr().out
+    assert slave.getReal([vr["x"], vr["z"]]) == before  # nothing moved
+    slave.setInteger([vr["command"]], [0])
+    slave.doStep(currentCommunicationPoint=0.1, communicationStepSize=0.1)  # corrected: it goes on
+    assert slave.getReal([vr["x"]])[0] > before[0]
+    slave2, vr2 = _instance(fmu, "b")
+    slave2.setReal([vr2["ground_height"]], [float("nan")])
+    with pytest.raises(FMICallException):
+        slave2.doStep(currentCommunicationPoint=0.0, communicationStepSize=0.02)
+    assert "input ground_height is nan" in capfd.readouterr().out
+    for s in (slave, slave2):
+        s.terminate()
+        s.freeInstance()
+
+
+def test_loaded_twice_in_one_process(fmu):
+    """pythonfmu's known weakness: two loads share one interpreter and module cache. Sequential loads and
+    two instances side by side both work with pythonfmu 0.7 and fmpy 0.3 (spec/fmu.md)."""
+    inp = _schedule_input(SCHEDULES["jump-forward"])
+    a = simulate_fmu(fmu, stop_time=2.0, step_size=0.02, output_interval=0.02, input=inp, output=["x", "z"])
+    b = simulate_fmu(fmu, stop_time=2.0, step_size=0.02, output_interval=0.02, input=inp, output=["x", "z"])
+    assert np.array_equal(a, b)
+    one, vr = _instance(fmu, "one")
+    two, _ = _instance(fmu, "two")
+    one.setInteger([vr["command"]], [0])
+    two.setInteger([vr["command"]], [2])
+    for k in range(30):
+        one.doStep(currentCommunicationPoint=k * 0.02, communicationStepSize=0.02)
+        two.doStep(currentCommunicationPoint=k * 0.02, communicationStepSize=0.02)
+    x1, yaw1 = one.getReal([vr["x"], vr["yaw"]])
+    x2, yaw2 = two.getReal([vr["x"], vr["yaw"]])
+    assert x1 > 0.7 and yaw1 == 0.0  # walked
+    assert x2 == 0.0 and yaw2 > 1.0  # turned: the instances keep separate state
+    for s in (one, two):
+        s.terminate()
+        s.freeInstance()
+
+
+def test_export_fmu_command(tmp_path, capsys, default_document):
+    out = tmp_path / "c.fmu"
+    default_document["states"][5]["events"][0]["time"] = 0.4  # an earlier take-off
+    g = tmp_path / "graph.json"
+    g.write_text(json.dumps(default_document))
+    assert main(["export-fmu", "-o", str(out), "--anim-graph", str(g), "--param", "jump_height=0.8"]) == 0
+    assert f"wrote {out}" in capsys.readouterr().out
+    z = zipfile.ZipFile(out)
+    assert json.loads(z.read("resources/anim_graph.json"))["states"][5]["events"][0]["time"] == 0.4
+    assert json.loads(z.read("resources/params.json"))["jump_height"] == 0.8
+    assert main(["export-fmu", "-o", str(tmp_path / "x.fmu"), "--param", "gravity=-1"]) == 1
+    assert "--param: $.gravity: is -1" in capsys.readouterr().err
+    with pytest.raises(NpcSdkError, match=r"must end in \.fmu"):
+        build_fmu(tmp_path / "c.zip")
+
+
+def test_spec_variable_table_matches_the_fmu(fmu):
+    from pathlib import Path
+
+    text = (Path(__file__).resolve().parents[2] / "spec" / "fmu.md").read_text()
+    rows = [line.split("|")[1:7] for line in text.splitlines() if line.startswith("| `")]
+    table = [tuple(c.strip().strip("`") for c in row) for row in rows]
+    md = read_model_description(fmu)
+    expected = [
+        (v.name, v.type, v.causality, v.variability, v.unit or "—", v.description) for v in md.modelVariables
+    ]
+    assert table == expected
+
+
+def test_cosimulation_example_runs(tmp_path):
+    import importlib.util
+    from pathlib import Path
+
+    path = Path(__file__).resolve().parents[2] / "examples" / "fmu_cosim.py"
+    spec = importlib.util.spec_from_file_location("fmu_cosim", path)
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    out = tmp_path / "cosim.png"
+    assert mod.main(["-o", str(out)]) == 0
+    assert out.read_bytes()[:4] == b"\x89PNG"
+    records = mod.cosimulate(str(build_fmu(tmp_path / "c.fmu")))
+    zs = [r["z"] for r in records]
+    assert max(zs) == pytest.approx(2.0)  # up the ramp onto the deck
+    assert zs[-1] == 0.0 and any(r["state"] == "fall" for r in records)  # and off its edge
+    assert all(r["z"] >= r["ground"] - 1e-12 for r in records)

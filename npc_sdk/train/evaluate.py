@@ -54,6 +54,8 @@ class EvalReport:
     spl: float
     successes: list[int]
     lengths: list[int]
+    final_distances: list[float]
+    """Metres from the goal when each episode ended."""
     output_dir: str
 
     def to_dict(self) -> dict[str, Any]:
@@ -80,7 +82,7 @@ def evaluate(
     env = make_env(config, random_obstacles=obstacles)
     out_dir = Path(out) if out else Path(ckpt["path"]).parent.parent / f"eval-{difficulty}-seed{seed}"
     out_dir.mkdir(parents=True, exist_ok=True)
-    successes, lengths, spl_terms, records = [], [], [], []
+    successes, lengths, distances, spl_terms, records = [], [], [], [], []
     bar = None
     if progress:
         from tqdm import tqdm
@@ -106,6 +108,7 @@ def evaluate(
         s = int(info["success"])
         successes.append(s)
         lengths.append(int(info["decisions"]))
+        distances.append(round(float(info["distance"]), 6))
         shortest = float(info["shortest_path"])
         spl_terms.append(
             s * shortest / max(float(info["path_length"]), shortest) if shortest > 0 else float(s)

@@ -141,6 +141,7 @@ def evaluate(
         spl=float(np.mean(spl_terms)),
         successes=successes,
         lengths=lengths,
+        final_distances=distances,
         output_dir=str(out_dir),
     )
     tmp = out_dir / f".eval.json.tmp{os.getpid()}"

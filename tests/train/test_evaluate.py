@@ -38,9 +38,14 @@ def test_wilson_interval_numbers():
 def test_eval_is_deterministic_on_a_fixed_seed(run, tmp_path):
     a = evaluate(run, episodes=4, seed=3, difficulty="easy", obstacles=2, out=tmp_path / "a", progress=False)
     b = evaluate(run, episodes=4, seed=3, difficulty="easy", obstacles=2, out=tmp_path / "b", progress=False)
-    assert (a.successes, a.lengths, a.spl) == (b.successes, b.lengths, b.spl)
+    assert (a.successes, a.lengths, a.final_distances, a.spl) == (
+        b.successes,
+        b.lengths,
+        b.final_distances,
+        b.spl,
+    )
     c = evaluate(run, episodes=4, seed=4, difficulty="easy", obstacles=2, out=tmp_path / "c", progress=False)
-    assert (c.successes, c.lengths) != (a.successes, a.lengths)
+    assert c.final_distances != a.final_distances  # other seeds, other tasks
     data = json.loads((tmp_path / "a" / "eval.json").read_text())
     assert data["episodes"] == 4 and data["success_ci95"] == list(wilson_interval(sum(a.successes), 4))
     assert 0.0 <= a.spl <= a.success_rate <= 1.0

@@ -10,7 +10,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
 from pathlib import Path
 
 
@@ -62,10 +61,9 @@ def main() -> int:
         "reached_90pct_hard": to_hard is not None,
     }
     plot_runs([run], run.parent / "curve.png")
-    path = run.parent / "train_to_success.json"
-    tmp = path.with_name(f".{path.name}.tmp{os.getpid()}")
-    tmp.write_text(json.dumps(out, indent=2) + "\n")
-    tmp.replace(path)
+    from npc_sdk.io import atomic_write_text
+
+    atomic_write_text(run.parent / "train_to_success.json", json.dumps(out, indent=2) + "\n")
     print(json.dumps(out, indent=2))
     return 0
 

@@ -6,6 +6,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 from npc_sdk.errors import NpcSdkError
+from npc_sdk.io import atomic_write
 
 if TYPE_CHECKING:
     from npc_sdk.runtime.timeline import Timeline
@@ -29,12 +30,7 @@ def pyplot() -> Any:
 
 def _save(fig: Any, path: str | Path) -> Path:
     """Write a figure atomically: to a temporary name, then rename."""
-    out = Path(path)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    tmp = out.with_name(f".{out.stem}.tmp{out.suffix}")
-    fig.savefig(tmp, dpi=110)
-    tmp.replace(out)
-    return out
+    return atomic_write(path, lambda tmp: fig.savefig(tmp, dpi=110))
 
 
 def plot_timeline(timeline: Timeline, path: str | Path, title: str = "npc-sdk anim simulate") -> Path:

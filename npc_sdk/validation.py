@@ -6,13 +6,15 @@ with the file, the JSON path of the field and what was expected.
 
 from __future__ import annotations
 
+import json
 import math
 from collections.abc import Mapping, Sequence
+from pathlib import Path
 from typing import Any
 
 from npc_sdk.errors import DocumentError
 
-__all__ = ["FieldChecker", "describe"]
+__all__ = ["FieldChecker", "describe", "read_json_document"]
 
 
 def describe(value: Any) -> str:
@@ -100,3 +102,16 @@ class FieldChecker:
         if non_empty and not value:
             raise self.fail(path, "is empty", "at least one entry")
         return value
+
+
+def read_json_document(path: str | Path, error: type[DocumentError]) -> Any:
+    """The parsed JSON at ``path``; an unreadable file or bad JSON is ``error`` naming the file and line."""
+    p = Path(path)
+    try:
+        text = p.read_text(encoding="utf-8")
+    except OSError as e:
+        raise error(f"cannot be read: {e.strerror or e}", file=p) from e
+    try:
+        return json.loads(text)
+    except json.JSONDecodeError as e:
+        raise error(f"is not valid JSON: {e.msg} at line {e.lineno}, column {e.colno}", file=p) from e

@@ -16,7 +16,7 @@ from pathlib import Path
 from typing import Any
 
 from npc_sdk.errors import AnimGraphError
-from npc_sdk.validation import FieldChecker, describe
+from npc_sdk.validation import FieldChecker, describe, read_json_document
 
 __all__ = [
     "FORMAT",
@@ -316,18 +316,7 @@ def _check_exits(c: FieldChecker, graph: AnimGraph) -> None:
 
 def load_graph(path: str | Path) -> AnimGraph:
     """Read, validate and compile the animation graph at ``path``."""
-    p = Path(path)
-    try:
-        text = p.read_text(encoding="utf-8")
-    except OSError as e:
-        raise AnimGraphError(f"cannot be read: {e.strerror or e}", file=p) from e
-    try:
-        document = json.loads(text)
-    except json.JSONDecodeError as e:
-        raise AnimGraphError(
-            f"is not valid JSON: {e.msg} at line {e.lineno}, column {e.colno}", file=p
-        ) from e
-    return parse_graph(document, file=p)
+    return parse_graph(read_json_document(path, AnimGraphError), file=path)
 
 
 def default_graph() -> AnimGraph:

@@ -10,7 +10,6 @@ from __future__ import annotations
 
 import json
 import math
-import os
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
@@ -18,6 +17,7 @@ from typing import Any
 import numpy as np
 
 from npc_sdk.errors import NpcSdkError
+from npc_sdk.io import atomic_write_text
 from npc_sdk.runtime.contract import linear_fields
 from npc_sdk.sim_reference.env import NavEnv
 from npc_sdk.sim_reference.world import Obstacle
@@ -91,12 +91,7 @@ def record_episode(env: NavEnv, policy: Policy, seed: int, difficulty: str = "ea
 
 
 def save_episode(record: dict[str, Any], path: str | Path) -> Path:
-    out = Path(path)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    tmp = out.with_name(f".{out.name}.tmp{os.getpid()}")
-    tmp.write_text(json.dumps(record) + "\n")
-    tmp.replace(out)
-    return out
+    return atomic_write_text(path, json.dumps(record) + "\n")
 
 
 def load_episode(path: str | Path) -> dict[str, Any]:

@@ -17,7 +17,7 @@ from typing import Any
 
 from npc_sdk.errors import SceneError
 from npc_sdk.runtime.contract import OBJECT_CODE_BY_NAME
-from npc_sdk.validation import FieldChecker, describe
+from npc_sdk.validation import FieldChecker, describe, read_json_document
 
 __all__ = [
     "FORMAT",
@@ -351,15 +351,7 @@ def parse_scene(document: Any, *, file: str | Path | None = None) -> Scene:
 def load_scene(path: str | Path) -> Scene:
     """Read and validate the scene at ``path``, or a bundled scene by name (``city``, ``playground``)."""
     p = bundled_scene_path(str(path)) if str(path) in BUNDLED else Path(path)
-    try:
-        text = p.read_text(encoding="utf-8")
-    except OSError as e:
-        raise SceneError(f"cannot be read: {e.strerror or e}", file=p) from e
-    try:
-        document = json.loads(text)
-    except json.JSONDecodeError as e:
-        raise SceneError(f"is not valid JSON: {e.msg} at line {e.lineno}, column {e.colno}", file=p) from e
-    return parse_scene(document, file=p)
+    return parse_scene(read_json_document(p, SceneError), file=p)
 
 
 def bundled_scene_path(name: str) -> Path:

@@ -3,11 +3,11 @@
 from __future__ import annotations
 
 import json
-import os
 from pathlib import Path
 from typing import Any
 
 from npc_sdk.errors import NpcSdkError
+from npc_sdk.io import atomic_write_text
 from npc_sdk.sim_reference.generator import city_document
 from npc_sdk.sim_reference.scene import Scene, load_scene, parse_scene
 
@@ -18,12 +18,7 @@ def write_generated_city(size: float, height: float, seed: int, path: str | Path
     """Generate a city, validate it, and write it atomically to ``path``."""
     doc = city_document(size, height, seed)
     scene = parse_scene(doc, file=path)
-    out = Path(path)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    tmp = out.with_name(f".{out.name}.tmp{os.getpid()}")
-    tmp.write_text(json.dumps(doc, indent=1) + "\n")
-    tmp.replace(out)
-    return out, scene
+    return atomic_write_text(path, json.dumps(doc, indent=1) + "\n"), scene
 
 
 def render_with_episode(

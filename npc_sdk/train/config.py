@@ -17,6 +17,7 @@ from pathlib import Path
 from typing import Any
 
 from npc_sdk.errors import ConfigError
+from npc_sdk.io import atomic_write_text
 from npc_sdk.runtime.contract import DEFAULT_ALPHA, DEFAULT_MAX_RANGE, FRAME_STACK_FF, FRAME_STACK_LSTM
 from npc_sdk.validation import FieldChecker, describe
 
@@ -139,11 +140,7 @@ class TrainConfig:
         )
 
     def save(self, path: str | Path) -> Path:
-        out = Path(path)
-        tmp = out.with_name(f".{out.name}.tmp{os.getpid()}")
-        tmp.write_text(json.dumps(self.to_dict(), indent=2) + "\n")
-        tmp.replace(out)
-        return out
+        return atomic_write_text(path, json.dumps(self.to_dict(), indent=2) + "\n")
 
 
 def _preset(name: str, **changes: dict[str, Any]) -> TrainConfig:

@@ -9,7 +9,6 @@ from __future__ import annotations
 
 import json
 import math
-import os
 from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any
@@ -18,6 +17,7 @@ import numpy as np
 import torch
 import torch.nn.functional as F
 
+from npc_sdk.io import atomic_write_text
 from npc_sdk.train.config import config_from_dict
 from npc_sdk.train.envs import make_env
 from npc_sdk.train.trainer import build_model, load_checkpoint
@@ -144,9 +144,7 @@ def evaluate(
         final_distances=distances,
         output_dir=str(out_dir),
     )
-    tmp = out_dir / f".eval.json.tmp{os.getpid()}"
-    tmp.write_text(json.dumps(report.to_dict(), indent=2) + "\n")
-    tmp.replace(out_dir / "eval.json")
+    atomic_write_text(out_dir / "eval.json", json.dumps(report.to_dict(), indent=2) + "\n")
     from npc_sdk.plotting import plot_success_curves
 
     plot_success_curves(

@@ -27,6 +27,7 @@ import numpy as np
 import torch
 
 from npc_sdk.errors import ConfigError, NpcSdkError
+from npc_sdk.io import atomic_write, atomic_write_text
 from npc_sdk.sim_reference.scene import load_scene
 from npc_sdk.train.a3c import WorkerArgs, load_shared_optimizer_state, make_optimizer, worker_main
 from npc_sdk.train.config import TrainConfig, config_from_dict
@@ -64,9 +65,7 @@ class TrainingError(NpcSdkError):
 
 
 def _atomic_torch_save(obj: Any, path: Path) -> None:
-    tmp = path.with_name(f".{path.name}.tmp{os.getpid()}")
-    torch.save(obj, tmp)
-    os.replace(tmp, path)
+    atomic_write(path, lambda tmp: torch.save(obj, tmp))
 
 
 def load_checkpoint(path: str | Path) -> dict[str, Any]:
@@ -375,7 +374,5 @@ def train(
         "workers": n_workers,
         "last_losses": last_losses,
     }
-    tmp = run / f".summary.json.tmp{os.getpid()}"
-    tmp.write_text(json.dumps(summary, indent=2) + "\n")
-    os.replace(tmp, run / "summary.json")
+    atomic_write_text(run / "summary.json", json.dumps(summary, indent=2) + "\n")
     return result

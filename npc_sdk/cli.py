@@ -23,6 +23,7 @@ commands:
   train --preset base ...   train a policy with A3C and the curriculum (Table I presets)
   eval RUN_OR_CHECKPOINT    test phase: success with a 95 % interval, SPL, Fig. 10 curve
   plot RUN... -o fig.png    training success curves of runs on one figure (Fig. 9)
+  export RUN -o p.onnx      a trained policy as a self-describing ONNX model
   export-fmu -o ctl.fmu     the character controller as an FMI 2.0 co-simulation FMU
 
 Run `npc-sdk COMMAND --help` for the options of each. Contracts: spec/ in the source tree.
@@ -219,6 +220,20 @@ def build_parser() -> argparse.ArgumentParser:
     pl.add_argument("--window", type=int, default=100, help="moving-average window (default 100)")
     pl.set_defaults(func=_plot)
 
+    ex = sub.add_parser(
+        "export",
+        help="export a trained policy to ONNX",
+        description="Export a policy to ONNX (spec/onnx.md): inputs visual and linear (and h_in, c_in for "
+        "LSTM policies); outputs logits, probs, value, command and action_vector (and h_out, c_out). "
+        "The metadata carries the whole contract. The export is checked with onnx.checker and against "
+        "torch at batch 1 and 3 (and 20 recurrent steps). --int8 also writes a dynamically quantized model "
+        "and reports its size, speed and greedy-command agreement.",
+    )
+    ex.add_argument("source", metavar="RUN_OR_CHECKPOINT", help="a run directory or a checkpoint file")
+    ex.add_argument("-o", "--output", required=True, help="the .onnx file to write")
+    ex.add_argument("--int8", action="store_true", help="also write OUTPUT.int8.onnx (dynamic int8 weights)")
+    ex.set_defaults(func=_export)
+
     fm = sub.add_parser(
         "export-fmu",
         help="package the character controller as an FMI 2.0 co-simulation FMU",
@@ -362,6 +377,23 @@ def _plot(args: argparse.Namespace) -> int:
     from npc_sdk.train.reports import plot_runs
 
     print(f"wrote {plot_runs(args.runs, args.output, args.window)}")
+    return 0
+
+
+def _export(args: argparse.Namespace) -> int:
+    from npc_sdk.export.onnx import export_policy
+
+    r = export_policy(args.source, args.output, int8=args.int8)
+    print(
+        f"wrote {r.path} ({r.bytes / 2**20:.1f} MiB); onnx.checker passed; torch parity: max |diff| "
+        f"{r.max_abs_diff:.2g}"
+    )
+    if r.int8_path:
+        print(
+            f"wrote {r.int8_path} ({r.int8_bytes / 2**20:.1f} MiB, {r.bytes / r.int8_bytes:.1f}x smaller); "
+            f"greedy-command agreement {r.int8_agreement:.3f}; speed {r.int8_speedup:.2f}x the float model "
+            "(batch 256, 1 thread)"
+        )
     return 0
 
 

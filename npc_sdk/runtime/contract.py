@@ -160,3 +160,58 @@ GOAL_RADIUS = 0.5
 """Radius (m) of the goal cylinder; the agent touches it when its body overlaps the cylinder."""
 GOAL_HEIGHT = 1.0
 """Height (m) of the goal cylinder above its base."""
+
+
+# ---------------------------------------------------------------------------------------------------
+# The exported policy (spec/onnx.md).
+# ---------------------------------------------------------------------------------------------------
+
+ONNX_OPSET = 18
+"""The ONNX opset every exported policy uses."""
+
+
+class TensorNames:
+    """Names of the ONNX policy's inputs and outputs."""
+
+    VISUAL = "visual"
+    """[N, T, 30, 30] float32: stacked visual frames."""
+    LINEAR = "linear"
+    """[N, T * F] float32: stacked linear frames."""
+    H_IN = "h_in"
+    """[layers, N, 128] float32: LSTM hidden state in (LSTM policies)."""
+    C_IN = "c_in"
+    """[layers, N, 128] float32: LSTM cell state in (LSTM policies)."""
+    LOGITS = "logits"
+    """[N, 6] float32: command logits."""
+    PROBS = "probs"
+    """[N, 6] float32: command probabilities (softmax of the logits)."""
+    VALUE = "value"
+    """[N] float32: the state value."""
+    COMMAND = "command"
+    """[N] int64: the greedy command (argmax of the logits)."""
+    ACTION_VECTOR = "action_vector"
+    """[N, 4] float32: (fb, lr, ju, jf) of the greedy command, from the command table."""
+    H_OUT = "h_out"
+    C_OUT = "c_out"
+
+    INPUTS_FF = (VISUAL, LINEAR)
+    INPUTS_LSTM = (VISUAL, LINEAR, H_IN, C_IN)
+    OUTPUTS_FF = (LOGITS, PROBS, VALUE, COMMAND, ACTION_VECTOR)
+    OUTPUTS_LSTM = (LOGITS, PROBS, VALUE, COMMAND, ACTION_VECTOR, H_OUT, C_OUT)
+
+
+METADATA_KEYS = (
+    "contract_version",
+    "observation",
+    "object_codes",
+    "frame_stack",
+    "animation_status",
+    "commands",
+    "decision_interval",
+    "controller_params",
+    "anim_graph",
+    "model",
+    "training",
+)
+"""Keys of the ONNX model's metadata_props; JSON values except the version, frame_stack, animation_status
+and decision_interval, which are plain text."""

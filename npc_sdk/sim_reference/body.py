@@ -64,12 +64,13 @@ class AgentBody:
         self._obstacle_shapes: list[pymunk.Shape] = []
         self.touched_wall = False
         self._normals: list[tuple[float, float]] = []
+        self._contact_z = 0.0
 
     def _pre_solve(self, arbiter: pymunk.Arbiter, space: pymunk.Space, data: object) -> None:
         first = arbiter.shapes[0] is self.shape
         other = arbiter.shapes[1] if first else arbiter.shapes[0]
         bottom, top = self._zrange[other]
-        z = self.controller.z
+        z = self._contact_z
         if z + self.params.step_height < top and z + self.params.body_height > bottom:
             self.touched_wall = True
             n = arbiter.normal  # from shapes[0] to shapes[1]
@@ -110,9 +111,24 @@ class AgentBody:
         """One fixed tick of ``params.tick`` seconds."""
         c = self.controller
         out = c.step(command, self.support(), self.params.tick)
+        x, y, resolved = self.physics_step(c.vx, c.vy, self.params.tick, c.z)
+        if resolved is None:
+            c.sync_planar(x, y)
+        else:  # a wall stopped the body this tick: it keeps only the resolved velocity
+            c.sync_planar(x, y, *resolved)
+        return out
+
+    def physics_step(
+        self, vx: float, vy: float, dt: float, z: float
+    ) -> tuple[float, float, tuple[float, float] | None]:
+        """Move the body with planar velocity (vx, vy) for ``dt`` against the walls, its feet at ``z``.
+
+        Returns the new (x, y), and the velocity the collisions left when a wall was touched (else
+        None). A host that runs its own controller (the runtime) calls this directly.
+        """
+        self._contact_z = z
         # pymunk moves the body before it solves contacts, so a velocity into a wall would push the
         # body into it each tick: remove the into-wall part along last tick's contact normals.
-        vx, vy = c.vx, c.vy
         for nx, ny in self._normals:
             into = vx * nx + vy * ny
             if into > 0.0:
@@ -120,14 +136,12 @@ class AgentBody:
                 vy -= into * ny
         self._normals = []
         self.body.velocity = (vx, vy)
-        self.space.step(self.params.tick)
+        self.space.step(dt)
         x, y = self.body.position
-        if self._normals:  # a wall stopped the body this tick: it keeps only the resolved velocity
+        if self._normals:
             bvx, bvy = self.body.velocity
-            c.sync_planar(x, y, bvx, bvy)
-        else:
-            c.sync_planar(x, y)
-        return out
+            return x, y, (bvx, bvy)
+        return x, y, None
 
     @property
     def position(self) -> tuple[float, float, float]:

@@ -1,0 +1,259 @@
+"""``npc-sdk export``: a trained policy as a self-describing ONNX model (``spec/onnx.md``).
+
+The graph takes the stacked observation and returns logits, probabilities, the value, the greedy
+command and its action vector (the command table is baked into the graph); LSTM policies also take
+and return their recurrent state. The model's ``metadata_props`` carry the whole contract: version,
+observation layout, object codes, frame stack, animation status, command table, decision interval,
+controller parameters, animation graph, and a training summary.
+"""
+
+from __future__ import annotations
+
+import json
+import time
+import warnings
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import onnx
+import torch
+from torch import nn
+
+from npc_sdk.anim_graph import default_graph
+from npc_sdk.errors import NpcSdkError
+from npc_sdk.io import atomic_write
+from npc_sdk.runtime import contract
+from npc_sdk.runtime.contract import ACTION_VECTORS, ONNX_OPSET, TensorNames
+from npc_sdk.runtime.controller import ControllerParams
+from npc_sdk.train.config import config_from_dict
+from npc_sdk.train.models import NavNet
+from npc_sdk.train.trainer import build_model, load_checkpoint
+
+__all__ = ["ExportReport", "PolicyGraph", "contract_metadata", "export_policy", "torch_reference"]
+
+
+class PolicyGraph(nn.Module):
+    """The network plus what a host needs from it: softmax, greedy command, action vector."""
+
+    def __init__(self, net: NavNet) -> None:
+        super().__init__()
+        self.net = net
+        self.register_buffer("action_table", torch.tensor(ACTION_VECTORS, dtype=torch.float32))
+
+    def forward(self, visual, linear, h_in=None, c_in=None):
+        state = None if h_in is None else (h_in, c_in)
+        logits, value, state = self.net(visual, linear, state)
+        probs = torch.softmax(logits, dim=-1)
+        command = torch.argmax(logits, dim=-1)
+        action = self.action_table[command]
+        if state is None:
+            return logits, probs, value, command, action
+        return logits, probs, value, command, action, state[0], state[1]
+
+
+def contract_metadata(ckpt: dict[str, Any]) -> dict[str, str]:
+    """The metadata_props of an exported policy, from its checkpoint."""
+    config = config_from_dict(ckpt["config"], file=ckpt.get("path"))
+    params = ControllerParams()
+    fields_ = contract.linear_fields(config.env.animation_status)
+    layout, offset = [], 0
+    for f in fields_:
+        layout.append({"name": f.name, "symbol": f.symbol, "offset": offset, "size": f.size})
+        offset += f.size
+    curriculum = ckpt["curriculum"]
+    recent = curriculum.get("recent", [])
+    training = {
+        "preset": config.preset,
+        "episodes": int(ckpt["episodes"]),
+        "stage": curriculum["stage"],
+        "final_success": (sum(recent) / len(recent)) if recent else None,
+        "decisions": int(ckpt["decisions"]),
+        "seconds": round(float(ckpt["elapsed"]), 1),
+        "scene": config.env.scene,
+    }
+    return {
+        "contract_version": contract.CONTRACT_VERSION,
+        "observation": json.dumps(
+            {
+                "linear_fields": layout,
+                "linear_size": offset,
+                "image_size": contract.IMAGE_SIZE,
+                "field_of_view": contract.FIELD_OF_VIEW,
+                "max_range": config.env.max_range,
+                "distance_scale": contract.DISTANCE_SCALE,
+                "height_scale": contract.HEIGHT_SCALE,
+                "reward_clip": contract.REWARD_CLIP,
+                "alpha": config.env.alpha,
+            }
+        ),
+        "object_codes": json.dumps(
+            [{"code": o.code, "name": o.name, "value": o.value} for o in contract.OBJECT_CODES]
+        ),
+        "frame_stack": str(config.env.frame_stack),
+        "animation_status": "true" if config.env.animation_status else "false",
+        "commands": json.dumps(
+            [
+                {"code": c.code, "name": c.name, "action_vector": list(c.action_vector)}
+                for c in contract.COMMANDS
+            ]
+        ),
+        "decision_interval": repr(config.env.ticks_per_decision * params.tick),
+        "controller_params": json.dumps(params.to_dict()),
+        "anim_graph": default_graph().to_json(),
+        "model": json.dumps(ckpt["model_spec"]),
+        "training": json.dumps(training),
+    }
+
+
+def _example_inputs(net: NavNet, batch: int) -> tuple[torch.Tensor, ...]:
+    s = net.spec
+    args = (
+        torch.zeros(batch, s.frames, contract.IMAGE_SIZE, contract.IMAGE_SIZE),
+        torch.zeros(batch, s.frames * s.linear_size),
+    )
+    if net.recurrent:
+        state = net.initial_state(batch)
+        assert state is not None
+        args += state
+    return args
+
+
+def torch_reference(net: NavNet, visual: np.ndarray, linear: np.ndarray, state=None):
+    """The torch outputs the ONNX graph must reproduce, as numpy arrays."""
+    graph = PolicyGraph(net).eval()
+    with torch.no_grad():
+        args = [torch.from_numpy(visual), torch.from_numpy(linear)]
+        if state is not None:
+            args += [torch.from_numpy(state[0]), torch.from_numpy(state[1])]
+        return [o.numpy() for o in graph(*args)]
+
+
+@dataclass
+class ExportReport:
+    path: str
+    bytes: int
+    max_abs_diff: float
+    """Largest difference between torch and onnxruntime over the parity checks."""
+    int8_path: str | None = None
+    int8_bytes: int | None = None
+    int8_agreement: float | None = None
+    """Share of random observations where the int8 model's greedy command equals the float model's."""
+    int8_speedup: float | None = None
+
+
+def export_policy(
+    source: str | Path, output: str | Path, *, int8: bool = False, seed: int = 0
+) -> ExportReport:
+    """Export the checkpoint (or run directory) ``source`` to ``output`` and verify it against torch."""
+    ckpt = load_checkpoint(source)
+    net = build_model(ckpt).eval()
+    graph = PolicyGraph(net).eval()
+    out = Path(output)
+    if out.suffix != ".onnx":
+        raise NpcSdkError(f"{out}: the output must end in .onnx")
+    names_in = TensorNames.INPUTS_LSTM if net.recurrent else TensorNames.INPUTS_FF
+    names_out = TensorNames.OUTPUTS_LSTM if net.recurrent else TensorNames.OUTPUTS_FF
+    n = torch.export.Dim("N", min=1, max=65536)
+    shapes: dict[str, Any] = {"visual": {0: n}, "linear": {0: n}}
+    if net.recurrent:
+        shapes.update({"h_in": {1: n}, "c_in": {1: n}})
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # the exporter's deprecation chatter about its own internals
+        program = torch.onnx.export(
+            graph,
+            _example_inputs(net, 2),
+            dynamo=True,
+            dynamic_shapes=shapes,
+            input_names=list(names_in),
+            output_names=list(names_out),
+            opset_version=ONNX_OPSET,
+            verbose=False,
+        )
+    model = program.model_proto
+    for key, value in contract_metadata(ckpt).items():
+        model.metadata_props.add(key=key, value=value)
+    model.producer_name = "npc-sdk"
+    onnx.checker.check_model(model, full_check=True)
+    atomic_write(out, lambda tmp: onnx.save(model, str(tmp)))
+    diff = verify_parity(net, out, seed=seed)
+    report = ExportReport(str(out), out.stat().st_size, diff)
+    if int8:
+        _quantize(report, net, out, seed)
+    return report
+
+
+def verify_parity(
+    net: NavNet, path: str | Path, *, seed: int = 0, steps: int = 20, tol: float = 1e-5
+) -> float:
+    """Compare onnxruntime with torch at batch 1 and 3 (20 recurrent steps for LSTM); raise past ``tol``."""
+    import onnxruntime as ort
+
+    sess = ort.InferenceSession(str(path), providers=["CPUExecutionProvider"])
+    rng = np.random.default_rng(seed)
+    s = net.spec
+    worst = 0.0
+    for batch in (1, 3):
+        state = None
+        if net.recurrent:
+            init = net.initial_state(batch)
+            assert init is not None
+            state = (init[0].numpy(), init[1].numpy())
+        for _ in range(steps if net.recurrent else 1):
+            visual = (rng.integers(0, 9, (batch, s.frames, 30, 30)) / 8).astype(np.float32)
+            linear = rng.uniform(-1, 1, (batch, s.frames * s.linear_size)).astype(np.float32)
+            ref = torch_reference(net, visual, linear, state)
+            feeds = {"visual": visual, "linear": linear}
+            if state is not None:
+                feeds.update({"h_in": state[0], "c_in": state[1]})
+            got = sess.run(None, feeds)
+            for name, r, g in zip(sess.get_outputs(), ref, got, strict=True):
+                if r.dtype.kind in "iu":
+                    if not np.array_equal(r, g):
+                        raise NpcSdkError(
+                            f"{path}: ONNX output {name.name} differs from torch at batch {batch}"
+                        )
+                else:
+                    worst = max(worst, float(np.abs(r - g).max()))
+            if state is not None:
+                state = (ref[5], ref[6])
+    if worst > tol:
+        raise NpcSdkError(f"{path}: ONNX outputs differ from torch by {worst:.3g} (> {tol:g})")
+    return worst
+
+
+def _quantize(report: ExportReport, net: NavNet, path: Path, seed: int) -> None:
+    import onnxruntime as ort
+    from onnxruntime.quantization import QuantType, quantize_dynamic
+
+    q = path.with_name(path.stem + ".int8.onnx")
+    atomic_write(q, lambda tmp: quantize_dynamic(str(path), str(tmp), weight_type=QuantType.QInt8))
+    rng = np.random.default_rng(seed)
+    s = net.spec
+    batch = 256
+    visual = (rng.integers(0, 9, (batch, s.frames, 30, 30)) / 8).astype(np.float32)
+    linear = rng.uniform(-1, 1, (batch, s.frames * s.linear_size)).astype(np.float32)
+    feeds = {"visual": visual, "linear": linear}
+    if net.recurrent:
+        init = net.initial_state(batch)
+        assert init is not None
+        feeds.update({"h_in": init[0].numpy(), "c_in": init[1].numpy()})
+    opts = ort.SessionOptions()
+    opts.intra_op_num_threads = 1
+    f32 = ort.InferenceSession(str(path), opts, providers=["CPUExecutionProvider"])
+    i8 = ort.InferenceSession(str(q), opts, providers=["CPUExecutionProvider"])
+    a = f32.run(["command"], feeds)[0]
+    b = i8.run(["command"], feeds)[0]
+
+    def speed(sess) -> float:
+        sess.run(None, feeds)
+        t = time.perf_counter()
+        for _ in range(5):
+            sess.run(None, feeds)
+        return (time.perf_counter() - t) / 5
+
+    report.int8_path = str(q)
+    report.int8_bytes = q.stat().st_size
+    report.int8_agreement = float((a == b).mean())
+    report.int8_speedup = speed(f32) / speed(i8)

@@ -1,0 +1,265 @@
+"""NpcGroup: the two-level loop for many NPCs, one batched policy call per decision interval.
+
+Each frame the host calls :meth:`NpcGroup.update` with ``dt`` and the NPCs' raw sensors: where its
+physics put each character, the support height under it, whether it touches a wall and, on decision
+frames, its 30 x 30 ray-cast image. Once per decision interval of accumulated time the group builds
+every NPC's observation (frame stack, previous command, reward ``r_t`` of Eq. 2 from positions) and
+decides all of them in one ``session.run``; in between it keeps each NPC's command. Every frame each
+NPC's controller and animation player turn the command into velocity, yaw rate and animation.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from npc_sdk.anim_graph import AnimGraph
+from npc_sdk.errors import InputError
+from npc_sdk.runtime.contract import IMAGE_SIZE, NUM_COMMANDS
+from npc_sdk.runtime.controller import CharacterController, ControllerOutput, ControllerParams
+from npc_sdk.runtime.observation import FrameStack, linear_frame, visual_frame
+from npc_sdk.runtime.policy import OnnxPolicy
+from npc_sdk.runtime.reward import ProgressReward, touches_goal
+
+__all__ = ["NpcGroup", "NpcOutput"]
+
+
+@dataclass
+class _Npc:
+    id: int
+    goal: tuple[float, float, float]
+    controller: CharacterController
+    stack: FrameStack
+    reward: ProgressReward
+    command: int = -1
+    previous: int | None = None
+    last_reward: float = 0.0
+    touch_wall: bool = False
+    started: bool = False
+    state: tuple[np.ndarray, np.ndarray] | None = field(default=None, repr=False)
+
+
+@dataclass(frozen=True)
+class NpcOutput:
+    """What one NPC does this frame."""
+
+    id: int
+    command: int
+    """The policy's current command (kept between decisions)."""
+    decided: bool
+    """True on the frame the policy chose ``command``."""
+    controller: ControllerOutput
+    """Velocity, yaw, yaw rate, height, animation state, clip and normalised time, events."""
+    reached_goal: bool
+
+
+class NpcGroup:
+    """Many NPCs sharing one policy.
+
+    Args:
+        policy: the exported policy.
+        params: controller parameters (default: those in the policy's metadata).
+        graph: the animation graph (default: the shipped humanoid graph).
+        greedy: take the most likely command; otherwise sample from ``probs`` with ``seed``.
+        seed: seed of the sampling generator.
+    """
+
+    def __init__(
+        self,
+        policy: OnnxPolicy,
+        params: ControllerParams | None = None,
+        graph: AnimGraph | None = None,
+        *,
+        greedy: bool = True,
+        seed: int = 0,
+    ) -> None:
+        self.policy = policy
+        c = policy.contract
+        self.params = params or ControllerParams.from_dict(c.json("controller_params"), file=str(policy.path))
+        self.graph = graph
+        self.greedy = greedy
+        self.rng = np.random.default_rng(seed)
+        self.interval = c.decision_interval
+        self.alpha = float(c.json("observation")["alpha"])
+        self._npcs: dict[int, _Npc] = {}
+        self._next_id = 0
+        self._clock = self.interval  # the first update decides at once
+
+    # -- membership --------------------------------------------------------------------------------
+
+    @property
+    def ids(self) -> list[int]:
+        return list(self._npcs)
+
+    def add(self, position: Sequence[float], yaw: float, goal: Sequence[float]) -> int:
+        """A new NPC at ``position`` (feet) facing ``yaw``, heading for ``goal``; returns its id."""
+        npc_id = self._next_id
+        self._next_id += 1
+        c = self.policy.contract
+        ctl = CharacterController(self.params, self.graph)
+        npc = _Npc(
+            npc_id,
+            (0.0, 0.0, 0.0),
+            ctl,
+            FrameStack(c.frame_stack, c.animation_status),
+            ProgressReward(self.alpha),
+        )
+        self._npcs[npc_id] = npc
+        self.reset(npc_id, position, yaw, goal)
+        return npc_id
+
+    def remove(self, npc_id: int) -> None:
+        self._get(npc_id)
+        del self._npcs[npc_id]
+
+    def reset(self, npc_id: int, position: Sequence[float], yaw: float, goal: Sequence[float]) -> None:
+        """Start a new episode for ``npc_id``: new pose and goal, fresh stack, state and reward."""
+        npc = self._get(npc_id)
+        p = _vec3(position, f"NPC {npc_id} position")
+        g = _vec3(goal, f"NPC {npc_id} goal")
+        npc.controller.reset(p[0], p[1], p[2], float(yaw))
+        npc.goal = g
+        npc.reward.reset(math.dist(p, g))
+        npc.command, npc.previous, npc.last_reward = -1, None, 0.0
+        npc.touch_wall, npc.started = False, False
+        npc.state = self.policy.initial_state(1)
+
+    def _get(self, npc_id: int) -> _Npc:
+        try:
+            return self._npcs[npc_id]
+        except KeyError:
+            raise InputError(f"no NPC with id {npc_id} (ids: {self.ids})") from None
+
+    # -- the frame ---------------------------------------------------------------------------------
+
+    def decision_due(self) -> bool:
+        """Whether the next :meth:`update` decides (so the host knows to cast the images first)."""
+        return self._clock >= self.interval - 1e-9 or any(not n.started for n in self._npcs.values())
+
+    def update(self, dt: float, sensors: Mapping[int, Mapping[str, object]]) -> dict[int, NpcOutput]:
+        """Advance every NPC by ``dt`` seconds.
+
+        ``sensors[id]`` holds ``position`` (feet, after the host's physics), ``support_height``,
+        ``touch_wall`` (bool, optional: a wall touched since the last frame), ``velocity`` (optional:
+        the planar velocity the host's collisions left, when they changed it), and on decision frames
+        (:meth:`decision_due`) ``visual`` (30 x 30 integer object codes).
+        """
+        if not (isinstance(dt, (int, float)) and math.isfinite(dt) and 0 < dt <= 1):
+            raise InputError(f"dt is {dt}, expected seconds in (0, 1]")
+        for npc_id in self._npcs:
+            if npc_id not in sensors:
+                raise InputError(f"sensors lack NPC {npc_id}")
+        for npc_id in sensors:
+            self._get(npc_id)
+        deciding = self.decision_due()
+        if deciding:
+            self._clock = 0.0
+        # Where the host's physics put each character, and what it touched.
+        for npc_id, npc in self._npcs.items():
+            s = sensors[npc_id]
+            p = _vec3(s.get("position"), f"NPC {npc_id} position")
+            v = s.get("velocity")
+            if v is None:
+                npc.controller.sync_planar(p[0], p[1])
+            else:
+                vx, vy = (_finite(a, f"NPC {npc_id} velocity") for a in v)  # type: ignore[union-attr]
+                npc.controller.sync_planar(p[0], p[1], vx, vy)
+            if "touch_wall" in s and bool(s["touch_wall"]):
+                npc.touch_wall = True
+        decided = set()
+        if deciding:
+            decided = self._decide(sensors)
+        out = {}
+        for npc_id, npc in self._npcs.items():
+            support = _finite(sensors[npc_id].get("support_height"), f"NPC {npc_id} support_height")
+            o = npc.controller.step(npc.command, support, dt)
+            reached = touches_goal(
+                (o.x, o.y, o.z), npc.goal, self.params.body_radius, self.params.body_height
+            )
+            out[npc_id] = NpcOutput(npc_id, npc.command, npc_id in decided, o, reached)
+        self._clock += dt
+        return out
+
+    def _decide(self, sensors: Mapping[int, Mapping[str, object]]) -> set[int]:
+        npcs = list(self._npcs.values())
+        if not npcs:
+            return set()
+        c = self.policy.contract
+        for npc in npcs:
+            s = sensors[npc.id]
+            codes = s.get("visual")
+            if codes is None:
+                raise InputError(f"NPC {npc.id}: this update decides, so sensors need its visual image")
+            codes = np.asarray(codes)
+            if codes.shape != (IMAGE_SIZE, IMAGE_SIZE):
+                raise InputError(
+                    f"NPC {npc.id} visual: shape {codes.shape}, expected ({IMAGE_SIZE}, {IMAGE_SIZE})"
+                )
+            ctl = npc.controller
+            pos = (ctl.x, ctl.y, ctl.z)
+            touched = touches_goal(pos, npc.goal, self.params.body_radius, self.params.body_height)
+            if npc.started:
+                npc.last_reward = npc.reward.step(math.dist(pos, npc.goal), touched)
+            lin = linear_frame(
+                pos,
+                npc.goal,
+                ctl.yaw,
+                ctl.grounded,
+                ctl.z,
+                npc.touch_wall,
+                touched,
+                npc.previous,
+                npc.last_reward,
+                animation_status=c.animation_status,
+            )
+            vis = visual_frame(codes)
+            if npc.started:
+                npc.stack.push(vis, lin)
+            else:
+                npc.stack.reset(vis, lin)
+                npc.started = True
+            npc.touch_wall = False
+        visual = np.stack([n.stack.visual for n in npcs])
+        linear = np.stack([n.stack.linear.reshape(-1) for n in npcs])
+        state = None
+        if self.policy.recurrent:
+            state = (
+                np.concatenate([n.state[0] for n in npcs], axis=1),
+                np.concatenate([n.state[1] for n in npcs], axis=1),
+            )
+        result = self.policy.run(visual, linear, state)
+        if self.greedy:
+            commands = result["command"]
+        else:
+            probs = result["probs"].astype(np.float64)
+            probs /= probs.sum(axis=1, keepdims=True)
+            commands = np.array([self.rng.choice(NUM_COMMANDS, p=p) for p in probs])
+        for i, npc in enumerate(npcs):
+            npc.command = int(commands[i])
+            npc.previous = npc.command
+            if self.policy.recurrent:
+                npc.state = (result["h_out"][:, i : i + 1].copy(), result["c_out"][:, i : i + 1].copy())
+        return {n.id for n in npcs}
+
+
+def _finite(value: object, name: str) -> float:
+    try:
+        x = float(value)  # type: ignore[arg-type]
+    except (TypeError, ValueError):
+        raise InputError(f"{name} is {value!r}, expected a number") from None
+    if not math.isfinite(x):
+        raise InputError(f"{name} is {x}, expected a finite number")
+    return x
+
+
+def _vec3(value: object, name: str) -> tuple[float, float, float]:
+    try:
+        x, y, z = (float(v) for v in value)  # type: ignore[union-attr]
+    except (TypeError, ValueError):
+        raise InputError(f"{name} is {value!r}, expected (x, y, z)") from None
+    if not all(math.isfinite(v) for v in (x, y, z)):
+        raise InputError(f"{name} is ({x}, {y}, {z}), expected finite numbers")
+    return x, y, z

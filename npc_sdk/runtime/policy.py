@@ -1,0 +1,155 @@
+"""OnnxPolicy: an exported npc-sdk policy in onnxruntime, with its contract checked.
+
+The contract travels in the model's metadata (``spec/onnx.md``). Loading refuses a model whose contract
+major version differs from this runtime's, names both versions, and checks every tensor's name, dtype
+and shape before each run, since onnxruntime does not always.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from npc_sdk.errors import ContractError, InputError
+from npc_sdk.runtime.contract import CONTRACT_VERSION, IMAGE_SIZE, METADATA_KEYS, NUM_COMMANDS, TensorNames
+
+__all__ = ["OnnxPolicy", "PolicyContract"]
+
+
+@dataclass(frozen=True)
+class PolicyContract:
+    """What a model's metadata says about the observation and the commands it expects."""
+
+    version: str
+    frame_stack: int
+    linear_size: int
+    animation_status: bool
+    decision_interval: float
+    recurrent: bool
+    lstm_layers: int
+    lstm_size: int
+    metadata: dict[str, str]
+
+    def json(self, key: str) -> Any:
+        return json.loads(self.metadata[key])
+
+
+def _major(version: str) -> int:
+    try:
+        return int(version.split(".")[0])
+    except ValueError:
+        return -1
+
+
+class OnnxPolicy:
+    """An exported policy.
+
+    Args:
+        path: the ``.onnx`` file.
+        threads: onnxruntime intra-op threads (set explicitly: the default takes every core).
+    """
+
+    def __init__(self, path: str | Path, threads: int = 1) -> None:
+        import onnxruntime as ort
+
+        self.path = Path(path)
+        if not self.path.exists():
+            raise ContractError(f"{self.path}: no such model file")
+        opts = ort.SessionOptions()
+        opts.intra_op_num_threads = threads
+        opts.inter_op_num_threads = 1
+        try:
+            self.session = ort.InferenceSession(str(self.path), opts, providers=["CPUExecutionProvider"])
+        except Exception as e:  # onnxruntime raises its own exception types for unreadable models
+            raise ContractError(f"{self.path}: not a loadable ONNX model ({e})") from e
+        meta = dict(self.session.get_modelmeta().custom_metadata_map)
+        missing = [k for k in METADATA_KEYS if k not in meta]
+        if missing:
+            raise ContractError(f"{self.path}: not an npc-sdk policy (metadata lacks {', '.join(missing)})")
+        version = meta["contract_version"]
+        if _major(version) != _major(CONTRACT_VERSION):
+            raise ContractError(
+                f"{self.path}: contract version {version} is incompatible with this runtime's "
+                f"{CONTRACT_VERSION} (major versions differ); re-export the policy with a matching npc-sdk"
+            )
+        model = json.loads(meta["model"])
+        observation = json.loads(meta["observation"])
+        self.contract = PolicyContract(
+            version=version,
+            frame_stack=int(meta["frame_stack"]),
+            linear_size=int(observation["linear_size"]),
+            animation_status=meta["animation_status"] == "true",
+            decision_interval=float(meta["decision_interval"]),
+            recurrent=model["core"] == "lstm",
+            lstm_layers=int(model.get("lstm_layers", 1)),
+            lstm_size=int(model.get("lstm_size", 128)),
+            metadata=meta,
+        )
+        expected_in = TensorNames.INPUTS_LSTM if self.contract.recurrent else TensorNames.INPUTS_FF
+        expected_out = TensorNames.OUTPUTS_LSTM if self.contract.recurrent else TensorNames.OUTPUTS_FF
+        names_in = tuple(i.name for i in self.session.get_inputs())
+        names_out = tuple(o.name for o in self.session.get_outputs())
+        if names_in != expected_in or names_out != expected_out:
+            raise ContractError(
+                f"{self.path}: tensors {names_in} -> {names_out}, expected {expected_in} -> {expected_out}"
+            )
+        self._outputs = list(names_out)
+
+    @property
+    def recurrent(self) -> bool:
+        return self.contract.recurrent
+
+    def initial_state(self, batch: int) -> tuple[np.ndarray, np.ndarray] | None:
+        if not self.recurrent:
+            return None
+        shape = (self.contract.lstm_layers, batch, self.contract.lstm_size)
+        return np.zeros(shape, np.float32), np.zeros(shape, np.float32)
+
+    def _check(self, name: str, a: np.ndarray, shape: tuple[int, ...]) -> None:
+        if not isinstance(a, np.ndarray) or a.dtype != np.float32:
+            raise InputError(
+                f"{name}: expected a float32 numpy array, got {getattr(a, 'dtype', type(a).__name__)}"
+            )
+        if a.shape != shape:
+            raise InputError(f"{name}: shape {a.shape}, expected {shape}")
+        if not np.isfinite(a).all():
+            raise InputError(f"{name}: holds NaN or infinite values")
+
+    def run(
+        self, visual: np.ndarray, linear: np.ndarray, state: tuple[np.ndarray, np.ndarray] | None = None
+    ) -> dict[str, np.ndarray]:
+        """One batched decision. Returns every output by name (``spec/onnx.md``)."""
+        c = self.contract
+        n = visual.shape[0] if isinstance(visual, np.ndarray) and visual.ndim == 4 else -1
+        if n < 1:
+            raise InputError(
+                f"visual: shape {getattr(visual, 'shape', None)}, expected (N, {c.frame_stack}, "
+                f"{IMAGE_SIZE}, {IMAGE_SIZE}) with N >= 1"
+            )
+        self._check("visual", visual, (n, c.frame_stack, IMAGE_SIZE, IMAGE_SIZE))
+        self._check("linear", linear, (n, c.frame_stack * c.linear_size))
+        feeds = {TensorNames.VISUAL: visual, TensorNames.LINEAR: linear}
+        if c.recurrent:
+            if state is None:
+                state = self.initial_state(n)
+            assert state is not None
+            shape = (c.lstm_layers, n, c.lstm_size)
+            self._check("h_in", state[0], shape)
+            self._check("c_in", state[1], shape)
+            feeds[TensorNames.H_IN], feeds[TensorNames.C_IN] = state
+        out = dict(zip(self._outputs, self.session.run(self._outputs, feeds), strict=True))
+        if not all(np.isfinite(v).all() for v in out.values() if v.dtype.kind == "f"):
+            raise ContractError(f"{self.path}: the model produced NaN or infinite outputs")
+        cmd = out[TensorNames.COMMAND]
+        if (
+            cmd.min(initial=0) < 0
+            or cmd.max(initial=0) >= NUM_COMMANDS
+            or not math.isfinite(float(cmd.sum()))
+        ):
+            raise ContractError(f"{self.path}: command outside 0..{NUM_COMMANDS - 1}")
+        return out

@@ -1,0 +1,260 @@
+"""ONNX export, OnnxPolicy and NpcGroup, and the runtime's parity with the reference simulation."""
+
+from __future__ import annotations
+
+import json
+import math
+
+import numpy as np
+import onnx
+import pytest
+import torch
+
+from npc_sdk.cli import main
+from npc_sdk.errors import ContractError, InputError
+from npc_sdk.export.onnx import export_policy
+from npc_sdk.runtime import contract
+from npc_sdk.runtime.contract import METADATA_KEYS, TensorNames
+from npc_sdk.runtime.group import NpcGroup
+from npc_sdk.runtime.policy import OnnxPolicy
+from npc_sdk.train.config import load_config
+from npc_sdk.train.trainer import build_model, load_checkpoint, train
+
+
+@pytest.fixture(scope="module")
+def runs(tmp_path_factory):
+    root = tmp_path_factory.mktemp("onnx")
+    out = {}
+    for preset in ("base", "var2"):
+        config = load_config(
+            None,
+            preset,
+            {
+                "env": {"scene": "playground", "max_decisions": 30},
+                "curriculum": {"max_episodes": 4, "window": 4},
+                "a3c": {"workers": 1, "n_steps": 10},
+            },
+        )
+        train(config, root / preset, progress=False)
+        report = export_policy(root / preset, root / f"{preset}.onnx", int8=preset == "base")
+        out[preset] = (root / preset, root / f"{preset}.onnx", report)
+    return out
+
+
+def test_export_contract_and_parity(runs):
+    for preset, (_run, path, report) in runs.items():
+        model = onnx.load(str(path))
+        onnx.checker.check_model(model, full_check=True)
+        meta = {p.key: p.value for p in model.metadata_props}
+        assert set(METADATA_KEYS) <= set(meta)
+        assert meta["contract_version"] == contract.CONTRACT_VERSION
+        assert json.loads(meta["commands"]) == [
+            {"code": c.code, "name": c.name, "action_vector": list(c.action_vector)}
+            for c in contract.COMMANDS
+        ]
+        assert float(meta["decision_interval"]) == pytest.approx(0.1)
+        assert json.loads(meta["training"])["preset"] == preset
+        assert json.loads(meta["anim_graph"])["name"] == "default-humanoid"
+        lstm = preset == "var2"
+        assert [i.name for i in model.graph.input] == list(
+            TensorNames.INPUTS_LSTM if lstm else TensorNames.INPUTS_FF
+        )
+        assert [o.name for o in model.graph.output] == list(
+            TensorNames.OUTPUTS_LSTM if lstm else TensorNames.OUTPUTS_FF
+        )
+        assert meta["frame_stack"] == ("8" if lstm else "4")
+        assert report.max_abs_diff <= 1e-5
+
+
+def test_int8_variant(runs):
+    _, _path, report = runs["base"]
+    assert report.int8_bytes < report.bytes / 3
+    assert report.int8_agreement >= 0.8
+    assert OnnxPolicy(report.int8_path).contract.frame_stack == 4
+
+
+def test_policy_batches_and_checks_its_inputs(runs):
+    p = OnnxPolicy(runs["base"][1])
+    out = p.run(np.zeros((5, 4, 30, 30), np.float32), np.zeros((5, 76), np.float32))
+    assert out["probs"].shape == (5, 6) and out["command"].dtype == np.int64
+    assert np.allclose(out["probs"].sum(1), 1.0, atol=1e-6)
+    assert np.array_equal(out["action_vector"], np.array(contract.ACTION_VECTORS, np.float32)[out["command"]])
+    with pytest.raises(InputError, match=r"linear: shape \(5, 75\), expected \(5, 76\)"):
+        p.run(np.zeros((5, 4, 30, 30), np.float32), np.zeros((5, 75), np.float32))
+    with pytest.raises(InputError, match="float32"):
+        p.run(np.zeros((1, 4, 30, 30)), np.zeros((1, 76), np.float32))
+    bad = np.zeros((1, 76), np.float32)
+    bad[0, 3] = np.nan
+    with pytest.raises(InputError, match="NaN"):
+        p.run(np.zeros((1, 4, 30, 30), np.float32), bad)
+    with pytest.raises(InputError, match="visual: shape"):
+        p.run(np.zeros((4, 30, 30), np.float32), bad)
+    r = OnnxPolicy(runs["var2"][1])
+    o1 = r.run(np.zeros((2, 8, 30, 30), np.float32), np.zeros((2, 152), np.float32))
+    assert o1["h_out"].shape == (1, 2, 128)
+    with pytest.raises(InputError, match="h_in: shape"):
+        r.run(
+            np.zeros((2, 8, 30, 30), np.float32),
+            np.zeros((2, 152), np.float32),
+            (np.zeros((1, 3, 128), np.float32), np.zeros((1, 3, 128), np.float32)),
+        )
+
+
+def test_policy_refuses_another_major_version(runs, tmp_path):
+    model = onnx.load(str(runs["base"][1]))
+    for p in model.metadata_props:
+        if p.key == "contract_version":
+            p.value = "2.1.0"
+    bad = tmp_path / "v2.onnx"
+    onnx.save(model, str(bad))
+    with pytest.raises(
+        ContractError, match=r"contract version 2\.1\.0 is incompatible with this runtime's 1\.0\.0"
+    ):
+        OnnxPolicy(bad)
+    del model.metadata_props[:]
+    onnx.save(model, str(bad))
+    with pytest.raises(ContractError, match="not an npc-sdk policy"):
+        OnnxPolicy(bad)
+    (tmp_path / "junk.onnx").write_bytes(b"not a model")
+    with pytest.raises(ContractError, match="not a loadable ONNX model"):
+        OnnxPolicy(tmp_path / "junk.onnx")
+
+
+def _sensors(group, pose, visual=True):
+    img = np.ones((30, 30), np.uint8)
+    return {
+        i: {"position": pose, "support_height": 0.0, "visual": img if visual else None} for i in group.ids
+    }
+
+
+def test_group_decides_once_per_interval_and_keeps_the_command(runs):
+    g = NpcGroup(OnnxPolicy(runs["base"][1]), greedy=False, seed=1)
+    a = g.add((5.0, 5.0, 0.0), 0.0, (8.0, 5.0, 0.0))
+    b = g.add((2.0, 2.0, 0.0), 1.0, (2.0, 6.0, 0.0))
+    decided = []
+    for _frame in range(18):
+        out = g.update(1 / 60, _sensors(g, (5.0, 5.0, 0.0), visual=g.decision_due()))
+        decided.append(out[a].decided)
+        assert out[a].decided == out[b].decided
+        assert all(
+            math.isfinite(v) for v in (out[a].controller.vx, out[a].controller.z, out[b].controller.yaw)
+        )
+    assert [i for i, d in enumerate(decided) if d] == [0, 6, 12]
+    g2 = NpcGroup(OnnxPolicy(runs["base"][1]))
+    g2.add((5.0, 5.0, 0.0), 0.0, (8.0, 5.0, 0.0))
+    frames = [g2.update(1 / 30, _sensors(g2, (5.0, 5.0, 0.0), visual=g2.decision_due())) for _ in range(9)]
+    assert [i for i, f in enumerate(frames) if f[0].decided] == [0, 3, 6]
+    g.remove(a)
+    assert g.ids == [b]
+    with pytest.raises(InputError, match="no NPC with id 0"):
+        g.reset(a, (0, 0, 0), 0.0, (1, 1, 0))
+
+
+def test_group_sampling_is_seeded(runs):
+    def commands(seed):
+        g = NpcGroup(OnnxPolicy(runs["base"][1]), greedy=False, seed=seed)
+        ids = [g.add((5.0, 5.0, 0.0), k, (8.0, 5.0, 0.0)) for k in range(8)]
+        out = g.update(1 / 60, _sensors(g, (5.0, 5.0, 0.0)))
+        return [out[i].command for i in ids]
+
+    assert commands(3) == commands(3)
+    assert commands(3) != commands(4) or commands(3) != commands(5)
+
+
+def test_group_rejects_bad_sensors(runs):
+    g = NpcGroup(OnnxPolicy(runs["base"][1]))
+    i = g.add((5.0, 5.0, 0.0), 0.0, (8.0, 5.0, 0.0))
+    with pytest.raises(InputError, match="NPC 0 position is \\(nan"):
+        g.update(
+            1 / 60,
+            {i: {"position": (math.nan, 0, 0), "support_height": 0.0, "visual": np.zeros((30, 30), int)}},
+        )
+    with pytest.raises(InputError, match="sensors need its visual image"):
+        g.update(1 / 60, {i: {"position": (5, 5, 0), "support_height": 0.0}})
+    with pytest.raises(InputError, match="support_height is inf"):
+        g.update(
+            1 / 60,
+            {i: {"position": (5, 5, 0), "support_height": math.inf, "visual": np.zeros((30, 30), np.uint8)}},
+        )
+    with pytest.raises(InputError, match="sensors lack NPC 0"):
+        g.update(1 / 60, {})
+    with pytest.raises(InputError, match="dt is 0"):
+        g.update(0, {})
+
+
+def test_runtime_in_the_sim_gives_the_envs_commands_and_trajectory(runs):
+    """The runtime acts in the reference sim as a host engine would (raw sensors every frame) and must
+    reproduce, exactly, the env-based greedy evaluation of the same policy on the same task."""
+    from npc_sdk.runtime.contract import GOAL_HEIGHT, GOAL_RADIUS
+    from npc_sdk.sim_reference.body import AgentBody
+    from npc_sdk.sim_reference.env import NavEnv
+    from npc_sdk.sim_reference.raycast import RaySensor
+    from npc_sdk.sim_reference.tasks import Task
+
+    # Seeded sampling, the same on both sides, so the episode turns, jumps and backs up: the tiny
+    # policy is still close to uniform.
+    run, path, _ = runs["base"]
+    net = build_model(load_checkpoint(run)).eval()
+    rng = np.random.default_rng(7)
+    task = Task("easy", (3.0, 5.0, 0.0), 0.3, (7.0, 6.0, 0.0), 4.5)
+    env = NavEnv("playground", max_decisions=60, time_limit_factor=0)
+    obs, _ = env.reset(seed=0, options={"task": task})
+    env_commands, done = [], False
+    while not done:
+        with torch.no_grad():
+            logits, _, _ = net(torch.from_numpy(obs["visual"])[None], torch.from_numpy(obs["linear"])[None])
+        probs = torch.softmax(logits, -1)[0].double().numpy()
+        command = int(rng.choice(6, p=probs / probs.sum()))
+        env_commands.append(command)
+        obs, _, terminated, truncated, _ = env.step(command)
+        done = terminated or truncated
+    env_trajectory = [p[:3] for p in env.trajectory]
+
+    # The same world, driven by the runtime: the host owns physics, support heights, touches, images.
+    group = NpcGroup(OnnxPolicy(path), greedy=False, seed=7)
+    body = AgentBody(env.world)
+    body.reset(*task.spawn, task.yaw)
+    sensor = RaySensor(env.world.heightfield)
+    npc = group.add(task.spawn, task.yaw, task.goal)
+    x, y, z = task.spawn
+    yaw, resolved, touched = task.yaw, None, False
+    rt_commands, rt_trajectory = [], [(x, y, z)]
+    for frame in range(60 * 6):
+        if group.decision_due() and frame:
+            rt_trajectory.append((x, y, z))
+        s = {
+            "position": (x, y, z),
+            "support_height": env.world.support_height(x, y, z, group.params.step_height),
+            "touch_wall": touched,
+        }
+        if resolved is not None:
+            s["velocity"] = resolved
+        if group.decision_due():
+            s["visual"] = sensor.cast(
+                (x, y, z + group.params.eye_height), yaw, (*task.goal, GOAL_RADIUS, GOAL_HEIGHT)
+            ).copy()
+        o = group.update(1 / 60, {npc: s})[npc]
+        if o.decided:
+            rt_commands.append(o.command)
+        c = o.controller
+        body.touched_wall = False
+        x, y, resolved = body.physics_step(c.vx, c.vy, 1 / 60, c.z)
+        z, yaw, touched = c.z, c.yaw, body.touched_wall
+        if o.reached_goal or len(rt_commands) > len(env_commands):
+            break
+    assert len(env_commands) >= 20 and len(set(env_commands)) >= 3, env_commands  # a varied episode
+    assert rt_commands[: len(env_commands)] == env_commands
+    n = min(len(env_trajectory), len(rt_trajectory))
+    assert n >= len(env_commands)
+    for a, b in zip(env_trajectory[:n], rt_trajectory[:n], strict=True):
+        assert a == pytest.approx(b, abs=1e-9)
+
+
+def test_export_command(runs, tmp_path, capsys):
+    run = runs["base"][0]
+    out = tmp_path / "p.onnx"
+    assert main(["export", str(run), "-o", str(out)]) == 0
+    assert "onnx.checker passed; torch parity" in capsys.readouterr().out
+    assert OnnxPolicy(out).contract.linear_size == 19
+    assert main(["export", str(tmp_path / "none"), "-o", str(out)]) == 1
+    assert "no checkpoint there" in capsys.readouterr().err

@@ -138,3 +138,12 @@ def test_default_graph_table():
         for e in s.events:
             if e.name == "jump_impulse":
                 assert re.search(rf"jump_impulse`? at {e.time:g} ", r["events"]), r["events"]
+
+
+def test_onnx_tensor_and_metadata_tables():
+    rows = table("onnx.md", "name")
+    names = [r["name"] for r in rows]
+    assert names == list(contract.TensorNames.INPUTS_LSTM) + list(contract.TensorNames.OUTPUTS_LSTM)
+    keys = [r["key"] for r in table("onnx.md", "key")]
+    assert keys == list(contract.METADATA_KEYS)
+    assert "(opset `ONNX_OPSET`)" in (SPEC / "onnx.md").read_text()

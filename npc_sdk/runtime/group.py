@@ -20,7 +20,7 @@ from npc_sdk.anim_graph import AnimGraph
 from npc_sdk.errors import InputError
 from npc_sdk.runtime.contract import IMAGE_SIZE, NUM_COMMANDS
 from npc_sdk.runtime.controller import CharacterController, ControllerOutput, ControllerParams
-from npc_sdk.runtime.observation import FrameStack, linear_frame, visual_frame
+from npc_sdk.runtime.observation import CODE_VALUES, BatchFrameStack, linear_frame
 from npc_sdk.runtime.policy import OnnxPolicy
 from npc_sdk.runtime.reward import ProgressReward, touches_goal
 
@@ -32,8 +32,9 @@ class _Npc:
     id: int
     goal: tuple[float, float, float]
     controller: CharacterController
-    stack: FrameStack
     reward: ProgressReward
+    row: int = 0
+    """This NPC's row in the group's frame stack."""
     command: int = -1
     previous: int | None = None
     last_reward: float = 0.0
@@ -85,6 +86,10 @@ class NpcGroup:
         self.interval = c.decision_interval
         self.alpha = float(c.json("observation")["alpha"])
         self._npcs: dict[int, _Npc] = {}
+        self._rows: list[int] = []
+        """NPC ids in row order: row i of the stack belongs to ``self._rows[i]``."""
+        c = policy.contract
+        self._stack = BatchFrameStack(c.frame_stack, c.animation_status, capacity=8)
         self._next_id = 0
         self._clock = self.interval  # the first update decides at once
 
@@ -98,21 +103,24 @@ class NpcGroup:
         """A new NPC at ``position`` (feet) facing ``yaw``, heading for ``goal``; returns its id."""
         npc_id = self._next_id
         self._next_id += 1
-        c = self.policy.contract
         ctl = CharacterController(self.params, self.graph)
-        npc = _Npc(
-            npc_id,
-            (0.0, 0.0, 0.0),
-            ctl,
-            FrameStack(c.frame_stack, c.animation_status),
-            ProgressReward(self.alpha),
-        )
+        npc = _Npc(npc_id, (0.0, 0.0, 0.0), ctl, ProgressReward(self.alpha), row=len(self._rows))
+        if npc.row >= self._stack.capacity:
+            self._stack.grow(2 * self._stack.capacity)
         self._npcs[npc_id] = npc
+        self._rows.append(npc_id)
         self.reset(npc_id, position, yaw, goal)
         return npc_id
 
     def remove(self, npc_id: int) -> None:
-        self._get(npc_id)
+        npc = self._get(npc_id)
+        last_id = self._rows[-1]
+        if last_id != npc_id:  # keep the rows packed: the last NPC takes the freed row
+            last = self._npcs[last_id]
+            self._stack.move(last.row, npc.row)
+            last.row = npc.row
+            self._rows[npc.row] = last_id
+        self._rows.pop()
         del self._npcs[npc_id]
 
     def reset(self, npc_id: int, position: Sequence[float], yaw: float, goal: Sequence[float]) -> None:
@@ -184,26 +192,39 @@ class NpcGroup:
         return out
 
     def _decide(self, sensors: Mapping[int, Mapping[str, object]]) -> set[int]:
-        npcs = list(self._npcs.values())
-        if not npcs:
+        npcs = [self._npcs[i] for i in self._rows]
+        n = len(npcs)
+        if not n:
             return set()
         c = self.policy.contract
+        codes = []
         for npc in npcs:
-            s = sensors[npc.id]
-            codes = s.get("visual")
-            if codes is None:
+            img = sensors[npc.id].get("visual")
+            if img is None:
                 raise InputError(f"NPC {npc.id}: this update decides, so sensors need its visual image")
-            codes = np.asarray(codes)
-            if codes.shape != (IMAGE_SIZE, IMAGE_SIZE):
+            img = np.asarray(img)
+            if img.shape != (IMAGE_SIZE, IMAGE_SIZE) or img.dtype.kind not in "iu":
                 raise InputError(
-                    f"NPC {npc.id} visual: shape {codes.shape}, expected ({IMAGE_SIZE}, {IMAGE_SIZE})"
+                    f"NPC {npc.id} visual: {img.dtype} array of shape {img.shape}, expected "
+                    f"({IMAGE_SIZE}, {IMAGE_SIZE}) integer object codes"
                 )
+            codes.append(img)
+        codes_arr = np.stack(codes)
+        if int(codes_arr.min()) < 0 or int(codes_arr.max()) >= len(CODE_VALUES):
+            raise InputError(f"visual sensors hold codes outside [0, {len(CODE_VALUES) - 1}]")
+        visual = CODE_VALUES[codes_arr]
+        linear = np.zeros((n, self._stack.linear_size), np.float32)
+        fresh = []
+        for i, npc in enumerate(npcs):
             ctl = npc.controller
             pos = (ctl.x, ctl.y, ctl.z)
             touched = touches_goal(pos, npc.goal, self.params.body_radius, self.params.body_height)
             if npc.started:
                 npc.last_reward = npc.reward.step(math.dist(pos, npc.goal), touched)
-            lin = linear_frame(
+            else:
+                fresh.append(i)
+                npc.started = True
+            linear_frame(
                 pos,
                 npc.goal,
                 ctl.yaw,
@@ -214,23 +235,19 @@ class NpcGroup:
                 npc.previous,
                 npc.last_reward,
                 animation_status=c.animation_status,
+                out=linear[i],
             )
-            vis = visual_frame(codes)
-            if npc.started:
-                npc.stack.push(vis, lin)
-            else:
-                npc.stack.reset(vis, lin)
-                npc.started = True
             npc.touch_wall = False
-        visual = np.stack([n.stack.visual for n in npcs])
-        linear = np.stack([n.stack.linear.reshape(-1) for n in npcs])
+        self._stack.push(slice(0, n), visual, linear)
+        for i in fresh:  # a new episode: its stack is padded with the first frame
+            self._stack.reset(i, visual[i], linear[i])
         state = None
         if self.policy.recurrent:
             state = (
-                np.concatenate([n.state[0] for n in npcs], axis=1),
-                np.concatenate([n.state[1] for n in npcs], axis=1),
+                np.concatenate([m.state[0] for m in npcs], axis=1),
+                np.concatenate([m.state[1] for m in npcs], axis=1),
             )
-        result = self.policy.run(visual, linear, state)
+        result = self.policy.run(self._stack.visual[:n], self._stack.linear[:n].reshape(n, -1), state)
         if self.greedy:
             commands = result["command"]
         else:
@@ -242,7 +259,7 @@ class NpcGroup:
             npc.previous = npc.command
             if self.policy.recurrent:
                 npc.state = (result["h_out"][:, i : i + 1].copy(), result["c_out"][:, i : i + 1].copy())
-        return {n.id for n in npcs}
+        return {m.id for m in npcs}
 
 
 def _finite(value: object, name: str) -> float:

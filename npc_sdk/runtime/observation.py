@@ -22,7 +22,7 @@ from npc_sdk.runtime.contract import (
     linear_size,
 )
 
-__all__ = ["CODE_VALUES", "FrameStack", "linear_frame", "visual_frame"]
+__all__ = ["CODE_VALUES", "BatchFrameStack", "FrameStack", "linear_frame", "visual_frame"]
 
 CODE_VALUES = np.array([o.value for o in OBJECT_CODES], np.float32)
 """Normalised image value of each object code (``code / 8``)."""
@@ -106,8 +106,54 @@ def visual_frame(codes: np.ndarray, out: np.ndarray | None = None) -> np.ndarray
     return np.take(CODE_VALUES, codes, out=out)
 
 
+class BatchFrameStack:
+    """The last ``frames`` visual and linear frames of many agents, oldest first, in one array each.
+
+    Rows are agents. A reset fills every slot of a row with its first frame (padding by repetition);
+    a push shifts the rows' frames one slot towards the oldest and writes the newest last.
+    """
+
+    def __init__(self, frames: int, animation_status: bool = True, capacity: int = 1) -> None:
+        if frames < 1:
+            raise InputError(f"frame stack of {frames} frames, expected at least 1")
+        self.frames = frames
+        self.animation_status = animation_status
+        self.linear_size = linear_size(animation_status)
+        self.visual = np.zeros((capacity, frames, IMAGE_SIZE, IMAGE_SIZE), np.float32)
+        self.linear = np.zeros((capacity, frames, self.linear_size), np.float32)
+
+    @property
+    def capacity(self) -> int:
+        return self.visual.shape[0]
+
+    def grow(self, capacity: int) -> None:
+        """Make room for at least ``capacity`` rows, keeping the existing ones."""
+        if capacity <= self.capacity:
+            return
+        extra = capacity - self.capacity
+        self.visual = np.concatenate([self.visual, np.zeros((extra, *self.visual.shape[1:]), np.float32)])
+        self.linear = np.concatenate([self.linear, np.zeros((extra, *self.linear.shape[1:]), np.float32)])
+
+    def reset(self, row: int, visual: np.ndarray, linear: np.ndarray) -> None:
+        """Start row ``row``'s episode: every slot holds its first frame."""
+        self.visual[row] = visual
+        self.linear[row] = linear
+
+    def push(self, rows: slice | np.ndarray, visual: np.ndarray, linear: np.ndarray) -> None:
+        """Append the newest frame of each row in ``rows`` ([k, 30, 30] and [k, F]), dropping the oldest."""
+        self.visual[rows, :-1] = self.visual[rows, 1:]
+        self.linear[rows, :-1] = self.linear[rows, 1:]
+        self.visual[rows, -1] = visual
+        self.linear[rows, -1] = linear
+
+    def move(self, src: int, dst: int) -> None:
+        """Copy row ``src`` onto row ``dst`` (to keep rows packed when an agent leaves)."""
+        self.visual[dst] = self.visual[src]
+        self.linear[dst] = self.linear[src]
+
+
 class FrameStack:
-    """The last ``frames`` visual and linear frames, oldest first; padded by repeating the first frame.
+    """The frame stack of one agent: a :class:`BatchFrameStack` of one row.
 
     Args:
         frames: T (4 for the feed-forward presets, 8 for the LSTM presets).
@@ -115,25 +161,26 @@ class FrameStack:
     """
 
     def __init__(self, frames: int, animation_status: bool = True) -> None:
-        if frames < 1:
-            raise InputError(f"frame stack of {frames} frames, expected at least 1")
+        self._batch = BatchFrameStack(frames, animation_status, capacity=1)
         self.frames = frames
         self.animation_status = animation_status
-        self.linear_size = linear_size(animation_status)
-        self.visual = np.zeros((frames, IMAGE_SIZE, IMAGE_SIZE), np.float32)
-        self.linear = np.zeros((frames, self.linear_size), np.float32)
+        self.linear_size = self._batch.linear_size
+
+    @property
+    def visual(self) -> np.ndarray:
+        return self._batch.visual[0]
+
+    @property
+    def linear(self) -> np.ndarray:
+        return self._batch.linear[0]
 
     def reset(self, visual: np.ndarray, linear: np.ndarray) -> None:
         """Start an episode: every slot holds the first frame."""
-        self.visual[:] = visual
-        self.linear[:] = linear
+        self._batch.reset(0, visual, linear)
 
     def push(self, visual: np.ndarray, linear: np.ndarray) -> None:
         """Append the newest frame, dropping the oldest."""
-        self.visual[:-1] = self.visual[1:]
-        self.linear[:-1] = self.linear[1:]
-        self.visual[-1] = visual
-        self.linear[-1] = linear
+        self._batch.push(slice(0, 1), visual[None], linear[None])
 
     def observation(self) -> dict[str, np.ndarray]:
         """``{"visual": (T, 30, 30), "linear": (T * F,)}``, float32 copies."""

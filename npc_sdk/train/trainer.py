@@ -4,6 +4,7 @@ Run directory::
 
     RUN/config.json           the resolved config
     RUN/metrics.csv           one row per episode
+    RUN/losses.csv            mean loss terms (policy, value, entropy) every 50 updates
     RUN/checkpoints/latest.pt written atomically every ``checkpoint_every`` episodes and at the end
     RUN/summary.json          written at the end: episodes, stage reached, success, wall-clock
     RUN/tb/                   TensorBoard events, when tensorboard is installed
@@ -46,6 +47,7 @@ __all__ = [
 ]
 
 CHECKPOINT_FORMAT = "npc-sdk/checkpoint"
+LOSS_COLUMNS = ("policy_loss", "value_loss", "entropy", "loss")
 METRICS_COLUMNS = (
     "episode",
     "worker",
@@ -271,6 +273,11 @@ def train(
     interrupted = False
     error = None
     last_losses: dict[str, float] = {}
+    loss_sums: list[dict[str, float]] = []
+    losses_path = run / "losses.csv"
+    if not losses_path.exists():
+        losses_path.write_text("decisions,episodes," + ",".join(LOSS_COLUMNS) + "\n")
+    losses_file = losses_path.open("a")
     last_check = t0
     try:
         while not curriculum.done:
@@ -292,6 +299,16 @@ def train(
                 break
             if kind == "update":
                 last_losses = payload
+                loss_sums.append(payload)
+                if len(loss_sums) >= 50:
+                    means = {k: sum(d[k] for d in loss_sums) / len(loss_sums) for k in LOSS_COLUMNS}
+                    losses_file.write(
+                        f"{int(decisions.value)},{curriculum.episodes},"
+                        + ",".join(f"{means[k]:.6g}" for k in LOSS_COLUMNS)
+                        + "\n"
+                    )
+                    losses_file.flush()
+                    loss_sums = []
                 if tb is not None:
                     for k, v in payload.items():
                         tb.add_scalar(f"loss/{k}", v, int(decisions.value))
@@ -350,6 +367,7 @@ def train(
         if bar is not None:
             bar.close()
         metrics.close()
+        losses_file.close()
         if tb is not None:
             tb.close()
     if error is not None:

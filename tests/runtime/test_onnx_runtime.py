@@ -258,3 +258,26 @@ def test_export_command(runs, tmp_path, capsys):
     assert OnnxPolicy(out).contract.linear_size == 19
     assert main(["export", str(tmp_path / "none"), "-o", str(out)]) == 1
     assert "no checkpoint there" in capsys.readouterr().err
+
+
+def test_group_rows_stay_packed_when_npcs_leave(runs):
+    g = NpcGroup(OnnxPolicy(runs["base"][1]))
+    ids = [g.add((2.0 + k, 3.0, 0.0), 0.0, (8.0, 5.0, 0.0)) for k in range(10)]  # grows past 8 rows
+    for _ in range(7):
+        g.update(
+            1 / 60,
+            {
+                i: {
+                    "position": (2.0 + i, 3.0, 0.0),
+                    "support_height": 0.0,
+                    "visual": np.full((30, 30), i % 9, np.uint8),
+                }
+                for i in g.ids
+            },
+        )
+    before = {i: g._stack.visual[g._npcs[i].row].copy() for i in ids}
+    g.remove(ids[2])
+    g.remove(ids[0])
+    assert sorted(g._npcs[i].row for i in g.ids) == list(range(8))
+    for i in g.ids:  # every NPC kept its own frames
+        assert np.array_equal(g._stack.visual[g._npcs[i].row], before[i])

@@ -49,6 +49,7 @@ def test_smoke_train_writes_the_run_directory(tmp_path):
     summary = json.loads((run / "summary.json").read_text())
     assert summary["episodes"] == 24 and summary["workers"] == 2
     assert summary["last_losses"] and all(v == v and abs(v) < 1e6 for v in summary["last_losses"].values())
+    assert (run / "losses.csv").read_text().startswith("decisions,episodes,policy_loss,value_loss,entropy")
     ckpt = load_checkpoint(run)  # weights_only=True
     assert ckpt["episodes"] == 24 and ckpt["final"] and ckpt["config"]["preset"] == "base"
     assert json.loads((run / "config.json").read_text()) == tiny().to_dict()

@@ -25,6 +25,7 @@ commands:
   plot RUN... -o fig.png    training success curves of runs on one figure (Fig. 9)
   export RUN -o p.onnx      a trained policy as a self-describing ONNX model
   export-fmu -o ctl.fmu     the character controller as an FMI 2.0 co-simulation FMU
+  build-capi -o DIR         the runtime as a C shared library (spec/c_abi/npc_sdk.h)
 
 Run `npc-sdk COMMAND --help` for the options of each. Contracts: spec/ in the source tree.
 """
@@ -234,6 +235,16 @@ def build_parser() -> argparse.ArgumentParser:
     ex.add_argument("--int8", action="store_true", help="also write OUTPUT.int8.onnx (dynamic int8 weights)")
     ex.set_defaults(func=_export)
 
+    bc = sub.add_parser(
+        "build-capi",
+        help="build the C ABI shared library",
+        description="Build libnpc_sdk.so (cffi embedding mode, the system C compiler) with npc_sdk.h and "
+        "npc_sdk_env.sh into DIR. A native host links the library; before running it, source "
+        "npc_sdk_env.sh so the embedded Python finds its standard library and npc-sdk (spec/c_abi.md).",
+    )
+    bc.add_argument("-o", "--output", required=True, metavar="DIR", help="output directory")
+    bc.set_defaults(func=_build_capi)
+
     fm = sub.add_parser(
         "export-fmu",
         help="package the character controller as an FMI 2.0 co-simulation FMU",
@@ -394,6 +405,14 @@ def _export(args: argparse.Namespace) -> int:
             f"greedy-command agreement {r.int8_agreement:.3f}; speed {r.int8_speedup:.2f}x the float model "
             "(batch 256, 1 thread)"
         )
+    return 0
+
+
+def _build_capi(args: argparse.Namespace) -> int:
+    from npc_sdk.runtime.capi import build_capi
+
+    lib = build_capi(args.output)
+    print(f"wrote {lib}, {lib.parent / 'npc_sdk.h'} and {lib.parent / 'npc_sdk_env.sh'}")
     return 0
 
 

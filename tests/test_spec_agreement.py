@@ -147,3 +147,13 @@ def test_onnx_tensor_and_metadata_tables():
     keys = [r["key"] for r in table("onnx.md", "key")]
     assert keys == list(contract.METADATA_KEYS)
     assert "(opset `ONNX_OPSET`)" in (SPEC / "onnx.md").read_text()
+
+
+def test_c_abi_error_codes():
+    from npc_sdk.runtime import capi
+
+    header = (SPEC / "c_abi" / "npc_sdk.h").read_text()
+    rows = table("c_abi.md", "code")
+    for r in rows:
+        assert f"#define {r['name']} {r['code']}" in header
+        assert getattr(capi, r["name"]) == int(r["code"])

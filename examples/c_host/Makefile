@@ -1,0 +1,12 @@
+# Build the example host against a libnpc_sdk.so made by `npc-sdk build-capi -o $(CAPI)`.
+CAPI ?= ../../build/capi
+CC ?= gcc
+CFLAGS ?= -std=c99 -O2 -Wall -Wextra -Werror
+
+c_host: main.c $(CAPI)/npc_sdk.h $(CAPI)/libnpc_sdk.so
+	$(CC) $(CFLAGS) -I$(CAPI) -o $@ main.c -L$(CAPI) -lnpc_sdk -Wl,-rpath,$(abspath $(CAPI)) -lm
+
+clean:
+	rm -f c_host
+
+.PHONY: clean

@@ -1,0 +1,76 @@
+/* A native host for npc-sdk: loads a policy, drives N NPCs for M frames on synthetic sensors, and
+ * prints every NPC's output each frame as CSV (frame,id,command,decided,x,y,z,yaw,anim_state).
+ *
+ *   make CAPI=../../build/capi && . ../../build/capi/npc_sdk_env.sh && ./c_host policy.onnx 4 120
+ */
+#include <math.h>
+#include <stdio.h>
+#include <stdlib.h>
+
+#include "npc_sdk.h"
+
+static int check(int code, const char *what) {
+    if (code != NPC_OK) {
+        fprintf(stderr, "%s failed (%d): %s\n", what, code, npc_last_error());
+        exit(1);
+    }
+    return code;
+}
+
+int main(int argc, char **argv) {
+    if (argc < 4) {
+        fprintf(stderr, "usage: %s POLICY.onnx NPCS FRAMES\n", argv[0]);
+        return 2;
+    }
+    int n = atoi(argv[2]), frames = atoi(argv[3]);
+    /* NULL means the embedded Python could not start (its error is on stderr): then every other call
+       would return 0 without doing anything, so check this first. */
+    if (npc_version() == NULL) {
+        fprintf(stderr, "npc-sdk could not start its Python runtime; source npc_sdk_env.sh\n");
+        return 5;
+    }
+    fprintf(stderr, "npc-sdk %s, contract %s\n", npc_version(), npc_contract_version());
+
+    npc_group *group = NULL;
+    check(npc_group_create(argv[1], 1, 0, &group), "npc_group_create");
+    int32_t *ids = calloc(n, sizeof *ids);
+    npc_sensors *sensors = calloc(n, sizeof *sensors);
+    npc_output *out = calloc(n, sizeof *out);
+    uint8_t *images = calloc((size_t)n * NPC_IMAGE_SIZE * NPC_IMAGE_SIZE, 1);
+    for (int i = 0; i < n; i++) {
+        check(npc_add(group, 2.0 + i, 3.0, 0.0, 0.3 * i, 8.0, 5.0 + i, 0.0, &ids[i]), "npc_add");
+        sensors[i].x = 2.0 + i;
+        sensors[i].y = 3.0;
+    }
+    const double dt = 1.0 / 60.0;
+    for (int f = 0; f < frames; f++) {
+        int32_t due = 0;
+        check(npc_decision_due(group, &due), "npc_decision_due");
+        for (int i = 0; i < n; i++) {
+            uint8_t *img = images + (size_t)i * NPC_IMAGE_SIZE * NPC_IMAGE_SIZE;
+            for (int p = 0; p < NPC_IMAGE_SIZE * NPC_IMAGE_SIZE; p++) /* a synthetic view: ground below, */
+                img[p] = p < 450 ? (uint8_t)((p / 30 + f / 6 + i) % 3 == 0 ? 2 : 0) : 1; /* stripes above */
+            sensors[i].support_height = 0.0;
+            sensors[i].touch_wall = 0;
+            sensors[i].visual = due ? img : NULL;
+        }
+        check(npc_update(group, dt, n, ids, sensors, out), "npc_update");
+        for (int i = 0; i < n; i++) { /* the host's "physics": move by the velocity, no walls */
+            sensors[i].x = out[i].x;
+            sensors[i].y = out[i].y;
+            sensors[i].z = out[i].z;
+            printf("%d,%d,%d,%d,%.9f,%.9f,%.9f,%.9f,%d\n", f, out[i].id, out[i].command, out[i].decided, out[i].x,
+                   out[i].y, out[i].z, out[i].yaw, out[i].anim_state);
+        }
+    }
+    /* A bad call returns an error code and a message, and never crashes. */
+    if (npc_update(group, -1.0, n, ids, sensors, out) != NPC_ERR_RANGE) return 3;
+    fprintf(stderr, "bad dt rejected: %s\n", npc_last_error());
+    check(npc_group_destroy(group), "npc_group_destroy");
+    if (npc_group_destroy(group) != NPC_ERR_ARGUMENT) return 4;
+    free(ids);
+    free(sensors);
+    free(out);
+    free(images);
+    return 0;
+}

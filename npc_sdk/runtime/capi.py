@@ -1,0 +1,232 @@
+"""The C ABI (``spec/c_abi/npc_sdk.h``): a shared library built with cffi's embedding mode.
+
+``npc-sdk build-capi -o DIR`` writes ``DIR/libnpc_sdk.so`` and ``DIR/npc_sdk.h``. The library starts
+an embedded Python interpreter on its first call and runs :class:`~npc_sdk.runtime.group.NpcGroup`;
+the functions below are its implementation. Errors never cross the boundary as exceptions: each call
+returns an error code and keeps the message for ``npc_last_error()``.
+"""
+
+from __future__ import annotations
+
+import functools
+import math
+import threading
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from npc_sdk import __version__
+from npc_sdk.errors import ContractError, InputError, NpcSdkError
+from npc_sdk.runtime.contract import CONTRACT_VERSION, IMAGE_SIZE
+
+__all__ = ["HEADER", "build_capi"]
+
+HEADER = Path(__file__).resolve().parents[2] / "spec" / "c_abi" / "npc_sdk.h"
+
+NPC_OK, NPC_ERR_ARGUMENT, NPC_ERR_RANGE, NPC_ERR_CONTRACT, NPC_ERR_IO, NPC_ERR_INTERNAL = range(6)
+
+_groups: dict[int, Any] = {}
+_next = [1]
+_errors = threading.local()
+_keep: dict[str, Any] = {}
+
+
+def _fail(code: int, message: str) -> int:
+    _errors.message = message
+    return code
+
+
+def _guard(fn):
+    """Run a C entry point: exceptions become error codes with a message for npc_last_error()."""
+
+    @functools.wraps(fn)
+    def wrapper(*args):
+        try:
+            _errors.message = ""
+            return fn(*args)
+        except ContractError as e:
+            return _fail(NPC_ERR_CONTRACT, str(e))
+        except InputError as e:
+            return _fail(NPC_ERR_RANGE, str(e))
+        except FileNotFoundError as e:
+            return _fail(NPC_ERR_IO, str(e))
+        except NpcSdkError as e:
+            return _fail(NPC_ERR_ARGUMENT, str(e))
+        except Exception as e:  # the boundary: nothing may unwind into C
+            return _fail(NPC_ERR_INTERNAL, f"{type(e).__name__}: {e}")
+
+    return wrapper
+
+
+def bind(ffi, lib) -> None:
+    """Define the library's extern functions (called by the embedded init code)."""
+
+    def group_of(ptr):
+        key = int(ffi.cast("intptr_t", ptr))
+        if ptr == ffi.NULL or key not in _groups:
+            raise NpcSdkError("unknown npc_group handle (NULL, destroyed, or not from npc_group_create)")
+        return _groups[key]
+
+    @ffi.def_extern()
+    def npc_version():
+        return _keep.setdefault("version", ffi.new("char[]", __version__.encode()))
+
+    @ffi.def_extern()
+    def npc_contract_version():
+        return _keep.setdefault("contract", ffi.new("char[]", CONTRACT_VERSION.encode()))
+
+    @ffi.def_extern()
+    def npc_last_error():
+        text = getattr(_errors, "message", "").encode()
+        _keep["error"] = ffi.new("char[]", text)
+        return _keep["error"]
+
+    @ffi.def_extern()
+    @_guard
+    def npc_group_create(path, greedy, seed, out):
+        from npc_sdk.runtime.group import NpcGroup
+        from npc_sdk.runtime.policy import OnnxPolicy
+
+        if path == ffi.NULL or out == ffi.NULL:
+            return _fail(NPC_ERR_ARGUMENT, "npc_group_create: model_path and out must not be NULL")
+        model = ffi.string(path).decode()
+        if not Path(model).exists():
+            return _fail(NPC_ERR_IO, f"{model}: no such model file")
+        group = NpcGroup(OnnxPolicy(model), greedy=bool(greedy), seed=int(seed))
+        key = _next[0]
+        _next[0] += 1
+        _groups[key] = group
+        out[0] = ffi.cast("npc_group *", key)
+        return NPC_OK
+
+    @ffi.def_extern()
+    @_guard
+    def npc_group_destroy(ptr):
+        group_of(ptr)
+        del _groups[int(ffi.cast("intptr_t", ptr))]
+        return NPC_OK
+
+    @ffi.def_extern()
+    @_guard
+    def npc_add(ptr, x, y, z, yaw, gx, gy, gz, id_out):
+        group = group_of(ptr)
+        if id_out == ffi.NULL:
+            return _fail(NPC_ERR_ARGUMENT, "npc_add: id_out must not be NULL")
+        if not all(math.isfinite(v) for v in (x, y, z, yaw, gx, gy, gz)):
+            return _fail(
+                NPC_ERR_RANGE,
+                f"npc_add: pose ({x}, {y}, {z}, {yaw}) or goal ({gx}, {gy}, {gz}) is not finite",
+            )
+        id_out[0] = group.add((x, y, z), yaw, (gx, gy, gz))
+        return NPC_OK
+
+    @ffi.def_extern()
+    @_guard
+    def npc_remove(ptr, npc_id):
+        group_of(ptr).remove(int(npc_id))
+        return NPC_OK
+
+    @ffi.def_extern()
+    @_guard
+    def npc_decision_due(ptr, due_out):
+        if due_out == ffi.NULL:
+            return _fail(NPC_ERR_ARGUMENT, "npc_decision_due: due_out must not be NULL")
+        due_out[0] = 1 if group_of(ptr).decision_due() else 0
+        return NPC_OK
+
+    @ffi.def_extern()
+    @_guard
+    def npc_update(ptr, dt, n, ids, sensors, outputs):
+        group = group_of(ptr)
+        if n < 0 or (n > 0 and (ids == ffi.NULL or sensors == ffi.NULL or outputs == ffi.NULL)):
+            return _fail(NPC_ERR_ARGUMENT, "npc_update: n must be >= 0 and ids, sensors, outputs not NULL")
+        if n != len(group.ids):
+            return _fail(NPC_ERR_ARGUMENT, f"npc_update: n is {n}, but the group has {len(group.ids)} NPCs")
+        due = group.decision_due()
+        table = {}
+        for i in range(n):
+            s = sensors[i]
+            entry = {
+                "position": (s.x, s.y, s.z),
+                "support_height": s.support_height,
+                "touch_wall": bool(s.touch_wall),
+            }
+            if s.visual != ffi.NULL:
+                buf = ffi.buffer(s.visual, IMAGE_SIZE * IMAGE_SIZE)
+                entry["visual"] = np.frombuffer(buf, np.uint8).reshape(IMAGE_SIZE, IMAGE_SIZE).copy()
+            elif due:
+                return _fail(
+                    NPC_ERR_ARGUMENT, f"npc_update: NPC {ids[i]} needs a visual image on a decision frame"
+                )
+            table[int(ids[i])] = entry
+        result = group.update(float(dt), table)
+        for i in range(n):
+            r = result[int(ids[i])]
+            c = r.controller
+            o = outputs[i]
+            o.id, o.command, o.decided = r.id, r.command, int(r.decided)
+            o.vx, o.vy, o.vz, o.yaw, o.yaw_rate = c.vx, c.vy, c.vz, c.yaw, c.yaw_rate
+            o.x, o.y, o.z = c.x, c.y, c.z
+            o.grounded, o.anim_state, o.anim_time = int(c.grounded), c.anim_state, c.anim_time
+            o.accepted_command, o.reached_goal = c.accepted_command, int(r.reached_goal)
+        return NPC_OK
+
+
+def _declarations() -> tuple[str, str]:
+    """(types, functions) of the header, in the subset of C that cffi's cdef reads."""
+    import re
+
+    text = re.sub(r"/\*.*?\*/", "", HEADER.read_text(), flags=re.S)
+    body = text.split('extern "C" {', 1)[1].split("#ifdef __cplusplus", 1)[0]
+    code = "\n".join(ln for ln in body.splitlines() if ln.strip() and not ln.lstrip().startswith("#"))
+    types = code[: code.index("const char *npc_version")]
+    funcs = code[code.index("const char *npc_version") :]
+    return types, funcs
+
+
+def _python_path() -> list[str]:
+    """Where the embedded interpreter finds npc_sdk, numpy and onnxruntime (editable installs included)."""
+    import sys
+
+    root = str(Path(__file__).resolve().parents[2])
+    sites = [p for p in sys.path if p.endswith("site-packages")]
+    return list(dict.fromkeys([root, *sites]))
+
+
+def build_capi(out_dir: str | Path) -> Path:
+    """Build ``libnpc_sdk.so`` and copy ``npc_sdk.h`` into ``out_dir`` (cffi and the system C compiler)."""
+    try:
+        import cffi
+    except ImportError as e:
+        raise NpcSdkError("build-capi needs cffi: pip install 'npc-sdk[capi]'") from e
+    import shutil
+    import sys
+    import sysconfig
+    import tempfile
+
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    types, funcs = _declarations()
+    ffi = cffi.FFI()
+    ffi.cdef(types)
+    ffi.embedding_api(funcs)
+    ffi.set_source("_npc_sdk_capi", f'#include "{HEADER.name}"\n', include_dirs=[str(HEADER.parent)])
+    ffi.embedding_init_code(
+        "from _npc_sdk_capi import ffi, lib\nfrom npc_sdk.runtime.capi import bind\nbind(ffi, lib)\n"
+    )
+    libdir = sysconfig.get_config_var("LIBDIR")
+    with tempfile.TemporaryDirectory() as tmp:
+        target = ffi.compile(tmpdir=tmp, target="libnpc_sdk.*", verbose=False)
+        built = Path(target)
+        dest = out / "libnpc_sdk.so"
+        shutil.copy2(built, dest)
+    shutil.copy2(HEADER, out / "npc_sdk.h")
+    (out / "npc_sdk_env.sh").write_text(
+        "# Source this before running a host linked with libnpc_sdk.so: the embedded Python needs its\n"
+        "# standard library and the environment where npc-sdk, numpy and onnxruntime are installed.\n"
+        f"export PYTHONHOME={sys.base_prefix}\n"
+        f"export PYTHONPATH={':'.join(_python_path())}\n"
+        f"export LD_LIBRARY_PATH={libdir}:{out.resolve()}:${{LD_LIBRARY_PATH:-}}\n"
+    )
+    return dest

@@ -1,0 +1,119 @@
+"""The C ABI: build the library, compile the example C host, and compare it with the Python runtime."""
+
+from __future__ import annotations
+
+import os
+import shutil
+import subprocess
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from npc_sdk.cli import main
+from npc_sdk.runtime.group import NpcGroup
+from npc_sdk.runtime.policy import OnnxPolicy
+
+ROOT = Path(__file__).resolve().parents[2]
+
+
+@pytest.fixture(scope="module")
+def policy_path(tmp_path_factory):
+    from npc_sdk.export.onnx import export_policy
+    from npc_sdk.train.config import load_config
+    from npc_sdk.train.trainer import train
+
+    root = tmp_path_factory.mktemp("capi-policy")
+    config = load_config(
+        None,
+        "base",
+        {
+            "env": {"scene": "playground", "max_decisions": 20},
+            "curriculum": {"max_episodes": 2},
+            "a3c": {"workers": 1},
+        },
+    )
+    train(config, root / "run", progress=False)
+    return Path(export_policy(root / "run", root / "base.onnx").path)
+
+
+def _env(capi: Path) -> dict[str, str]:
+    env = dict(os.environ)
+    for line in (capi / "npc_sdk_env.sh").read_text().splitlines():
+        if line.startswith("export "):
+            key, value = line[len("export ") :].split("=", 1)
+            env[key] = value.replace("${LD_LIBRARY_PATH:-}", os.environ.get("LD_LIBRARY_PATH", ""))
+    return env
+
+
+def _python_reference(policy: Path, n: int, frames: int) -> list[str]:
+    """The example's loop, in Python: the same synthetic sensors, the same runtime."""
+    group = NpcGroup(OnnxPolicy(policy), greedy=True, seed=0)
+    ids = [group.add((2.0 + i, 3.0, 0.0), 0.3 * i, (8.0, 5.0 + i, 0.0)) for i in range(n)]
+    pos = {i: (2.0 + i, 3.0, 0.0) for i in ids}
+    lines = []
+    p = np.arange(900)
+    for f in range(frames):
+        due = group.decision_due()
+        sensors = {}
+        for i in ids:
+            img = np.where(p < 450, np.where((p // 30 + f // 6 + i) % 3 == 0, 2, 0), 1).astype(np.uint8)
+            sensors[i] = {
+                "position": pos[i],
+                "support_height": 0.0,
+                "touch_wall": False,
+                "visual": img.reshape(30, 30) if due else None,
+            }
+        out = group.update(1 / 60, sensors)
+        for i in ids:
+            c = out[i].controller
+            pos[i] = (c.x, c.y, c.z)
+            lines.append(
+                f"{f},{i},{out[i].command},{int(out[i].decided)},{c.x:.9f},{c.y:.9f},{c.z:.9f},"
+                f"{c.yaw:.9f},{c.anim_state}"
+            )
+    return lines
+
+
+def test_c_host_matches_the_python_runtime(tmp_path, policy_path, capsys):
+    capi = tmp_path / "capi"
+    assert main(["build-capi", "-o", str(capi)]) == 0
+    assert "libnpc_sdk.so" in capsys.readouterr().out
+    host = tmp_path / "c_host"
+    shutil.copytree(ROOT / "examples" / "c_host", host)
+    subprocess.run(["make", "-s", f"CAPI={capi}"], cwd=host, check=True, timeout=120)
+    n, frames = 3, 40
+    run = subprocess.run(
+        [str(host / "c_host"), str(policy_path), str(n), str(frames)],
+        cwd=host,
+        env=_env(capi),
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+    assert run.returncode == 0, run.stderr
+    assert "npc-sdk 0.1.0, contract 1.0.0" in run.stderr
+    assert "bad dt rejected: dt is -1.0, expected seconds in (0, 1]" in run.stderr
+    got = run.stdout.splitlines()
+    assert len(got) == n * frames
+    assert got == _python_reference(policy_path, n, frames)
+    decided = {int(line.split(",")[0]) for line in got if line.split(",")[3] == "1"}
+    assert decided == set(range(0, frames, 6))
+
+
+def test_c_abi_errors_from_python(tmp_path, policy_path):
+    """The extern functions' error handling, called through cffi from Python (no compiler needed)."""
+    import cffi
+
+    from npc_sdk.runtime import capi
+
+    ffi = cffi.FFI()
+    types, funcs = capi._declarations()
+    ffi.cdef(types)
+    assert "npc_update" in funcs and "npc_last_error" in funcs
+    wrapped = capi._guard(lambda: (_ for _ in ()).throw(ValueError("boom")))
+    assert wrapped() == capi.NPC_ERR_INTERNAL and "ValueError: boom" in capi._errors.message
+    from npc_sdk.errors import ContractError, InputError
+
+    assert capi._guard(lambda: (_ for _ in ()).throw(InputError("bad")))() == capi.NPC_ERR_RANGE
+    assert capi._guard(lambda: (_ for _ in ()).throw(ContractError("old")))() == capi.NPC_ERR_CONTRACT

@@ -85,8 +85,10 @@ class A3CConfig:
     """Discount factor."""
     gae_lambda: float = 1.0
     """GAE lambda; 1.0 gives plain n-step returns."""
-    entropy_coef: float = 0.01
-    """Weight of the entropy bonus."""
+    entropy_coef: float = 0.001
+    """Weight of the entropy bonus. 0.001, not A3C's usual 0.01: on the city's hard tasks, 0.01 pulled
+    the policy back to uniform (entropy 1.789 of ln 6 = 1.792) and agents drifted away from the goal;
+    0.001 let them close in (docs/benchmarks.md)."""
     value_coef: float = 0.5
     """Weight of the value loss."""
     lr: float = 1e-4

@@ -26,8 +26,9 @@ format: $(STAMP)
 	$(VENV)/bin/ruff check --fix .
 
 # The main job on the embedded default scene: train the base preset briefly (progress bar), evaluate it
-# in the test phase, plot the training curve; render the city with a scripted episode; plot the
-# two-level controller's jump timeline. About 4 minutes on 2 cores. The full 6,000-episode training:
+# in the test phase, plot the training curve, export it to ONNX and play it through the runtime with
+# the sim as the engine; render the city with a scripted episode; plot the two-level controller's jump
+# timeline. About 5 minutes on 2 cores. The full 6,000-episode training:
 #   .venv/bin/npc-sdk train --preset base --out runs/base    (resumable with --resume)
 DEMO_EPISODES ?= 300
 demo: $(STAMP)
@@ -36,6 +37,9 @@ demo: $(STAMP)
 	$(VENV)/bin/npc-sdk train --preset base --episodes $(DEMO_EPISODES) --max-minutes 3 --out $(DEMO_OUT)/run
 	$(VENV)/bin/npc-sdk eval $(DEMO_OUT)/run --episodes 30 --difficulty easy --render 2 --out $(DEMO_OUT)/eval
 	$(VENV)/bin/npc-sdk plot $(DEMO_OUT)/run -o $(DEMO_OUT)/training_success.png
+	$(VENV)/bin/npc-sdk export $(DEMO_OUT)/run -o $(DEMO_OUT)/policy.onnx
+	$(PY) examples/play_in_python_loop.py $(DEMO_OUT)/policy.onnx --scene city --npcs 4 --seconds 20 \
+		-o $(DEMO_OUT)/play.png
 	$(VENV)/bin/npc-sdk scene render city -o $(DEMO_OUT)/city.png
 	$(VENV)/bin/npc-sdk scene render city --episode greedy --difficulty hard --seed 3 \
 		-o $(DEMO_OUT)/episode_scripted.png --save-episode $(DEMO_OUT)/episode_scripted.json

@@ -281,3 +281,22 @@ def test_group_rows_stay_packed_when_npcs_leave(runs):
     assert sorted(g._npcs[i].row for i in g.ids) == list(range(8))
     for i in g.ids:  # every NPC kept its own frames
         assert np.array_equal(g._stack.visual[g._npcs[i].row], before[i])
+
+
+def test_play_in_python_loop_example(runs, tmp_path):
+    import importlib.util
+    from pathlib import Path
+
+    path = Path(__file__).resolve().parents[2] / "examples" / "play_in_python_loop.py"
+    spec = importlib.util.spec_from_file_location("play_loop", path)
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    out = tmp_path / "play.png"
+    assert mod.main([str(runs["base"][1]), "--scene", "playground", "--npcs", "3", "--seconds", "4",
+                     "-o", str(out)]) == 0
+    assert out.read_bytes()[:4] == b"\x89PNG"
+    results = mod.play(str(runs["base"][1]), "playground", npcs=3, seconds=2.0)
+    assert len(results) == 3
+    for r in results:
+        assert len(r["points"]) >= 2  # decided at least once and moved through the engine's physics
+        assert all(math.isfinite(v) for p in r["points"] for v in p[:3])

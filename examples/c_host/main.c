@@ -63,9 +63,18 @@ int main(int argc, char **argv) {
                    out[i].y, out[i].z, out[i].yaw, out[i].anim_state);
         }
     }
-    /* A bad call returns an error code and a message, and never crashes. */
+    /* Bad calls return an error code and a message, and never crash. */
     if (npc_update(group, -1.0, n, ids, sensors, out) != NPC_ERR_RANGE) return 3;
     fprintf(stderr, "bad dt rejected: %s\n", npc_last_error());
+    int32_t dummy = 0;
+    if (npc_add(NULL, 0, 0, 0, 0, 1, 1, 0, &dummy) != NPC_ERR_ARGUMENT) return 6;
+    if (npc_add(group, 0, 0, 0, 0, 1, 1, 0, NULL) != NPC_ERR_ARGUMENT) return 7;
+    if (npc_decision_due(group, NULL) != NPC_ERR_ARGUMENT) return 8;
+    if (npc_remove(group, 999) != NPC_ERR_ARGUMENT) return 9;
+    if (npc_update(group, dt, n + 1, ids, sensors, out) != NPC_ERR_ARGUMENT) return 10; /* wrong size */
+    if (npc_update(group, dt, n, ids, NULL, out) != NPC_ERR_ARGUMENT) return 11;
+    if (npc_group_create("/no/such/policy.onnx", 1, 0, &group) != NPC_ERR_IO) return 12;
+    fprintf(stderr, "NULL pointers, unknown ids and wrong sizes rejected\n");
     check(npc_group_destroy(group), "npc_group_destroy");
     if (npc_group_destroy(group) != NPC_ERR_ARGUMENT) return 4;
     free(ids);

@@ -124,7 +124,10 @@ def bind(ffi, lib) -> None:
     @ffi.def_extern()
     @_guard
     def npc_remove(ptr, npc_id):
-        group_of(ptr).remove(int(npc_id))
+        group = group_of(ptr)
+        if int(npc_id) not in group.ids:
+            return _fail(NPC_ERR_ARGUMENT, f"npc_remove: no NPC with id {npc_id} (ids: {group.ids})")
+        group.remove(int(npc_id))
         return NPC_OK
 
     @ffi.def_extern()
@@ -143,6 +146,10 @@ def bind(ffi, lib) -> None:
             return _fail(NPC_ERR_ARGUMENT, "npc_update: n must be >= 0 and ids, sensors, outputs not NULL")
         if n != len(group.ids):
             return _fail(NPC_ERR_ARGUMENT, f"npc_update: n is {n}, but the group has {len(group.ids)} NPCs")
+        known = set(group.ids)
+        asked = [int(ids[i]) for i in range(n)]
+        if set(asked) != known or len(set(asked)) != n:
+            return _fail(NPC_ERR_ARGUMENT, f"npc_update: ids {asked} are not the group's NPCs {sorted(known)}")
         due = group.decision_due()
         table = {}
         for i in range(n):

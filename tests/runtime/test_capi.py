@@ -94,6 +94,7 @@ def test_c_host_matches_the_python_runtime(tmp_path, policy_path, capsys):
     assert run.returncode == 0, run.stderr
     assert "npc-sdk 0.1.0, contract 1.0.0" in run.stderr
     assert "bad dt rejected: dt is -1.0, expected seconds in (0, 1]" in run.stderr
+    assert "NULL pointers, unknown ids and wrong sizes rejected" in run.stderr
     got = run.stdout.splitlines()
     assert len(got) == n * frames
     assert got == _python_reference(policy_path, n, frames)

@@ -49,6 +49,7 @@ demo: $(STAMP)
 
 bench: $(STAMP)
 	$(PY) bench/sim_throughput.py
+	$(PY) bench/runtime_latency.py
 
 clean:
 	rm -rf $(VENV) $(DEMO_OUT) .pytest_cache .ruff_cache

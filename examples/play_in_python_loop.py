@@ -16,8 +16,15 @@ import math
 import numpy as np
 
 
-def play(policy_path: str, scene: str = "city", npcs: int = 4, seconds: float = 40.0, seed: int = 0,
-         difficulty: str = "easy", fps: int = 60) -> list[dict]:
+def play(
+    policy_path: str,
+    scene: str = "city",
+    npcs: int = 4,
+    seconds: float = 40.0,
+    seed: int = 0,
+    difficulty: str = "easy",
+    fps: int = 60,
+) -> list[dict]:
     from npc_sdk.runtime.contract import GOAL_HEIGHT, GOAL_RADIUS
     from npc_sdk.runtime.group import NpcGroup
     from npc_sdk.runtime.policy import OnnxPolicy
@@ -39,21 +46,32 @@ def play(policy_path: str, scene: str = "city", npcs: int = 4, seconds: float = 
         body = AgentBody(world, group.params)
         body.reset(*task.spawn, task.yaw)
         i = group.add(task.spawn, task.yaw, task.goal)
-        npc[i] = {"task": task, "body": body, "pose": (*task.spawn, task.yaw), "resolved": None, "touched": False,
-                  "points": [(*task.spawn, -1, True)], "done": False}
+        npc[i] = {
+            "task": task,
+            "body": body,
+            "pose": (*task.spawn, task.yaw),
+            "resolved": None,
+            "touched": False,
+            "points": [(*task.spawn, -1, True)],
+            "done": False,
+        }
     dt = 1.0 / fps
     for _ in range(round(seconds * fps)):
         due = group.decision_due()
         sensors = {}
         for i, n in npc.items():
             x, y, z, yaw = n["pose"]
-            s = {"position": (x, y, z), "touch_wall": n["touched"],
-                 "support_height": world.support_height(x, y, z, group.params.step_height)}
+            s = {
+                "position": (x, y, z),
+                "touch_wall": n["touched"],
+                "support_height": world.support_height(x, y, z, group.params.step_height),
+            }
             if n["resolved"] is not None:
                 s["velocity"] = n["resolved"]
             if due:
-                s["visual"] = sensor.cast((x, y, z + group.params.eye_height), yaw,
-                                          (*n["task"].goal, GOAL_RADIUS, GOAL_HEIGHT)).copy()
+                s["visual"] = sensor.cast(
+                    (x, y, z + group.params.eye_height), yaw, (*n["task"].goal, GOAL_RADIUS, GOAL_HEIGHT)
+                ).copy()
             sensors[i] = s
         out = group.update(dt, sensors)
         for i, n in list(npc.items()):
@@ -70,8 +88,17 @@ def play(policy_path: str, scene: str = "city", npcs: int = 4, seconds: float = 
                 n["reached_after"] = sum(1 for p in n["points"] if p[3] >= 0)
         if all(n["done"] for n in npc.values()):
             break
-    return [{"points": n["points"], "goal": n["task"].goal, "obstacles": [], "success": n["done"],
-             "decisions": n.get("reached_after"), "start": n["task"].spawn} for n in npc.values()]
+    return [
+        {
+            "points": n["points"],
+            "goal": n["task"].goal,
+            "obstacles": [],
+            "success": n["done"],
+            "decisions": n.get("reached_after"),
+            "start": n["task"].spawn,
+        }
+        for n in npc.values()
+    ]
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -95,13 +122,20 @@ def main(argv: list[str] | None = None) -> int:
     half = max(max(xs) - min(xs), max(ys) - min(ys)) / 2 + 6.0
     cx, cy = (max(xs) + min(xs)) / 2, (max(ys) + min(ys)) / 2
     done = sum(r["success"] for r in results)
-    render_scene(scene, World.from_scene(scene).heightfield, args.output, trajectories=results,
-                 title=f"{len(results)} NPCs driven by the runtime: {done} reached their goal",
-                 view=(cx - half, cy - half, cx + half, cy + half))
+    render_scene(
+        scene,
+        World.from_scene(scene).heightfield,
+        args.output,
+        trajectories=results,
+        title=f"{len(results)} NPCs driven by the runtime: {done} reached their goal",
+        view=(cx - half, cy - half, cx + half, cy + half),
+    )
     for k, r in enumerate(results):
         dist = math.dist(r["points"][-1][:3], r["goal"])
-        print(f"NPC {k}: {'reached its goal' if r['success'] else f'{dist:.1f} m from its goal'} "
-              f"after {len(r['points']) - 1} decisions")
+        print(
+            f"NPC {k}: {'reached its goal' if r['success'] else f'{dist:.1f} m from its goal'} "
+            f"after {len(r['points']) - 1} decisions"
+        )
     print(f"wrote {args.output}")
     return 0
 

@@ -149,7 +149,9 @@ def bind(ffi, lib) -> None:
         known = set(group.ids)
         asked = [int(ids[i]) for i in range(n)]
         if set(asked) != known or len(set(asked)) != n:
-            return _fail(NPC_ERR_ARGUMENT, f"npc_update: ids {asked} are not the group's NPCs {sorted(known)}")
+            return _fail(
+                NPC_ERR_ARGUMENT, f"npc_update: ids {asked} are not the group's NPCs {sorted(known)}"
+            )
         due = group.decision_due()
         table = {}
         for i in range(n):

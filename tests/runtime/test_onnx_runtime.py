@@ -292,8 +292,12 @@ def test_play_in_python_loop_example(runs, tmp_path):
     mod = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(mod)
     out = tmp_path / "play.png"
-    assert mod.main([str(runs["base"][1]), "--scene", "playground", "--npcs", "3", "--seconds", "4",
-                     "-o", str(out)]) == 0
+    assert (
+        mod.main(
+            [str(runs["base"][1]), "--scene", "playground", "--npcs", "3", "--seconds", "4", "-o", str(out)]
+        )
+        == 0
+    )
     assert out.read_bytes()[:4] == b"\x89PNG"
     results = mod.play(str(runs["base"][1]), "playground", npcs=3, seconds=2.0)
     assert len(results) == 3

@@ -1,0 +1,161 @@
+"""Runtime latency and throughput of the base policy: one core, onnxruntime with one thread.
+
+For batches of 1, 16, 128 and 1000 NPCs it measures, in the same run: a raw onnxruntime
+``session.run``, ``OnnxPolicy.run`` (contract and input checks), a whole ``NpcGroup`` decision frame
+(observations, the batched run, every controller), and torch eager on the same network. Also: the
+per-frame cost of an update with no decision, and the int8 model's speed and greedy agreement.
+Writes bench/results/runtime_latency.json.
+
+    .venv/bin/python bench/runtime_latency.py [--run RUN_DIR]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+BUDGET = {
+    "overhead_pct_batch128": 10.0,
+    "decisions_per_s": 5000,
+    "one_npc_ms": 1.0,
+    "int8_speedup": 1.7,
+    "int8_agreement": 0.99,
+}
+
+
+def _best(fn, seconds: float = 1.0) -> float:
+    """Best seconds per call over repeated timed blocks (the least disturbed), about ``seconds`` long."""
+    fn()
+    t = time.perf_counter()
+    fn()
+    one = max(time.perf_counter() - t, 1e-6)
+    number = max(1, int(0.1 / one))
+    best = float("inf")
+    end = time.perf_counter() + seconds
+    while time.perf_counter() < end or best == float("inf"):
+        t = time.perf_counter()
+        for _ in range(number):
+            fn()
+        best = min(best, (time.perf_counter() - t) / number)
+    return best
+
+
+def _train_tiny(tmp: Path) -> Path:
+    from npc_sdk.train.config import load_config
+    from npc_sdk.train.trainer import train
+
+    config = load_config(
+        None,
+        "base",
+        {
+            "env": {"scene": "playground", "max_decisions": 20},
+            "curriculum": {"max_episodes": 2},
+            "a3c": {"workers": 1},
+        },
+    )
+    train(config, tmp / "run", progress=False)
+    return tmp / "run"
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument(
+        "--run", help="a run directory or checkpoint of the base preset (default: a tiny fresh run)"
+    )
+    ap.add_argument("--out", default=str(Path(__file__).parent / "results" / "runtime_latency.json"))
+    args = ap.parse_args()
+    if hasattr(os, "sched_setaffinity"):
+        os.sched_setaffinity(0, {sorted(os.sched_getaffinity(0))[0]})
+    import onnxruntime as ort
+    import torch
+
+    from npc_sdk.export.onnx import export_policy
+    from npc_sdk.io import atomic_write_text
+    from npc_sdk.runtime.group import NpcGroup
+    from npc_sdk.runtime.policy import OnnxPolicy
+    from npc_sdk.train.trainer import build_model, load_checkpoint
+
+    torch.set_num_threads(1)
+    rng = np.random.default_rng(0)
+    with tempfile.TemporaryDirectory() as tmp:
+        run = Path(args.run) if args.run else _train_tiny(Path(tmp))
+        report = export_policy(run, Path(tmp) / "base.onnx", int8=True)
+        policy = OnnxPolicy(report.path, threads=1)
+        net = build_model(load_checkpoint(run)).eval()
+        rows = []
+        for n in (1, 16, 128, 1000):
+            visual = (rng.integers(0, 9, (n, 4, 30, 30)) / 8).astype(np.float32)
+            linear = rng.uniform(-1, 1, (n, 76)).astype(np.float32)
+            feeds = {"visual": visual, "linear": linear}
+            raw = _best(lambda f=feeds: policy.session.run(None, f))
+            wrapped = _best(lambda v=visual, li=linear: policy.run(v, li))
+            tv, tl = torch.from_numpy(visual), torch.from_numpy(linear)
+
+            def eager(tv=tv, tl=tl):
+                with torch.no_grad():
+                    net(tv, tl)
+
+            torch_s = _best(eager)
+            group = NpcGroup(policy)
+            for k in range(n):
+                group.add((5.0 + k % 30, 5.0 + k // 30, 0.0), 0.01 * k, (60.0, 60.0, 0.0))
+            codes = rng.integers(0, 9, (30, 30)).astype(np.uint8)
+            sensors = {
+                i: {"position": (5.0 + i % 30, 5.0 + i // 30, 0.0), "support_height": 0.0, "visual": codes}
+                for i in group.ids
+            }
+
+            def decision_frame(g=group, s=sensors):
+                g._clock = g.interval  # force a decision frame: what this measures
+                g.update(1 / 60, s)
+
+            frame = _best(decision_frame)
+            group._clock = 0.0
+            between = _best(lambda g=group, s=sensors: (setattr(g, "_clock", 0.0), g.update(1 / 60, s)))
+            rows.append(
+                {
+                    "npcs": n,
+                    "raw_session_run_us_per_npc": round(raw / n * 1e6, 2),
+                    "onnxpolicy_run_us_per_npc": round(wrapped / n * 1e6, 2),
+                    "npcgroup_decision_frame_us_per_npc": round(frame / n * 1e6, 2),
+                    "torch_eager_us_per_npc": round(torch_s / n * 1e6, 2),
+                    "npcgroup_frame_without_decision_us_per_npc": round(between / n * 1e6, 2),
+                    "onnxpolicy_overhead_pct": round((wrapped / raw - 1) * 100, 2),
+                    "npcgroup_overhead_pct": round((frame / raw - 1) * 100, 2),
+                    "decisions_per_s": round(n / frame, 1),
+                }
+            )
+        opts = ort.SessionOptions()
+        opts.intra_op_num_threads = 1
+        visual = (rng.integers(0, 9, (128, 4, 30, 30)) / 8).astype(np.float32)
+        linear = rng.uniform(-1, 1, (128, 76)).astype(np.float32)
+        f32 = ort.InferenceSession(report.path, opts, providers=["CPUExecutionProvider"])
+        i8 = ort.InferenceSession(report.int8_path, opts, providers=["CPUExecutionProvider"])
+        feeds = {"visual": visual, "linear": linear}
+        int8 = {
+            "speedup_batch128": round(
+                _best(lambda: f32.run(None, feeds)) / _best(lambda: i8.run(None, feeds)), 3
+            ),
+            "greedy_agreement_random_256": report.int8_agreement,
+            "bytes": report.int8_bytes,
+            "float_bytes": report.bytes,
+        }
+    result = {
+        "model": str(run) if args.run else "tiny fresh base run",
+        "batches": rows,
+        "int8": int8,
+        "budget": BUDGET,
+    }
+    atomic_write_text(args.out, json.dumps(result, indent=2) + "\n")
+    print(json.dumps(result, indent=2))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

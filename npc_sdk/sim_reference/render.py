@@ -89,6 +89,7 @@ def render_scene(
         ax.add_patch(
             plt.Circle((gx, gy), 0.5, color="limegreen", ec="black", label="goal" if k == 0 else None)
         )
+        ax.plot(gx, gy, "*", color="limegreen", mec="black", ms=13)  # visible at any zoom
         for o in tr.get("obstacles", ()):
             assert isinstance(o, Obstacle)
             ax.add_patch(plt.Rectangle((o.x0, o.y0), o.x1 - o.x0, o.y1 - o.y0, color="crimson", alpha=0.8))

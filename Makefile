@@ -28,7 +28,7 @@ format: $(STAMP)
 # The main job on the embedded default scene: train the base preset briefly (progress bar), evaluate it
 # in the test phase, plot the training curve, export it to ONNX and play it through the runtime with
 # the sim as the engine; render the city with a scripted episode; plot the two-level controller's jump
-# timeline. About 5 minutes on 2 cores. The full 6,000-episode training:
+# timeline. About 2 minutes on 2 cores once .venv exists. The full 6,000-episode training:
 #   .venv/bin/npc-sdk train --preset base --out runs/base    (resumable with --resume)
 DEMO_EPISODES ?= 300
 demo: $(STAMP)

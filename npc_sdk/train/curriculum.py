@@ -60,7 +60,8 @@ class Curriculum:
     def _enter(self, stage: str) -> str:
         self.stage = stage
         self.stage_started[stage] = self.episodes
-        self.recent.clear()
+        if stage != "done":  # "done" keeps the last stage's moving average: the run's final success
+            self.recent.clear()
         return stage
 
     def state_dict(self) -> dict[str, Any]:

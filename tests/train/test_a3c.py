@@ -131,6 +131,7 @@ def test_curriculum_thresholds_and_budget():
     for _ in range(3):
         assert c.record("hard", True) is None
     assert c.record("hard", True) == "done" and c.done
+    assert c.success_rate == 1.0  # the final success stays readable
     d = Curriculum(CurriculumConfig(window=4, max_episodes=6))
     for _ in range(6):
         d.record("easy", False)

@@ -16,6 +16,8 @@ from npc_sdk.runtime.contract import (
     DEFAULT_ALPHA,
     DEFAULT_MAX_RANGE,
     FRAME_STACK_FF,
+    GOAL_HEIGHT,
+    GOAL_RADIUS,
     IMAGE_SIZE,
     NUM_COMMANDS,
     linear_size,
@@ -196,8 +198,6 @@ class NavEnv(gym.Env):
     # -- sensors ---------------------------------------------------------------------------------
 
     def _goal_cylinder(self) -> tuple[float, float, float, float, float]:
-        from npc_sdk.runtime.contract import GOAL_HEIGHT, GOAL_RADIUS
-
         assert self.task is not None
         gx, gy, gz = self.task.goal
         return gx, gy, gz, GOAL_RADIUS, GOAL_HEIGHT

@@ -227,12 +227,13 @@ def build_parser() -> argparse.ArgumentParser:
         description="Export a policy to ONNX (spec/onnx.md): inputs visual and linear (and h_in, c_in for "
         "LSTM policies); outputs logits, probs, value, command and action_vector (and h_out, c_out). "
         "The metadata carries the whole contract. The export is checked with onnx.checker and against "
-        "torch at batch 1 and 3 (and 20 recurrent steps). --int8 also writes a dynamically quantized model "
-        "and reports its size, speed and greedy-command agreement.",
+        "torch at batch 1 and 3 (and 20 recurrent steps). --int8 also writes a statically quantized model "
+        "(QDQ, calibrated on observations from the policy's scene) and reports its size, speed and "
+        "greedy-command agreement.",
     )
     ex.add_argument("source", metavar="RUN_OR_CHECKPOINT", help="a run directory or a checkpoint file")
     ex.add_argument("-o", "--output", required=True, help="the .onnx file to write")
-    ex.add_argument("--int8", action="store_true", help="also write OUTPUT.int8.onnx (dynamic int8 weights)")
+    ex.add_argument("--int8", action="store_true", help="also write OUTPUT.int8.onnx (static int8, QDQ)")
     ex.set_defaults(func=_export)
 
     bc = sub.add_parser(
@@ -402,8 +403,8 @@ def _export(args: argparse.Namespace) -> int:
     if r.int8_path:
         print(
             f"wrote {r.int8_path} ({r.int8_bytes / 2**20:.1f} MiB, {r.bytes / r.int8_bytes:.1f}x smaller); "
-            f"greedy-command agreement {r.int8_agreement:.3f}; speed {r.int8_speedup:.2f}x the float model "
-            "(batch 256, 1 thread)"
+            f"greedy-command agreement {r.int8_agreement:.3f} on held-out scene observations; "
+            f"speed {r.int8_speedup:.2f}x the float model (batch 128, 1 thread)"
         )
     return 0
 

@@ -139,7 +139,7 @@ class ExportReport:
     int8_path: str | None = None
     int8_bytes: int | None = None
     int8_agreement: float | None = None
-    """Share of random observations where the int8 model's greedy command equals the float model's."""
+    """Share of held-out scene observations where the int8 model's greedy command equals the float model's."""
     int8_speedup: float | None = None
 
 
@@ -180,7 +180,7 @@ def export_policy(
     diff = verify_parity(net, out, seed=seed)
     report = ExportReport(str(out), out.stat().st_size, diff)
     if int8:
-        _quantize(report, net, out, seed)
+        _quantize(report, ckpt, net, out, seed)
     return report
 
 
@@ -223,35 +223,78 @@ def verify_parity(
     return worst
 
 
-def _quantize(report: ExportReport, net: NavNet, path: Path, seed: int) -> None:
+def _observations(ckpt: dict[str, Any], count: int, seed: int) -> dict[str, np.ndarray]:
+    """``count`` observations from the policy's own scene, under random commands (seeded)."""
+    from npc_sdk.train.envs import make_env
+
+    env = make_env(config_from_dict(ckpt["config"]))
+    rng = np.random.default_rng(seed)
+    obs, _ = env.reset(seed=seed)
+    visual, linear = [], []
+    for _ in range(count):
+        obs, _, terminated, truncated, _ = env.step(int(rng.integers(len(ACTION_VECTORS))))
+        visual.append(obs["visual"])
+        linear.append(obs["linear"])
+        if terminated or truncated:
+            obs, _ = env.reset()
+    return {"visual": np.stack(visual), "linear": np.stack(linear)}
+
+
+def _quantize(report: ExportReport, ckpt: dict[str, Any], net: NavNet, path: Path, seed: int) -> None:
+    """Static int8 (QDQ) quantization calibrated on observations from the policy's scene.
+
+    Agreement and speed are measured on other observations than the calibration ones.
+    """
     import onnxruntime as ort
-    from onnxruntime.quantization import QuantType, quantize_dynamic
+    from onnxruntime.quantization import CalibrationDataReader, QuantFormat, QuantType, quantize_static
+
+    calib = _observations(ckpt, 256, seed)
+    held_out = _observations(ckpt, 256, seed + 1)
+
+    def feeds(data: dict[str, np.ndarray], rows: slice) -> dict[str, np.ndarray]:
+        f = {"visual": data["visual"][rows], "linear": data["linear"][rows]}
+        if net.recurrent:
+            init = net.initial_state(len(f["visual"]))
+            assert init is not None
+            f.update({"h_in": init[0].numpy(), "c_in": init[1].numpy()})
+        return f
+
+    class Reader(CalibrationDataReader):
+        def __init__(self) -> None:
+            self.batches = iter([feeds(calib, slice(i, i + 16)) for i in range(0, 256, 16)])
+
+        def get_next(self):
+            return next(self.batches, None)
 
     q = path.with_name(path.stem + ".int8.onnx")
-    atomic_write(q, lambda tmp: quantize_dynamic(str(path), str(tmp), weight_type=QuantType.QInt8))
-    rng = np.random.default_rng(seed)
-    s = net.spec
-    batch = 256
-    visual = (rng.integers(0, 9, (batch, s.frames, 30, 30)) / 8).astype(np.float32)
-    linear = rng.uniform(-1, 1, (batch, s.frames * s.linear_size)).astype(np.float32)
-    feeds = {"visual": visual, "linear": linear}
-    if net.recurrent:
-        init = net.initial_state(batch)
-        assert init is not None
-        feeds.update({"h_in": init[0].numpy(), "c_in": init[1].numpy()})
+    atomic_write(
+        q,
+        lambda tmp: quantize_static(
+            str(path),
+            str(tmp),
+            Reader(),
+            quant_format=QuantFormat.QDQ,
+            activation_type=QuantType.QUInt8,
+            weight_type=QuantType.QInt8,
+        ),
+    )
     opts = ort.SessionOptions()
     opts.intra_op_num_threads = 1
     f32 = ort.InferenceSession(str(path), opts, providers=["CPUExecutionProvider"])
     i8 = ort.InferenceSession(str(q), opts, providers=["CPUExecutionProvider"])
-    a = f32.run(["command"], feeds)[0]
-    b = i8.run(["command"], feeds)[0]
+    test = feeds(held_out, slice(0, 256))
+    a = f32.run(["command"], test)[0]
+    b = i8.run(["command"], test)[0]
+    batch = feeds(held_out, slice(0, 128))
 
     def speed(sess) -> float:
-        sess.run(None, feeds)
-        t = time.perf_counter()
-        for _ in range(5):
-            sess.run(None, feeds)
-        return (time.perf_counter() - t) / 5
+        sess.run(None, batch)
+        best = float("inf")
+        for _ in range(3):
+            t = time.perf_counter()
+            sess.run(None, batch)
+            best = min(best, time.perf_counter() - t)
+        return best
 
     report.int8_path = str(q)
     report.int8_bytes = q.stat().st_size

@@ -406,6 +406,12 @@ def _export(args: argparse.Namespace) -> int:
             f"greedy-command agreement {r.int8_agreement:.3f} on held-out scene observations; "
             f"speed {r.int8_speedup:.2f}x the float model (batch 128, 1 thread)"
         )
+        if r.int8_agreement < 0.99:
+            print(
+                f"warning: the int8 model picks another command than the float model on "
+                f"{100 * (1 - r.int8_agreement):.1f} % of held-out observations; do not ship it",
+                file=sys.stderr,
+            )
     return 0
 
 

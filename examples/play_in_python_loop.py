@@ -111,16 +111,12 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("-o", "--output", default="play.png")
     args = ap.parse_args(argv)
-    from npc_sdk.sim_reference.render import render_scene
+    from npc_sdk.sim_reference.render import fit_view, render_scene
     from npc_sdk.sim_reference.scene import load_scene
     from npc_sdk.sim_reference.world import World
 
     results = play(args.policy, args.scene, args.npcs, args.seconds, args.seed, args.difficulty)
     scene = load_scene(args.scene)
-    xs = [p[0] for r in results for p in r["points"]] + [r["goal"][0] for r in results]
-    ys = [p[1] for r in results for p in r["points"]] + [r["goal"][1] for r in results]
-    half = max(max(xs) - min(xs), max(ys) - min(ys)) / 2 + 6.0
-    cx, cy = (max(xs) + min(xs)) / 2, (max(ys) + min(ys)) / 2
     done = sum(r["success"] for r in results)
     render_scene(
         scene,
@@ -128,7 +124,7 @@ def main(argv: list[str] | None = None) -> int:
         args.output,
         trajectories=results,
         title=f"{len(results)} NPCs driven by the runtime: {done} reached their goal",
-        view=(cx - half, cy - half, cx + half, cy + half),
+        view=fit_view(results, pad=6.0),
     )
     for k, r in enumerate(results):
         dist = math.dist(r["points"][-1][:3], r["goal"])

@@ -100,7 +100,7 @@ def load_episode(path: str | Path) -> dict[str, Any]:
         rec = json.loads(p.read_text())
         points = [tuple(pt) for pt in rec["points"]]
         goal = tuple(rec["goal"])
-        obstacles = [Obstacle(o[0], o[1], o[3], o[4], o[2], o[5]) for o in rec.get("obstacles", [])]
+        obstacles = _obstacles(rec.get("obstacles", []))
     except (OSError, ValueError, KeyError, TypeError, IndexError) as e:
         raise NpcSdkError(f"{p}: not an episode record ({e}); expected JSON with points and goal") from e
     return {**rec, "points": points, "goal": goal, "obstacles": obstacles}
@@ -108,7 +108,13 @@ def load_episode(path: str | Path) -> dict[str, Any]:
 
 def overlay(record: dict[str, Any]) -> dict[str, Any]:
     """The parts of a record that :func:`~npc_sdk.sim_reference.render.render_scene` draws."""
-    obstacles = record.get("obstacles", [])
-    if obstacles and not isinstance(obstacles[0], Obstacle):
-        obstacles = [Obstacle(o[0], o[1], o[3], o[4], o[2], o[5]) for o in obstacles]
-    return {"points": record["points"], "goal": tuple(record["goal"]), "obstacles": obstacles}
+    return {
+        "points": record["points"],
+        "goal": tuple(record["goal"]),
+        "obstacles": _obstacles(record.get("obstacles", [])),
+    }
+
+
+def _obstacles(raw: list) -> list[Obstacle]:
+    """Obstacles from a record: Obstacle objects as they are, ``[x0, y0, z0, x1, y1, z1]`` rows converted."""
+    return [o if isinstance(o, Obstacle) else Obstacle(o[0], o[1], o[3], o[4], o[2], o[5]) for o in raw]

@@ -12,7 +12,7 @@ from npc_sdk.runtime.contract import OBJECT_CODES
 from npc_sdk.sim_reference.scene import Scene
 from npc_sdk.sim_reference.world import Heightfield, Obstacle
 
-__all__ = ["PALETTE", "render_scene", "view_rgb"]
+__all__ = ["PALETTE", "fit_view", "render_scene", "view_rgb"]
 
 PALETTE = np.array(
     [
@@ -35,6 +35,15 @@ def view_rgb(codes: np.ndarray, scale: int = 8) -> np.ndarray:
     """The visual sensor's codes as an RGB image, each pixel ``scale`` x ``scale``."""
     img = PALETTE[np.asarray(codes)]
     return np.repeat(np.repeat(img, scale, axis=0), scale, axis=1)
+
+
+def fit_view(trajectories: Sequence[dict], pad: float = 8.0) -> tuple[float, float, float, float]:
+    """A square view (x0, y0, x1, y1) around the trajectories' points and goals, ``pad`` metres wider."""
+    xs = [p[0] for tr in trajectories for p in tr["points"]] + [tr["goal"][0] for tr in trajectories]
+    ys = [p[1] for tr in trajectories for p in tr["points"]] + [tr["goal"][1] for tr in trajectories]
+    half = max(max(xs) - min(xs), max(ys) - min(ys)) / 2 + pad
+    cx, cy = (max(xs) + min(xs)) / 2, (max(ys) + min(ys)) / 2
+    return cx - half, cy - half, cx + half, cy + half
 
 
 def _top_surface(hf: Heightfield) -> tuple[np.ndarray, np.ndarray]:

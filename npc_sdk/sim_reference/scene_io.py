@@ -34,7 +34,7 @@ def render_with_episode(
     """Render ``scene_ref`` to ``output``; with ``episode`` (a record file or a built-in agent) overlay it."""
     from npc_sdk.sim_reference.episodes import POLICIES, load_episode, overlay, record_episode
     from npc_sdk.sim_reference.episodes import save_episode as save
-    from npc_sdk.sim_reference.render import render_scene
+    from npc_sdk.sim_reference.render import fit_view, render_scene
     from npc_sdk.sim_reference.world import World
 
     scene = load_scene(scene_ref)
@@ -57,14 +57,7 @@ def render_with_episode(
             f"--episode {episode!r}: no such file, and not a built-in agent ({', '.join(POLICIES)})"
         )
     trajectories = [] if record is None else [overlay(record)]
-    view = None
-    if record is not None and not full:
-        xs = [p[0] for p in record["points"]] + [record["goal"][0]]
-        ys = [p[1] for p in record["points"]] + [record["goal"][1]]
-        pad = 8.0
-        half = max(max(xs) - min(xs), max(ys) - min(ys)) / 2 + pad
-        cx, cy = (max(xs) + min(xs)) / 2, (max(ys) + min(ys)) / 2
-        view = (cx - half, cy - half, cx + half, cy + half)
+    view = fit_view(trajectories) if trajectories and not full else None
     title = None
     if record is not None:
         title = (

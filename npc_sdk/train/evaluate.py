@@ -154,13 +154,9 @@ def evaluate(
         f"[{report.success_ci95[0]:.2f}, {report.success_ci95[1]:.2f}]",
     )
     if records:
-        from npc_sdk.sim_reference.render import render_scene
+        from npc_sdk.sim_reference.render import fit_view, render_scene
 
         for k, rec in enumerate(records):
-            xs = [p[0] for p in rec["points"]] + [rec["goal"][0]]
-            ys = [p[1] for p in rec["points"]] + [rec["goal"][1]]
-            half = max(max(xs) - min(xs), max(ys) - min(ys)) / 2 + 8.0
-            cx, cy = (max(xs) + min(xs)) / 2, (max(ys) + min(ys)) / 2
             render_scene(
                 env.scene,
                 env.world.heightfield,
@@ -168,6 +164,6 @@ def evaluate(
                 trajectories=[rec],
                 title=f"{config.preset}, {difficulty} test episode {k}: "
                 f"{'success' if successes[k] else 'failure'} in {lengths[k]} decisions",
-                view=(cx - half, cy - half, cx + half, cy + half),
+                view=fit_view([rec]),
             )
     return report

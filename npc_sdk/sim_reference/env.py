@@ -127,8 +127,9 @@ class NavEnv(gym.Env):
     - ``random_obstacles``: obstacle boxes per episode (default 0).
     - ``alpha``: the per-decision penalty (default 0.01).
     - ``ticks_per_decision`` (default 6), ``max_decisions`` (default 500), ``max_range`` (default
-      40 m), ``hard_max_distance`` (default 30 m), ``time_limit_factor`` (default 3), ``params``
-      (``ControllerParams``), ``graph`` (``AnimGraph``), ``cache`` (use the on-disk heightfield cache).
+      40 m), ``easy_radius`` (default 4.5 m), ``hard_max_distance`` (default 30 m),
+      ``time_limit_factor`` (default 3), ``params`` (``ControllerParams``), ``graph`` (``AnimGraph``),
+      ``cache`` (use the on-disk heightfield cache).
 
     ``info`` holds ``success``, ``distance`` (m to the goal), ``path_length`` (m walked),
     ``shortest_path`` (m, for SPL), ``difficulty``, ``decisions``, ``animation_state``.
@@ -152,6 +153,7 @@ class NavEnv(gym.Env):
         ticks_per_decision: int = DEFAULT_TICKS_PER_DECISION,
         max_decisions: int = DEFAULT_MAX_DECISIONS,
         max_range: float = DEFAULT_MAX_RANGE,
+        easy_radius: float = 4.5,
         hard_max_distance: float = 30.0,
         time_limit_factor: float = 3.0,
         params: ControllerParams | None = None,
@@ -171,7 +173,10 @@ class NavEnv(gym.Env):
         self.body = AgentBody(self.world, self.params, graph)
         self.sensor = RaySensor(self.world.heightfield, max_range=max_range)
         self.sampler = TaskSampler(
-            self.walk_graph, hard_max_distance=hard_max_distance, obstacles=random_obstacles
+            self.walk_graph,
+            easy_radius=easy_radius,
+            hard_max_distance=hard_max_distance,
+            obstacles=random_obstacles,
         )
         self.difficulty = difficulty
         self.animation_status = animation_status

@@ -13,7 +13,7 @@ __all__ = ["make_env", "model_spec"]
 def make_env(config: TrainConfig, *, random_obstacles: int | None = None) -> NavEnv:
     """A NavEnv as the config describes (``random_obstacles`` overrides the config, for the test phase)."""
     e = config.env
-    env = NavEnv(
+    return NavEnv(
         e.scene,
         difficulty="easy",
         frame_stack=e.frame_stack,
@@ -23,11 +23,10 @@ def make_env(config: TrainConfig, *, random_obstacles: int | None = None) -> Nav
         ticks_per_decision=e.ticks_per_decision,
         max_decisions=e.max_decisions,
         max_range=e.max_range,
+        easy_radius=config.curriculum.easy_radius,
         hard_max_distance=e.hard_max_distance,
         time_limit_factor=e.time_limit_factor,
     )
-    env.sampler.easy_radius = config.curriculum.easy_radius
-    return env
 
 
 def model_spec(config: TrainConfig) -> ModelSpec:

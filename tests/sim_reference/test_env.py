@@ -36,6 +36,7 @@ def test_spaces_and_options():
     var1 = make(animation_status=False, frame_stack=8)
     obs, _ = var1.reset(seed=0)
     assert obs["visual"].shape == (8, 30, 30) and obs["linear"].shape == (8 * 17,)
+    assert make(easy_radius=2.0).sampler.easy_radius == 2.0
     _, info = make().reset(seed=0, options={"difficulty": "hard"})
     assert info["difficulty"] == "hard"
     assert set(info) == {

@@ -79,16 +79,17 @@ def test_checkpoint_restores_the_same_state(tmp_path):
 
 def test_resume_continues_the_budget(tmp_path):
     run = tmp_path / "run"
-    first = train(tiny(40), run, progress=False, max_seconds=3.0)
-    assert first.interrupted and first.episodes < 40
+    # 200 episodes of up to 40 decisions take well over the 3 s the first run is given.
+    first = train(tiny(200), run, progress=False, max_seconds=3.0)
+    assert first.interrupted and first.episodes < 200
     saved = load_checkpoint(run)["episodes"]
     again = train(None, run, resume=True, progress=False)
-    assert again.episodes == 40 and again.stage == "done"
+    assert again.episodes == 200 and again.stage == "done"
     eps = [int(r["episode"]) for r in rows(run)]
-    assert eps == list(range(1, 41)), "no episode lost or counted twice across the resume"
-    assert load_checkpoint(run)["generation"] == 1 and saved <= 40
+    assert eps == list(range(1, 201)), "no episode lost or counted twice across the resume"
+    assert load_checkpoint(run)["generation"] == 1 and saved <= 200
     with pytest.raises(Exception, match="differs from the run being resumed"):
-        train(tiny(80), run, resume=True, progress=False)
+        train(tiny(400), run, resume=True, progress=False)
 
 
 def test_a_killed_worker_stops_the_run_with_a_clear_error(tmp_path):

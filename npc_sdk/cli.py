@@ -188,14 +188,25 @@ def build_parser() -> argparse.ArgumentParser:
 
     e = sub.add_parser(
         "eval",
-        help="test phase of a trained policy",
+        help="test phase of a trained policy or of the A* baseline",
         description="The test phase of section V: the policy is frozen, obstacles are placed at random, "
         "seeds are disjoint from training. Reports the success rate with its 95 % Wilson interval, the "
-        "mean episode length and SPL, and writes eval.json and a Fig. 10-style curve (test_success.png) "
-        "to --out "
-        "(default: RUN/eval-DIFFICULTY-seedS).",
+        "mean episode length, the path walked and SPL (the walkable graph's shortest paths), and writes "
+        "eval.json and a Fig. 10-style curve (test_success.png) to --out (default: "
+        "RUN/eval-DIFFICULTY-seedS, or runs/astar/... for --agent astar). --agent astar plays the same "
+        "episodes with the classic baseline: A* on the layered walkable graph (jump links for high steps "
+        "and gaps) and a path follower sending the same six commands through the same controller.",
     )
-    e.add_argument("source", metavar="RUN_OR_CHECKPOINT", help="a run directory or a checkpoint file")
+    e.add_argument(
+        "source",
+        metavar="RUN_OR_CHECKPOINT",
+        nargs="?",
+        help="a run directory or a checkpoint file (not with --agent astar)",
+    )
+    e.add_argument(
+        "--agent", choices=("policy", "astar"), default="policy", help="who plays (default: the policy)"
+    )
+    e.add_argument("--scene", help="scene file or bundled name (default: the run's; the city for astar)")
     e.add_argument("--episodes", type=int, default=100, help="test episodes (default 100)")
     e.add_argument("--seed", type=int, default=0, help="test seed (default 0)")
     e.add_argument(
@@ -363,8 +374,16 @@ def _train(args: argparse.Namespace) -> int:
 def _eval(args: argparse.Namespace) -> int:
     from npc_sdk.train.evaluate import evaluate
 
+    if args.agent == "policy" and args.source is None:
+        print("npc-sdk eval: a RUN_OR_CHECKPOINT is needed (or --agent astar)", file=sys.stderr)
+        return 2
+    if args.agent == "astar" and args.source is not None:
+        print("npc-sdk eval: --agent astar takes no RUN_OR_CHECKPOINT", file=sys.stderr)
+        return 2
     r = evaluate(
         args.source,
+        agent=args.agent,
+        scene=args.scene,
         episodes=args.episodes,
         seed=args.seed,
         difficulty=args.difficulty,
@@ -378,8 +397,8 @@ def _eval(args: argparse.Namespace) -> int:
     print(
         f"{r.preset} on {r.difficulty} tasks, {r.episodes} test episodes (seed {r.seed}, "
         f"{r.obstacles} obstacles): success {r.success_rate:.3f} [95 % CI {lo:.3f}, {hi:.3f}], "
-        f"mean length {r.mean_length:.1f} decisions, "
-        f"SPL {r.spl:.3f}"
+        f"mean length {r.mean_length:.1f} decisions, path walked {r.mean_path_length:.1f} m "
+        f"(shortest {r.mean_shortest_path:.1f} m), SPL {r.spl:.3f}"
     )
     print(f"wrote {r.output_dir}/eval.json and test_success.png")
     return 0

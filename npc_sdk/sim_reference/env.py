@@ -108,8 +108,9 @@ class NavEnv(gym.Env):
 
     The agent stands idle on open ground in one of the scene's spawn regions, facing a random yaw.
     The goal is drawn by difficulty: ``easy`` within 4.5 m, ``hard`` on a roof, platform or high on
-    stairs within ``hard_max_distance``; every goal is reachable through the walkable graph with jump
-    links. With ``random_obstacles`` > 0, that many boxes are placed at random (test phase).
+    stairs within ``hard_max_distance`` (and ``hard_max_path`` of walking); every goal is reachable
+    through the walkable graph with jump links. With ``random_obstacles`` > 0, that many boxes are
+    placed at random (test phase).
 
     ## Episode End
 
@@ -128,8 +129,8 @@ class NavEnv(gym.Env):
     - ``alpha``: the per-decision penalty (default 0.01).
     - ``ticks_per_decision`` (default 6), ``max_decisions`` (default 500), ``max_range`` (default
       40 m), ``easy_radius`` (default 4.5 m), ``hard_max_distance`` (default 30 m),
-      ``time_limit_factor`` (default 3), ``params`` (``ControllerParams``), ``graph`` (``AnimGraph``),
-      ``cache`` (use the on-disk heightfield cache).
+      ``hard_max_path`` (default 45 m), ``time_limit_factor`` (default 3), ``params``
+      (``ControllerParams``), ``graph`` (``AnimGraph``), ``cache`` (use the on-disk heightfield cache).
 
     ``info`` holds ``success``, ``distance`` (m to the goal), ``path_length`` (m walked),
     ``shortest_path`` (m, for SPL), ``difficulty``, ``decisions``, ``animation_state``.
@@ -155,6 +156,7 @@ class NavEnv(gym.Env):
         max_range: float = DEFAULT_MAX_RANGE,
         easy_radius: float = 4.5,
         hard_max_distance: float = 30.0,
+        hard_max_path: float = 45.0,
         time_limit_factor: float = 3.0,
         params: ControllerParams | None = None,
         graph: AnimGraph | None = None,
@@ -176,6 +178,7 @@ class NavEnv(gym.Env):
             self.walk_graph,
             easy_radius=easy_radius,
             hard_max_distance=hard_max_distance,
+            hard_max_path=hard_max_path,
             obstacles=random_obstacles,
         )
         self.difficulty = difficulty

@@ -188,7 +188,7 @@ def city_document(size: float = 400.0, height: float = 35.0, seed: int = 7) -> d
 
 
 def _square(rng, objects, spawns, x0, y0, x1, y1, r) -> None:
-    """An open square: a few low walls and a raised platform with a ramp, otherwise empty."""
+    """An open square: a few low walls and a raised platform with two ramps, otherwise empty."""
     spawns.append({"min": [r(x0 + 2), r(y0 + 2)], "max": [r(x1 - 2), r(y1 - 2)]})
     cx, cy = rng.uniform(x0 + 10, x1 - 18), rng.uniform(y0 + 10, y1 - 18)
     top = r(rng.uniform(1.0, 2.0))
@@ -210,6 +210,16 @@ def _square(rng, objects, spawns, x0, y0, x1, y1, r) -> None:
             "up": "+x",
         }
     )
+    objects.append(
+        {
+            "type": "ramp",
+            "min": [r(cx + 8), r(cy + 3)],
+            "max": [r(cx + 14), r(cy + 6)],
+            "bottom": 0,
+            "top": top,
+            "up": "-x",
+        }
+    )
     for _ in range(int(rng.integers(1, 4))):
         wx, wy = rng.uniform(x0 + 2, x1 - 10), rng.uniform(y0 + 2, y1 - 3)
         objects.append(
@@ -218,7 +228,7 @@ def _square(rng, objects, spawns, x0, y0, x1, y1, r) -> None:
 
 
 def _city_block(rng, objects, x0, y0, x1, y1, height, r) -> None:
-    """A city block: 1-4 buildings; low ones get a ramp or stairs to the roof, some stairs need jumps."""
+    """A city block: 1-2 buildings; low ones get a ramp or stairs on each side, some stairs need jumps."""
     split = int(rng.integers(1, 3))
     cells = (
         [(x0, y0, x1, y1)]
@@ -240,30 +250,37 @@ def _city_block(rng, objects, x0, y0, x1, y1, height, r) -> None:
             )
             continue
         h = r(rng.choice([1.5, 2.0, 2.5, 3.0]))
-        kind = "ramp" if rng.random() < 0.5 else "stairs"
-        side = str(rng.choice(["-x", "+x", "-y", "+y"]))
-        along = (bx1 - bx0) if side in ("-y", "+y") else (by1 - by0)
-        width = min(3.0, along - 1)
-        access: dict[str, Any] = {
-            "type": kind,
-            "side": side,
-            "offset": r(rng.uniform(0, along - width)),
-            "width": r(width),
-        }
-        if kind == "ramp":
-            access["length"] = r(min(h / 0.3, inset - 0.5))
-        else:
-            # Risers of 0.25 m walk; risers of 0.5 m need a jump (the paper's "jumping stairs").
-            riser = 0.25 if rng.random() < 0.6 else 0.5
-            steps = max(1, int(round(h / riser)))
-            access["steps"] = steps
-            access["length"] = r(min(steps * 0.5, inset - 0.5))
+        accesses = [_access(rng, side, h, bx0, by0, bx1, by1, inset, r) for side in ("-x", "+x", "-y", "+y")]
         objects.append(
             {
                 "type": "building",
                 "min": [r(bx0), r(by0)],
                 "max": [r(bx1), r(by1)],
                 "height": h,
-                "access": [access],
+                "access": accesses,
             }
         )
+
+
+def _access(rng, side, h, bx0, by0, bx1, by1, inset, r) -> dict[str, Any]:
+    """A ramp or stairs up to a low roof on one side of a building, at a random place along it."""
+    kind = "ramp" if rng.random() < 0.5 else "stairs"
+    along = (bx1 - bx0) if side in ("-y", "+y") else (by1 - by0)
+    width = min(3.0, along - 1)
+    access: dict[str, Any] = {
+        "type": kind,
+        "side": side,
+        "offset": r(rng.uniform(0, along - width)),
+        "width": r(width),
+    }
+    if kind == "ramp":
+        access["length"] = r(min(h / 0.3, inset - 0.5))
+    else:
+        # Risers of 0.25 m walk, on 0.5 m treads; risers of 0.5 m need a jump (the paper's "jumping
+        # stairs"), on 1 m treads: a take-off touching the next riser loses its forward speed, so the
+        # body (0.6 m across) needs room on the tread to jump from.
+        riser = 0.25 if rng.random() < 0.6 else 0.5
+        steps = max(1, int(round(h / riser)))
+        access["steps"] = steps
+        access["length"] = r(min(steps * (0.5 if riser == 0.25 else 1.0), inset - 0.5))
+    return access

@@ -4,7 +4,9 @@ A node is a walkable surface in a heightfield cell: the ground (level 0) or the 
 (level k + 1), when there is headroom for the body above it. Edges join 4-neighbour cells (and
 diagonal neighbours for walking, when neither cell beside the diagonal is in the way):
 
-- **walk**: the height changes by at most ``step_height``;
+- **walk**: the height changes by at most ``step_height``, and a step up is not a side step onto a
+  slope whose surface beside the landing cell, across the move, rises past the step (the body's
+  width would meet that higher face);
 - **drop**: the neighbour is lower by more than that (the agent falls);
 - **jump up**: the neighbour is higher by at most ``jump_reach`` (a jump, paper Fig. 11 "jumping
   stairs");
@@ -52,19 +54,50 @@ def _surfaces(count, bottom, top, code, clearance):
 
 
 @njit(cache=True)
-def _dijkstra(h, blocked, start, max_cost, cell, step, reach, penalty, dist, parent):
+def _steep_beside(h, jx, jy, px, py, hv, limit, step):
+    """Whether a cell beside (jx, jy), across the move, rises past ``limit`` on the surface at ``hv``."""
+    levels, ny, nx = h.shape
+    for sgn in (-1, 1):
+        bx = jx + sgn * px
+        by = jy + sgn * py
+        if bx < 0 or bx >= nx or by < 0 or by >= ny:
+            continue
+        for lv in range(levels):
+            hb = h[lv, by, bx]
+            if hb == hb and abs(hb - hv) <= step and hb > limit:
+                return True
+    return False
+
+
+@njit(cache=True)
+def _dijkstra(h, blocked, start, max_cost, cell, step, reach, penalty, dist, parent, goal=-1, extra=None):
+    """Dijkstra from ``start``; with a ``goal`` node, A* towards it (stops when the goal is settled).
+
+    ``extra`` (same shape as ``h``, >= 0) adds a cost for entering each node.
+
+    A*'s heuristic is the straight horizontal distance between cell centres: no move costs less than
+    that, so the heuristic is admissible and consistent and the path found is a shortest one.
+    """
     levels, ny, nx = h.shape
     plane = ny * nx
     dist[:] = np.inf
     parent[:] = -1
     dist[start] = 0.0
-    heap = [(0.0, start)]
+    gx = -1.0
+    gy = -1.0
+    if goal >= 0:
+        grem = goal - (goal // plane) * plane
+        gy = float(grem // nx)
+        gx = float(grem - (grem // nx) * nx)
+    heap = [(0.0, 0.0, start)]
     dxs = (1, -1, 0, 0)
     dys = (0, 0, 1, -1)
     while heap:
-        d, u = heapq.heappop(heap)
+        _, d, u = heapq.heappop(heap)
         if d > dist[u] or d > max_cost:
             continue
+        if u == goal:
+            break
         lu = u // plane
         rem = u - lu * plane
         iy = rem // nx
@@ -87,6 +120,8 @@ def _dijkstra(h, blocked, start, max_cost, cell, step, reach, penalty, dist, par
                             continue
                         if dh > step:
                             cost += penalty
+                        elif dh > 0.01 and _steep_beside(h, jx, jy, dys[k], dxs[k], hv, hu + step, step):
+                            continue  # a side step onto a slope: the body's width meets a higher face
                     else:
                         if dh > reach or dh < -1.0:
                             continue
@@ -107,10 +142,13 @@ def _dijkstra(h, blocked, start, max_cost, cell, step, reach, penalty, dist, par
                         cost += penalty
                     v = (lv * ny + jy) * nx + jx
                     nd = d + cost
+                    if extra is not None:
+                        nd += extra[lv, jy, jx]
                     if nd < dist[v]:
                         dist[v] = nd
                         parent[v] = u
-                        heapq.heappush(heap, (nd, v))
+                        f = nd + cell * math.hypot(jx - gx, jy - gy) if goal >= 0 else nd
+                        heapq.heappush(heap, (f, nd, v))
         # Diagonal walks, when both cells beside the diagonal are walkable at this height (no corner cutting).
         for ddx in (-1, 1):
             for ddy in (-1, 1):
@@ -142,10 +180,29 @@ def _dijkstra(h, blocked, start, max_cost, cell, step, reach, penalty, dist, par
                     if hv == hv and abs(hv - hu) <= step:
                         v = (lv * ny + jy) * nx + jx
                         nd = d + cell * 1.4142135623730951
+                        if extra is not None:
+                            nd += extra[lv, jy, jx]
                         if nd < dist[v]:
                             dist[v] = nd
                             parent[v] = u
-                            heapq.heappush(heap, (nd, v))
+                            f = nd + cell * math.hypot(jx - gx, jy - gy) if goal >= 0 else nd
+                            heapq.heappush(heap, (f, nd, v))
+
+
+def _ledges(h: np.ndarray, step: float) -> np.ndarray:
+    """1 where a surface has a 4-neighbour cell with no surface within ``step`` of its height, else 0."""
+    levels, ny, nx = h.shape
+    out = np.zeros(h.shape, np.float32)
+    pad = np.full((levels, ny + 2, nx + 2), np.nan, np.float32)
+    pad[:, 1:-1, 1:-1] = h
+    with np.errstate(invalid="ignore"):
+        for dy, dx in ((0, 1), (0, -1), (1, 0), (-1, 0)):
+            nb = pad[:, 1 + dy : ny + 1 + dy, 1 + dx : nx + 1 + dx]
+            near = np.zeros(h.shape, bool)
+            for lv in range(levels):
+                near |= np.abs(nb[lv][None] - h) <= step
+            out[~near & ~np.isnan(h)] = 1.0
+    return out
 
 
 @dataclass
@@ -161,12 +218,21 @@ class WalkGraph:
 
     @classmethod
     def from_world(
-        cls, world: World, params: ControllerParams | None = None, jump_margin: float = 0.05
+        cls,
+        world: World,
+        params: ControllerParams | None = None,
+        jump_margin: float = 0.05,
+        step_margin: float = 0.03,
     ) -> WalkGraph:
+        """The graph of ``world`` for a body with ``params``.
+
+        The margins keep links the body can really make: heights are sampled at cell centres, so a
+        side step onto a ramp rises a little more between centres than the centres say.
+        """
         p = params or ControllerParams()
         hf = world.heightfield
         h, c = _surfaces(hf.count, hf.bottom, hf.top, hf.code, float(p.body_height))
-        return cls(world, h, c, p.step_height, p.jump_height - jump_margin)
+        return cls(world, h, c, p.step_height - step_margin, p.jump_height - jump_margin)
 
     @property
     def shape(self) -> tuple[int, int, int]:
@@ -202,6 +268,29 @@ class WalkGraph:
             if not math.isnan(h) and h <= z + 1e-3 and z - h <= tolerance and (best is None or h > col[best]):
                 best = level
         return None if best is None else self.node(best, ix, iy)
+
+    def nearest_node(self, x: float, y: float, z: float, radius: int = 2) -> int | None:
+        """The node under the feet, else the nearest one within ``radius`` cells within 0.6 m of z.
+
+        A body standing at a ledge can have its centre over a cell that is not walkable at its height.
+        """
+        node = self.node_at(x, y, z)
+        if node is not None:
+            return node
+        cell = self.world.heightfield.cell
+        levels, ny, nx = self.shape
+        cx, cy = int(x // cell), int(y // cell)
+        best, best_d = None, math.inf
+        for iy in range(max(cy - radius, 0), min(cy + radius + 1, ny)):
+            for ix in range(max(cx - radius, 0), min(cx + radius + 1, nx)):
+                for level in range(levels):
+                    hz = self.heights[level, iy, ix]
+                    if math.isnan(hz) or abs(hz - z) > 0.6:
+                        continue
+                    d = math.hypot((ix + 0.5) * cell - x, (iy + 0.5) * cell - y) + abs(hz - z)
+                    if d < best_d:
+                        best, best_d = self.node(level, ix, iy), d
+        return best
 
     def blocked_mask(self, obstacles: tuple[Obstacle, ...] = ()) -> np.ndarray:
         """Cells whose centre lies under a run-time obstacle."""
@@ -244,6 +333,51 @@ class WalkGraph:
         )
         return SearchResult(self, (x0, y0, wx, wy), dist, parent, float(max_cost))
 
+    def astar(
+        self,
+        start: int,
+        goal: int,
+        obstacles: tuple[Obstacle, ...] = (),
+        margin: float = 40.0,
+        edge_cost: float = 0.0,
+    ) -> tuple[float, list[int]]:
+        """A* from ``start`` to ``goal``: the path's cost (m, jumps with their penalty) and its nodes.
+
+        The search runs in the window around both nodes widened by ``margin`` metres on every side;
+        ``(inf, [])`` when the goal is unreachable in it. ``edge_cost`` (m) is added for entering a
+        node at a ledge (a neighbour with no surface within a step of its height), the way a NavMesh
+        is eroded by the agent's radius: a follower keeps off edges it could fall from.
+        """
+        _, ny, nx = self.shape
+        cell = self.world.heightfield.cell
+        _, sx, sy = self.unravel(start)
+        _, tx, ty = self.unravel(goal)
+        m = int(math.ceil(margin / cell))
+        x0, x1 = max(min(sx, tx) - m, 0), min(max(sx, tx) + m + 1, nx)
+        y0, y1 = max(min(sy, ty) - m, 0), min(max(sy, ty) + m + 1, ny)
+        h = np.ascontiguousarray(self.heights[:, y0:y1, x0:x1])
+        blocked = np.ascontiguousarray(self.blocked_mask(obstacles)[y0:y1, x0:x1])
+        wy, wx = y1 - y0, x1 - x0
+
+        def local(node: int) -> int:
+            level, ix, iy = self.unravel(node)
+            return (level * wy + (iy - y0)) * wx + (ix - x0)
+
+        dist = np.empty(h.size, np.float64)
+        parent = np.empty(h.size, np.int64)
+        args = (cell, self.step_height, self.jump_reach, self.jump_penalty, dist, parent)
+        extra = _ledges(h, self.step_height) * np.float32(edge_cost) if edge_cost > 0 else None
+        _dijkstra(h, blocked, local(start), np.inf, *args, local(goal), extra)
+        result = SearchResult(self, (x0, y0, wx, wy), dist, parent)
+        return result.cost(goal), result.path(goal)
+
+    def path_length(self, path: list[int]) -> float:
+        """Length (m) of the polyline through the nodes' surface points: ℓ of SPL."""
+        if len(path) < 2:
+            return 0.0
+        pts = np.array([self.position(n) for n in path])
+        return float(np.linalg.norm(np.diff(pts, axis=0), axis=1).sum())
+
 
 @dataclass
 class SearchResult:
@@ -280,13 +414,13 @@ class SearchResult:
 
     def reached(self) -> tuple[np.ndarray, np.ndarray]:
         """Global ids of the nodes reached within ``max_cost``, and their costs."""
-        local = np.flatnonzero(self.dist <= self.max_cost)
+        local = np.flatnonzero((self.dist <= self.max_cost) & np.isfinite(self.dist))
         return self._global(local), self.dist[local]
 
     def path(self, node: int) -> list[int]:
         """Nodes (global ids) from the start to ``node``; empty when not reached."""
         i = self._local(node)
-        if i is None or not self.dist[i] <= self.max_cost:
+        if i is None or not self.dist[i] <= self.max_cost or not math.isfinite(self.dist[i]):
             return []
         out = [i]
         while self.parent[out[-1]] >= 0:

@@ -2,7 +2,8 @@
 
 - **easy**: a goal within ``easy_radius`` (4.5 m) of the spawn, anywhere walkable;
 - **hard**: a goal on a building's roof, a platform or high on stairs, up to ``hard_max_distance``
-  (30 m) away.
+  (30 m) away in a straight line and ``hard_max_path`` (45 m) along the walkable graph, so that the
+  goal can be reached well within the episode's time.
 
 Every goal is reachable: the sampler searches the layered walkable graph (with jump links) from the
 spawn and draws goals only among the nodes it reached. All draws come from the generator passed in.
@@ -35,7 +36,7 @@ class Task:
     yaw: float
     goal: tuple[float, float, float]
     shortest_path: float
-    """Length (m) of the graph's shortest path from spawn to goal, for SPL."""
+    """Length (m) of the graph's shortest path from spawn to goal (through its cell centres), ℓ of SPL."""
     obstacles: tuple[Obstacle, ...] = ()
 
 
@@ -46,6 +47,7 @@ class TaskSampler:
         graph: the world's walkable graph.
         easy_radius: easy goals lie within this straight-line distance (m) of the spawn.
         hard_max_distance: hard goals lie within this straight-line distance (m).
+        hard_max_path: hard goals lie within this path cost (m, jumps with their penalty).
         obstacles: number of random obstacle boxes per task (test phase, section V); 0 for none.
     """
 
@@ -55,11 +57,13 @@ class TaskSampler:
         easy_radius: float = 4.5,
         hard_max_distance: float = 30.0,
         obstacles: int = 0,
+        hard_max_path: float = 45.0,
         min_distance: float = 1.5,
     ) -> None:
         self.graph = graph
         self.easy_radius = easy_radius
         self.hard_max_distance = hard_max_distance
+        self.hard_max_path = hard_max_path
         self.obstacles = obstacles
         self.min_distance = min_distance
         scene = graph.world.scene
@@ -119,7 +123,7 @@ class TaskSampler:
             result = g.search(start, max_cost=4.0 * limit + 10.0)
             candidates, costs = result.reached()
             if difficulty == "hard":
-                keep = self._hard[candidates]
+                keep = self._hard[candidates] & (costs <= self.hard_max_path)
                 candidates, costs = candidates[keep], costs[keep]
             if candidates.size == 0:
                 continue
@@ -131,13 +135,13 @@ class TaskSampler:
             goal_node = int(rng.choice(ok))
             goal = g.position(goal_node)
             obstacles: tuple[Obstacle, ...] = ()
-            path = result.cost(goal_node)
+            path = g.path_length(result.path(goal_node))
             if self.obstacles:
                 for _ in range(10):
                     obstacles = self._obstacles(rng, spawn, goal)
-                    cost = g.search(start, max_cost=4.0 * limit + 10.0, obstacles=obstacles).cost(goal_node)
-                    if np.isfinite(cost):
-                        path = cost
+                    around = g.search(start, max_cost=4.0 * limit + 10.0, obstacles=obstacles)
+                    if np.isfinite(around.cost(goal_node)):
+                        path = g.path_length(around.path(goal_node))
                         break
                 else:
                     obstacles = ()

@@ -279,7 +279,7 @@ class Face:
     top: float
 
 
-def solid_faces(s: Solid, piece: float = 0.5) -> list[Face]:
+def solid_faces(s: Solid, piece: float = 0.25) -> list[Face]:
     """The vertical faces of a solid, split so that each piece's top is the highest surface along it."""
     if s.kind == "prism":
         p = s.polygon

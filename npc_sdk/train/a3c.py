@@ -9,6 +9,7 @@ main process, which runs the curriculum (``npc_sdk.train.trainer``).
 from __future__ import annotations
 
 import math
+import os
 import signal
 import traceback
 from dataclasses import dataclass
@@ -123,7 +124,10 @@ def worker_main(
     args: WorkerArgs, shared: NavNet, optimizer: torch.optim.Optimizer, stage, stop, queue, decisions
 ) -> None:
     """Body of one worker process. Any exception is reported to the main process, then the worker exits."""
-    signal.signal(signal.SIGINT, signal.SIG_IGN)  # the main process handles Ctrl-C and stops us
+    # The main process handles Ctrl-C and SIGTERM and stops us (a `kill` of the whole process group
+    # reaches every worker too).
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGTERM, signal.SIG_IGN)
     try:
         _run_worker(args, shared, optimizer, stage, stop, queue, decisions)
     except NpcSdkError as e:  # an expected failure (bad scene, bad input): its message says it all
@@ -154,10 +158,18 @@ class Worker:
         self.a = config.a3c
         self.difficulty = difficulty
         self.local = NavNet(shared.spec)
+        self.review = config.curriculum.easy_review
         self.gen = torch.Generator().manual_seed(seed)
-        self.obs, _ = env.reset(seed=seed, options={"difficulty": difficulty()})
+        self.rng = np.random.default_rng(seed)
+        self.obs, _ = env.reset(seed=seed, options={"difficulty": self._next_difficulty(difficulty())})
         self.state = self.local.initial_state(1)
         self.ep_return, self.ep_len = 0.0, 0
+
+    def _next_difficulty(self, stage: str) -> str:
+        """The next episode's difficulty: the stage's, or in the hard stage an easy review episode."""
+        if stage == "hard" and self.review > 0 and self.rng.random() < self.review:
+            return "easy"
+        return stage
 
     def step(self) -> tuple[list[dict[str, Any]], dict[str, float] | None, int]:
         """Sync, play up to n_steps decisions, update the shared model.
@@ -205,7 +217,7 @@ class Worker:
                 stage = self.difficulty()
                 if stage == "done":
                     break
-                obs, _ = env.reset(options={"difficulty": stage})
+                obs, _ = env.reset(options={"difficulty": self._next_difficulty(stage)})
                 state = local.initial_state(1)
         self.obs, self.state = obs, state
         if not actions:
@@ -249,7 +261,8 @@ def _run_worker(args: WorkerArgs, shared: NavNet, optimizer, stage, stop, queue,
     torch.set_num_threads(config.a3c.torch_threads)
     torch.manual_seed(args.seed)
     worker = Worker(make_env(config), shared, optimizer, config, args.seed, lambda: STAGES[stage.value])
-    while not stop.is_set():
+    parent = os.getppid()
+    while not stop.is_set() and os.getppid() == parent:  # a main process killed with -9 leaves no workers
         episodes, stats, played = worker.step()
         for e in episodes:
             queue.put(("episode", args.rank, e))

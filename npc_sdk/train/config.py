@@ -55,6 +55,8 @@ class EnvConfig:
     """Range (m) of the visual sensor's rays."""
     hard_max_distance: float = 30.0
     """Hard goals lie within this straight-line distance (m) of the spawn."""
+    hard_max_path: float = 45.0
+    """...and within this walking distance (m) along the walkable graph."""
     random_obstacles: int = 0
     """Obstacle boxes placed at random per training episode (the test phase uses its own)."""
 
@@ -114,6 +116,10 @@ class CurriculumConfig:
     """Move to hard tasks when the moving-average success reaches this."""
     hard_threshold: float = 0.9
     """Stop when the moving-average success on hard tasks reaches this."""
+    easy_review: float = 0.2
+    """Share of the hard stage's episodes that are easy ones again (the paper's conclusion: "a training
+    strategy that combines easy and difficult episodes"). They count towards the budget, not the hard
+    moving average."""
     window: int = 100
     """Episodes in the moving average."""
     max_episodes: int = 6000
@@ -169,6 +175,7 @@ _POSITIVE = {
     "max_decisions",
     "max_range",
     "hard_max_distance",
+    "hard_max_path",
     "hidden",
     "lstm_layers",
     "lstm_size",
@@ -181,7 +188,7 @@ _POSITIVE = {
     "max_episodes",
     "checkpoint_every",
 }
-_FRACTIONS = {"gamma", "gae_lambda", "easy_threshold", "hard_threshold"}
+_FRACTIONS = {"gamma", "gae_lambda", "easy_threshold", "hard_threshold", "easy_review"}
 
 
 def _apply(obj: Any, data: Any, path: str, c: FieldChecker) -> None:

@@ -25,6 +25,7 @@ def make_env(config: TrainConfig, *, random_obstacles: int | None = None) -> Nav
         max_range=e.max_range,
         easy_radius=config.curriculum.easy_radius,
         hard_max_distance=e.hard_max_distance,
+        hard_max_path=e.hard_max_path,
         time_limit_factor=e.time_limit_factor,
     )
 

@@ -19,6 +19,8 @@ import json
 import multiprocessing as mp
 import os
 import queue as queue_mod
+import signal
+import threading
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -279,6 +281,9 @@ def train(
         losses_path.write_text("decisions,episodes," + ",".join(LOSS_COLUMNS) + "\n")
     losses_file = losses_path.open("a")
     last_check = t0
+    # Ctrl-C and SIGTERM both stop cleanly with a checkpoint. A shell starts background jobs with
+    # SIGINT ignored, so the handler is installed here rather than trusted to be Python's default.
+    handlers = _install_stop_handlers()
     try:
         while not curriculum.done:
             if max_seconds is not None and time.perf_counter() - t0 > max_seconds:
@@ -350,6 +355,7 @@ def train(
     except KeyboardInterrupt:
         interrupted = True
     finally:
+        _restore_handlers(handlers)
         stop.set()
         deadline = time.perf_counter() + 15.0
         while any(p.is_alive() for p in procs) and time.perf_counter() < deadline:
@@ -394,3 +400,19 @@ def train(
     }
     atomic_write_text(run / "summary.json", json.dumps(summary, indent=2) + "\n")
     return result
+
+
+def _interrupt(signum: int, frame: object) -> None:
+    raise KeyboardInterrupt(f"signal {signum}")
+
+
+def _install_stop_handlers() -> dict[int, Any]:
+    """SIGINT and SIGTERM raise KeyboardInterrupt in the training loop (main thread only)."""
+    if threading.current_thread() is not threading.main_thread():
+        return {}
+    return {sig: signal.signal(sig, _interrupt) for sig in (signal.SIGINT, signal.SIGTERM)}
+
+
+def _restore_handlers(handlers: dict[int, Any]) -> None:
+    for sig, handler in handlers.items():
+        signal.signal(sig, handler)

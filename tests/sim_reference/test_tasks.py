@@ -95,7 +95,10 @@ def test_sampler_is_seeded_and_obstacles_keep_the_goal_reachable(graph):
         t = s.sample(rng, "hard")
         assert len(t.obstacles) == 5
         result = graph.search(graph.node_at(*t.spawn), obstacles=t.obstacles)
-        assert result.cost(graph.node_at(*t.goal)) == pytest.approx(t.shortest_path)
+        goal = graph.node_at(*t.goal)
+        assert math.isfinite(result.cost(goal)) and result.cost(goal) <= s.hard_max_path
+        # The task's shortest path is the length (m) of that cheapest path, through the cell centres.
+        assert graph.path_length(result.path(goal)) == pytest.approx(t.shortest_path)
         for o in t.obstacles:
             assert math.dist(((o.x0 + o.x1) / 2, (o.y0 + o.y1) / 2), t.spawn[:2]) >= 2.0
 
@@ -105,3 +108,13 @@ def test_bad_difficulty(graph):
 
     with pytest.raises(NpcSdkError, match="difficulty 'medium'"):
         TaskSampler(graph).sample(np.random.default_rng(0), "medium")
+
+
+def test_no_side_steps_onto_a_slope_steeper_than_the_body_width_allows(graph):
+    # The playground ramp rises 0.125 m per cell along +x from x = 20. From the ground beside it, a
+    # side step onto its 0.19 m cell would meet 0.31 m a cell further up (past the 0.27 m step the
+    # graph allows): not a link. Onto its 0.06 m cell (0.19 m beside) it is a plain step.
+    d, _ = _cost(graph, (20.25, 1.75, 0.0), (20.25, 2.25, 0.0625))
+    assert d == pytest.approx(0.5)
+    d, _ = _cost(graph, (20.75, 1.75, 0.0), (20.75, 2.25, 0.1875))
+    assert d > 0.5

@@ -139,3 +139,26 @@ def test_curriculum_thresholds_and_budget():
     e = Curriculum(CurriculumConfig(window=4, max_episodes=20))
     e.load_state_dict(c.state_dict())
     assert e.state_dict() == c.state_dict()
+
+
+@pytest.mark.parametrize("review", [0.0, 0.5])
+def test_hard_stage_mixes_in_easy_review_episodes(review):
+    config = load_config(
+        None, "base", {"env": {"scene": "playground"}, "curriculum": {"easy_review": review}}
+    )
+    shared = NavNet(model_spec(config))
+    env = NavEnv("playground", max_decisions=5, time_limit_factor=0)
+    worker = Worker(
+        env, shared, make_optimizer("adam", shared, 1e-4), config, seed=4, difficulty=lambda: "hard"
+    )
+    played = []
+    while len(played) < 40:
+        played += [e["difficulty"] for e in worker.step()[0]]
+    easy = played.count("easy") / len(played)
+    if review == 0.0:
+        assert easy == 0.0
+    else:
+        assert 0.3 < easy < 0.7
+    # The easy stage never draws hard episodes.
+    worker.difficulty = lambda: "easy"
+    assert {worker._next_difficulty("easy") for _ in range(50)} == {"easy"}

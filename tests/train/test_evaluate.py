@@ -80,3 +80,32 @@ def test_eval_and_plot_commands(run, tmp_path, capsys):
     assert png.read_bytes()[:4] == b"\x89PNG"
     assert main(["eval", str(tmp_path / "nothing"), "--no-progress"]) == 1
     assert "no checkpoint there" in capsys.readouterr().err
+
+
+def test_eval_of_the_astar_baseline(tmp_path, capsys):
+    r = evaluate(agent="astar", scene="playground", episodes=8, seed=1, out=tmp_path / "a", progress=False)
+    assert r.agent == "astar" and r.checkpoint == "" and r.preset == "astar"
+    assert r.success_rate >= 7 / 8
+    # SPL by hand from the per-episode figures: mean of S * l / max(p, l).
+    terms = [
+        s * ell / max(p, ell) for s, p, ell in zip(r.successes, r.path_lengths, r.shortest_paths, strict=True)
+    ]
+    assert r.spl == pytest.approx(sum(terms) / 8, abs=1e-5)
+    assert 0.0 < r.spl <= r.success_rate
+    data = json.loads((tmp_path / "a" / "eval.json").read_text())
+    assert data["agent"] == "astar" and len(data["path_lengths"]) == 8
+    argv = [
+        "eval",
+        "--agent",
+        "astar",
+        "--scene",
+        "playground",
+        "--episodes",
+        "2",
+        "--out",
+        str(tmp_path / "b"),
+    ]
+    assert main([*argv, "--no-progress"]) == 0
+    assert "astar on hard tasks" in capsys.readouterr().out
+    assert main(["eval", "--episodes", "2"]) == 2  # a policy eval needs a run
+    assert "RUN_OR_CHECKPOINT is needed" in capsys.readouterr().err

@@ -161,3 +161,33 @@ def test_lstm_preset_trains_and_carries_its_state(tmp_path):
     assert ckpt["model_spec"]["frames"] == 8
     summary = json.loads((tmp_path / "run" / "summary.json").read_text())
     assert all(v == v for v in summary["last_losses"].values())
+
+
+def test_sigterm_stops_a_background_run_cleanly(tmp_path):
+    """A job started in the background (SIGINT ignored, as shells do) stops on SIGTERM with a checkpoint."""
+    import subprocess
+    import sys
+    import time
+
+    run = tmp_path / "run"
+    cfg = tmp_path / "tiny.json"
+    cfg.write_text(json.dumps({"env": {"max_decisions": 40}, "curriculum": {"window": 8}}))
+    cmd = [sys.executable, "-m", "npc_sdk.cli", "train", "--config", str(cfg), "--scene", "playground"]
+    cmd += ["--workers", "2", "--episodes", "100000", "--out", str(run), "--no-progress"]
+    proc = subprocess.Popen(
+        cmd, preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_IGN), stderr=subprocess.PIPE
+    )
+    try:
+        deadline = time.monotonic() + 60
+        while time.monotonic() < deadline and not (run / "metrics.csv").exists():
+            time.sleep(0.2)
+        while time.monotonic() < deadline and len(rows(run)) < 5:
+            time.sleep(0.2)
+        proc.send_signal(signal.SIGTERM)
+        _, err = proc.communicate(timeout=60)
+    finally:
+        proc.kill()
+    assert proc.returncode == 130, err.decode()  # interrupted (resumable), as after Ctrl-C
+    summary = json.loads((run / "summary.json").read_text())
+    assert summary["interrupted"] is True
+    assert load_checkpoint(run)["episodes"] == summary["episodes"] == len(rows(run))

@@ -1,0 +1,183 @@
+"""The classic baseline the paper sets learning against: A* on the walkable graph plus a path follower.
+
+:class:`AStarAgent` plans with :meth:`WalkGraph.astar` over the layered walkable graph (walk, drop,
+jump-up and jump-across links, around the episode's obstacles) and follows the path with the same six
+commands a policy sends, through the same controller and animation graph, so it moves with the same
+animations and timing as a learned policy. It reads the character's pose from the env each decision:
+
+- facing the next waypoint (pure pursuit, ``lookahead`` metres along the path) within
+  ``turn_tolerance``: ``forward``; otherwise ``turn left`` / ``turn right``;
+- before a jump link (a riser above ``step_height`` or a gap), facing the landing cell: ``jump
+  forward`` from 1.05-1.3 m before its centre (``backward`` first when closer, since a take-off
+  that touches the riser's face loses its forward speed);
+- stuck (no progress along the path for ``replan_after`` decisions): plan again from where it stands.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from npc_sdk.runtime.contract import COMMAND_CODES
+from npc_sdk.sim_reference.navgraph import WalkGraph
+
+__all__ = ["AStarAgent"]
+
+FORWARD = COMMAND_CODES["forward"]
+BACKWARD = COMMAND_CODES["backward"]
+TURN_LEFT = COMMAND_CODES["turn_left"]
+TURN_RIGHT = COMMAND_CODES["turn_right"]
+JUMP_FORWARD = COMMAND_CODES["jump_forward"]
+
+
+class AStarAgent:
+    """Plans with A* and follows the path through the six commands (``act`` once per decision).
+
+    Args:
+        env: the :class:`~npc_sdk.sim_reference.env.NavEnv` it plays in; call :meth:`reset` after
+            each ``env.reset``.
+        lookahead: pure-pursuit distance (m) along the path.
+        turn_tolerance: heading error (rad) under which it walks rather than turns.
+        replan_after: decisions without progress along the path before it plans again.
+        edge_cost: metres added for each ledge cell on the path (see :meth:`WalkGraph.astar`).
+    """
+
+    def __init__(
+        self,
+        env,
+        lookahead: float = 1.0,
+        turn_tolerance: float = 0.2,
+        replan_after: int = 30,
+        edge_cost: float = 2.0,
+    ) -> None:
+        self.edge_cost = edge_cost
+        self.env = env
+        self.graph: WalkGraph = env.walk_graph
+        self.lookahead = lookahead
+        self.turn_tolerance = turn_tolerance
+        self.replan_after = replan_after
+        self.path: np.ndarray = np.zeros((0, 3))
+        self.jumps: np.ndarray = np.zeros(0, bool)
+        self.index = 0
+        self.planned_cost = math.inf
+
+    # -- planning ----------------------------------------------------------------------------------
+
+    def reset(self) -> bool:
+        """Plan for the env's current task; False when the goal is unreachable from the start."""
+        return self._plan()
+
+    def _plan(self) -> bool:
+        env, g = self.env, self.graph
+        c = env.body.controller
+        start = g.nearest_node(c.x, c.y, c.z)
+        goal = g.node_at(*env.task.goal)
+        self._stall, self._best = 0, -1
+        self._jump: int | None = None
+        if start is None or goal is None:
+            self.path, self.jumps, self.index = np.zeros((0, 3)), np.zeros(0, bool), 0
+            return False
+        cost, nodes = g.astar(start, goal, env.task.obstacles, edge_cost=self.edge_cost)
+        self.planned_cost = cost
+        pts = np.array([g.position(n) for n in nodes]).reshape(-1, 3)
+        pts[-1, :2] = env.task.goal[:2]  # the goal's own point, not its cell centre
+        self.path = pts
+        # Link k (pts[k] -> pts[k+1]) is a jump when it climbs more than a step or spans a gap.
+        cell = g.world.heightfield.cell
+        rise = np.diff(pts[:, 2]) if len(pts) > 1 else np.zeros(0)
+        span = np.linalg.norm(np.diff(pts[:, :2], axis=0), axis=1) if len(pts) > 1 else np.zeros(0)
+        self.jumps = (rise > g.step_height + 1e-6) | (span > 1.5 * cell)
+        self.index = 0
+        return len(nodes) > 0
+
+    # -- acting ------------------------------------------------------------------------------------
+
+    def act(self) -> int:
+        """The command for this decision."""
+        c = self.env.body.controller
+        if len(self.path) == 0:
+            return TURN_LEFT  # nothing to follow: look around (the episode will time out)
+        if not c.grounded:
+            return FORWARD  # in the air every command is ignored; nothing to decide
+        here = np.array([c.x, c.y, c.z])
+        self._advance(here)
+        if self._stall >= self.replan_after:
+            self._plan()
+            if len(self.path) == 0:
+                return TURN_LEFT
+            self._advance(here)
+        i = self.index
+        if self._jump is not None:  # committed to a jump: keep at it until landed on its far side
+            landing = self.path[self._jump + 1]
+            if abs(here[2] - landing[2]) < 0.2 or _flat(here, self.path[self._jump]) > 2.5:
+                self._jump = None
+            else:
+                i = self._jump
+        if i < len(self.jumps) and self.jumps[i]:
+            self._jump = i
+            # A jump link: walk at the landing cell, and jump forward once close enough to clear the
+            # riser (taking off too near its face hits it before the body rises) or at the gap's edge.
+            landing = self.path[i + 1]
+            span = _flat(self.path[i], landing)
+            err = _heading_error(c.yaw, here, landing)
+            if abs(err) > 0.12:
+                return TURN_LEFT if err > 0 else TURN_RIGHT
+            d = _flat(here, landing)
+            # The riser's face lies 0.25-0.5 m before the landing cell's centre: take off at least a
+            # radius plus 0.25 m before it, since a take-off touching the face loses its speed.
+            if span < 0.75 and d < 1.05:
+                return BACKWARD
+            return JUMP_FORWARD if d <= max(1.3, span + 0.1) else FORWARD
+        target = self._target(here)
+        err = _heading_error(c.yaw, here, target)
+        if abs(err) <= self.turn_tolerance:
+            return FORWARD
+        return TURN_LEFT if err > 0 else TURN_RIGHT
+
+    def _advance(self, here: np.ndarray) -> None:
+        """Set the path index to the waypoint the character is at: the nearest one at its level.
+
+        The index moves back when the character has fallen off the path (a missed jump).
+        """
+        lo, hi = max(self.index - 8, 0), min(self.index + 12, len(self.path))
+        window = self.path[lo:hi]
+        d = np.hypot(window[:, 0] - here[0], window[:, 1] - here[1]) + 4.0 * np.abs(window[:, 2] - here[2])
+        k = lo + int(np.argmin(d))
+        # Past a waypoint once closer to the next one, unless the link to it is a jump not yet made.
+        while (
+            k + 1 < len(self.path)
+            and not self.jumps[k]
+            and _flat(here, self.path[k + 1]) < _flat(self.path[k], self.path[k + 1])
+        ):
+            k += 1
+        if k > self._best:
+            self._best, self._stall = k, 0
+        else:
+            self._stall += 1
+        self.index = k
+
+    def _target(self, here: np.ndarray) -> np.ndarray:
+        """The pure-pursuit point: ``lookahead`` metres ahead along the flat path, stopping at a jump."""
+        i = self.index
+        j = i + 1
+        level = self.path[i][2]
+        # Cut corners only on the flat: on ramps and stairs a shortcut may meet a face the path avoids.
+        while (
+            j < len(self.path) - 1
+            and not self.jumps[j - 1]
+            and _flat(here, self.path[j]) < self.lookahead
+            and abs(self.path[j + 1][2] - level) < 0.05
+        ):
+            j += 1
+        return self.path[min(j, len(self.path) - 1)]
+
+
+def _flat(a, b) -> float:
+    return math.hypot(float(a[0]) - float(b[0]), float(a[1]) - float(b[1]))
+
+
+def _heading_error(yaw: float, here, target) -> float:
+    """Signed angle (rad) from the facing ``yaw`` to the direction of ``target``; positive: turn left."""
+    want = math.atan2(float(target[1]) - float(here[1]), float(target[0]) - float(here[0]))
+    return (want - yaw + math.pi) % (2 * math.pi) - math.pi

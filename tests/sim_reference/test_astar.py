@@ -1,0 +1,98 @@
+"""The A* baseline: the planner agrees with Dijkstra, the follower reaches goals through the six commands."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from npc_sdk.sim_reference.astar_agent import AStarAgent
+from npc_sdk.sim_reference.env import NavEnv
+from npc_sdk.sim_reference.navgraph import WalkGraph
+from npc_sdk.sim_reference.scene import load_scene
+from npc_sdk.sim_reference.world import World
+
+
+@pytest.fixture(scope="module")
+def graph() -> WalkGraph:
+    return WalkGraph.from_world(World.from_scene(load_scene("playground"), cache=False))
+
+
+@pytest.fixture(scope="module")
+def city() -> NavEnv:
+    return NavEnv("city", random_obstacles=8)
+
+
+def test_astar_costs_equal_dijkstra(graph):
+    rng = np.random.default_rng(3)
+    reached, _ = graph.search(graph.node_at(3.25, 3.25, 0.0)).reached()
+    for start, goal in rng.choice(reached, size=(25, 2)):
+        cost, path = graph.astar(int(start), int(goal))
+        full = graph.search(int(start))
+        assert cost == pytest.approx(full.cost(int(goal)), abs=1e-9)
+        assert path[0] == start and path[-1] == goal
+        assert graph.path_length(path) >= math.dist(graph.position(start), graph.position(goal)) - 1e-9
+
+
+def test_astar_unreachable_and_obstacles(graph):
+    from npc_sdk.sim_reference.world import Obstacle
+
+    inside = graph.nearest_node(10.15, 5.0, 3.0)  # the wall's top is a surface, but nothing leads up
+    cost, path = graph.astar(graph.node_at(3.25, 3.25, 0.0), inside)
+    assert cost == math.inf and path == []
+    a, b = graph.node_at(2.25, 5.25, 0.0), graph.node_at(7.75, 5.25, 0.0)
+    free, _ = graph.astar(a, b)
+    box = (Obstacle(4.0, 3.0, 6.0, 8.0, 0.0, 2.0),)
+    around, path = graph.astar(a, b, box)
+    assert free == pytest.approx(5.5) and around > free
+    assert not any(4.0 < graph.position(n)[0] < 6.0 and 3.0 < graph.position(n)[1] < 8.0 for n in path)
+
+
+def test_ledge_cost_keeps_paths_off_edges(graph):
+    # Along the 4 m walkway (2 m wide): with an edge cost the path keeps to the cells off both edges.
+    a, b = graph.node_at(6.25, 21.25, 4.0), graph.node_at(30.25, 20.75, 4.0)
+    plain, _ = graph.astar(a, b)
+    cost, eroded = graph.astar(a, b, edge_cost=2.0)
+    ys = [graph.position(n)[1] for n in eroded[2:-2]]
+    assert all(20.5 < y < 21.5 for y in ys) and plain <= cost < math.inf
+
+
+def test_nearest_node_at_a_ledge(graph):
+    # Feet at ground level with the centre over the wall's cell: the nearest ground node is beside it.
+    node = graph.nearest_node(10.15, 5.0, 0.0)
+    x, _, z = graph.position(node)
+    assert z == 0.0 and abs(x - 10.15) <= 0.75 and graph.node_at(10.15, 5.0, 0.0) is None
+
+
+def _play(env, agent, seed, difficulty):
+    env.reset(seed=seed, options={"difficulty": difficulty})
+    agent.reset()
+    done, info, commands = False, {}, []
+    while not done:
+        a = agent.act()
+        commands.append(a)
+        _, _, term, trunc, info = env.step(a)
+        done = term or trunc
+    return info, commands
+
+
+def test_follower_reaches_playground_goals_with_jumps():
+    env = NavEnv("playground", max_decisions=400)
+    agent = AStarAgent(env)
+    results = [_play(env, agent, s, "hard") for s in range(12)]
+    assert sum(info["success"] for info, _ in results) >= 11
+    assert any(5 in cmds for _, cmds in results)  # some paths need a jump forward (0.5 m risers)
+
+
+def test_follower_on_city_hard_tasks_with_obstacles(city):
+    agent = AStarAgent(city)
+    wins = [_play(city, agent, 500 + s, "hard")[0]["success"] for s in range(12)]
+    assert sum(wins) >= 11
+
+
+def test_follower_is_deterministic(city):
+    agent = AStarAgent(city)
+    a = _play(city, agent, 77, "hard")
+    b = _play(city, agent, 77, "hard")
+    assert a[1] == b[1] and a[0]["path_length"] == b[0]["path_length"]

@@ -221,6 +221,34 @@ def build_parser() -> argparse.ArgumentParser:
     e.add_argument("--no-progress", action="store_true", help="no progress bar")
     e.set_defaults(func=_eval)
 
+    rp = sub.add_parser(
+        "reproduce",
+        help="train, test and compare Table I (Base, VAR1, VAR2, VAR3) and the A* baseline",
+        description="For each seed, then each configuration of Table I: train on the default scene to the "
+        "curriculum's end (resuming from the run's checkpoint; finished runs are skipped), then run the test "
+        "phase on hard tasks with random obstacles. The A* baseline plays the same test episodes. Writes "
+        "--report (docs/results.md) with a table (test success with 95 % CI, SPL, episodes to 50 % and "
+        "90 %, wall-clock), Fig. 9-11-style figures in a folder beside it, and the paper's claims set "
+        "against the measurements. A full reproduction (4 x 6,000 episodes per seed) takes hours on 2 "
+        "cores: bound each invocation with --max-minutes and run the same command again to continue.",
+    )
+    rp.add_argument("--episodes", type=int, default=6000, help="episode budget per run (default 6000)")
+    rp.add_argument("--seeds", type=int, default=3, help="seeds per configuration (default 3)")
+    rp.add_argument("--out", default="runs/repro", help="directory of the runs (default runs/repro)")
+    rp.add_argument(
+        "--presets",
+        default="base,var1,var2,var3",
+        help="comma-separated configurations to run (default all of Table I)",
+    )
+    rp.add_argument("--config", help="YAML, TOML or JSON file overriding every preset alike")
+    rp.add_argument("--scene", help="scene file or bundled name (default: the city)")
+    rp.add_argument("--workers", type=int, help="worker processes per run (default: one per core)")
+    rp.add_argument("--test-episodes", type=int, default=100, help="test episodes per run (default 100)")
+    rp.add_argument("--max-minutes", type=float, help="stop (resumably) after this many minutes")
+    rp.add_argument("--report", default="docs/results.md", help="results page to write")
+    rp.add_argument("--no-progress", action="store_true", help="no progress bars")
+    rp.set_defaults(func=_reproduce)
+
     pl = sub.add_parser(
         "plot",
         help="plot training success curves (Fig. 9)",
@@ -401,6 +429,25 @@ def _eval(args: argparse.Namespace) -> int:
         f"(shortest {r.mean_shortest_path:.1f} m), SPL {r.spl:.3f}"
     )
     print(f"wrote {r.output_dir}/eval.json and test_success.png")
+    return 0
+
+
+def _reproduce(args: argparse.Namespace) -> int:
+    from npc_sdk.train.reproduce import reproduce
+
+    reproduce(
+        args.out,
+        episodes=args.episodes,
+        seeds=args.seeds,
+        presets=tuple(p.strip() for p in args.presets.split(",") if p.strip()),
+        config=args.config,
+        scene=args.scene,
+        workers=args.workers,
+        test_episodes=args.test_episodes,
+        max_minutes=args.max_minutes,
+        report=args.report,
+        progress=not args.no_progress,
+    )
     return 0
 
 

@@ -27,10 +27,14 @@ __all__ = ["SharedAdam", "SharedRMSprop", "Worker", "WorkerArgs", "a3c_loss", "m
 
 
 class SharedAdam(torch.optim.Adam):
-    """Adam whose moment estimates and step counts are in shared memory, for Hogwild workers."""
+    """Adam whose moment estimates and step counts are in shared memory, for Hogwild workers.
+
+    It uses torch's fused CPU kernel: 4-6x faster than the per-tensor loop on the base network's
+    2.8 M parameters (6 against 27-37 ms a step), where the update was a quarter of a worker's time.
+    """
 
     def __init__(self, params, lr: float) -> None:
-        super().__init__(params, lr=lr)
+        super().__init__(params, lr=lr, fused=True)
         for group in self.param_groups:
             for p in group["params"]:
                 state = self.state[p]
@@ -143,16 +147,20 @@ def _obs_tensors(obs: dict[str, np.ndarray]) -> tuple[torch.Tensor, torch.Tensor
 
 
 class Worker:
-    """One A3C learner: an env, a local network, and the rollout-then-update step.
+    """One A3C learner: its envs, a local network, and the rollout-then-update step.
 
-    ``difficulty`` is a callable giving the curriculum's current stage. The worker process runs
-    :meth:`step` until told to stop; tests drive it directly.
+    ``env`` is one env or a list of them. With several (``a3c.envs_per_worker``), the worker steps
+    them in lockstep and picks all their commands with one batched forward pass: on a CPU a
+    batch-1 pass of the base network is bound by reading its 11 MB of weights, so k envs cost little
+    more than one. Each update then covers k rollouts of ``n_steps``. ``difficulty`` is a callable
+    giving the curriculum's current stage. The worker process runs :meth:`step` until told to stop;
+    tests drive it directly.
     """
 
     def __init__(
         self, env, shared: NavNet, optimizer: torch.optim.Optimizer, config, seed: int, difficulty
     ) -> None:
-        self.env = env
+        self.envs = list(env) if isinstance(env, (list, tuple)) else [env]
         self.shared = shared
         self.optimizer = optimizer
         self.a = config.a3c
@@ -161,9 +169,18 @@ class Worker:
         self.review = config.curriculum.easy_review
         self.gen = torch.Generator().manual_seed(seed)
         self.rng = np.random.default_rng(seed)
-        self.obs, _ = env.reset(seed=seed, options={"difficulty": self._next_difficulty(difficulty())})
-        self.state = self.local.initial_state(1)
-        self.ep_return, self.ep_len = 0.0, 0
+        self.obs = []
+        for i, e in enumerate(self.envs):
+            env_seed = (seed + 1_000_003 * i) % 2**63
+            self.obs.append(e.reset(seed=env_seed, options={"difficulty": self._next_difficulty(difficulty())})[0])
+        k = len(self.envs)
+        self.state = self.local.initial_state(k)
+        self.ep_return, self.ep_len = [0.0] * k, [0] * k
+
+    @property
+    def env(self):
+        """The first env (the only one unless ``envs_per_worker`` > 1)."""
+        return self.envs[0]
 
     def _next_difficulty(self, stage: str) -> str:
         """The next episode's difficulty: the stage's, or in the hard stage an easy review episode."""
@@ -171,70 +188,110 @@ class Worker:
             return "easy"
         return stage
 
+    def _act_batch(self, state):
+        v = torch.from_numpy(np.stack([o["visual"] for o in self.obs]))
+        li = torch.from_numpy(np.stack([o["linear"] for o in self.obs]))
+        with torch.no_grad():
+            logits, values, state = self.local(v, li, state)
+        return v, li, logits, values, state
+
     def step(self) -> tuple[list[dict[str, Any]], dict[str, float] | None, int]:
-        """Sync, play up to n_steps decisions, update the shared model.
+        """Sync, play up to n_steps decisions in every env, update the shared model.
 
         Returns the episodes finished (their reports), the loss statistics, and the decisions played.
         Stops the rollout early, without an update if nothing was played, once the stage is "done".
         """
-        a, env, local = self.a, self.env, self.local
+        a, local = self.a, self.local
+        k = len(self.envs)
         local.load_state_dict(self.shared.state_dict())
         state = self.state
-        state0 = None if state is None else (state[0].detach(), state[1].detach())
-        vis, lin, actions, rewards, dones, boots, episodes = [], [], [], [], [], [], []
-        obs = self.obs
+        state0 = None if state is None else (state[0].detach().clone(), state[1].detach().clone())
+        vis, lin, actions, rewards, dones, boots = ([[] for _ in range(k)] for _ in range(6))
+        episodes: list[dict[str, Any]] = []
+        stopped = False
         for _ in range(a.n_steps):
-            v, li = _obs_tensors(obs)
-            with torch.no_grad():
-                logits, _, state = local(v, li, state)
-            action = int(torch.multinomial(F.softmax(logits, -1)[0], 1, generator=self.gen))
-            obs, reward, terminated, truncated, info = env.step(action)
-            vis.append(v[0])
-            lin.append(li[0])
-            actions.append(action)
-            rewards.append(reward * a.reward_scale)
-            self.ep_return += reward
-            self.ep_len += 1
-            boot = 0.0
-            if truncated and not terminated:
-                with torch.no_grad():
-                    boot = float(local(*_obs_tensors(obs), state)[1])
-            dones.append(terminated or truncated)
-            boots.append(boot)
-            if terminated or truncated:
-                episodes.append(
-                    {
-                        "difficulty": info["difficulty"],
-                        "success": bool(info["success"]),
-                        "return": self.ep_return,
-                        "length": self.ep_len,
-                        "final_distance": info["distance"],
-                        "path_length": info["path_length"],
-                        "shortest_path": info["shortest_path"],
-                    }
-                )
-                self.ep_return, self.ep_len = 0.0, 0
-                stage = self.difficulty()
-                if stage == "done":
-                    break
-                obs, _ = env.reset(options={"difficulty": self._next_difficulty(stage)})
-                state = local.initial_state(1)
-        self.obs, self.state = obs, state
-        if not actions:
+            v, li, logits, _, state = self._act_batch(state)
+            probs = F.softmax(logits, -1)
+            chosen = torch.multinomial(probs, 1, generator=self.gen)[:, 0].tolist()
+            for i, env in enumerate(self.envs):
+                action = int(chosen[i])
+                obs, reward, terminated, truncated, info = env.step(action)
+                vis[i].append(v[i])
+                lin[i].append(li[i])
+                actions[i].append(action)
+                rewards[i].append(reward * a.reward_scale)
+                self.ep_return[i] += reward
+                self.ep_len[i] += 1
+                boot = 0.0
+                if truncated and not terminated:
+                    with torch.no_grad():
+                        s_i = None if state is None else (state[0][:, i : i + 1], state[1][:, i : i + 1])
+                        boot = float(local(*_obs_tensors(obs), s_i)[1])
+                dones[i].append(terminated or truncated)
+                boots[i].append(boot)
+                if terminated or truncated:
+                    episodes.append(
+                        {
+                            "difficulty": info["difficulty"],
+                            "success": bool(info["success"]),
+                            "return": self.ep_return[i],
+                            "length": self.ep_len[i],
+                            "final_distance": info["distance"],
+                            "path_length": info["path_length"],
+                            "shortest_path": info["shortest_path"],
+                        }
+                    )
+                    self.ep_return[i], self.ep_len[i] = 0.0, 0
+                    stage = self.difficulty()
+                    if stage == "done":
+                        stopped = True
+                    else:
+                        obs, _ = env.reset(options={"difficulty": self._next_difficulty(stage)})
+                    if state is not None:
+                        state = (state[0].clone(), state[1].clone())
+                        state[0][:, i] = 0.0
+                        state[1][:, i] = 0.0
+                self.obs[i] = obs
+            if stopped:
+                break
+        self.state = state
+        played = sum(len(x) for x in actions)
+        if played == 0:
             return episodes, None, 0
-        if not dones[-1]:
-            with torch.no_grad():
-                boots[-1] = float(local(*_obs_tensors(obs), state)[1])
-        logits, values = local.forward_sequence(
-            torch.stack(vis), torch.stack(lin), state0, torch.tensor(dones)
-        )
+        # Bootstrap each rollout that did not end with its episode from the value of its next state.
+        if not all(d[-1] for d in dones):
+            _, _, _, values, _ = self._act_batch(state)
+            for i in range(k):
+                if not dones[i][-1]:
+                    boots[i][-1] = float(values[i])
+        # One loss over the k rollouts laid end to end: each rollout's last step is marked done, with
+        # its bootstrap value, so returns never run from one rollout into the next.
+        for i in range(k):
+            dones[i][-1] = True
+        flat = lambda xs: [x for per_env in xs for x in per_env]  # noqa: E731
+        if local.recurrent:
+            parts = [
+                local.forward_sequence(
+                    torch.stack(vis[i]),
+                    torch.stack(lin[i]),
+                    (state0[0][:, i : i + 1].contiguous(), state0[1][:, i : i + 1].contiguous()),
+                    torch.tensor(dones[i]),
+                )
+                for i in range(k)
+            ]
+            logits = torch.cat([p[0] for p in parts])
+            values = torch.cat([p[1] for p in parts])
+        else:
+            logits, values = local.forward_sequence(
+                torch.stack(flat(vis)), torch.stack(flat(lin)), None, torch.tensor(flat(dones))
+            )
         loss, stats = a3c_loss(
             logits,
             values,
-            torch.tensor(actions),
-            torch.tensor(rewards, dtype=torch.float32),
-            torch.tensor(dones),
-            torch.tensor(boots, dtype=torch.float32),
+            torch.tensor(flat(actions)),
+            torch.tensor(flat(rewards), dtype=torch.float32),
+            torch.tensor(flat(dones)),
+            torch.tensor(flat(boots), dtype=torch.float32),
             a.gamma,
             a.gae_lambda,
             a.entropy_coef,
@@ -249,7 +306,7 @@ class Worker:
         for lp, sp in zip(local.parameters(), self.shared.parameters(), strict=True):
             sp._grad = lp.grad  # Hogwild: this worker's gradient, applied to the shared parameters
         self.optimizer.step()
-        return episodes, stats, len(actions)
+        return episodes, stats, played
 
 
 def _run_worker(args: WorkerArgs, shared: NavNet, optimizer, stage, stop, queue, decisions) -> None:
@@ -260,7 +317,8 @@ def _run_worker(args: WorkerArgs, shared: NavNet, optimizer, stage, stop, queue,
     config = config_from_dict(args.config)
     torch.set_num_threads(config.a3c.torch_threads)
     torch.manual_seed(args.seed)
-    worker = Worker(make_env(config), shared, optimizer, config, args.seed, lambda: STAGES[stage.value])
+    envs = [make_env(config) for _ in range(config.a3c.envs_per_worker)]
+    worker = Worker(envs, shared, optimizer, config, args.seed, lambda: STAGES[stage.value])
     parent = os.getppid()
     while not stop.is_set() and os.getppid() == parent:  # a main process killed with -9 leaves no workers
         episodes, stats, played = worker.step()

@@ -81,6 +81,9 @@ class A3CConfig:
 
     workers: int = 0
     """Worker processes; 0 means one per core."""
+    envs_per_worker: int = 4
+    """Envs each worker steps in lockstep, their commands picked by one batched forward pass (each
+    update covers that many rollouts). 1 is textbook A3C; 4 trains about twice as fast on a CPU."""
     n_steps: int = 20
     """Rollout length for the n-step returns."""
     gamma: float = 0.99
@@ -170,6 +173,7 @@ PRESETS: dict[str, TrainConfig] = {
 _CHOICES = {("model", "core"): ("ff", "lstm"), ("a3c", "optimizer"): ("adam", "rmsprop")}
 _POSITIVE = {
     "reward_scale",
+    "envs_per_worker",
     "frame_stack",
     "ticks_per_decision",
     "max_decisions",

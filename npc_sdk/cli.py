@@ -469,7 +469,9 @@ def _export(args: argparse.Namespace) -> int:
     if r.int8_path:
         print(
             f"wrote {r.int8_path} ({r.int8_bytes / 2**20:.1f} MiB, {r.bytes / r.int8_bytes:.1f}x smaller); "
-            f"greedy-command agreement {r.int8_agreement:.3f} on held-out scene observations; "
+            f"greedy-command agreement {r.int8_agreement:.3f} on held-out scene observations "
+            f"({r.int8_decisive_agreement:.3f} where the float model's top two logits differ by >= 0.5; "
+            f"mean logit error {r.int8_mean_logit_error:.3f}); "
             f"speed {r.int8_speedup:.2f}x the float model (batch 128, 1 thread)"
         )
         if r.int8_agreement < 0.99:

@@ -141,6 +141,14 @@ class ExportReport:
     int8_agreement: float | None = None
     """Share of held-out scene observations where the int8 model's greedy command equals the float model's."""
     int8_speedup: float | None = None
+    int8_mean_logit_error: float | None = None
+    """Mean |logit difference| between the int8 and float models on those observations."""
+    int8_decisive_agreement: float | None = None
+    """Agreement on the observations where the float model is decisive: its top two logits at least
+    ``DECISIVE_MARGIN`` apart. Near-ties flip under any small error; these should not."""
+
+
+DECISIVE_MARGIN = 0.5
 
 
 def export_policy(
@@ -276,6 +284,9 @@ def _quantize(report: ExportReport, ckpt: dict[str, Any], net: NavNet, path: Pat
             quant_format=QuantFormat.QDQ,
             activation_type=QuantType.QUInt8,
             weight_type=QuantType.QInt8,
+            # Per-channel weight scales: on the train_to_success policy greedy agreement went from
+            # 12.5 % (one scale per tensor) to 93.6 %, mean logit error 0.07 (docs/benchmarks.md).
+            per_channel=True,
         ),
     )
     opts = ort.SessionOptions()
@@ -283,8 +294,10 @@ def _quantize(report: ExportReport, ckpt: dict[str, Any], net: NavNet, path: Pat
     f32 = ort.InferenceSession(str(path), opts, providers=["CPUExecutionProvider"])
     i8 = ort.InferenceSession(str(q), opts, providers=["CPUExecutionProvider"])
     test = feeds(held_out, slice(0, 256))
-    a = f32.run(["command"], test)[0]
-    b = i8.run(["command"], test)[0]
+    a, logits_a = f32.run(["command", "logits"], test)
+    b, logits_b = i8.run(["command", "logits"], test)
+    top2 = np.sort(logits_a, axis=1)[:, -2:]
+    decisive = top2[:, 1] - top2[:, 0] >= DECISIVE_MARGIN
     batch = feeds(held_out, slice(0, 128))
 
     def speed(sess) -> float:
@@ -300,3 +313,5 @@ def _quantize(report: ExportReport, ckpt: dict[str, Any], net: NavNet, path: Pat
     report.int8_bytes = q.stat().st_size
     report.int8_agreement = float((a == b).mean())
     report.int8_speedup = speed(f32) / speed(i8)
+    report.int8_mean_logit_error = float(np.abs(logits_a - logits_b).mean())
+    report.int8_decisive_agreement = float((a == b)[decisive].mean()) if decisive.any() else 1.0

@@ -20,7 +20,7 @@ from npc_sdk.anim_graph import AnimGraph
 from npc_sdk.errors import InputError
 from npc_sdk.runtime.contract import IMAGE_SIZE, NUM_COMMANDS
 from npc_sdk.runtime.controller import CharacterController, ControllerOutput, ControllerParams
-from npc_sdk.runtime.observation import CODE_VALUES, BatchFrameStack, linear_frame
+from npc_sdk.runtime.observation import CODE_VALUES, BatchFrameStack, linear_frames
 from npc_sdk.runtime.policy import OnnxPolicy
 from npc_sdk.runtime.reward import ProgressReward, touches_goal
 
@@ -213,31 +213,39 @@ class NpcGroup:
         if int(codes_arr.min()) < 0 or int(codes_arr.max()) >= len(CODE_VALUES):
             raise InputError(f"visual sensors hold codes outside [0, {len(CODE_VALUES) - 1}]")
         visual = CODE_VALUES[codes_arr]
-        linear = np.zeros((n, self._stack.linear_size), np.float32)
+        positions = np.empty((n, 3))
+        goals = np.empty((n, 3))
+        yaw, reward = np.empty(n), np.empty(n)
+        grounded, touch_wall, touched = (np.zeros(n, np.bool_) for _ in range(3))
+        previous = np.full(n, -1, np.int64)
         fresh = []
         for i, npc in enumerate(npcs):
             ctl = npc.controller
             pos = (ctl.x, ctl.y, ctl.z)
-            touched = touches_goal(pos, npc.goal, self.params.body_radius, self.params.body_height)
+            hit = touches_goal(pos, npc.goal, self.params.body_radius, self.params.body_height)
             if npc.started:
-                npc.last_reward = npc.reward.step(math.dist(pos, npc.goal), touched)
+                npc.last_reward = npc.reward.step(math.dist(pos, npc.goal), hit)
             else:
                 fresh.append(i)
                 npc.started = True
-            linear_frame(
-                pos,
-                npc.goal,
-                ctl.yaw,
-                ctl.grounded,
-                ctl.z,
-                npc.touch_wall,
-                touched,
-                npc.previous,
-                npc.last_reward,
-                animation_status=c.animation_status,
-                out=linear[i],
-            )
+            positions[i] = pos
+            goals[i] = npc.goal
+            yaw[i], reward[i] = ctl.yaw, npc.last_reward
+            grounded[i], touch_wall[i], touched[i] = ctl.grounded, npc.touch_wall, hit
+            if npc.previous is not None:
+                previous[i] = npc.previous
             npc.touch_wall = False
+        linear = linear_frames(
+            positions,
+            goals,
+            yaw,
+            grounded,
+            touch_wall,
+            touched,
+            previous,
+            reward,
+            animation_status=c.animation_status,
+        )
         self._stack.push(slice(0, n), visual, linear)
         for i in fresh:  # a new episode: its stack is padded with the first frame
             self._stack.reset(i, visual[i], linear[i])

@@ -22,7 +22,7 @@ from npc_sdk.runtime.contract import (
     linear_size,
 )
 
-__all__ = ["CODE_VALUES", "BatchFrameStack", "FrameStack", "linear_frame", "visual_frame"]
+__all__ = ["CODE_VALUES", "BatchFrameStack", "FrameStack", "linear_frame", "linear_frames", "visual_frame"]
 
 CODE_VALUES = np.array([o.value for o in OBJECT_CODES], np.float32)
 """Normalised image value of each object code (``code / 8``)."""
@@ -91,6 +91,83 @@ def linear_frame(
     if previous_command is not None:
         f[i + 2 + previous_command] = 1.0
     f[i + 2 + NUM_COMMANDS] = min(max(reward, -REWARD_CLIP), REWARD_CLIP)
+    return f
+
+
+def linear_frames(
+    positions: np.ndarray,
+    goals: np.ndarray,
+    yaw: np.ndarray,
+    grounded: np.ndarray,
+    touch_wall: np.ndarray,
+    touch_goal: np.ndarray,
+    previous_command: np.ndarray,
+    reward: np.ndarray,
+    *,
+    animation_status: bool = True,
+    out: np.ndarray | None = None,
+) -> np.ndarray:
+    """The linear frames of N agents at once ([N, F] float32): :func:`linear_frame` row by row.
+
+    ``positions`` and ``goals`` are [N, 3]; the height h_t is the position's z. ``previous_command``
+    holds codes 0..5, or -1 at episode start. The same numbers as :func:`linear_frame`, in one numpy
+    pass (the runtime's decision frame builds every NPC's frame this way).
+    """
+    p = np.asarray(positions, np.float64)
+    g = np.asarray(goals, np.float64)
+    n = p.shape[0]
+    yaw = np.asarray(yaw, np.float64)
+    reward = np.asarray(reward, np.float64)
+    prev = np.asarray(previous_command, np.int64)
+    if (
+        p.shape != (n, 3)
+        or g.shape != (n, 3)
+        or yaw.shape != (n,)
+        or reward.shape != (n,)
+        or prev.shape != (n,)
+    ):
+        raise InputError(
+            f"linear_frames: positions {p.shape}, goals {g.shape}, yaw {yaw.shape}, reward {reward.shape}, "
+            f"previous_command {prev.shape}: expected [N, 3], [N, 3], [N], [N], [N]"
+        )
+    bad = ~(np.isfinite(p).all(1) & np.isfinite(g).all(1) & np.isfinite(yaw) & np.isfinite(reward))
+    if bad.any():
+        i = int(np.flatnonzero(bad)[0])
+        raise InputError(
+            f"linear sensor input of agent row {i} is not finite: position={tuple(p[i])}, "
+            f"goal={tuple(g[i])}, yaw={yaw[i]}, reward={reward[i]}"
+        )
+    if ((prev < -1) | (prev >= NUM_COMMANDS)).any():
+        raise InputError(f"previous commands {prev.tolist()}: expected -1 (none) or 0..{NUM_COMMANDS - 1}")
+    size = linear_size(animation_status)
+    f = np.zeros((n, size), np.float32) if out is None else out
+    if f.shape != (n, size):
+        raise InputError(f"linear frames buffer has shape {f.shape}, expected ({n}, {size})")
+    d = g - p
+    dist = np.sqrt((d * d).sum(1))
+    with np.errstate(invalid="ignore", divide="ignore"):
+        unit = np.where(dist[:, None] > 0.0, d / dist[:, None], 0.0)
+    # math.cos/sin, as linear_frame uses: numpy's vectorised ones may differ in the last bit, and the
+    # runtime must see exactly the numbers the policy saw in training.
+    fx = np.array([math.cos(a) for a in yaw.tolist()])
+    fy = np.array([math.sin(a) for a in yaw.tolist()])
+    f[:, 0:3] = unit
+    f[:, 3] = np.minimum(dist / DISTANCE_SCALE, 1.0)
+    f[:, 4] = fx
+    f[:, 5] = fy
+    f[:, 6] = 0.0
+    f[:, 7] = fx * unit[:, 0] + fy * unit[:, 1]
+    i = 8
+    if animation_status:
+        f[:, 8] = np.asarray(grounded, np.float32)
+        f[:, 9] = np.clip(p[:, 2] / HEIGHT_SCALE, 0.0, 1.0)
+        i = 10
+    f[:, i] = np.asarray(touch_wall, np.float32)
+    f[:, i + 1] = np.asarray(touch_goal, np.float32)
+    f[:, i + 2 : i + 2 + NUM_COMMANDS] = 0.0
+    rows = np.flatnonzero(prev >= 0)
+    f[rows, i + 2 + prev[rows]] = 1.0
+    f[:, i + 2 + NUM_COMMANDS] = np.clip(reward, -REWARD_CLIP, REWARD_CLIP)
     return f
 
 

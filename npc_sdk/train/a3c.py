@@ -172,7 +172,9 @@ class Worker:
         self.obs = []
         for i, e in enumerate(self.envs):
             env_seed = (seed + 1_000_003 * i) % 2**63
-            self.obs.append(e.reset(seed=env_seed, options={"difficulty": self._next_difficulty(difficulty())})[0])
+            self.obs.append(
+                e.reset(seed=env_seed, options={"difficulty": self._next_difficulty(difficulty())})[0]
+            )
         k = len(self.envs)
         self.state = self.local.initial_state(k)
         self.ep_return, self.ep_len = [0.0] * k, [0] * k

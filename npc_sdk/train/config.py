@@ -81,9 +81,11 @@ class A3CConfig:
 
     workers: int = 0
     """Worker processes; 0 means one per core."""
-    envs_per_worker: int = 4
+    envs_per_worker: int = 1
     """Envs each worker steps in lockstep, their commands picked by one batched forward pass (each
-    update covers that many rollouts). 1 is textbook A3C; 4 trains about twice as fast on a CPU."""
+    update covers that many rollouts). 1 is textbook A3C. 4 plays 1.7x the decisions per second on a
+    CPU but makes a quarter of the updates per episode: on the city's easy stage it had not reached 50 %
+    after 1,200-1,700 episodes where 1 got there in 800-1,100 (docs/benchmarks.md)."""
     n_steps: int = 20
     """Rollout length for the n-step returns."""
     gamma: float = 0.99

@@ -139,7 +139,9 @@ def reproduce(
                 if left is not None and left <= 5.0:
                     out_of_time = True
                     break
-                print(f"reproduce: {preset} seed {seed}: {'resuming' if st.status == 'partial' else 'training'}")
+                print(
+                    f"reproduce: {preset} seed {seed}: {'resuming' if st.status == 'partial' else 'training'}"
+                )
                 result = train(cfg, run, resume=st.status == "partial", progress=progress, max_seconds=left)
                 if result.stage != "done":
                     out_of_time = True
@@ -275,7 +277,9 @@ def write_report(
     figures = []
     if started:
         plot_runs([s.path for s in started], fig_dir / "fig9_training.png")
-        figures.append(("Training success, moving average of 100 episodes (Fig. 9 style)", "fig9_training.png"))
+        figures.append(
+            ("Training success, moving average of 100 episodes (Fig. 9 style)", "fig9_training.png")
+        )
     curves = {f"{LABELS[s.preset]} seed {s.seed}": s.test["successes"] for s in states if s.test}
     if astar:
         curves[LABELS["astar"]] = astar["successes"]
@@ -291,7 +295,9 @@ def write_report(
         best = max(tested, key=lambda s: (s.test["success_rate"], s.test["spl"]))
         pictures = _best_pictures(best, fig_dir)
         for k, name in enumerate(pictures):
-            figures.append((f"{LABELS[best.preset]} seed {best.seed}, test episode {k} (Fig. 11 style)", name))
+            figures.append(
+                (f"{LABELS[best.preset]} seed {best.seed}, test episode {k} (Fig. 11 style)", name)
+            )
     if figures:
         lines += ["", "## Figures", ""]
         for caption, name in figures:
@@ -303,11 +309,15 @@ def write_report(
                pooled.get("var2", (0, 0))[1] + pooled.get("var3", (0, 0))[1])  # fmt: skip
     base = pooled.get("base", (0, 0))
     lines.append(
-        _claim("Base beats VAR1 (the animation status matters)", "Base", "VAR1", base, pooled.get("var1", (0, 0)))
+        _claim(
+            "Base beats VAR1 (the animation status matters)", "Base", "VAR1", base, pooled.get("var1", (0, 0))
+        )
     )
     lines.append(_claim("FF beats LSTM at an equal budget", "Base", "VAR2 + VAR3", base, ff_lstm))
     a = (sum(astar["successes"]), len(astar["successes"])) if astar else (0, 0)
-    lines.append(_claim("Classic A* reaches the maximum success (RL does not beat it)", "A*", "Base", a, base))
+    lines.append(
+        _claim("Classic A* reaches the maximum success (RL does not beat it)", "A*", "Base", a, base)
+    )
     unfinished = [s for s in states if s.status != "finished"]
     if unfinished:
         lines += [

@@ -9,7 +9,7 @@ import pytest
 
 from npc_sdk.errors import InputError
 from npc_sdk.runtime.contract import linear_fields
-from npc_sdk.runtime.observation import CODE_VALUES, FrameStack, linear_frame, visual_frame
+from npc_sdk.runtime.observation import CODE_VALUES, FrameStack, linear_frame, linear_frames, visual_frame
 
 
 def _offsets(animation_status=True):
@@ -101,3 +101,44 @@ def test_frame_stack_pads_with_the_first_frame_and_keeps_oldest_first():
     obs["visual"][:] = 99  # a copy: the stack is unchanged
     assert s.visual.max() == 2
     assert FrameStack(8, animation_status=False).observation()["linear"].shape == (8 * 17,)
+
+
+@pytest.mark.parametrize("animation_status", [True, False])
+def test_linear_frames_equal_linear_frame_bit_for_bit(animation_status):
+    rng = np.random.default_rng(11)
+    n = 300
+    pos = rng.uniform(-50, 50, (n, 3))
+    goals = pos + rng.normal(0, 10, (n, 3))
+    goals[:5] = pos[:5]  # at the goal: zero direction
+    pos[5:10, 2] = [-1.0, 0.0, 12.0, 35.0, 80.0]  # heights clipped to [0, 1] after scaling
+    yaw = rng.uniform(-4, 4, n)
+    grounded, wall, goal_hit = (rng.random(n) < 0.5 for _ in range(3))
+    prev = rng.integers(-1, 6, n)
+    reward = rng.normal(0, 2, n)
+    batch = linear_frames(
+        pos, goals, yaw, grounded, wall, goal_hit, prev, reward, animation_status=animation_status
+    )
+    rows = np.stack(
+        [
+            linear_frame(
+                pos[i], goals[i], yaw[i], grounded[i], pos[i, 2], wall[i], goal_hit[i],
+                None if prev[i] < 0 else int(prev[i]), reward[i], animation_status=animation_status,
+            )
+            for i in range(n)
+        ]
+    )  # fmt: skip
+    assert batch.dtype == np.float32 and np.array_equal(batch.view(np.uint32), rows.view(np.uint32))
+
+
+def test_linear_frames_refuse_bad_input():
+    ok = dict(yaw=np.zeros(2), grounded=[1, 1], touch_wall=[0, 0], touch_goal=[0, 0],
+              previous_command=np.array([-1, 2]), reward=np.zeros(2))  # fmt: skip
+    pos = np.zeros((2, 3))
+    bad = pos.copy()
+    bad[1, 0] = np.nan
+    with pytest.raises(InputError, match="agent row 1 is not finite"):
+        linear_frames(bad, pos + 1, **ok)
+    with pytest.raises(InputError, match="expected"):
+        linear_frames(pos[:, :2], pos, **ok)
+    with pytest.raises(InputError, match="previous commands"):
+        linear_frames(pos, pos + 1, **{**ok, "previous_command": np.array([0, 6])})

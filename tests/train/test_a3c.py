@@ -162,3 +162,30 @@ def test_hard_stage_mixes_in_easy_review_episodes(review):
     # The easy stage never draws hard episodes.
     worker.difficulty = lambda: "easy"
     assert {worker._next_difficulty("easy") for _ in range(50)} == {"easy"}
+
+
+@pytest.mark.parametrize("preset", ["base", "var3"])
+def test_a_worker_steps_several_envs_in_lockstep(preset):
+    config = load_config(None, preset, {"env": {"scene": "playground"}, "a3c": {"n_steps": 10}})
+
+    def run():
+        torch.manual_seed(0)
+        shared = NavNet(model_spec(config))
+        envs = [NavEnv("playground", max_decisions=7, frame_stack=config.env.frame_stack) for _ in range(3)]
+        w = Worker(envs, shared, make_optimizer("adam", shared, 1e-4), config, seed=5, difficulty=lambda: "easy")
+        played, episodes, losses = 0, [], []
+        for _ in range(3):
+            eps, stats, n = w.step()
+            played, episodes, losses = played + n, episodes + eps, [*losses, stats["loss"]]
+        return played, episodes, losses, w
+
+    played, episodes, losses, w = run()
+    assert played == 3 * 3 * 10  # 3 updates of 3 rollouts of 10 decisions
+    assert len(episodes) >= 9 and all(e["length"] <= 7 for e in episodes)  # every env ran its episodes
+    assert all(np.isfinite(losses))
+    if preset == "var3":
+        assert w.state[0].shape == (2, 3, 128)  # one recurrent state per env
+    # The envs got distinct tasks, and the same seed replays the same run.
+    assert len({tuple(e.task.spawn) for e in w.envs}) == 3
+    again = run()
+    assert again[1] == episodes and again[2] == pytest.approx(losses)

@@ -3,7 +3,9 @@
 For batches of 1, 16, 128 and 1000 NPCs it measures, in the same run: a raw onnxruntime
 ``session.run``, ``OnnxPolicy.run`` (contract and input checks), a whole ``NpcGroup`` decision frame
 (observations, the batched run, every controller), and torch eager on the same network. Also: the
-per-frame cost of an update with no decision, and the int8 model's speed and greedy agreement.
+per-frame cost of an update with no decision, the decision's own overhead (a decision frame minus a
+frame without one, against raw ``session.run``: what deciding adds on top of the level-2 work every
+frame does anyway), and the int8 model's speed and greedy agreement.
 Writes bench/results/runtime_latency.json.
 
     .venv/bin/python bench/runtime_latency.py [--run RUN_DIR]
@@ -128,6 +130,7 @@ def main() -> int:
                     "npcgroup_frame_without_decision_us_per_npc": round(between / n * 1e6, 2),
                     "onnxpolicy_overhead_pct": round((wrapped / raw - 1) * 100, 2),
                     "npcgroup_overhead_pct": round((frame / raw - 1) * 100, 2),
+                    "npcgroup_decision_overhead_pct": round(((frame - between) / raw - 1) * 100, 2),
                     "decisions_per_s": round(n / frame, 1),
                 }
             )
@@ -142,7 +145,9 @@ def main() -> int:
             "speedup_batch128": round(
                 _best(lambda: f32.run(None, feeds)) / _best(lambda: i8.run(None, feeds)), 3
             ),
-            "greedy_agreement_random_256": report.int8_agreement,
+            "greedy_agreement_held_out_256": report.int8_agreement,
+            "greedy_agreement_decisive": report.int8_decisive_agreement,
+            "mean_logit_error": report.int8_mean_logit_error,
             "bytes": report.int8_bytes,
             "float_bytes": report.bytes,
         }

@@ -212,7 +212,10 @@ class NpcGroup:
         codes_arr = np.stack(codes)
         if int(codes_arr.min()) < 0 or int(codes_arr.max()) >= len(CODE_VALUES):
             raise InputError(f"visual sensors hold codes outside [0, {len(CODE_VALUES) - 1}]")
-        visual = CODE_VALUES[codes_arr]
+        # The frames go straight into the stack's newest slot (no intermediate arrays to copy).
+        self._stack.shift(slice(0, n))
+        visual = self._stack.visual[:n, -1]
+        np.take(CODE_VALUES, codes_arr, out=visual)
         positions = np.empty((n, 3))
         goals = np.empty((n, 3))
         yaw, reward = np.empty(n), np.empty(n)
@@ -245,8 +248,8 @@ class NpcGroup:
             previous,
             reward,
             animation_status=c.animation_status,
+            out=self._stack.linear[:n, -1],
         )
-        self._stack.push(slice(0, n), visual, linear)
         for i in fresh:  # a new episode: its stack is padded with the first frame
             self._stack.reset(i, visual[i], linear[i])
         state = None

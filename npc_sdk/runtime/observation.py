@@ -218,10 +218,18 @@ class BatchFrameStack:
 
     def push(self, rows: slice | np.ndarray, visual: np.ndarray, linear: np.ndarray) -> None:
         """Append the newest frame of each row in ``rows`` ([k, 30, 30] and [k, F]), dropping the oldest."""
-        self.visual[rows, :-1] = self.visual[rows, 1:]
-        self.linear[rows, :-1] = self.linear[rows, 1:]
+        self.shift(rows)
         self.visual[rows, -1] = visual
         self.linear[rows, -1] = linear
+
+    def shift(self, rows: slice | np.ndarray) -> None:
+        """Move the rows' frames one slot towards the oldest; the newest slot is then to be written.
+
+        Slot by slot: a single overlapping assignment would make numpy copy the rows to a temporary.
+        """
+        for t in range(self.frames - 1):
+            self.visual[rows, t] = self.visual[rows, t + 1]
+            self.linear[rows, t] = self.linear[rows, t + 1]
 
     def move(self, src: int, dst: int) -> None:
         """Copy row ``src`` onto row ``dst`` (to keep rows packed when an agent leaves)."""

@@ -172,7 +172,8 @@ def test_a_worker_steps_several_envs_in_lockstep(preset):
         torch.manual_seed(0)
         shared = NavNet(model_spec(config))
         envs = [NavEnv("playground", max_decisions=7, frame_stack=config.env.frame_stack) for _ in range(3)]
-        w = Worker(envs, shared, make_optimizer("adam", shared, 1e-4), config, seed=5, difficulty=lambda: "easy")
+        opt = make_optimizer("adam", shared, 1e-4)
+        w = Worker(envs, shared, opt, config, seed=5, difficulty=lambda: "easy")
         played, episodes, losses = 0, [], []
         for _ in range(3):
             eps, stats, n = w.step()

@@ -11,7 +11,8 @@ from npc_sdk.train.reproduce import fisher_exact, reproduce, run_states
 
 
 def test_fisher_exact_against_known_values():
-    # R: fisher.test(matrix(c(8, 2, 2, 8), 2))$p.value = 0.02301; fisher.test(matrix(c(3, 1, 1, 3), 2)) = 0.4857
+    # R: fisher.test(matrix(c(8, 2, 2, 8), 2))$p.value = 0.02301
+    #    fisher.test(matrix(c(3, 1, 1, 3), 2))$p.value = 0.4857
     assert fisher_exact(8, 10, 2, 10) == pytest.approx(0.02301, abs=1e-5)
     assert fisher_exact(3, 4, 1, 4) == pytest.approx(0.4857, abs=1e-4)
     assert fisher_exact(5, 10, 5, 10) == pytest.approx(1.0)

@@ -47,9 +47,18 @@ demo: $(STAMP)
 		--plot $(DEMO_OUT)/anim_timeline.png --summary
 	@echo "demo outputs in $(DEMO_OUT)/"
 
+# Every benchmark, JSON to bench/results/. The training benchmark is resumable: each `make bench` trains
+# for at most BENCH_TRAIN_MINUTES more (0 to skip), then reports where the run stands. The runtime
+# benchmark uses that run's policy once it has one (its figures do not depend on the weights).
+BENCH_TRAIN_MINUTES ?= 30
+TRAIN_RUN := bench/results/train_to_success/run
 bench: $(STAMP)
 	$(PY) bench/sim_throughput.py
-	$(PY) bench/runtime_latency.py
+	@if [ "$(BENCH_TRAIN_MINUTES)" != "0" ]; then \
+		$(PY) bench/train_to_success.py --minutes $(BENCH_TRAIN_MINUTES) --run $(TRAIN_RUN); fi
+	@if [ -f $(TRAIN_RUN)/checkpoints/latest.pt ]; then \
+		$(PY) bench/runtime_latency.py --run $(TRAIN_RUN); else $(PY) bench/runtime_latency.py; fi
+	$(PY) bench/summary.py
 
 clean:
 	rm -rf $(VENV) $(DEMO_OUT) .pytest_cache .ruff_cache

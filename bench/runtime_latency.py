@@ -16,6 +16,7 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import sys
 import tempfile
 import time
 from pathlib import Path
@@ -66,6 +67,9 @@ def _train_tiny(tmp: Path) -> Path:
 
 
 def main() -> int:
+    sys.path.insert(0, str(Path(__file__).parent))
+    from machine import machine
+
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument(
         "--run", help="a run directory or checkpoint of the base preset (default: a tiny fresh run)"
@@ -153,6 +157,7 @@ def main() -> int:
         }
     result = {
         "model": str(run) if args.run else "tiny fresh base run",
+        "machine": machine(cores_used=1),
         "batches": rows,
         "int8": int8,
         "budget": BUDGET,

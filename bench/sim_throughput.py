@@ -12,7 +12,6 @@ from __future__ import annotations
 import argparse
 import json
 import os
-import platform
 import sys
 import tempfile
 import time
@@ -24,6 +23,9 @@ BUDGET = {"decisions_per_s": 5000, "us_per_image": 50, "world_mb": 64, "world_bu
 
 
 def main() -> int:
+    sys.path.insert(0, str(Path(__file__).parent))
+    from machine import machine
+
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--decisions", type=int, default=20000)
     ap.add_argument("--images", type=int, default=5000)
@@ -94,11 +96,7 @@ def main() -> int:
 
     result = {
         "scene": scene.name,
-        "machine": {
-            "cpu": platform.processor() or platform.machine(),
-            "python": sys.version.split()[0],
-            "cores_used": 1,
-        },
+        "machine": machine(cores_used=1),
         "env_decisions_per_s": round(steady, 1),
         "env_decisions_per_s_easy_with_resets": round(with_resets, 1),
         "us_per_image": round(us_image, 2),

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import sys
 from pathlib import Path
 
 
@@ -26,6 +27,9 @@ def first_reaching(successes: list[int], threshold: float, window: int) -> int |
 
 
 def main() -> int:
+    sys.path.insert(0, str(Path(__file__).parent))
+    from machine import machine
+
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--minutes", type=float, default=30.0)
     ap.add_argument("--run", default=str(Path(__file__).parent / "results" / "train_to_success" / "run"))
@@ -42,23 +46,23 @@ def main() -> int:
     config = None if resume else load_config(None, args.preset, {"a3c": {"workers": args.workers}})
     result = train(config, run, resume=resume, progress=True, max_seconds=args.minutes * 60)
     rows = read_metrics(run)
-    window = 100
+    summary = json.loads((run / "summary.json").read_text())
+    started = summary.get("stage_started", {})
     easy = [int(r["success"]) for r in rows if r["stage"] == "easy"]
-    hard = [int(r["success"]) for r in rows if r["stage"] == "hard"]
-    hard_start = next((int(r["episode"]) for r in rows if r["stage"] == "hard"), None)
-    to_easy = first_reaching(easy, 0.5, window)
-    to_hard = first_reaching(hard, 0.9, window)
+    reached = result.stage == "done" and result.success_rate >= 0.9
     out = {
         "preset": args.preset,
         "workers": args.workers,
+        "machine": machine(cores_used=args.workers),
         "episodes": result.episodes,
         "stage": result.stage,
         "wall_clock_min": round(result.seconds / 60, 1),
-        "episodes_to_50pct_easy": to_easy,
-        "hard_stage_started_at_episode": hard_start,
-        "episodes_to_90pct_hard": None if to_hard is None or hard_start is None else hard_start + to_hard,
+        "episodes_to_50pct_easy": started.get("hard"),
+        "easy_episodes_to_50pct": first_reaching(easy, 0.5, 100),
+        "hard_stage_started_at_episode": started.get("hard"),
+        "episodes_to_90pct_hard": started.get("done") if reached else None,
         "final_success_moving_average": round(result.success_rate, 3),
-        "reached_90pct_hard": to_hard is not None,
+        "reached_90pct_hard": reached,
     }
     plot_runs([run], run.parent / "curve.png")
     from npc_sdk.io import atomic_write_text

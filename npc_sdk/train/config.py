@@ -98,8 +98,10 @@ class A3CConfig:
     0.001 let them close in (docs/benchmarks.md)."""
     value_coef: float = 0.5
     """Weight of the value loss."""
-    lr: float = 1e-4
-    """Learning rate of the shared optimizer."""
+    lr: float = 3e-4
+    """Learning rate of the shared optimizer. With the branch-balanced initialisation of the core
+    (``npc_sdk.train.models``), 3e-4 took one worker's easy stage from ~10 % to 98 % success within
+    1,000 episodes, where 1e-4 was still at 10-20 % (docs/benchmarks.md)."""
     optimizer: str = "adam"
     """``adam`` or ``rmsprop``, with statistics shared by all workers."""
     reward_scale: float = 0.1

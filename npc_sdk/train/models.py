@@ -93,6 +93,7 @@ class NavNet(nn.Module):
         else:
             self.core = nn.LSTM(features, spec.lstm_size, num_layers=spec.lstm_layers)
             width = spec.lstm_size
+        self._balance_branches()
         self.policy = nn.Linear(width, NUM_COMMANDS)
         self.value = nn.Linear(width, 1)
         # Small initial logits: a near-uniform policy, so early episodes explore every command.
@@ -100,6 +101,23 @@ class NavNet(nn.Module):
         nn.init.zeros_(self.policy.bias)
         nn.init.orthogonal_(self.value.weight, gain=1.0)
         nn.init.zeros_(self.value.bias)
+
+    def _balance_branches(self) -> None:
+        """Initialise the core's input weights by each branch's own fan-in.
+
+        The concatenated input has 10,816 visual features and 30 linear ones; torch's default init
+        draws every column from U(±1/sqrt(10,846)), so at the start the linear branch (goal direction
+        and distance: what the first decisions hinge on) moved the core's units about 10x less than
+        the visual one, and the policy stayed near uniform for hundreds of episodes (the LSTM's default,
+        U(±1/sqrt(128)) for every column, is as lopsided). Drawing each branch's columns from
+        U(±1/sqrt(its width)) gives both a similar say. The layers and their sizes are the paper's;
+        only the starting weights change.
+        """
+        nv, nl = self.visual.out_features, self.linear.out_features
+        w = self.core[0].weight if isinstance(self.core, nn.Sequential) else self.core.weight_ih_l0
+        with torch.no_grad():
+            w[:, :nv].uniform_(-(nv**-0.5), nv**-0.5)
+            w[:, nv:].uniform_(-(nl**-0.5), nl**-0.5)
 
     @property
     def recurrent(self) -> bool:

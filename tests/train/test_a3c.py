@@ -190,3 +190,22 @@ def test_a_worker_steps_several_envs_in_lockstep(preset):
     assert len({tuple(e.task.spawn) for e in w.envs}) == 3
     again = run()
     assert again[1] == episodes and again[2] == pytest.approx(losses)
+
+
+@pytest.mark.parametrize("core", ["ff", "lstm"])
+def test_the_cores_input_weights_give_both_branches_a_similar_say(core):
+    torch.manual_seed(0)
+    net = NavNet(ModelSpec(4, 19, core=core))
+    w = net.core[0].weight if core == "ff" else net.core.weight_ih_l0
+    nv = net.visual.out_features
+    assert w[:, :nv].abs().max() <= nv**-0.5 and w[:, nv:].abs().max() <= 30**-0.5
+    assert w[:, nv:].abs().max() > 0.9 * 30**-0.5  # drawn over the whole range, not left at zero
+    # On scene observations the two branches move the core's first units by comparable amounts.
+    env = NavEnv("playground")
+    obs, _ = env.reset(seed=0)
+    v = torch.from_numpy(obs["visual"])[None]
+    li = torch.from_numpy(obs["linear"])[None]
+    with torch.no_grad():
+        from_visual = (net.visual(v) @ w[:, :nv].T).std()
+        from_linear = (net.linear(li) @ w[:, nv:].T).std()
+    assert 0.2 < float(from_linear / from_visual) < 5.0

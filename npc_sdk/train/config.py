@@ -98,10 +98,11 @@ class A3CConfig:
     0.001 let them close in (docs/benchmarks.md)."""
     value_coef: float = 0.5
     """Weight of the value loss."""
-    lr: float = 3e-4
+    lr: float = 2e-4
     """Learning rate of the shared optimizer. With the branch-balanced initialisation of the core
-    (``npc_sdk.train.models``), 3e-4 took one worker's easy stage from ~10 % to 98 % success within
-    1,000 episodes, where 1e-4 was still at 10-20 % (docs/benchmarks.md)."""
+    (``npc_sdk.train.models``), one worker on easy tasks reached 98 % success (moving 100) by episode
+    1,000 at 3e-4, then fell back to 18 %; at 1e-4 it reached 94 % by episode 1,800, then 68 %
+    (docs/benchmarks.md). 2e-4 sits between the two."""
     optimizer: str = "adam"
     """``adam`` or ``rmsprop``, with statistics shared by all workers."""
     reward_scale: float = 0.1

@@ -5,7 +5,7 @@ For each seed, then each configuration (Base, VAR1, VAR2, VAR3), the run in ``OU
 1. trains to the curriculum's end (resuming from its checkpoint; a finished run is skipped);
 2. runs the test phase of section V on hard tasks with random obstacles (``OUT/PRESET-seedS/test``).
 
-The A* baseline plays the same test episodes once (``OUT/astar/test``). Then the report
+The A* baseline plays the same test episodes once, first (``OUT/astar/test``). Then the report
 (``docs/results.md`` by default, figures beside it) is written from whatever exists, finished or not: a
 table with test success and its 95 % Wilson interval, SPL, episodes to 50 % and 90 %, wall-clock; Fig.
 9-, 10- and 11-style figures; and the paper's claims set against the measurements with Fisher's exact
@@ -124,6 +124,10 @@ def reproduce(
     deadline = None if max_minutes is None else time.monotonic() + 60.0 * max_minutes
     test_kw = {"episodes": test_episodes, "obstacles": test_obstacles, "difficulty": "hard", "seed": 0}
     out_of_time = False
+    astar_test = out / "astar" / TEST_DIR
+    if not (astar_test / "eval.json").exists():  # first: it needs no training and takes a minute
+        print("reproduce: A* baseline: test phase")
+        evaluate(agent="astar", scene=scene, out=astar_test, progress=progress, **test_kw)
     for seed in range(seeds):
         for preset in presets:
             run = _run_dir(out, preset, seed)
@@ -151,10 +155,6 @@ def reproduce(
                 evaluate(run, out=run / TEST_DIR, progress=progress, **test_kw)
         if out_of_time:
             break
-    astar_test = out / "astar" / TEST_DIR
-    if not (astar_test / "eval.json").exists() and not out_of_time:
-        print("reproduce: A* baseline: test phase")
-        evaluate(agent="astar", scene=scene, out=astar_test, progress=progress, **test_kw)
     path = write_report(out, report, seeds=seeds, presets=presets, planned_episodes=episodes)
     print(f"reproduce: wrote {path}" + (" (time is up: run again to continue)" if out_of_time else ""))
     return path

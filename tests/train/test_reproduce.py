@@ -31,10 +31,11 @@ def test_a_small_reproduction_end_to_end(tmp_path, capsys):
     )
     out, report = tmp_path / "repro", tmp_path / "docs" / "results.md"
     kw = dict(episodes=10, seeds=1, presets=("base", "var1"), config=cfg, test_episodes=3, report=report)
-    # A first invocation with no time left trains nothing and says what is pending.
+    # A first invocation with no time left trains nothing and says what is pending (A* needs no
+    # training: it is tested at once).
     reproduce(out, max_minutes=0.0, progress=False, **kw)
     text = report.read_text()
-    assert "not started" in text and "Incomplete" in text
+    assert "not started" in text and "Incomplete" in text and "| A* baseline |" in text
     reproduce(out, progress=False, **kw)
     states = run_states(out, 1, ("base", "var1"))
     assert [s.status for s in states] == ["finished", "finished"]

@@ -26,7 +26,7 @@ format: $(STAMP)
 	$(VENV)/bin/ruff check --fix .
 
 # The main job on the embedded default scene: train the base preset briefly (progress bar), evaluate it
-# in the test phase, plot the training curve, export it to ONNX and play it through the runtime with
+# in the test phase next to the A* baseline on the same episodes, plot the training curve, export it to ONNX and play it through the runtime with
 # the sim as the engine; render the city with a scripted episode; plot the two-level controller's jump
 # timeline. About 2 minutes on 2 cores once .venv exists. The full 6,000-episode training:
 #   .venv/bin/npc-sdk train --preset base --out runs/base    (resumable with --resume)
@@ -36,6 +36,7 @@ demo: $(STAMP)
 	rm -rf $(DEMO_OUT)/run
 	$(VENV)/bin/npc-sdk train --preset base --episodes $(DEMO_EPISODES) --max-minutes 3 --out $(DEMO_OUT)/run
 	$(VENV)/bin/npc-sdk eval $(DEMO_OUT)/run --episodes 30 --difficulty easy --render 2 --out $(DEMO_OUT)/eval
+	$(VENV)/bin/npc-sdk eval --agent astar --episodes 30 --difficulty easy --out $(DEMO_OUT)/eval_astar
 	$(VENV)/bin/npc-sdk plot $(DEMO_OUT)/run -o $(DEMO_OUT)/training_success.png
 	$(VENV)/bin/npc-sdk export $(DEMO_OUT)/run -o $(DEMO_OUT)/policy.onnx
 	$(PY) examples/play_in_python_loop.py $(DEMO_OUT)/policy.onnx --scene city --npcs 4 --seconds 20 \

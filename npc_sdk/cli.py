@@ -182,7 +182,11 @@ def build_parser() -> argparse.ArgumentParser:
     t.add_argument(
         "--resume", action="store_true", help="continue the run in --out from its latest checkpoint"
     )
-    t.add_argument("--max-minutes", type=float, help="stop and checkpoint after this many minutes")
+    t.add_argument(
+        "--max-minutes",
+        type=float,
+        help="stop and checkpoint after this many minutes (exit 0; --resume continues)",
+    )
     t.add_argument("--no-progress", action="store_true", help="no progress bar")
     t.set_defaults(func=_train)
 
@@ -391,12 +395,18 @@ def _train(args: argparse.Namespace) -> int:
         config = load_config(args.config, args.preset, overrides)
     max_seconds = None if args.max_minutes is None else args.max_minutes * 60
     r = train(config, args.out, resume=args.resume, progress=not args.no_progress, max_seconds=max_seconds)
-    state = "interrupted, resume with --resume" if r.interrupted else f"stage {r.stage}"
+    if r.signalled:
+        state = "interrupted, resume with --resume"
+    elif r.interrupted:
+        state = f"stopped after --max-minutes in stage {r.stage}, continue with --resume"
+    else:
+        state = f"stage {r.stage}"
     print(
         f"{r.run_dir}: {r.episodes} episodes in {r.seconds / 60:.1f} min, {state}, "
         f"moving-average success {r.success_rate:.2f}"
     )
-    return 130 if r.interrupted and r.stage != "done" else 0
+    # 130 after Ctrl-C or SIGTERM, as shells expect; a --max-minutes stop is what was asked for: 0.
+    return 130 if r.signalled and r.stage != "done" else 0
 
 
 def _eval(args: argparse.Namespace) -> int:

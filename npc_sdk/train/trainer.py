@@ -116,6 +116,9 @@ class TrainResult:
     success_rate: float
     seconds: float
     interrupted: bool = False
+    """Stopped before the curriculum's end (by the time limit or a signal); resumable."""
+    signalled: bool = False
+    """Stopped by Ctrl-C or SIGTERM (as opposed to ``max_seconds``)."""
 
 
 class _Metrics:
@@ -273,6 +276,7 @@ def train(
     last_dec, last_t = decisions.value, t0
     rate = 0.0
     interrupted = False
+    signalled = False
     error = None
     last_losses: dict[str, float] = {}
     loss_sums: list[dict[str, float]] = []
@@ -353,7 +357,7 @@ def train(
             if curriculum.episodes % config.checkpoint_every == 0:
                 save()
     except KeyboardInterrupt:
-        interrupted = True
+        interrupted = signalled = True
     finally:
         _restore_handlers(handlers)
         stop.set()
@@ -384,7 +388,7 @@ def train(
     save(final=curriculum.done)
     seconds = elapsed0 + time.perf_counter() - t0
     result = TrainResult(
-        run, curriculum.episodes, curriculum.stage, curriculum.success_rate, seconds, interrupted
+        run, curriculum.episodes, curriculum.stage, curriculum.success_rate, seconds, interrupted, signalled
     )
     summary = {
         "preset": config.preset,

@@ -191,3 +191,18 @@ def test_sigterm_stops_a_background_run_cleanly(tmp_path):
     summary = json.loads((run / "summary.json").read_text())
     assert summary["interrupted"] is True
     assert load_checkpoint(run)["episodes"] == summary["episodes"] == len(rows(run))
+
+
+def test_a_max_minutes_stop_exits_0_and_resumes(tmp_path, capsys):
+    from npc_sdk.cli import main
+
+    run = tmp_path / "run"
+    cfg = tmp_path / "tiny.json"
+    cfg.write_text(json.dumps({"env": {"max_decisions": 40}, "curriculum": {"window": 8}}))
+    argv = ["train", "--config", str(cfg), "--scene", "playground", "--workers", "2", "--episodes", "100000"]
+    assert main([*argv, "--out", str(run), "--max-minutes", "0.1", "--no-progress"]) == 0
+    said = capsys.readouterr().out
+    assert "stopped after --max-minutes" in said and "--resume" in said
+    first = load_checkpoint(run)["episodes"]
+    assert main(["train", "--out", str(run), "--resume", "--max-minutes", "0.05", "--no-progress"]) == 0
+    assert load_checkpoint(run)["episodes"] >= first

@@ -126,7 +126,7 @@ class AStarAgent:
             d = _flat(here, landing)
             # The riser's face lies 0.25-0.5 m before the landing cell's centre: take off at least a
             # radius plus 0.25 m before it, since a take-off touching the face loses its speed.
-            if span < 0.75 and d < 1.05:
+            if span < 0.75 and d < 1.05 and self._room_behind(c):
                 return BACKWARD
             return JUMP_FORWARD if d <= max(1.3, span + 0.1) else FORWARD
         target = self._target(here)
@@ -134,6 +134,12 @@ class AStarAgent:
         if abs(err) <= self.turn_tolerance:
             return FORWARD
         return TURN_LEFT if err > 0 else TURN_RIGHT
+
+    def _room_behind(self, c) -> bool:
+        """Whether a step back keeps the feet on the surface they stand on (not off a tread)."""
+        bx, by = c.x - 0.4 * math.cos(c.yaw), c.y - 0.4 * math.sin(c.yaw)
+        node = self.graph.node_at(bx, by, c.z, tolerance=0.05)
+        return node is not None and abs(self.graph.position(node)[2] - c.z) < 0.05
 
     def _advance(self, here: np.ndarray) -> None:
         """Set the path index to the waypoint the character is at: the nearest one at its level.

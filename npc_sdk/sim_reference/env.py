@@ -107,7 +107,8 @@ class NavEnv(gym.Env):
     ## Starting State
 
     The agent stands idle on open ground in one of the scene's spawn regions, facing a random yaw.
-    The goal is drawn by difficulty: ``easy`` within 4.5 m, ``hard`` on a roof, platform or high on
+    The goal is drawn by difficulty: ``easy`` within 4.5 m (half of them on a structure, the spawn
+    on open ground near it), ``hard`` on a roof, platform or high on
     stairs within ``hard_max_distance`` (and ``hard_max_path`` of walking); every goal is reachable
     through the walkable graph with jump links. With ``random_obstacles`` > 0, that many boxes are
     placed at random (test phase).
@@ -129,7 +130,8 @@ class NavEnv(gym.Env):
     - ``alpha``: the per-decision penalty (default 0.01).
     - ``ticks_per_decision`` (default 6), ``max_decisions`` (default 500), ``max_range`` (default
       40 m), ``easy_radius`` (default 4.5 m), ``hard_max_distance`` (default 30 m),
-      ``hard_max_path`` (default 45 m), ``time_limit_factor`` (default 3), ``params``
+      ``hard_max_path`` (default 45 m), ``easy_on_structures`` (default 0.5),
+      ``time_limit_factor`` (default 3), ``params``
       (``ControllerParams``), ``graph`` (``AnimGraph``), ``cache`` (use the on-disk heightfield cache).
 
     ``info`` holds ``success``, ``distance`` (m to the goal), ``path_length`` (m walked),
@@ -157,6 +159,7 @@ class NavEnv(gym.Env):
         easy_radius: float = 4.5,
         hard_max_distance: float = 30.0,
         hard_max_path: float = 45.0,
+        easy_on_structures: float = 0.5,
         time_limit_factor: float = 3.0,
         params: ControllerParams | None = None,
         graph: AnimGraph | None = None,
@@ -179,6 +182,7 @@ class NavEnv(gym.Env):
             easy_radius=easy_radius,
             hard_max_distance=hard_max_distance,
             hard_max_path=hard_max_path,
+            easy_on_structures=easy_on_structures,
             obstacles=random_obstacles,
         )
         self.difficulty = difficulty

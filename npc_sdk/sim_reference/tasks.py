@@ -1,6 +1,10 @@
 """Tasks of the curriculum (paper section III-F): a spawn, a goal, and optionally random obstacles.
 
-- **easy**: a goal within ``easy_radius`` (4.5 m) of the spawn, anywhere walkable;
+- **easy**: a goal within ``easy_radius`` (4.5 m) of the spawn. A share ``easy_on_structures``
+  (half) of them stand on a structure (roof, ramp, stairs, platform, at least 0.5 m up), as the paper
+  places its targets "in one of the buildings", with the spawn on open ground near it (anywhere in
+  the scene, not only in its spawn regions, which keep clear of buildings); the others anywhere
+  walkable near a spawn-region start. Climbing is then learnt where the way up is in view;
 - **hard**: a goal on a building's roof, a platform or high on stairs, up to ``hard_max_distance``
   (30 m) away in a straight line and ``hard_max_path`` (45 m) along the walkable graph, so that the
   goal can be reached well within the episode's time.
@@ -58,12 +62,14 @@ class TaskSampler:
         hard_max_distance: float = 30.0,
         obstacles: int = 0,
         hard_max_path: float = 45.0,
+        easy_on_structures: float = 0.5,
         min_distance: float = 1.5,
     ) -> None:
         self.graph = graph
         self.easy_radius = easy_radius
         self.hard_max_distance = hard_max_distance
         self.hard_max_path = hard_max_path
+        self.easy_on_structures = easy_on_structures
         self.obstacles = obstacles
         self.min_distance = min_distance
         scene = graph.world.scene
@@ -73,6 +79,19 @@ class TaskSampler:
         stairs = graph.codes == OBJECT_CODE_BY_NAME["stairs"]
         hard &= ~stairs | (graph.heights >= 1.0)  # high on stairs, not their first step
         self._hard = hard.reshape(-1)
+        up = np.isin(graph.codes, (*HARD_CODES, OBJECT_CODE_BY_NAME["ramp"])) & (graph.heights >= 0.5)
+        self._structure_goals = np.flatnonzero(up.reshape(-1))
+        # Open ground: a level-0 cell whose 3 x 3 neighbourhood is walkable ground.
+        ground = ~np.isnan(graph.heights[0]) & (graph.heights[0] == 0.0)
+        openg = ground.copy()
+        openg[1:-1, 1:-1] = np.all(
+            [ground[1 + dy : ground.shape[0] - 1 + dy, 1 + dx : ground.shape[1] - 1 + dx]
+             for dy in (-1, 0, 1) for dx in (-1, 0, 1)],
+            axis=0,
+        )  # fmt: skip
+        openg[[0, -1], :] = False
+        openg[:, [0, -1]] = False
+        self._open_ground = openg
 
     def _spawn(self, rng: np.random.Generator) -> int:
         g = self.graph
@@ -117,6 +136,10 @@ class TaskSampler:
             raise NpcSdkError(f"difficulty {difficulty!r}: expected one of {', '.join(DIFFICULTIES)}")
         g = self.graph
         limit = self.easy_radius if difficulty == "easy" else self.hard_max_distance
+        if difficulty == "easy" and self._structure_goals.size and rng.random() < self.easy_on_structures:
+            task = self._easy_on_structure(rng)
+            if task is not None:
+                return task
         for _ in range(200):
             start = self._spawn(rng)
             spawn = g.position(start)
@@ -151,6 +174,36 @@ class TaskSampler:
             f"scene {g.world.scene.name!r}: no reachable {difficulty} goal found after 200 spawns "
             f"(limit {limit:g} m)"
         )
+
+    def _easy_on_structure(self, rng: np.random.Generator) -> Task | None:
+        """An easy task whose goal stands on a structure, the spawn on open ground within reach."""
+        g = self.graph
+        hf = g.world.heightfield
+        cell, r = hf.cell, self.easy_radius
+        k = int(math.ceil(r / cell))
+        for _ in range(100):
+            goal_node = int(rng.choice(self._structure_goals))
+            gx, gy, gz = g.position(goal_node)
+            _, ix, iy = g.unravel(goal_node)
+            y0, y1 = max(iy - k, 0), min(iy + k + 1, g.shape[1])
+            x0, x1 = max(ix - k, 0), min(ix + k + 1, g.shape[2])
+            cy, cx = np.nonzero(self._open_ground[y0:y1, x0:x1])
+            if cy.size == 0:
+                continue
+            px, py = (cx + x0 + 0.5) * cell, (cy + y0 + 0.5) * cell
+            d = np.sqrt((px - gx) ** 2 + (py - gy) ** 2 + gz**2)
+            near = np.flatnonzero((d <= r) & (d >= self.min_distance))
+            if near.size == 0:
+                continue
+            pick = int(rng.choice(near))
+            start = g.node(0, int(cx[pick] + x0), int(cy[pick] + y0))
+            result = g.search(start, max_cost=3.0 * r)
+            if not np.isfinite(result.cost(goal_node)):  # the way up is not within 3x the radius
+                continue
+            path = g.path_length(result.path(goal_node))
+            yaw = float(rng.uniform(-math.pi, math.pi))
+            return Task("easy", g.position(start), yaw, (gx, gy, gz), path, ())
+        return None
 
     def _positions(self, nodes: np.ndarray) -> np.ndarray:
         g = self.graph

@@ -124,6 +124,10 @@ class CurriculumConfig:
     """Move to hard tasks when the moving-average success reaches this."""
     hard_threshold: float = 0.9
     """Stop when the moving-average success on hard tasks reaches this."""
+    easy_on_structures: float = 0.5
+    """Share of easy goals that stand on a structure (roof, ramp, stairs, platform), the spawn on open
+    ground within ``easy_radius``: the paper places its targets "in one of the buildings". Without
+    them no easy task asked for a climb, and hard-stage agents stopped at the wall below the goal."""
     easy_review: float = 0.2
     """Share of the hard stage's episodes that are easy ones again (the paper's conclusion: "a training
     strategy that combines easy and difficult episodes"). They count towards the budget, not the hard
@@ -197,7 +201,7 @@ _POSITIVE = {
     "max_episodes",
     "checkpoint_every",
 }
-_FRACTIONS = {"gamma", "gae_lambda", "easy_threshold", "hard_threshold", "easy_review"}
+_FRACTIONS = {"gamma", "gae_lambda", "easy_threshold", "hard_threshold", "easy_review", "easy_on_structures"}
 
 
 def _apply(obj: Any, data: Any, path: str, c: FieldChecker) -> None:

@@ -24,6 +24,7 @@ def make_env(config: TrainConfig, *, random_obstacles: int | None = None) -> Nav
         max_decisions=e.max_decisions,
         max_range=e.max_range,
         easy_radius=config.curriculum.easy_radius,
+        easy_on_structures=config.curriculum.easy_on_structures,
         hard_max_distance=e.hard_max_distance,
         hard_max_path=e.hard_max_path,
         time_limit_factor=e.time_limit_factor,

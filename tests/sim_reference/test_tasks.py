@@ -118,3 +118,22 @@ def test_no_side_steps_onto_a_slope_steeper_than_the_body_width_allows(graph):
     assert d == pytest.approx(0.5)
     d, _ = _cost(graph, (20.75, 1.75, 0.0), (20.75, 2.25, 0.1875))
     assert d > 0.5
+
+
+def test_easy_goals_on_structures(graph):
+    s = TaskSampler(graph, easy_on_structures=1.0)
+    rng = np.random.default_rng(5)
+    for _ in range(30):
+        t = s.sample(rng, "easy")
+        assert t.goal[2] >= 0.5 and t.spawn[2] == 0.0  # up on a structure, from the ground
+        assert 1.5 <= math.dist(t.spawn, t.goal) <= 4.5
+        result = graph.search(graph.node_at(*t.spawn))
+        goal = graph.node_at(*t.goal)
+        assert result.cost(goal) <= 3 * 4.5
+        assert graph.path_length(result.path(goal)) == pytest.approx(t.shortest_path)
+    plain = TaskSampler(graph, easy_on_structures=0.0)
+    ups = [plain.sample(rng, "easy").goal[2] >= 0.5 for _ in range(30)]
+    assert sum(ups) < 10  # spawn-region starts: mostly ground goals
+    mixed = TaskSampler(graph, easy_on_structures=0.5)
+    share = np.mean([mixed.sample(rng, "easy").goal[2] >= 0.5 for _ in range(60)])
+    assert 0.3 < share < 0.8

@@ -258,7 +258,11 @@ class NpcGroup:
                 np.concatenate([m.state[0] for m in npcs], axis=1),
                 np.concatenate([m.state[1] for m in npcs], axis=1),
             )
-        result = self.policy.run(self._stack.visual[:n], self._stack.linear[:n].reshape(n, -1), state)
+        # Inputs built here from validated sensors (codes in range, finite positions; the recurrent
+        # state is the model's own finite output): no second scan of every value.
+        result = self.policy.run(
+            self._stack.visual[:n], self._stack.linear[:n].reshape(n, -1), state, check_values=False
+        )
         if self.greedy:
             commands = result["command"]
         else:

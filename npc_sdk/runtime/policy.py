@@ -110,20 +110,30 @@ class OnnxPolicy:
         shape = (self.contract.lstm_layers, batch, self.contract.lstm_size)
         return np.zeros(shape, np.float32), np.zeros(shape, np.float32)
 
-    def _check(self, name: str, a: np.ndarray, shape: tuple[int, ...]) -> None:
+    def _check(self, name: str, a: np.ndarray, shape: tuple[int, ...], values: bool = True) -> None:
         if not isinstance(a, np.ndarray) or a.dtype != np.float32:
             raise InputError(
                 f"{name}: expected a float32 numpy array, got {getattr(a, 'dtype', type(a).__name__)}"
             )
         if a.shape != shape:
             raise InputError(f"{name}: shape {a.shape}, expected {shape}")
-        if not np.isfinite(a).all():
+        if values and not np.isfinite(a).all():
             raise InputError(f"{name}: holds NaN or infinite values")
 
     def run(
-        self, visual: np.ndarray, linear: np.ndarray, state: tuple[np.ndarray, np.ndarray] | None = None
+        self,
+        visual: np.ndarray,
+        linear: np.ndarray,
+        state: tuple[np.ndarray, np.ndarray] | None = None,
+        *,
+        check_values: bool = True,
     ) -> dict[str, np.ndarray]:
-        """One batched decision. Returns every output by name (``spec/onnx.md``)."""
+        """One batched decision. Returns every output by name (``spec/onnx.md``).
+
+        Dtypes and shapes are always checked. ``check_values=False`` skips the scan of every input
+        value for NaN and infinity, for callers that built the inputs from values they validated
+        (``NpcGroup``: that scan was 2 % of a 128-NPC decision).
+        """
         c = self.contract
         n = visual.shape[0] if isinstance(visual, np.ndarray) and visual.ndim == 4 else -1
         if n < 1:
@@ -131,16 +141,16 @@ class OnnxPolicy:
                 f"visual: shape {getattr(visual, 'shape', None)}, expected (N, {c.frame_stack}, "
                 f"{IMAGE_SIZE}, {IMAGE_SIZE}) with N >= 1"
             )
-        self._check("visual", visual, (n, c.frame_stack, IMAGE_SIZE, IMAGE_SIZE))
-        self._check("linear", linear, (n, c.frame_stack * c.linear_size))
+        self._check("visual", visual, (n, c.frame_stack, IMAGE_SIZE, IMAGE_SIZE), check_values)
+        self._check("linear", linear, (n, c.frame_stack * c.linear_size), check_values)
         feeds = {TensorNames.VISUAL: visual, TensorNames.LINEAR: linear}
         if c.recurrent:
             if state is None:
                 state = self.initial_state(n)
             assert state is not None
             shape = (c.lstm_layers, n, c.lstm_size)
-            self._check("h_in", state[0], shape)
-            self._check("c_in", state[1], shape)
+            self._check("h_in", state[0], shape, check_values)
+            self._check("c_in", state[1], shape, check_values)
             feeds[TensorNames.H_IN], feeds[TensorNames.C_IN] = state
         out = dict(zip(self._outputs, self.session.run(self._outputs, feeds), strict=True))
         if not all(np.isfinite(v).all() for v in out.values() if v.dtype.kind == "f"):

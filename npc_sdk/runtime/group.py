@@ -20,11 +20,14 @@ from npc_sdk.anim_graph import AnimGraph
 from npc_sdk.errors import InputError
 from npc_sdk.runtime.contract import IMAGE_SIZE, NUM_COMMANDS
 from npc_sdk.runtime.controller import CharacterController, ControllerOutput, ControllerParams
-from npc_sdk.runtime.observation import CODE_VALUES, BatchFrameStack, linear_frames
+from npc_sdk.runtime.observation import CODE_VALUES, BatchFrameStack, linear_frame, linear_frames
 from npc_sdk.runtime.policy import OnnxPolicy
 from npc_sdk.runtime.reward import ProgressReward, touches_goal
 
 __all__ = ["NpcGroup", "NpcOutput"]
+
+SCALAR_FRAMES_UP_TO = 8
+"""Decision frames of up to this many NPCs build their linear frames one by one (same numbers)."""
 
 
 @dataclass
@@ -238,18 +241,35 @@ class NpcGroup:
             if npc.previous is not None:
                 previous[i] = npc.previous
             npc.touch_wall = False
-        linear = linear_frames(
-            positions,
-            goals,
-            yaw,
-            grounded,
-            touch_wall,
-            touched,
-            previous,
-            reward,
-            animation_status=c.animation_status,
-            out=self._stack.linear[:n, -1],
-        )
+        linear = self._stack.linear[:n, -1]
+        if n <= SCALAR_FRAMES_UP_TO:  # numpy's per-call cost outweighs a few scalar frames
+            for i in range(n):
+                linear_frame(
+                    positions[i],
+                    goals[i],
+                    yaw[i],
+                    grounded[i],
+                    positions[i, 2],
+                    touch_wall[i],
+                    touched[i],
+                    None if previous[i] < 0 else int(previous[i]),
+                    reward[i],
+                    animation_status=c.animation_status,
+                    out=linear[i],
+                )
+        else:
+            linear_frames(
+                positions,
+                goals,
+                yaw,
+                grounded,
+                touch_wall,
+                touched,
+                previous,
+                reward,
+                animation_status=c.animation_status,
+                out=linear,
+            )
         for i in fresh:  # a new episode: its stack is padded with the first frame
             self._stack.reset(i, visual[i], linear[i])
         state = None

@@ -69,6 +69,19 @@ def _steep_beside(h, jx, jy, px, py, hv, limit, step):
     return False
 
 
+@njit(cache=True, inline="always")
+def _relax(heap, dist, parent, extra, u, lv, jx, jy, nx, ny, nd, goal, gx, gy, cell):
+    """Reach node (lv, jx, jy) from ``u`` at cost ``nd`` (plus its entry cost); queue it if cheaper."""
+    v = (lv * ny + jy) * nx + jx
+    if extra is not None:
+        nd += extra[lv, jy, jx]
+    if nd < dist[v]:
+        dist[v] = nd
+        parent[v] = u
+        f = nd + cell * math.hypot(jx - gx, jy - gy) if goal >= 0 else nd
+        heapq.heappush(heap, (f, nd, v))
+
+
 @njit(cache=True)
 def _dijkstra(h, blocked, start, max_cost, cell, step, reach, penalty, dist, parent, goal=-1, extra=None):
     """Dijkstra from ``start``; with a ``goal`` node, A* towards it (stops when the goal is settled).
@@ -140,15 +153,7 @@ def _dijkstra(h, blocked, start, max_cost, cell, step, reach, penalty, dist, par
                         if not ok:
                             continue
                         cost += penalty
-                    v = (lv * ny + jy) * nx + jx
-                    nd = d + cost
-                    if extra is not None:
-                        nd += extra[lv, jy, jx]
-                    if nd < dist[v]:
-                        dist[v] = nd
-                        parent[v] = u
-                        f = nd + cell * math.hypot(jx - gx, jy - gy) if goal >= 0 else nd
-                        heapq.heappush(heap, (f, nd, v))
+                    _relax(heap, dist, parent, extra, u, lv, jx, jy, nx, ny, d + cost, goal, gx, gy, cell)
         # Diagonal walks, when both cells beside the diagonal are walkable at this height (no corner cutting).
         for ddx in (-1, 1):
             for ddy in (-1, 1):
@@ -178,15 +183,8 @@ def _dijkstra(h, blocked, start, max_cost, cell, step, reach, penalty, dist, par
                 for lv in range(levels):
                     hv = h[lv, jy, jx]
                     if hv == hv and abs(hv - hu) <= step:
-                        v = (lv * ny + jy) * nx + jx
                         nd = d + cell * 1.4142135623730951
-                        if extra is not None:
-                            nd += extra[lv, jy, jx]
-                        if nd < dist[v]:
-                            dist[v] = nd
-                            parent[v] = u
-                            f = nd + cell * math.hypot(jx - gx, jy - gy) if goal >= 0 else nd
-                            heapq.heappush(heap, (f, nd, v))
+                        _relax(heap, dist, parent, extra, u, lv, jx, jy, nx, ny, nd, goal, gx, gy, cell)
 
 
 def _ledges(h: np.ndarray, step: float) -> np.ndarray:

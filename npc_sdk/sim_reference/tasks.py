@@ -140,10 +140,13 @@ class TaskSampler:
             task = self._easy_on_structure(rng)
             if task is not None:
                 return task
+        # Search only as far as a goal may be: a hard goal's path is at most hard_max_path, and a
+        # 45 m window is ~8x fewer nodes than 4 x 30 + 10 m (a hard reset took ~0.4 s with it).
+        reach = 4.0 * limit + 10.0 if difficulty == "easy" else min(4.0 * limit + 10.0, self.hard_max_path)
         for _ in range(200):
             start = self._spawn(rng)
             spawn = g.position(start)
-            result = g.search(start, max_cost=4.0 * limit + 10.0)
+            result = g.search(start, max_cost=reach)
             candidates, costs = result.reached()
             if difficulty == "hard":
                 keep = self._hard[candidates] & (costs <= self.hard_max_path)
@@ -162,7 +165,7 @@ class TaskSampler:
             if self.obstacles:
                 for _ in range(10):
                     obstacles = self._obstacles(rng, spawn, goal)
-                    around = g.search(start, max_cost=4.0 * limit + 10.0, obstacles=obstacles)
+                    around = g.search(start, max_cost=reach, obstacles=obstacles)
                     if np.isfinite(around.cost(goal_node)):
                         path = g.path_length(around.path(goal_node))
                         break

@@ -305,8 +305,7 @@ def write_report(
 
     # Findings.
     lines += ["## The paper's claims against the measurements", ""]
-    ff_lstm = (pooled.get("var2", (0, 0))[0] + pooled.get("var3", (0, 0))[0],
-               pooled.get("var2", (0, 0))[1] + pooled.get("var3", (0, 0))[1])  # fmt: skip
+    ff_lstm = _pooled([s for s in states if s.preset in ("var2", "var3")])
     base = pooled.get("base", (0, 0))
     lines.append(
         _claim(

@@ -313,14 +313,13 @@ class WalkGraph:
         y0, y1 = max(sy - r, 0), min(sy + r + 1, ny)
         h = np.ascontiguousarray(self.heights[:, y0:y1, x0:x1])
         blocked = self.blocked_mask(obstacles)[y0:y1, x0:x1]
-        wy, wx = y1 - y0, x1 - x0
-        local = ((start // (ny * nx)) * wy + (sy - y0)) * wx + (sx - x0)
         dist = np.empty(h.size, np.float64)
         parent = np.empty(h.size, np.int64)
+        result = SearchResult(self, (x0, y0, x1 - x0, y1 - y0), dist, parent, float(max_cost))
         _dijkstra(
             h,
             np.ascontiguousarray(blocked),
-            int(local),
+            result._local(start),
             float(max_cost),
             cell,
             self.step_height,
@@ -329,7 +328,7 @@ class WalkGraph:
             dist,
             parent,
         )
-        return SearchResult(self, (x0, y0, wx, wy), dist, parent, float(max_cost))
+        return result
 
     def astar(
         self,
@@ -355,18 +354,12 @@ class WalkGraph:
         y0, y1 = max(min(sy, ty) - m, 0), min(max(sy, ty) + m + 1, ny)
         h = np.ascontiguousarray(self.heights[:, y0:y1, x0:x1])
         blocked = np.ascontiguousarray(self.blocked_mask(obstacles)[y0:y1, x0:x1])
-        wy, wx = y1 - y0, x1 - x0
-
-        def local(node: int) -> int:
-            level, ix, iy = self.unravel(node)
-            return (level * wy + (iy - y0)) * wx + (ix - x0)
-
         dist = np.empty(h.size, np.float64)
         parent = np.empty(h.size, np.int64)
+        result = SearchResult(self, (x0, y0, x1 - x0, y1 - y0), dist, parent)
         args = (cell, self.step_height, self.jump_reach, self.jump_penalty, dist, parent)
         extra = _ledges(h, self.step_height) * np.float32(edge_cost) if edge_cost > 0 else None
-        _dijkstra(h, blocked, local(start), np.inf, *args, local(goal), extra)
-        result = SearchResult(self, (x0, y0, wx, wy), dist, parent)
+        _dijkstra(h, blocked, result._local(start), np.inf, *args, result._local(goal), extra)
         return result.cost(goal), result.path(goal)
 
     def path_length(self, path: list[int]) -> float:

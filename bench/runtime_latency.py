@@ -5,7 +5,9 @@ For batches of 1, 16, 128 and 1000 NPCs it measures, in the same run: a raw onnx
 (observations, the batched run, every controller), and torch eager on the same network. Also: the
 per-frame cost of an update with no decision, the decision's own overhead (a decision frame minus a
 frame without one, against raw ``session.run``: what deciding adds on top of the level-2 work every
-frame does anyway), and the int8 model's speed and greedy agreement.
+frame does anyway), the decision frame against a host frame that calls raw ``session.run`` on ready
+inputs and then updates without deciding (the same work around the network, so the same cache
+state: what NpcGroup adds over a host's own loop), and the int8 model's speed and greedy agreement.
 Writes bench/results/runtime_latency.json.
 
     .venv/bin/python bench/runtime_latency.py [--run RUN_DIR]
@@ -124,6 +126,19 @@ def main() -> int:
             frame = _best(decision_frame)
             group._clock = 0.0
             between = _best(lambda g=group, s=sensors: (setattr(g, "_clock", 0.0), g.update(1 / 60, s)))
+            # A host that runs the network itself: raw session.run on ready inputs, then the same frame
+            # without a decision. Both sides then meet the caches the other work left, as in a game.
+            ready = {
+                "visual": group._stack.visual[:n].copy(),
+                "linear": group._stack.linear[:n].reshape(n, -1).copy(),
+            }
+
+            def host_frame(g=group, s=sensors, f=ready):
+                policy.session.run(None, f)
+                g._clock = 0.0
+                g.update(1 / 60, s)
+
+            host = _best(host_frame)
             rows.append(
                 {
                     "npcs": n,
@@ -135,6 +150,8 @@ def main() -> int:
                     "onnxpolicy_overhead_pct": round((wrapped / raw - 1) * 100, 2),
                     "npcgroup_overhead_pct": round((frame / raw - 1) * 100, 2),
                     "npcgroup_decision_overhead_pct": round(((frame - between) / raw - 1) * 100, 2),
+                    "host_raw_frame_us_per_npc": round(host / n * 1e6, 2),
+                    "npcgroup_overhead_vs_host_raw_pct": round((frame - host) / raw * 100, 2),
                     "decisions_per_s": round(n / frame, 1),
                 }
             )

@@ -20,7 +20,7 @@ from npc_sdk.anim_graph import AnimGraph
 from npc_sdk.errors import InputError
 from npc_sdk.runtime.contract import IMAGE_SIZE, NUM_COMMANDS
 from npc_sdk.runtime.controller import CharacterController, ControllerOutput, ControllerParams
-from npc_sdk.runtime.observation import CODE_VALUES, BatchFrameStack, linear_frame, linear_frames
+from npc_sdk.runtime.observation import BatchFrameStack, linear_frame, linear_frames, visual_frames
 from npc_sdk.runtime.policy import OnnxPolicy
 from npc_sdk.runtime.reward import ProgressReward, touches_goal
 
@@ -212,34 +212,32 @@ class NpcGroup:
                     f"({IMAGE_SIZE}, {IMAGE_SIZE}) integer object codes"
                 )
             codes.append(img)
-        codes_arr = np.stack(codes)
-        if int(codes_arr.min()) < 0 or int(codes_arr.max()) >= len(CODE_VALUES):
-            raise InputError(f"visual sensors hold codes outside [0, {len(CODE_VALUES) - 1}]")
         # The frames go straight into the stack's newest slot (no intermediate arrays to copy).
         self._stack.shift(slice(0, n))
         visual = self._stack.visual[:n, -1]
-        np.take(CODE_VALUES, codes_arr, out=visual)
-        positions = np.empty((n, 3))
-        goals = np.empty((n, 3))
-        yaw, reward = np.empty(n), np.empty(n)
-        grounded, touch_wall, touched = (np.zeros(n, np.bool_) for _ in range(3))
-        previous = np.full(n, -1, np.int64)
+        visual_frames(np.array(codes), out=visual)
+        # Per NPC: plain Python lists (a numpy element write costs as much as the arithmetic).
+        body_radius, body_height = self.params.body_radius, self.params.body_height
+        positions, goals, yaw, reward = [], [], [], []
+        grounded, touch_wall, touched, previous = [], [], [], []
         fresh = []
         for i, npc in enumerate(npcs):
             ctl = npc.controller
             pos = (ctl.x, ctl.y, ctl.z)
-            hit = touches_goal(pos, npc.goal, self.params.body_radius, self.params.body_height)
+            hit = touches_goal(pos, npc.goal, body_radius, body_height)
             if npc.started:
                 npc.last_reward = npc.reward.step(math.dist(pos, npc.goal), hit)
             else:
                 fresh.append(i)
                 npc.started = True
-            positions[i] = pos
-            goals[i] = npc.goal
-            yaw[i], reward[i] = ctl.yaw, npc.last_reward
-            grounded[i], touch_wall[i], touched[i] = ctl.grounded, npc.touch_wall, hit
-            if npc.previous is not None:
-                previous[i] = npc.previous
+            positions.append(pos)
+            goals.append(npc.goal)
+            yaw.append(ctl.yaw)
+            reward.append(npc.last_reward)
+            grounded.append(ctl.grounded)
+            touch_wall.append(npc.touch_wall)
+            touched.append(hit)
+            previous.append(-1 if npc.previous is None else npc.previous)
             npc.touch_wall = False
         linear = self._stack.linear[:n, -1]
         if n <= SCALAR_FRAMES_UP_TO:  # numpy's per-call cost outweighs a few scalar frames
@@ -249,7 +247,7 @@ class NpcGroup:
                     goals[i],
                     yaw[i],
                     grounded[i],
-                    positions[i, 2],
+                    positions[i][2],
                     touch_wall[i],
                     touched[i],
                     None if previous[i] < 0 else int(previous[i]),
@@ -289,9 +287,8 @@ class NpcGroup:
             probs = result["probs"].astype(np.float64)
             probs /= probs.sum(axis=1, keepdims=True)
             commands = np.array([self.rng.choice(NUM_COMMANDS, p=p) for p in probs])
-        for i, npc in enumerate(npcs):
-            npc.command = int(commands[i])
-            npc.previous = npc.command
+        for i, (npc, command) in enumerate(zip(npcs, np.asarray(commands).tolist(), strict=True)):
+            npc.command = npc.previous = int(command)
             if self.policy.recurrent:
                 npc.state = (result["h_out"][:, i : i + 1].copy(), result["c_out"][:, i : i + 1].copy())
         return {m.id for m in npcs}

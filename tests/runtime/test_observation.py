@@ -9,7 +9,14 @@ import pytest
 
 from npc_sdk.errors import InputError
 from npc_sdk.runtime.contract import linear_fields
-from npc_sdk.runtime.observation import CODE_VALUES, FrameStack, linear_frame, linear_frames, visual_frame
+from npc_sdk.runtime.observation import (
+    CODE_VALUES,
+    BatchFrameStack,
+    FrameStack,
+    linear_frame,
+    linear_frames,
+    visual_frame,
+)
 
 
 def _offsets(animation_status=True):
@@ -101,6 +108,26 @@ def test_frame_stack_pads_with_the_first_frame_and_keeps_oldest_first():
     obs["visual"][:] = 99  # a copy: the stack is unchanged
     assert s.visual.max() == 2
     assert FrameStack(8, animation_status=False).observation()["linear"].shape == (8 * 17,)
+
+
+@pytest.mark.parametrize("rows", [slice(0, 3), slice(None, 3), np.array([0, 2])])
+def test_batch_frame_stack_shifts_only_its_rows(rows):
+    """Leading rows (a decision's slice(0, n)) and any other rows shift alike; the rest keep theirs."""
+    s = BatchFrameStack(3, capacity=5)
+    for r in range(5):
+        s.reset(r, np.full((30, 30), 10 * r, np.float32), np.full(19, 10 * r, np.float32))
+    picked = np.arange(5)[rows]
+    for k in (1, 2):
+        s.push(
+            rows,
+            np.stack([np.full((30, 30), 10 * r + k, np.float32) for r in picked]),
+            np.stack([np.full(19, 10 * r + k, np.float32) for r in picked]),
+        )
+    for r in range(5):
+        want = [10 * r, 10 * r + 1, 10 * r + 2] if r in picked else [10 * r] * 3
+        assert [s.visual[r, t, 0, 0] for t in range(3)] == want
+        assert [s.linear[r, t, 5] for t in range(3)] == want
+        assert (s.visual[r] == np.array(want, np.float32)[:, None, None]).all()
 
 
 @pytest.mark.parametrize("animation_status", [True, False])

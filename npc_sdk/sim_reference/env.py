@@ -26,7 +26,7 @@ from npc_sdk.runtime.controller import ControllerParams
 from npc_sdk.runtime.observation import FrameStack, linear_frame, visual_frame
 from npc_sdk.runtime.reward import ProgressReward, touches_goal
 from npc_sdk.sim_reference.body import AgentBody
-from npc_sdk.sim_reference.navgraph import WalkGraph
+from npc_sdk.sim_reference.navgraph import SearchResult, WalkGraph
 from npc_sdk.sim_reference.raycast import RaySensor
 from npc_sdk.sim_reference.scene import Scene, load_scene
 from npc_sdk.sim_reference.tasks import DIFFICULTIES, Task, TaskSampler
@@ -131,11 +131,16 @@ class NavEnv(gym.Env):
     - ``ticks_per_decision`` (default 6), ``max_decisions`` (default 500), ``max_range`` (default
       40 m), ``easy_radius`` (default 4.5 m), ``hard_max_distance`` (default 30 m),
       ``hard_max_path`` (default 45 m), ``easy_on_structures`` (default 0.5),
-      ``time_limit_factor`` (default 3), ``params``
+      ``time_limit_factor`` (default 3), ``path_distance`` (default False: also report the walkable
+      graph's distance to the goal, below), ``params``
       (``ControllerParams``), ``graph`` (``AnimGraph``), ``cache`` (use the on-disk heightfield cache).
 
     ``info`` holds ``success``, ``distance`` (m to the goal), ``path_length`` (m walked),
-    ``shortest_path`` (m, for SPL), ``difficulty``, ``decisions``, ``animation_state``.
+    ``shortest_path`` (m, for SPL), ``difficulty``, ``decisions``, ``animation_state``; with
+    ``path_distance``, also ``path_distance``: the cost (m, jumps with their penalty) of the cheapest
+    walkable path from the agent to the goal, from a distance field searched at reset (its last value
+    while the agent is in the air or off the field). The trainer's potential-based shaping uses it;
+    the reward and the observation stay Eq. 2.
 
     ## Version History
 
@@ -161,6 +166,7 @@ class NavEnv(gym.Env):
         hard_max_path: float = 45.0,
         easy_on_structures: float = 0.5,
         time_limit_factor: float = 3.0,
+        path_distance: bool = False,
         params: ControllerParams | None = None,
         graph: AnimGraph | None = None,
         render_mode: str | None = None,
@@ -190,6 +196,9 @@ class NavEnv(gym.Env):
         self.ticks_per_decision = ticks_per_decision
         self.max_decisions = max_decisions
         self.time_limit_factor = time_limit_factor
+        self.path_distance = path_distance
+        self._to_goal: SearchResult | None = None
+        self._path_distance = math.nan
         self.render_mode = render_mode
         self.reward_fn = ProgressReward(alpha)
         self.stack = FrameStack(frame_stack, animation_status)
@@ -272,6 +281,14 @@ class NavEnv(gym.Env):
         self.decision_limit = self._decision_limit(self.task)
         self.path_length = 0.0
         self.trajectory = [(x, y, z, -1, True)]
+        self._to_goal, self._path_distance = None, math.nan
+        if self.path_distance:
+            g = self.walk_graph
+            goal = g.nearest_node(*self.task.goal)
+            spawn = g.nearest_node(x, y, z)
+            if goal is not None and spawn is not None:
+                self._to_goal = g.search_to(goal, (spawn,), obstacles=self.task.obstacles)
+                self._path_distance = self._to_goal.cost(spawn)
         self._sense(False, False, None, 0.0)
         self.stack.reset(self._visual, self._linear)
         return self.stack.observation(), self._info(False)
@@ -312,9 +329,21 @@ class NavEnv(gym.Env):
         walk = task.shortest_path / (self.params.walk_speed * interval)
         return min(self.max_decisions, math.ceil(self.time_limit_factor * walk + 5.0 / interval))
 
+    def _graph_distance(self) -> float:
+        """The walkable path's cost to the goal from where the agent stands (its last value if unknown)."""
+        if self._to_goal is not None:
+            c = self.body.controller
+            node = self.walk_graph.nearest_node(c.x, c.y, c.z) if c.grounded else None
+            cost = np.inf if node is None else self._to_goal.cost(node)
+            if math.isfinite(cost):
+                self._path_distance = cost
+        return self._path_distance
+
     def _info(self, success: bool) -> dict[str, Any]:
         assert self.task is not None
+        extra = {"path_distance": 0.0 if success else self._graph_distance()} if self.path_distance else {}
         return {
+            **extra,
             "success": success,
             "distance": self._distance(),
             "path_length": self.path_length,

@@ -83,6 +83,97 @@ def _relax(heap, dist, parent, extra, u, lv, jx, jy, nx, ny, nd, goal, gx, gy, c
 
 
 @njit(cache=True)
+def _expand(h, blocked, u, cell, step, reach, penalty, out_v, out_c):
+    """The edges out of node ``u``: writes their target nodes and costs into ``out_v``/``out_c``.
+
+    Returns how many. The arrays need room for ``16 * levels`` edges.
+    """
+    levels, ny, nx = h.shape
+    plane = ny * nx
+    count = 0
+    lu = u // plane
+    rem = u - lu * plane
+    iy = rem // nx
+    ix = rem - iy * nx
+    hu = h[lu, iy, ix]
+    dxs = (1, -1, 0, 0)
+    dys = (0, 0, 1, -1)
+    for k in range(4):
+        for span in range(1, 4):  # 1: neighbour; 2, 3: forward jump across a gap
+            jx = ix + dxs[k] * span
+            jy = iy + dys[k] * span
+            if jx < 0 or jx >= nx or jy < 0 or jy >= ny or blocked[jy, jx]:
+                break
+            for lv in range(levels):
+                hv = h[lv, jy, jx]
+                if hv != hv:  # NaN: not walkable
+                    continue
+                dh = hv - hu
+                cost = cell * span
+                if span == 1:
+                    if dh > reach:
+                        continue
+                    if dh > step:
+                        cost += penalty
+                    elif dh > 0.01 and _steep_beside(h, jx, jy, dys[k], dxs[k], hv, hu + step, step):
+                        continue  # a side step onto a slope: the body's width meets a higher face
+                else:
+                    if dh > reach or dh < -1.0:
+                        continue
+                    # Every cell on the way must be a gap: all its surfaces lower than a step
+                    # below the take-off (anything higher is walked to, or is in the way).
+                    ok = True
+                    for m in range(1, span):
+                        mx = ix + dxs[k] * m
+                        my = iy + dys[k] * m
+                        if blocked[my, mx]:
+                            ok = False
+                        for lm in range(levels):
+                            hm = h[lm, my, mx]
+                            if hm == hm and hm >= hu - step:
+                                ok = False
+                    if not ok:
+                        continue
+                    cost += penalty
+                out_v[count] = (lv * ny + jy) * nx + jx
+                out_c[count] = cost
+                count += 1
+    # Diagonal walks, when both cells beside the diagonal are walkable at this height (no corner cutting).
+    for ddx in (-1, 1):
+        for ddy in (-1, 1):
+            jx = ix + ddx
+            jy = iy + ddy
+            if (
+                jx < 0
+                or jx >= nx
+                or jy < 0
+                or jy >= ny
+                or blocked[jy, jx]
+                or blocked[iy, jx]
+                or blocked[jy, ix]
+            ):
+                continue
+            side_a = False
+            side_b = False
+            for lm in range(levels):
+                ha = h[lm, iy, jx]
+                hb = h[lm, jy, ix]
+                if ha == ha and abs(ha - hu) <= step:
+                    side_a = True
+                if hb == hb and abs(hb - hu) <= step:
+                    side_b = True
+            if not (side_a and side_b):
+                continue
+            for lv in range(levels):
+                hv = h[lv, jy, jx]
+                if hv == hv and abs(hv - hu) <= step:
+                    out_v[count] = (lv * ny + jy) * nx + jx
+                    out_c[count] = cell * 1.4142135623730951
+                    count += 1
+    return count
+
+
+@njit(cache=True)
 def _dijkstra(h, blocked, start, max_cost, cell, step, reach, penalty, dist, parent, goal=-1, extra=None):
     """Dijkstra from ``start``; with a ``goal`` node, A* towards it (stops when the goal is settled).
 
@@ -102,89 +193,83 @@ def _dijkstra(h, blocked, start, max_cost, cell, step, reach, penalty, dist, par
         grem = goal - (goal // plane) * plane
         gy = float(grem // nx)
         gx = float(grem - (grem // nx) * nx)
+    out_v = np.empty(16 * levels, np.int64)
+    out_c = np.empty(16 * levels, np.float64)
     heap = [(0.0, 0.0, start)]
-    dxs = (1, -1, 0, 0)
-    dys = (0, 0, 1, -1)
     while heap:
         _, d, u = heapq.heappop(heap)
         if d > dist[u] or d > max_cost:
             continue
         if u == goal:
             break
-        lu = u // plane
-        rem = u - lu * plane
-        iy = rem // nx
-        ix = rem - iy * nx
-        hu = h[lu, iy, ix]
-        for k in range(4):
-            for span in range(1, 4):  # 1: neighbour; 2, 3: forward jump across a gap
-                jx = ix + dxs[k] * span
-                jy = iy + dys[k] * span
-                if jx < 0 or jx >= nx or jy < 0 or jy >= ny or blocked[jy, jx]:
-                    break
-                for lv in range(levels):
-                    hv = h[lv, jy, jx]
-                    if hv != hv:  # NaN: not walkable
-                        continue
-                    dh = hv - hu
-                    cost = cell * span
-                    if span == 1:
-                        if dh > reach:
-                            continue
-                        if dh > step:
-                            cost += penalty
-                        elif dh > 0.01 and _steep_beside(h, jx, jy, dys[k], dxs[k], hv, hu + step, step):
-                            continue  # a side step onto a slope: the body's width meets a higher face
-                    else:
-                        if dh > reach or dh < -1.0:
-                            continue
-                        # Every cell on the way must be a gap: all its surfaces lower than a step
-                        # below the take-off (anything higher is walked to, or is in the way).
-                        ok = True
-                        for m in range(1, span):
-                            mx = ix + dxs[k] * m
-                            my = iy + dys[k] * m
-                            if blocked[my, mx]:
-                                ok = False
-                            for lm in range(levels):
-                                hm = h[lm, my, mx]
-                                if hm == hm and hm >= hu - step:
-                                    ok = False
-                        if not ok:
-                            continue
-                        cost += penalty
-                    _relax(heap, dist, parent, extra, u, lv, jx, jy, nx, ny, d + cost, goal, gx, gy, cell)
-        # Diagonal walks, when both cells beside the diagonal are walkable at this height (no corner cutting).
-        for ddx in (-1, 1):
-            for ddy in (-1, 1):
-                jx = ix + ddx
-                jy = iy + ddy
-                if (
-                    jx < 0
-                    or jx >= nx
-                    or jy < 0
-                    or jy >= ny
-                    or blocked[jy, jx]
-                    or blocked[iy, jx]
-                    or blocked[jy, ix]
-                ):
-                    continue
-                side_a = False
-                side_b = False
-                for lm in range(levels):
-                    ha = h[lm, iy, jx]
-                    hb = h[lm, jy, ix]
-                    if ha == ha and abs(ha - hu) <= step:
-                        side_a = True
-                    if hb == hb and abs(hb - hu) <= step:
-                        side_b = True
-                if not (side_a and side_b):
-                    continue
-                for lv in range(levels):
-                    hv = h[lv, jy, jx]
-                    if hv == hv and abs(hv - hu) <= step:
-                        nd = d + cell * 1.4142135623730951
-                        _relax(heap, dist, parent, extra, u, lv, jx, jy, nx, ny, nd, goal, gx, gy, cell)
+        for e in range(_expand(h, blocked, u, cell, step, reach, penalty, out_v, out_c)):
+            v = out_v[e]
+            lv = v // plane
+            rem = v - lv * plane
+            jy = rem // nx
+            _relax(
+                heap, dist, parent, extra, u, lv, rem - jy * nx, jy, nx, ny, d + out_c[e], goal, gx, gy, cell
+            )
+
+
+@njit(cache=True)
+def _dijkstra_to(h, blocked, goal, max_cost, cell, step, reach, penalty, dist, parent):
+    """Costs of the cheapest paths from every node to ``goal`` (Dijkstra over the reversed edges).
+
+    The edges are not symmetric (a drop has no way back up), so this is not a search from the goal:
+    every edge of the window is listed once, then searched backwards. ``parent`` is the next node on
+    the way to the goal.
+    """
+    levels = h.shape[0]
+    size = h.size
+    out_v = np.empty(16 * levels, np.int64)
+    out_c = np.empty(16 * levels, np.float64)
+    counts = np.zeros(size + 1, np.int64)
+    src = np.empty(size * 4, np.int64)
+    dst = np.empty(size * 4, np.int64)
+    cost = np.empty(size * 4, np.float64)
+    m = 0
+    flat = h.ravel()
+    for u in range(size):
+        if flat[u] != flat[u]:
+            continue
+        k = _expand(h, blocked, u, cell, step, reach, penalty, out_v, out_c)
+        if m + k > src.size:  # grow
+            grow = max(src.size, k)
+            src = np.concatenate((src, np.empty(grow, np.int64)))
+            dst = np.concatenate((dst, np.empty(grow, np.int64)))
+            cost = np.concatenate((cost, np.empty(grow, np.float64)))
+        for e in range(k):
+            src[m] = u
+            dst[m] = out_v[e]
+            cost[m] = out_c[e]
+            m += 1
+    # Incoming edges of each node, grouped by target (CSR).
+    for e in range(m):
+        counts[dst[e] + 1] += 1
+    for v in range(size):
+        counts[v + 1] += counts[v]
+    fill = counts[:-1].copy()
+    into = np.empty(m, np.int64)
+    for e in range(m):
+        into[fill[dst[e]]] = e
+        fill[dst[e]] += 1
+    dist[:] = np.inf
+    parent[:] = -1
+    dist[goal] = 0.0
+    heap = [(0.0, goal)]
+    while heap:
+        d, v = heapq.heappop(heap)
+        if d > dist[v] or d > max_cost:
+            continue
+        for j in range(counts[v], counts[v + 1]):
+            e = into[j]
+            u = src[e]
+            nd = d + cost[e]
+            if nd < dist[u]:
+                dist[u] = nd
+                parent[u] = v
+                heapq.heappush(heap, (nd, u))
 
 
 def _ledges(h: np.ndarray, step: float) -> np.ndarray:
@@ -361,6 +446,33 @@ class WalkGraph:
         extra = _ledges(h, self.step_height) * np.float32(edge_cost) if edge_cost > 0 else None
         _dijkstra(h, blocked, result._local(start), np.inf, *args, result._local(goal), extra)
         return result.cost(goal), result.path(goal)
+
+    def search_to(
+        self,
+        goal: int,
+        around: tuple[int, ...] = (),
+        margin: float = 20.0,
+        obstacles: tuple[Obstacle, ...] = (),
+    ) -> SearchResult:
+        """The cost (m) of the cheapest path from every node to ``goal``, in the window around ``goal``
+        and the ``around`` nodes widened by ``margin`` metres: a distance-to-goal field.
+
+        ``cost(node)`` of the result is that node's cost to the goal; its parents lead to the goal.
+        """
+        _, ny, nx = self.shape
+        cell = self.world.heightfield.cell
+        cells = [self.unravel(n)[1:] for n in (goal, *around)]
+        m = int(math.ceil(margin / cell))
+        x0, x1 = max(min(c[0] for c in cells) - m, 0), min(max(c[0] for c in cells) + m + 1, nx)
+        y0, y1 = max(min(c[1] for c in cells) - m, 0), min(max(c[1] for c in cells) + m + 1, ny)
+        h = np.ascontiguousarray(self.heights[:, y0:y1, x0:x1])
+        blocked = np.ascontiguousarray(self.blocked_mask(obstacles)[y0:y1, x0:x1])
+        dist = np.empty(h.size, np.float64)
+        parent = np.empty(h.size, np.int64)
+        result = SearchResult(self, (x0, y0, x1 - x0, y1 - y0), dist, parent)
+        args = (cell, self.step_height, self.jump_reach, self.jump_penalty, dist, parent)
+        _dijkstra_to(h, blocked, result._local(goal), np.inf, *args)
+        return result
 
     def path_length(self, path: list[int]) -> float:
         """Length (m) of the polyline through the nodes' surface points: ℓ of SPL."""

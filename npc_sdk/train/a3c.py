@@ -170,11 +170,13 @@ class Worker:
         self.gen = torch.Generator().manual_seed(seed)
         self.rng = np.random.default_rng(seed)
         self.obs = []
+        self.to_goal = []
+        """Per env: the path cost to the goal after its last step (potential-based shaping)."""
         for i, e in enumerate(self.envs):
             env_seed = (seed + 1_000_003 * i) % 2**63
-            self.obs.append(
-                e.reset(seed=env_seed, options={"difficulty": self._next_difficulty(difficulty())})[0]
-            )
+            obs, info = e.reset(seed=env_seed, options={"difficulty": self._next_difficulty(difficulty())})
+            self.obs.append(obs)
+            self.to_goal.append(info.get("path_distance", math.nan))
         k = len(self.envs)
         self.state = self.local.initial_state(k)
         self.ep_return, self.ep_len = [0.0] * k, [0] * k
@@ -189,6 +191,19 @@ class Worker:
         if stage == "hard" and self.review > 0 and self.rng.random() < self.review:
             return "easy"
         return stage
+
+    def _shaping(self, i: int, info: dict[str, Any], terminated: bool) -> float:
+        """``path_shaping * (d_t - gamma * d_t+1)`` for env ``i``'s step (0 without path distances).
+
+        The potential of the goal (a terminal state) is 0, so a touch pays the last step's ``d_t``.
+        """
+        w = self.a.path_shaping
+        before = self.to_goal[i]
+        after = 0.0 if terminated else info.get("path_distance", math.nan)
+        self.to_goal[i] = after
+        if w <= 0 or not (math.isfinite(before) and math.isfinite(after)):
+            return 0.0
+        return w * (before - self.a.gamma * after)
 
     def _act_batch(self, state):
         v = torch.from_numpy(np.stack([o["visual"] for o in self.obs]))
@@ -221,7 +236,7 @@ class Worker:
                 vis[i].append(v[i])
                 lin[i].append(li[i])
                 actions[i].append(action)
-                rewards[i].append(reward * a.reward_scale)
+                rewards[i].append((reward + self._shaping(i, info, terminated)) * a.reward_scale)
                 self.ep_return[i] += reward
                 self.ep_len[i] += 1
                 boot = 0.0
@@ -248,7 +263,8 @@ class Worker:
                     if stage == "done":
                         stopped = True
                     else:
-                        obs, _ = env.reset(options={"difficulty": self._next_difficulty(stage)})
+                        obs, reset_info = env.reset(options={"difficulty": self._next_difficulty(stage)})
+                        self.to_goal[i] = reset_info.get("path_distance", math.nan)
                     if state is not None:
                         state = (state[0].clone(), state[1].clone())
                         state[0][:, i] = 0.0

@@ -108,6 +108,13 @@ class A3CConfig:
     reward_scale: float = 0.1
     """The learner multiplies rewards by this (the env's reward stays Eq. 2): the +100 of a goal touch
     becomes 10, so value targets stay small next to the policy gradient that shares the network."""
+    path_shaping: float = 0.0
+    """Weight of a potential-based shaping term (Ng et al. 1999) added to the learner's reward:
+    ``w * (d_t - gamma * d_t+1)``, with ``d`` the walkable graph's path cost to the goal (0 at the
+    goal). It pays for progress along the way to the goal, where Eq. 2 pays only for closing the
+    straight-line distance (which a wall under a roof goal stops); being potential-based, it leaves
+    the optimal policy unchanged. The env's reward, the observation's ``r_t`` and the reported
+    returns stay Eq. 2. 0 turns it off (the paper's reward alone)."""
     max_grad_norm: float = 40.0
     """Gradient clipping (global L2 norm) per worker update."""
     torch_threads: int = 1

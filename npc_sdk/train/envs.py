@@ -28,6 +28,7 @@ def make_env(config: TrainConfig, *, random_obstacles: int | None = None) -> Nav
         hard_max_distance=e.hard_max_distance,
         hard_max_path=e.hard_max_path,
         time_limit_factor=e.time_limit_factor,
+        path_distance=config.a3c.path_shaping > 0,
     )
 
 

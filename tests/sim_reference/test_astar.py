@@ -35,6 +35,31 @@ def test_astar_costs_equal_dijkstra(graph):
         assert graph.path_length(path) >= math.dist(graph.position(start), graph.position(goal)) - 1e-9
 
 
+def test_distance_to_goal_field_equals_astar_from_every_node(graph):
+    """search_to searches the reversed edges: a drop is one way, so the field is not a search from
+    the goal; each node's cost must equal A* from that node to the goal."""
+    rng = np.random.default_rng(5)
+    reached, _ = graph.search(graph.node_at(3.25, 3.25, 0.0)).reached()
+    levels = np.array([graph.unravel(int(n))[0] for n in reached])
+    goals = [*rng.choice(reached[levels > 0], 3), *rng.choice(reached[levels == 0], 2)]
+    asymmetric = 0
+    for goal in goals:
+        field = graph.search_to(int(goal), margin=100.0)
+        assert field.cost(int(goal)) == 0.0
+        for start in rng.choice(reached, 20):
+            cost, _ = graph.astar(int(start), int(goal))
+            assert field.cost(int(start)) == pytest.approx(cost, abs=1e-9)
+            asymmetric += not math.isclose(cost, graph.search(int(goal)).cost(int(start)), abs_tol=1e-9)
+            if math.isfinite(cost):  # its parents walk a path of that cost to the goal
+                node, walked = int(start), 0.0
+                while node != goal:
+                    nxt = int(field._global(np.array([field.parent[field._local(node)]]))[0])
+                    walked += field.cost(node) - field.cost(nxt)
+                    node = nxt
+                assert walked == pytest.approx(cost, abs=1e-6)
+    assert asymmetric > 0  # roof goals: climbing up costs more than dropping down
+
+
 def test_astar_unreachable_and_obstacles(graph):
     from npc_sdk.sim_reference.world import Obstacle
 

@@ -112,6 +112,25 @@ def test_reward_on_a_scripted_walk_to_the_goal():
     assert last["path_length"] == pytest.approx(4.0 - last["distance"])
 
 
+def test_path_distance_follows_the_walkable_path_and_leaves_the_reward_alone():
+    """With path_distance the info carries the graph's cost to the goal; the reward stays Eq. 2."""
+    task = Task("easy", (3.0, 5.0, 0.0), 0.0, (7.0, 5.0, 0.0), 4.0)
+    plain, shaped = make(), NavEnv("playground", path_distance=True)
+    assert "path_distance" not in plain.reset(seed=0, options={"task": task})[1]
+    _, info = shaped.reset(seed=0, options={"task": task})
+    g = shaped.walk_graph
+    cost, _ = g.astar(g.nearest_node(*task.spawn), g.nearest_node(*task.goal))
+    assert info["path_distance"] == pytest.approx(cost)
+    before, terminated = info["path_distance"], False
+    while not terminated:
+        _, r, terminated, _, info = shaped.step(0)
+        _, r_plain, *_ = plain.step(0)
+        assert r == r_plain
+        assert info["path_distance"] <= before + 1e-9  # walking straight at the goal: never further
+        before = info["path_distance"]
+    assert info["success"] and info["path_distance"] == 0.0
+
+
 def test_moving_away_costs_only_alpha():
     env = make()
     env.reset(seed=0, options={"task": Task("easy", (3.0, 5.0, 0.0), 0.0, (7.0, 5.0, 0.0), 4.0)})

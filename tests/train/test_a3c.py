@@ -164,6 +164,29 @@ def test_hard_stage_mixes_in_easy_review_episodes(review):
     assert {worker._next_difficulty("easy") for _ in range(50)} == {"easy"}
 
 
+def test_path_shaping_is_potential_based():
+    """w * (d_t - gamma * d_t+1), 0 at the goal: over an episode it sums to w * (d_0 - gamma^T d_T)
+    discounted, so the best policy is unchanged (Ng et al. 1999); off without path distances."""
+    config = load_config(None, "base", {"env": {"scene": "playground"}, "a3c": {"path_shaping": 0.5}})
+    shared = NavNet(model_spec(config))
+    env = NavEnv("playground", max_decisions=30, path_distance=True)
+    w = Worker(env, shared, make_optimizer("adam", shared, 1e-4), config, seed=1, difficulty=lambda: "easy")
+    gamma = config.a3c.gamma
+    w.to_goal[0] = 4.0
+    assert w._shaping(0, {"path_distance": 3.0}, False) == pytest.approx(0.5 * (4.0 - gamma * 3.0))
+    assert w._shaping(0, {"path_distance": 2.5}, True) == pytest.approx(0.5 * 3.0)  # the goal: d = 0
+    w.to_goal[0] = 2.0
+    assert w._shaping(0, {}, False) == 0.0  # an env without path distances
+    # Discounted, the terms telescope: sum_t gamma^t F_t = w * (d_0 - gamma^T d_T).
+    d = [6.0, 5.5, 5.8, 4.0, 4.1, 3.0]
+    w.to_goal[0] = d[0]
+    total = sum(gamma**t * w._shaping(0, {"path_distance": d[t + 1]}, False) for t in range(5))
+    assert total == pytest.approx(0.5 * (d[0] - gamma**5 * d[5]))
+    # A worker with shaping trains on finite losses.
+    stats = [w.step()[1] for _ in range(3)]
+    assert all(np.isfinite(s["loss"]) for s in stats if s)
+
+
 @pytest.mark.parametrize("preset", ["base", "var3"])
 def test_a_worker_steps_several_envs_in_lockstep(preset):
     config = load_config(None, preset, {"env": {"scene": "playground"}, "a3c": {"n_steps": 10}})

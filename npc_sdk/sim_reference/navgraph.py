@@ -430,19 +430,7 @@ class WalkGraph:
         node at a ledge (a neighbour with no surface within a step of its height), the way a NavMesh
         is eroded by the agent's radius: a follower keeps off edges it could fall from.
         """
-        _, ny, nx = self.shape
-        cell = self.world.heightfield.cell
-        _, sx, sy = self.unravel(start)
-        _, tx, ty = self.unravel(goal)
-        m = int(math.ceil(margin / cell))
-        x0, x1 = max(min(sx, tx) - m, 0), min(max(sx, tx) + m + 1, nx)
-        y0, y1 = max(min(sy, ty) - m, 0), min(max(sy, ty) + m + 1, ny)
-        h = np.ascontiguousarray(self.heights[:, y0:y1, x0:x1])
-        blocked = np.ascontiguousarray(self.blocked_mask(obstacles)[y0:y1, x0:x1])
-        dist = np.empty(h.size, np.float64)
-        parent = np.empty(h.size, np.int64)
-        result = SearchResult(self, (x0, y0, x1 - x0, y1 - y0), dist, parent)
-        args = (cell, self.step_height, self.jump_reach, self.jump_penalty, dist, parent)
+        h, blocked, result, args = self._window((start, goal), margin, obstacles)
         extra = _ledges(h, self.step_height) * np.float32(edge_cost) if edge_cost > 0 else None
         _dijkstra(h, blocked, result._local(start), np.inf, *args, result._local(goal), extra)
         return result.cost(goal), result.path(goal)
@@ -459,9 +447,16 @@ class WalkGraph:
 
         ``cost(node)`` of the result is that node's cost to the goal; its parents lead to the goal.
         """
+        h, blocked, result, args = self._window((goal, *around), margin, obstacles)
+        _dijkstra_to(h, blocked, result._local(goal), np.inf, *args)
+        return result
+
+    def _window(self, nodes: tuple[int, ...], margin: float, obstacles: tuple[Obstacle, ...]):
+        """The search window around ``nodes`` widened by ``margin`` metres: its heights and blocked
+        cells, an empty result over it, and the search arguments (cell, step, reach, penalty, buffers)."""
         _, ny, nx = self.shape
         cell = self.world.heightfield.cell
-        cells = [self.unravel(n)[1:] for n in (goal, *around)]
+        cells = [self.unravel(n)[1:] for n in nodes]
         m = int(math.ceil(margin / cell))
         x0, x1 = max(min(c[0] for c in cells) - m, 0), min(max(c[0] for c in cells) + m + 1, nx)
         y0, y1 = max(min(c[1] for c in cells) - m, 0), min(max(c[1] for c in cells) + m + 1, ny)
@@ -470,9 +465,7 @@ class WalkGraph:
         dist = np.empty(h.size, np.float64)
         parent = np.empty(h.size, np.int64)
         result = SearchResult(self, (x0, y0, x1 - x0, y1 - y0), dist, parent)
-        args = (cell, self.step_height, self.jump_reach, self.jump_penalty, dist, parent)
-        _dijkstra_to(h, blocked, result._local(goal), np.inf, *args)
-        return result
+        return h, blocked, result, (cell, self.step_height, self.jump_reach, self.jump_penalty, dist, parent)
 
     def path_length(self, path: list[int]) -> float:
         """Length (m) of the polyline through the nodes' surface points: ℓ of SPL."""

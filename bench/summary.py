@@ -42,6 +42,8 @@ def rows() -> list[tuple[str, str, str, str]]:
                  f"<= {b['overhead_pct_batch128']} %", cmd),
                 ("NpcGroup decision overhead (decision frame − frame without), 128 NPCs",
                  f"{r128.get('npcgroup_decision_overhead_pct', float('nan')):+.1f} %", f"<= {b['overhead_pct_batch128']} %", cmd),
+                ("NpcGroup decision frame − host frame with raw session.run (same caches), 128 NPCs",
+                 f"{r128.get('npcgroup_overhead_vs_host_raw_pct', float('nan')):+.1f} %", f"<= {b['overhead_pct_batch128']} %", cmd),
                 ("whole NpcGroup decision frame over session.run, 128 NPCs", f"{r128['npcgroup_overhead_pct']:+.1f} %",
                  "(level 2 included)", cmd),
                 ("decisions/s per core, 128 NPCs", f"{r128['decisions_per_s']:,.0f}", f">= {b['decisions_per_s']:,}", cmd),

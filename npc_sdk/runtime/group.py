@@ -230,8 +230,8 @@ class NpcGroup:
             else:
                 fresh.append(i)
                 npc.started = True
-            positions.append(pos)
-            goals.append(npc.goal)
+            positions.extend(pos)  # flat: numpy reads a flat list of floats 3x faster than tuples
+            goals.extend(npc.goal)
             yaw.append(ctl.yaw)
             reward.append(npc.last_reward)
             grounded.append(ctl.grounded)
@@ -243,11 +243,11 @@ class NpcGroup:
         if n <= SCALAR_FRAMES_UP_TO:  # numpy's per-call cost outweighs a few scalar frames
             for i in range(n):
                 linear_frame(
-                    positions[i],
-                    goals[i],
+                    positions[3 * i : 3 * i + 3],
+                    goals[3 * i : 3 * i + 3],
                     yaw[i],
                     grounded[i],
-                    positions[i][2],
+                    positions[3 * i + 2],
                     touch_wall[i],
                     touched[i],
                     None if previous[i] < 0 else int(previous[i]),
@@ -257,8 +257,8 @@ class NpcGroup:
                 )
         else:
             linear_frames(
-                positions,
-                goals,
+                np.fromiter(positions, np.float64, 3 * n).reshape(n, 3),
+                np.fromiter(goals, np.float64, 3 * n).reshape(n, 3),
                 yaw,
                 grounded,
                 touch_wall,

@@ -157,8 +157,8 @@ def linear_frames(
         unit = np.where(dist[:, None] > 0.0, d / dist[:, None], 0.0)
     # math.cos/sin, as linear_frame uses: numpy's vectorised ones may differ in the last bit, and the
     # runtime must see exactly the numbers the policy saw in training.
-    fx = np.array([math.cos(a) for a in yaw.tolist()])
-    fy = np.array([math.sin(a) for a in yaw.tolist()])
+    fx = np.fromiter(map(math.cos, yaw.tolist()), np.float64, n)
+    fy = np.fromiter(map(math.sin, yaw.tolist()), np.float64, n)
     f[:, 0:3] = unit
     f[:, 3] = np.minimum(dist / DISTANCE_SCALE, 1.0)
     f[:, 4] = fx
@@ -190,8 +190,9 @@ def visual_frame(codes: np.ndarray, out: np.ndarray | None = None) -> np.ndarray
 def visual_frames(codes: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
     """N frames at once: [N, IMAGE_SIZE, IMAGE_SIZE] integer object codes to their float32 values.
 
-    A code's value is ``code / (number of codes - 1)`` (``CODE_VALUES``), computed by one division:
-    4x faster than a table lookup, which first widens every code to an index.
+    A code's value is ``code / (number of codes - 1)`` (``CODE_VALUES``), computed by one float32
+    division (exact: the divisor is 8): 3x faster than a table lookup, which first widens every code
+    to an index, or a float64 division.
     """
     codes = np.asarray(codes)
     if codes.ndim != 3 or codes.shape[1:] != (IMAGE_SIZE, IMAGE_SIZE):
@@ -202,7 +203,7 @@ def visual_frames(codes: np.ndarray, out: np.ndarray | None = None) -> np.ndarra
         raise InputError(f"visual sensor holds codes outside [0, {len(CODE_VALUES) - 1}]")
     if out is None:
         out = np.empty(codes.shape, np.float32)
-    return np.divide(codes, len(CODE_VALUES) - 1, out=out, casting="same_kind")
+    return np.divide(codes, np.float32(len(CODE_VALUES) - 1), out=out)
 
 
 class BatchFrameStack:

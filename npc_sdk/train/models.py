@@ -12,6 +12,8 @@ The trainer and the ONNX exporter both build the network from this module, so th
 
 from __future__ import annotations
 
+from collections.abc import Iterator
+from contextlib import contextmanager
 from dataclasses import asdict, dataclass
 
 import torch
@@ -68,6 +70,23 @@ class LinearEncoder(nn.Module):
 
     def forward(self, linear: torch.Tensor) -> torch.Tensor:
         return self.net(linear)
+
+
+@contextmanager
+def _native_lstm() -> Iterator[None]:
+    """A context running LSTMs on torch's native CPU kernels, not oneDNN's.
+
+    On this project's 2-core Xeon, oneDNN's LSTM took 1.4 s for forward and backward of a 20-step
+    rollout one step at a time (87 ms as one sequence) where the native kernels take 25 ms, and a
+    batch-1 step 6 ms where they take 1.2 ms (docs/benchmarks.md). The feed-forward presets keep
+    oneDNN, which is as fast or faster for their convolutions.
+    """
+    before = torch.backends.mkldnn.enabled
+    torch.backends.mkldnn.enabled = False
+    try:
+        yield
+    finally:
+        torch.backends.mkldnn.enabled = before
 
 
 class NavNet(nn.Module):
@@ -139,7 +158,8 @@ class NavNet(nn.Module):
         if self.recurrent:
             if state is None:
                 state = self.initial_state(x.shape[0])
-            out, state = self.core(x.unsqueeze(0), state)
+            with _native_lstm():
+                out, state = self.core(x.unsqueeze(0), state)
             x = out.squeeze(0)
         else:
             x = self.core(x)
@@ -156,11 +176,14 @@ class NavNet(nn.Module):
         if not self.recurrent:
             x = self.core(x)
             return self.policy(x), self.value(x).squeeze(-1)
-        outs = []
-        for t in range(x.shape[0]):
-            out, state = self.core(x[t : t + 1].unsqueeze(1), state)
-            outs.append(out[0, 0])
-            if dones[t]:
-                state = self.initial_state(1)
-        h = torch.stack(outs)
+        # One LSTM call per stretch between episode ends (not one per step: the input projection of
+        # 10,846 features then runs as one matrix product, and backward is one sequence).
+        ends = [int(t) + 1 for t in torch.nonzero(dones[:-1]).flatten()]
+        outs, start = [], 0
+        with _native_lstm():
+            for stop in [*ends, x.shape[0]]:
+                out, state = self.core(x[start:stop].unsqueeze(1), state)
+                outs.append(out[:, 0])
+                state, start = self.initial_state(1), stop
+        h = torch.cat(outs)
         return self.policy(h), self.value(h).squeeze(-1)

@@ -37,6 +37,19 @@ def test_network_shapes_and_recurrent_state():
     b, _, _ = lstm(v[1:2], li[1:2], s)
     c2, _, _ = lstm(v[2:3], li[2:3], None)
     assert torch.allclose(seq_logits[1], b[0], atol=1e-6) and torch.allclose(seq_logits[2], c2[0], atol=1e-6)
+    # Any pattern of episode ends, from a given state, equals stepping one decision at a time.
+    v, li = torch.randn(7, 8, 30, 30), torch.randn(7, 152)
+    start = (torch.randn(2, 1, 128), torch.randn(2, 1, 128))
+    dones = torch.tensor([True, False, True, True, False, False, True])
+    seq_logits, seq_values = lstm.forward_sequence(v, li, start, dones)
+    state = start
+    for t in range(7):
+        lg, val, state = lstm(v[t : t + 1], li[t : t + 1], state)
+        assert torch.allclose(seq_logits[t], lg[0], atol=1e-5) and torch.allclose(
+            seq_values[t], val[0], atol=1e-5
+        )
+        if dones[t]:
+            state = None
 
 
 def test_nstep_returns_by_hand():

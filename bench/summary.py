@@ -60,6 +60,17 @@ def rows() -> list[tuple[str, str, str, str]]:
                 cmd,
             )
         )  # fmt: skip
+    ic = _load("imitation_ceiling.json")
+    if ic:
+        last = ic["rounds"][-1]
+        out.append(
+            (
+                f"imitation of A* (diagnostic): hard success after {last['round']} DAgger rounds, sampling / greedy",
+                f"{last['sampled']['success']:.1%} / {last['greedy']['success']:.1%}",
+                "(A3C's ceiling to beat)",
+                "bench/imitation_ceiling.py",
+            )
+        )
     tr = _load("train_to_success/train_to_success.json")
     if tr:
         cmd = "bench/train_to_success.py --minutes M (resumable)"

@@ -250,7 +250,7 @@ class NpcGroup:
                     positions[3 * i + 2],
                     touch_wall[i],
                     touched[i],
-                    None if previous[i] < 0 else int(previous[i]),
+                    None if previous[i] < 0 else previous[i],
                     reward[i],
                     animation_status=c.animation_status,
                     out=linear[i],

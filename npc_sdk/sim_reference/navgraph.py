@@ -69,19 +69,6 @@ def _steep_beside(h, jx, jy, px, py, hv, limit, step):
     return False
 
 
-@njit(cache=True, inline="always")
-def _relax(heap, dist, parent, extra, u, lv, jx, jy, nx, ny, nd, goal, gx, gy, cell):
-    """Reach node (lv, jx, jy) from ``u`` at cost ``nd`` (plus its entry cost); queue it if cheaper."""
-    v = (lv * ny + jy) * nx + jx
-    if extra is not None:
-        nd += extra[lv, jy, jx]
-    if nd < dist[v]:
-        dist[v] = nd
-        parent[v] = u
-        f = nd + cell * math.hypot(jx - gx, jy - gy) if goal >= 0 else nd
-        heapq.heappush(heap, (f, nd, v))
-
-
 @njit(cache=True)
 def _expand(h, blocked, u, cell, step, reach, penalty, out_v, out_c):
     """The edges out of node ``u``: writes their target nodes and costs into ``out_v``/``out_c``.
@@ -193,6 +180,7 @@ def _dijkstra(h, blocked, start, max_cost, cell, step, reach, penalty, dist, par
         grem = goal - (goal // plane) * plane
         gy = float(grem // nx)
         gx = float(grem - (grem // nx) * nx)
+    flat_extra = extra.ravel() if extra is not None else None
     out_v = np.empty(16 * levels, np.int64)
     out_c = np.empty(16 * levels, np.float64)
     heap = [(0.0, 0.0, start)]
@@ -204,12 +192,18 @@ def _dijkstra(h, blocked, start, max_cost, cell, step, reach, penalty, dist, par
             break
         for e in range(_expand(h, blocked, u, cell, step, reach, penalty, out_v, out_c)):
             v = out_v[e]
-            lv = v // plane
-            rem = v - lv * plane
-            jy = rem // nx
-            _relax(
-                heap, dist, parent, extra, u, lv, rem - jy * nx, jy, nx, ny, d + out_c[e], goal, gx, gy, cell
-            )
+            nd = d + out_c[e]
+            if extra is not None:
+                nd += flat_extra[v]
+            if nd < dist[v]:
+                dist[v] = nd
+                parent[v] = u
+                f = nd
+                if goal >= 0:
+                    rem = v - (v // plane) * plane
+                    jy = rem // nx
+                    f += cell * math.hypot(rem - jy * nx - gx, jy - gy)
+                heapq.heappush(heap, (f, nd, v))
 
 
 @njit(cache=True)

@@ -11,6 +11,11 @@ animations and timing as a learned policy. It reads the character's pose from th
   forward`` from 1.05-1.3 m before its centre (``backward`` first when closer, since a take-off
   that touches the riser's face loses its forward speed);
 - stuck (no progress along the path for ``replan_after`` decisions): plan again from where it stands.
+
+As a teacher (``field=True``, :meth:`label`), it plans once per episode a distance-to-goal field over
+the whole neighbourhood (:meth:`WalkGraph.search_to`), and then reads the cheapest path from wherever
+the character stands in microseconds: the command A* would send from any state a learner drives the
+character into (DAgger, Ross et al. 2011; ``a3c.teacher`` in ``npc_sdk.train``).
 """
 
 from __future__ import annotations
@@ -41,6 +46,8 @@ class AStarAgent:
         turn_tolerance: heading error (rad) under which it walks rather than turns.
         replan_after: decisions without progress along the path before it plans again.
         edge_cost: metres added for each ledge cell on the path (see :meth:`WalkGraph.astar`).
+        field: plan by a distance-to-goal field computed at :meth:`reset` (``field_margin`` metres
+            around the spawn and the goal) instead of an A* search each time: the teacher's mode.
     """
 
     def __init__(
@@ -50,8 +57,13 @@ class AStarAgent:
         turn_tolerance: float = 0.2,
         replan_after: int = 30,
         edge_cost: float = 2.0,
+        field: bool = False,
+        field_margin: float = 30.0,
     ) -> None:
         self.edge_cost = edge_cost
+        self.field = field
+        self.field_margin = field_margin
+        self._to_goal = None
         self.env = env
         self.graph: WalkGraph = env.walk_graph
         self.lookahead = lookahead
@@ -66,7 +78,25 @@ class AStarAgent:
 
     def reset(self) -> bool:
         """Plan for the env's current task; False when the goal is unreachable from the start."""
+        self._to_goal = None
+        if self.field:
+            env, g = self.env, self.graph
+            c = env.body.controller
+            start, goal = g.nearest_node(c.x, c.y, c.z), g.node_at(*env.task.goal)
+            if start is not None and goal is not None:
+                self._to_goal = g.search_to(
+                    goal, (start,), self.field_margin, env.task.obstacles, edge_cost=self.edge_cost
+                )
         return self._plan()
+
+    def label(self) -> int | None:
+        """The command A* would send from where the character stands now (None in the air, where
+        every command is ignored). Plans again from here first, so a learner's detours get the
+        teacher's answer for the state they led to, not for the teacher's own path."""
+        if not self.env.body.controller.grounded:
+            return None
+        self._plan()
+        return self.act()
 
     def _plan(self) -> bool:
         env, g = self.env, self.graph
@@ -78,8 +108,16 @@ class AStarAgent:
         if start is None or goal is None:
             self.path, self.jumps, self.index = np.zeros((0, 3)), np.zeros(0, bool), 0
             return False
-        cost, nodes = g.astar(start, goal, env.task.obstacles, edge_cost=self.edge_cost)
+        if self.field:
+            field = self._to_goal
+            cost = math.inf if field is None else field.cost(start)
+            nodes = field.path(start)[::-1] if math.isfinite(cost) else []
+        else:
+            cost, nodes = g.astar(start, goal, env.task.obstacles, edge_cost=self.edge_cost)
         self.planned_cost = cost
+        if not nodes:  # out of the field's window, or cut off from the goal
+            self.path, self.jumps, self.index = np.zeros((0, 3)), np.zeros(0, bool), 0
+            return False
         pts = np.array([g.position(n) for n in nodes]).reshape(-1, 3)
         pts[-1, :2] = env.task.goal[:2]  # the goal's own point, not its cell centre
         self.path = pts

@@ -207,8 +207,10 @@ def _dijkstra(h, blocked, start, max_cost, cell, step, reach, penalty, dist, par
 
 
 @njit(cache=True)
-def _dijkstra_to(h, blocked, goal, max_cost, cell, step, reach, penalty, dist, parent):
+def _dijkstra_to(h, blocked, goal, max_cost, cell, step, reach, penalty, dist, parent, extra=None):
     """Costs of the cheapest paths from every node to ``goal`` (Dijkstra over the reversed edges).
+
+    ``extra`` (same shape as ``h``, >= 0) adds a cost for entering each node, as in :func:`_dijkstra`.
 
     The edges are not symmetric (a drop has no way back up), so this is not a search from the goal:
     every edge of the window is listed once, then searched backwards. ``parent`` is the next node on
@@ -224,6 +226,7 @@ def _dijkstra_to(h, blocked, goal, max_cost, cell, step, reach, penalty, dist, p
     cost = np.empty(size * 4, np.float64)
     m = 0
     flat = h.ravel()
+    flat_extra = extra.ravel() if extra is not None else None
     for u in range(size):
         if flat[u] != flat[u]:
             continue
@@ -237,6 +240,8 @@ def _dijkstra_to(h, blocked, goal, max_cost, cell, step, reach, penalty, dist, p
             src[m] = u
             dst[m] = out_v[e]
             cost[m] = out_c[e]
+            if extra is not None:
+                cost[m] += flat_extra[out_v[e]]
             m += 1
     # Incoming edges of each node, grouped by target (CSR).
     for e in range(m):
@@ -435,14 +440,18 @@ class WalkGraph:
         around: tuple[int, ...] = (),
         margin: float = 20.0,
         obstacles: tuple[Obstacle, ...] = (),
+        edge_cost: float = 0.0,
     ) -> SearchResult:
         """The cost (m) of the cheapest path from every node to ``goal``, in the window around ``goal``
         and the ``around`` nodes widened by ``margin`` metres: a distance-to-goal field.
 
-        ``cost(node)`` of the result is that node's cost to the goal; its parents lead to the goal.
+        ``cost(node)`` of the result is that node's cost to the goal; its parents lead to the goal, so
+        ``path(node)[::-1]`` is the cheapest path from ``node`` to the goal. ``edge_cost`` is added for
+        entering a node at a ledge, as in :meth:`astar`.
         """
         h, blocked, result, args = self._window((goal, *around), margin, obstacles)
-        _dijkstra_to(h, blocked, result._local(goal), np.inf, *args)
+        extra = _ledges(h, self.step_height) * np.float32(edge_cost) if edge_cost > 0 else None
+        _dijkstra_to(h, blocked, result._local(goal), np.inf, *args, extra)
         return result
 
     def _window(self, nodes: tuple[int, ...], margin: float, obstacles: tuple[Obstacle, ...]):

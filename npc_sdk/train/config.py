@@ -27,6 +27,7 @@ __all__ = [
     "CurriculumConfig",
     "EnvConfig",
     "ModelConfig",
+    "PretrainConfig",
     "TrainConfig",
     "config_from_dict",
     "load_config",
@@ -115,6 +116,17 @@ class A3CConfig:
     straight-line distance (which a wall under a roof goal stops); being potential-based, it leaves
     the optimal policy unchanged. The env's reward, the observation's ``r_t`` and the reported
     returns stay Eq. 2. 0 turns it off (the paper's reward alone)."""
+    teacher: str = "none"
+    """``astar``: the A* baseline (``npc_sdk.sim_reference.astar_agent``) labels every state a worker
+    plays with the command it would send from there, and the loss adds ``teacher_coef`` times the
+    policy's cross-entropy against it: on-line imitation (DAgger, Ross et al. 2011) alongside A3C, the
+    way a game that has a NavMesh can teach its NPCs. Training only: the exported policy runs alone.
+    ``none``: the paper's A3C alone."""
+    teacher_coef: float = 1.0
+    """Weight of the imitation term (with a teacher)."""
+    teacher_takeover: float = 0.0
+    """Chance per decision that the teacher's command is played instead of the sampled one (the
+    policy-gradient term leaves those steps out)."""
     max_grad_norm: float = 40.0
     """Gradient clipping (global L2 norm) per worker update."""
     torch_threads: int = 1
@@ -146,6 +158,33 @@ class CurriculumConfig:
 
 
 @dataclass
+class PretrainConfig:
+    """Imitation of the A* baseline before A3C (``npc_sdk.train.imitation``): behaviour cloning from
+    its episodes, then DAgger rounds. Off while both episode counts are 0."""
+
+    hard_episodes: int = 0
+    """A* episodes on hard tasks to clone."""
+    easy_episodes: int = 0
+    """A* episodes on easy tasks to clone."""
+    epochs: int = 4
+    """Passes over the A* samples."""
+    dagger_rounds: int = 0
+    """DAgger rounds after the cloning."""
+    dagger_episodes: int = 60
+    """Hard episodes the network plays (and A* labels) per round."""
+    dagger_beta: float = 0.3
+    """Chance per decision that A*'s command is played instead of the network's in those episodes."""
+    dagger_epochs: int = 2
+    """Passes over all the samples after each round."""
+    lr: float = 3e-4
+    """Adam's learning rate for the fits."""
+
+    @property
+    def enabled(self) -> bool:
+        return self.hard_episodes + self.easy_episodes > 0
+
+
+@dataclass
 class TrainConfig:
     """A whole training run."""
 
@@ -155,6 +194,7 @@ class TrainConfig:
     model: ModelConfig = field(default_factory=ModelConfig)
     a3c: A3CConfig = field(default_factory=A3CConfig)
     curriculum: CurriculumConfig = field(default_factory=CurriculumConfig)
+    pretrain: PretrainConfig = field(default_factory=PretrainConfig)
     checkpoint_every: int = 100
     """Write a checkpoint every this many episodes (and at the end)."""
 
@@ -186,7 +226,11 @@ PRESETS: dict[str, TrainConfig] = {
     "var3": _preset("var3", env={"frame_stack": FRAME_STACK_LSTM}, model={"core": "lstm", "lstm_layers": 2}),
 }
 
-_CHOICES = {("model", "core"): ("ff", "lstm"), ("a3c", "optimizer"): ("adam", "rmsprop")}
+_CHOICES = {
+    ("model", "core"): ("ff", "lstm"),
+    ("a3c", "optimizer"): ("adam", "rmsprop"),
+    ("a3c", "teacher"): ("none", "astar"),
+}
 _POSITIVE = {
     "reward_scale",
     "envs_per_worker",
@@ -207,8 +251,10 @@ _POSITIVE = {
     "window",
     "max_episodes",
     "checkpoint_every",
+    "epochs",
+    "dagger_episodes",
 }
-_FRACTIONS = {"gamma", "gae_lambda", "easy_threshold", "hard_threshold", "easy_review", "easy_on_structures"}
+_FRACTIONS = {"dagger_beta", "teacher_takeover", "gamma", "gae_lambda", "easy_threshold", "hard_threshold", "easy_review", "easy_on_structures"}
 
 
 def _apply(obj: Any, data: Any, path: str, c: FieldChecker) -> None:
@@ -282,9 +328,7 @@ def _parse(text: str, path: Path) -> Any:
         if suffix == ".toml":
             return tomllib.loads(text)
         if suffix in (".yaml", ".yml"):
-            import yaml
-
-            return yaml.safe_load(text) or {}
+            return _yaml_load(text)
         if suffix == ".json":
             return json.loads(text)
     except (tomllib.TOMLDecodeError, json.JSONDecodeError, ValueError) as e:
@@ -294,3 +338,21 @@ def _parse(text: str, path: Path) -> Any:
             raise ConfigError(f"is not valid YAML: {e}", file=path) from e
         raise
     raise ConfigError(f"has suffix {suffix!r}", file=path, expected=".yaml, .yml, .toml or .json")
+
+
+def _yaml_load(text: str) -> Any:
+    """YAML with ``3e-4`` read as a number: YAML 1.1 (PyYAML) wants ``3.0e-4`` and reads ``3e-4`` as a
+    string, which every learning-rate setting would trip on."""
+    import re
+
+    import yaml
+
+    class Loader(yaml.SafeLoader):
+        pass
+
+    Loader.add_implicit_resolver(
+        "tag:yaml.org,2002:float",
+        re.compile(r"^[-+]?(?:[0-9][0-9_]*)(?:\.[0-9_]*)?[eE][-+]?[0-9]+$"),
+        list("-+0123456789"),
+    )
+    return yaml.load(text, Loader=Loader) or {}  # noqa: S506 (a SafeLoader subclass)

@@ -222,6 +222,14 @@ def train(
         generation = int(ckpt["generation"]) + 1
         elapsed0 = float(ckpt["elapsed"])
         decisions0 = int(ckpt["decisions"])
+    pretrained = ckpt.get("pretrain") if ckpt is not None else None
+    if ckpt is None and config.pretrain.enabled:
+        pretrained = _pretrain(config, shared, progress)
+        elapsed0 = pretrained["seconds"]
+        _atomic_torch_save(
+            _checkpoint(shared, optimizer, spec, config, curriculum, 0, generation, elapsed0, pretrained),
+            latest,
+        )  # killed from here on, --resume starts A3C from the pretrained weights
     metrics = _Metrics(run / "metrics.csv", keep_until=curriculum.episodes if resume else None)
     tb = _tensorboard(run)
 
@@ -245,20 +253,11 @@ def train(
         procs.append(p)
 
     def save(final: bool = False) -> None:
-        state = {
-            "format": CHECKPOINT_FORMAT,
-            "version": 1,
-            "model": {k: v.detach().clone() for k, v in shared.state_dict().items()},
-            "optimizer": optimizer.state_dict(),
-            "model_spec": spec.to_dict(),
-            "config": config.to_dict(),
-            "curriculum": curriculum.state_dict(),
-            "episodes": curriculum.episodes,
-            "decisions": int(decisions.value),
-            "generation": generation,
-            "elapsed": elapsed0 + time.perf_counter() - t0,
-            "final": final,
-        }
+        elapsed = elapsed0 + time.perf_counter() - t0
+        state = _checkpoint(
+            shared, optimizer, spec, config, curriculum, int(decisions.value), generation, elapsed, pretrained
+        )
+        state["final"] = final
         _atomic_torch_save(state, latest)
 
     bar = None
@@ -281,8 +280,9 @@ def train(
     last_losses: dict[str, float] = {}
     loss_sums: list[dict[str, float]] = []
     losses_path = run / "losses.csv"
+    loss_columns = LOSS_COLUMNS + (("imitation",) if config.a3c.teacher != "none" else ())
     if not losses_path.exists():
-        losses_path.write_text("decisions,episodes," + ",".join(LOSS_COLUMNS) + "\n")
+        losses_path.write_text("decisions,episodes," + ",".join(loss_columns) + "\n")
     losses_file = losses_path.open("a")
     last_check = t0
     # Ctrl-C and SIGTERM both stop cleanly with a checkpoint. A shell starts background jobs with
@@ -310,10 +310,10 @@ def train(
                 last_losses = payload
                 loss_sums.append(payload)
                 if len(loss_sums) >= 50:
-                    means = {k: sum(d[k] for d in loss_sums) / len(loss_sums) for k in LOSS_COLUMNS}
+                    means = {k: sum(d[k] for d in loss_sums) / len(loss_sums) for k in loss_columns}
                     losses_file.write(
                         f"{int(decisions.value)},{curriculum.episodes},"
-                        + ",".join(f"{means[k]:.6g}" for k in LOSS_COLUMNS)
+                        + ",".join(f"{means[k]:.6g}" for k in loss_columns)
                         + "\n"
                     )
                     losses_file.flush()
@@ -402,8 +402,42 @@ def train(
         "workers": n_workers,
         "last_losses": last_losses,
     }
+    if pretrained is not None:
+        summary["pretrain"] = pretrained
     atomic_write_text(run / "summary.json", json.dumps(summary, indent=2) + "\n")
     return result
+
+
+def _checkpoint(shared, optimizer, spec, config, curriculum, decisions, generation, elapsed, pretrained):
+    state = {
+        "format": CHECKPOINT_FORMAT,
+        "version": 1,
+        "model": {k: v.detach().clone() for k, v in shared.state_dict().items()},
+        "optimizer": optimizer.state_dict(),
+        "model_spec": spec.to_dict(),
+        "config": config.to_dict(),
+        "curriculum": curriculum.state_dict(),
+        "episodes": curriculum.episodes,
+        "decisions": decisions,
+        "generation": generation,
+        "elapsed": elapsed,
+        "final": False,
+    }
+    if pretrained is not None:
+        state["pretrain"] = pretrained
+    return state
+
+
+def _pretrain(config: TrainConfig, shared: NavNet, progress: bool) -> dict[str, Any]:
+    """Imitation of A* before the workers start, on as many torch threads as there will be workers."""
+    from npc_sdk.train.imitation import pretrain
+
+    threads = torch.get_num_threads()
+    torch.set_num_threads(config.resolved_workers())
+    try:
+        return pretrain(config, shared, progress=progress)
+    finally:
+        torch.set_num_threads(threads)
 
 
 def _interrupt(signum: int, frame: object) -> None:

@@ -7,6 +7,7 @@ import math
 import numpy as np
 import pytest
 
+from npc_sdk.runtime.contract import COMMAND_CODES
 from npc_sdk.sim_reference.astar_agent import AStarAgent
 from npc_sdk.sim_reference.env import NavEnv
 from npc_sdk.sim_reference.navgraph import WalkGraph
@@ -121,3 +122,38 @@ def test_follower_is_deterministic(city):
     a = _play(city, agent, 77, "hard")
     b = _play(city, agent, 77, "hard")
     assert a[1] == b[1] and a[0]["path_length"] == b[0]["path_length"]
+
+
+def test_field_teacher_labels_any_state_and_reaches_hard_goals():
+    """The teacher mode: one distance-to-goal field per episode (with the follower's ledge cost, so
+    its costs are A*'s), then the command A* would send from wherever the character stands."""
+    env = NavEnv("city")
+    teacher = AStarAgent(env, field=True)
+    rng = np.random.default_rng(0)
+    wins, airborne, detoured = 0, 0, 0
+    for k in range(4):
+        env.reset(seed=500 + k, options={"difficulty": "hard"})
+        teacher.reset()
+        g, c = env.walk_graph, env.body.controller
+        start, goal = g.nearest_node(c.x, c.y, c.z), g.node_at(*env.task.goal)
+        cost, _ = g.astar(start, goal, edge_cost=teacher.edge_cost)
+        assert teacher.planned_cost == pytest.approx(cost, abs=1e-6)
+        done = False
+        while not done:
+            label = teacher.label()
+            if label is None:
+                assert not c.grounded
+                airborne += 1
+                label = 0
+            elif k % 2 and rng.random() < 0.2:  # a learner's detours: the labels must bring it back
+                label = int(rng.integers(6))
+                detoured += 1
+            _, _, terminated, truncated, info = env.step(label)
+            done = terminated or truncated
+        wins += info["success"]
+    assert wins == 4 and airborne > 0 and detoured > 0
+    # Where the field does not reach (a state out of its window), no path: it turns on the spot.
+    env.reset(seed=500, options={"difficulty": "hard"})
+    teacher.reset()
+    teacher._to_goal = None
+    assert teacher.label() == COMMAND_CODES["turn_left"] and len(teacher.path) == 0

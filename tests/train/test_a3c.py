@@ -245,3 +245,78 @@ def test_the_cores_input_weights_give_both_branches_a_similar_say(core):
         from_visual = (net.visual(v) @ w[:, :nv].T).std()
         from_linear = (net.linear(li) @ w[:, nv:].T).std()
     assert 0.2 < float(from_linear / from_visual) < 5.0
+
+
+def test_imitation_term_and_takeover_mask():
+    """With a teacher the loss adds teacher_coef x cross-entropy to its labels (-1: no label); steps
+    the teacher played leave the policy-gradient term."""
+    torch.manual_seed(1)
+    logits = torch.randn(4, 6, requires_grad=True)
+    values = torch.zeros(4, requires_grad=True)
+    args = (torch.tensor([0, 1, 2, 3]), torch.ones(4), torch.zeros(4, dtype=torch.bool), torch.zeros(4))
+    base, plain = a3c_loss(logits, values, *args, 0.9, 1.0, 0.0, 0.5)
+    labels = torch.tensor([5, -1, 2, 2])
+    loss, stats = a3c_loss(logits, values, *args, 0.9, 1.0, 0.0, 0.5, labels, 2.0)
+    logp = torch.log_softmax(logits.detach(), -1)
+    ce = float(-(logp[0, 5] + logp[2, 2] + logp[3, 2]) / 3)
+    assert stats["imitation"] == pytest.approx(ce, rel=1e-6)
+    assert float(loss.detach()) == pytest.approx(float(base.detach()) + 2.0 * ce, rel=1e-6)
+    assert "imitation" not in plain
+    # No label at all: the term is 0, not NaN.
+    _, none = a3c_loss(logits, values, *args, 0.9, 1.0, 0.0, 0.5, torch.full((4,), -1), 2.0)
+    assert none["imitation"] == 0.0
+    # The policy gradient skips the teacher's steps: only steps 0 and 2 count (the mean stays over 4).
+    on = torch.tensor([True, False, True, False])
+    _, masked = a3c_loss(logits, values, *args, 0.9, 1.0, 0.0, 0.5, None, 0.0, on)
+    _, s = a3c_loss(logits, values, *args, 0.9, 1.0, 0.0, 0.5)
+    adv_logp = [float(logp[t, t]) * r for t, r in enumerate((1 + 0.9 * 2.71, 1 + 0.9 * 1.9, 1 + 0.9 * 1.0, 1.0))]
+    assert s["policy_loss"] == pytest.approx(-sum(adv_logp) / 4, rel=1e-5)
+    assert masked["policy_loss"] == pytest.approx(-(adv_logp[0] + adv_logp[2]) / 4, rel=1e-5)
+
+
+def test_a_worker_with_the_astar_teacher_learns_its_commands():
+    """a3c.teacher = astar: every grounded state gets A*'s command as a label, and the imitation term
+    brings the policy towards A*'s commands on states it has never played (A*'s own episodes)."""
+    import torch.nn.functional as F
+
+    from npc_sdk.sim_reference.astar_agent import AStarAgent
+
+    torch.set_num_threads(1)
+    overrides = {
+        "env": {"scene": "playground"},
+        "a3c": {"teacher": "astar", "teacher_takeover": 0.5, "lr": 1e-3},
+    }
+    config = load_config(None, "base", overrides)
+    held = NavEnv("playground", max_decisions=60)
+    teacher = AStarAgent(held, field=True)
+    visual, linear, labels = [], [], []
+    for k in range(6):
+        obs, _ = held.reset(seed=900 + k)
+        teacher.reset()
+        done = False
+        while not done:
+            label = teacher.label()
+            if label is not None:
+                visual.append(obs["visual"])
+                linear.append(obs["linear"])
+                labels.append(label)
+            obs, _, terminated, truncated, _ = held.step(0 if label is None else label)
+            done = terminated or truncated
+    v, li, y = torch.from_numpy(np.stack(visual)), torch.from_numpy(np.stack(linear)), torch.tensor(labels)
+    torch.manual_seed(0)
+    shared = NavNet(model_spec(config))
+
+    def cross_entropy() -> float:
+        with torch.no_grad():
+            return float(F.cross_entropy(shared(v, li)[0], y))
+
+    before = cross_entropy()
+    env = NavEnv("playground", max_decisions=60)
+    w = Worker(env, shared, make_optimizer("adam", shared, 1e-3), config, seed=2, difficulty=lambda: "easy")
+    assert w.teachers[0] is not None and w.teachers[0].field
+    stats = [w.step()[1] for _ in range(40)]
+    assert all(np.isfinite(s["loss"]) and np.isfinite(s["imitation"]) for s in stats)
+    after = cross_entropy()
+    assert before == pytest.approx(np.log(6), abs=0.01) and after < before - 0.4, (before, after)
+    none = load_config(None, "base", {"env": {"scene": "playground"}})
+    assert Worker(env, shared, make_optimizer("adam", shared, 1e-3), none, 2, lambda: "easy").teachers == [None]

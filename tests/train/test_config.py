@@ -56,6 +56,8 @@ def test_yaml_toml_json_override_the_preset(tmp_path):
         ("a3c:\n  workers: 1.5\n", "$.a3c.workers", "is the number 1.5"),
         ("a3c:\n  optimizer: sgd\n", "$.a3c.optimizer", "is the string 'sgd'"),
         ("model:\n  core: gru\n", "$.model.core", "is the string 'gru'"),
+        ("a3c:\n  teacher: navmesh\n", "$.a3c.teacher", "is the string 'navmesh'"),
+        ("a3c:\n  teacher_takeover: 1.5\n", "$.a3c.teacher_takeover", "is 1.5"),
         ("env:\n  animation_status: 1\n", "$.env.animation_status", "is the number 1"),
         ("curriculum:\n  hard_threshold: 1.5\n", "$.curriculum.hard_threshold", "is 1.5"),
         ("env: [1, 2]\n", "$.env", "is an array"),
@@ -94,3 +96,14 @@ def test_round_trip_through_a_run_directory(tmp_path):
     c.save(tmp_path / "config.json")
     again = config_from_dict(json.loads((tmp_path / "config.json").read_text()))
     assert again == c
+
+
+def test_yaml_reads_exponents_as_numbers(tmp_path):
+    """YAML 1.1 reads 3e-4 as a string; a learning rate written that way must still be a number."""
+    f = tmp_path / "lr.yaml"
+    f.write_text("a3c:\n  lr: 3e-4\n  entropy_coef: 1E-3\n")
+    c = load_config(f)
+    assert c.a3c.lr == 3e-4 and c.a3c.entropy_coef == 1e-3
+    f.write_text('a3c:\n  lr: "3e-4"\n')  # quoted, it is a string, and an error
+    with pytest.raises(ConfigError, match=r"\$\.a3c\.lr"):
+        load_config(f)

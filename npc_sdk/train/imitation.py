@@ -1,0 +1,246 @@
+"""Imitation of the A* baseline before A3C: behaviour cloning from its episodes, then DAgger rounds.
+
+A game that ships a NavMesh has a teacher for its NPCs: the A* baseline
+(:class:`~npc_sdk.sim_reference.astar_agent.AStarAgent`) knows the command to send from any state. The
+``pretrain`` config section starts a run from a network fitted to it:
+
+1. **Behaviour cloning.** A* plays ``hard_episodes`` hard and ``easy_episodes`` easy tasks; every
+   decision it makes on the ground is a sample (the observation, its command, and the discounted
+   return of Eq. 2 from there, scaled as the learner scales it). The network fits the commands by
+   cross-entropy and its value head the returns, ``epochs`` passes in shuffled batches.
+2. **DAgger** (Ross et al. 2011), ``dagger_rounds`` times: the network plays ``dagger_episodes`` hard
+   tasks, sampling its commands, with A*'s command played instead with probability ``dagger_beta``;
+   A* labels every state it reached with the command it would send from there; the network fits the
+   whole aggregated set for ``dagger_epochs`` more passes.
+
+A3C then starts from these weights; with ``a3c.teacher: astar`` it keeps learning A*'s commands on the
+states it plays. The pretraining's episodes are the teacher's and the network's play outside the
+curriculum's budget; the run reports them (``summary.json``, ``pretrain``). Seeds: the run seed picks
+the task seeds of each phase, disjoint from the workers' and from the test phase's.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+import torch
+import torch.nn.functional as F
+
+from npc_sdk.sim_reference.astar_agent import AStarAgent
+from npc_sdk.train.models import NavNet
+
+__all__ = ["Demonstrations", "collect_expert", "fit", "play", "pretrain"]
+
+
+@dataclass
+class Demonstrations:
+    """Labelled states: images as uint8 codes (a quarter of the memory), linear frames, commands,
+    and the value targets (NaN where unknown)."""
+
+    visual: list[np.ndarray] = field(default_factory=list)
+    linear: list[np.ndarray] = field(default_factory=list)
+    commands: list[int] = field(default_factory=list)
+    returns: list[float] = field(default_factory=list)
+
+    def __len__(self) -> int:
+        return len(self.commands)
+
+    def add(self, obs: dict[str, np.ndarray], command: int) -> None:
+        self.visual.append(np.rint(obs["visual"] * 8).astype(np.uint8))
+        self.linear.append(obs["linear"].copy())
+        self.commands.append(int(command))
+        self.returns.append(math.nan)
+
+    def set_returns(self, start: int, rewards: list[float], steps: list[int], gamma: float) -> None:
+        """Discounted returns of one episode for its samples from ``start`` on (``steps[k]`` is the
+        decision sample ``start + k`` was taken at; ``rewards`` has one reward per decision)."""
+        g, out = 0.0, [0.0] * len(rewards)
+        for t in reversed(range(len(rewards))):
+            g = rewards[t] + gamma * g
+            out[t] = g
+        for k, t in enumerate(steps):
+            self.returns[start + k] = out[t]
+
+    def histogram(self) -> list[int]:
+        return np.bincount(np.array(self.commands, np.int64), minlength=6).tolist()
+
+
+def collect_expert(
+    env, teacher: AStarAgent, episodes: int, difficulty: str, seed0: int, data: Demonstrations,
+    reward_scale: float = 1.0, gamma: float = 0.99, progress=None,
+) -> float:  # fmt: skip
+    """A* plays ``episodes`` tasks (seeds ``seed0 + k``); its grounded decisions go into ``data`` with
+    their returns. Returns its success rate."""
+    wins = 0
+    for k in range(episodes):
+        obs, info = env.reset(seed=seed0 + k, options={"difficulty": difficulty})
+        teacher.reset()
+        start, rewards, steps, done = len(data), [], [], False
+        while not done:
+            command = teacher.label()
+            if command is None:
+                command = 0  # in the air every command is ignored
+            else:
+                steps.append(len(rewards))
+                data.add(obs, command)
+            obs, reward, terminated, truncated, info = env.step(command)
+            rewards.append(reward * reward_scale)
+            done = terminated or truncated
+        data.set_returns(start, rewards, steps, gamma)
+        wins += info["success"]
+        if progress is not None:
+            progress(info["success"])
+    return wins / max(episodes, 1)
+
+
+def play(
+    net: NavNet, env, episodes: int, seed0: int, *, greedy: bool, generator: torch.Generator,
+    teacher: AStarAgent | None = None, data: Demonstrations | None = None, beta: float = 0.0,
+    rng: np.random.Generator | None = None, difficulty: str = "hard", progress=None,
+) -> dict[str, float]:  # fmt: skip
+    """The network plays ``episodes`` tasks. With a ``teacher`` and ``data``, every grounded state is
+    labelled with the teacher's command (DAgger), which is played instead with probability ``beta``."""
+    wins, lengths = 0, []
+    net.eval()
+    for k in range(episodes):
+        obs, info = env.reset(seed=seed0 + k, options={"difficulty": difficulty})
+        if teacher is not None:
+            teacher.reset()
+        done, n = False, 0
+        while not done:
+            with torch.no_grad():
+                logits, _, _ = net(torch.from_numpy(obs["visual"])[None], torch.from_numpy(obs["linear"])[None])
+            if greedy:
+                command = int(logits[0].argmax())
+            else:
+                command = int(torch.multinomial(torch.softmax(logits[0], -1), 1, generator=generator))
+            if teacher is not None:
+                label = teacher.label()
+                if label is not None:
+                    if data is not None:
+                        data.add(obs, label)
+                    if rng is not None and beta > 0 and rng.random() < beta:
+                        command = label
+            obs, _, terminated, truncated, info = env.step(command)
+            done, n = terminated or truncated, n + 1
+        wins += info["success"]
+        lengths.append(n)
+        if progress is not None:
+            progress(info["success"])
+    net.train()
+    return {"success": wins / max(episodes, 1), "mean_length": float(np.mean(lengths)) if lengths else 0.0}
+
+
+def fit(
+    net: NavNet, data: Demonstrations, epochs: int, rng: np.random.Generator, *, lr: float = 3e-4,
+    batch: int = 128, value_coef: float = 0.0, progress=None,
+) -> list[dict[str, float]]:  # fmt: skip
+    """Fit the policy head to the commands (cross-entropy) and, with ``value_coef``, the value head to
+    the known returns; Adam, shuffled batches. One log entry per epoch (loss, accuracy, seconds)."""
+    visual, linear = np.stack(data.visual), np.stack(data.linear)
+    commands = torch.from_numpy(np.array(data.commands, np.int64))
+    returns = torch.from_numpy(np.array(data.returns, np.float32))
+    opt = torch.optim.Adam(net.parameters(), lr=lr)
+    n, log = len(commands), []
+    for _ in range(epochs):
+        perm = rng.permutation(n)
+        total, right, t0 = 0.0, 0, time.perf_counter()
+        for b in range(0, n, batch):
+            idx = perm[b : b + batch]
+            v = torch.from_numpy(visual[idx].astype(np.float32) / 8)
+            a = commands[idx]
+            logits, values, _ = net(v, torch.from_numpy(linear[idx]))
+            loss = F.cross_entropy(logits, a)
+            if value_coef > 0:
+                g = returns[idx]
+                known = ~torch.isnan(g)
+                if bool(known.any()):
+                    loss = loss + value_coef * 0.5 * (values[known] - g[known]).pow(2).mean()
+            opt.zero_grad()
+            loss.backward()
+            opt.step()
+            total += float(loss.detach()) * len(idx)
+            right += int((logits.argmax(1) == a).sum())
+            if progress is not None:
+                progress(len(idx))
+        log.append({"samples": n, "loss": round(total / n, 4), "accuracy": round(right / n, 4),
+                    "seconds": round(time.perf_counter() - t0, 1)})  # fmt: skip
+    return log
+
+
+def pretrain(config, net: NavNet, *, progress: bool = True) -> dict[str, Any]:
+    """Fit ``net`` in place to the A* teacher as ``config.pretrain`` says; returns the report."""
+    from npc_sdk.train.envs import make_env
+
+    p = config.pretrain
+    env = make_env(config)
+    teacher = AStarAgent(env, field=True)
+    seed = config.seed
+    rng = np.random.default_rng([seed, 7])
+    generator = torch.Generator().manual_seed(seed + 7)
+    base = 1_000_000 + 100_000 * (seed % 1000)  # task seeds of the pretraining, apart from the workers'
+    data = Demonstrations()
+    t0 = time.perf_counter()
+    bar = _bar(progress, p.hard_episodes + p.easy_episodes, "pretrain: A* episodes")
+    done = {"episodes": 0, "wins": 0}
+
+    def tick(success: bool) -> None:
+        done["episodes"] += 1
+        done["wins"] += bool(success)
+        if bar is not None:
+            bar.update(1)
+            bar.set_postfix(success=f"{done['wins'] / done['episodes']:.2f}", samples=len(data), refresh=False)
+
+    a = config.a3c
+    expert_hard = collect_expert(env, teacher, p.hard_episodes, "hard", base, data, a.reward_scale, a.gamma, tick)
+    expert_easy = collect_expert(
+        env, teacher, p.easy_episodes, "easy", base + 50_000, data, a.reward_scale, a.gamma, tick
+    )
+    _close(bar)
+    report: dict[str, Any] = {
+        "teacher": {"hard_success": expert_hard, "easy_success": expert_easy, "samples": len(data),
+                    "command_histogram": data.histogram()},  # fmt: skip
+        "fits": [],
+        "rounds": [],
+    }
+    bar = _bar(progress, p.epochs * len(data), "pretrain: behaviour cloning", unit="sample")
+    report["fits"] += fit(net, data, p.epochs, rng, lr=p.lr, value_coef=a.value_coef, progress=_counter(bar))
+    _close(bar)
+    for r in range(p.dagger_rounds):
+        bar = _bar(progress, p.dagger_episodes, f"pretrain: DAgger round {r + 1}/{p.dagger_rounds}")
+        done.update(episodes=0, wins=0)
+        played = play(
+            net, env, p.dagger_episodes, base + 100_000 + 1000 * r, greedy=False, generator=generator,
+            teacher=teacher, data=data, beta=p.dagger_beta, rng=rng, progress=tick,
+        )  # fmt: skip
+        _close(bar)
+        bar = _bar(progress, p.dagger_epochs * len(data), f"pretrain: fit round {r + 1}", unit="sample")
+        fits = fit(net, data, p.dagger_epochs, rng, lr=p.lr, value_coef=a.value_coef, progress=_counter(bar))
+        _close(bar)
+        report["fits"] += fits
+        report["rounds"].append({"round": r + 1, "labelled_play": played, "samples": len(data)})
+    report["episodes"] = p.hard_episodes + p.easy_episodes + p.dagger_rounds * p.dagger_episodes
+    report["samples"] = len(data)
+    report["seconds"] = round(time.perf_counter() - t0, 1)
+    return report
+
+
+def _bar(progress: bool, total: int, desc: str, unit: str = "ep"):
+    if not progress:
+        return None
+    from tqdm import tqdm
+
+    return tqdm(total=total, desc=desc, unit=unit, dynamic_ncols=True, unit_scale=unit == "sample")
+
+
+def _counter(bar):
+    return None if bar is None else bar.update
+
+
+def _close(bar) -> None:
+    if bar is not None:
+        bar.close()

@@ -144,7 +144,7 @@ class WorkerArgs:
 
 
 def worker_main(
-    args: WorkerArgs, shared: NavNet, optimizer: torch.optim.Optimizer, stage, stop, queue, decisions
+    args: WorkerArgs, shared: NavNet, optimizer: torch.optim.Optimizer, stage, stop, queue, decisions, replay=None
 ) -> None:
     """Body of one worker process. Any exception is reported to the main process, then the worker exits."""
     # The main process handles Ctrl-C and SIGTERM and stops us (a `kill` of the whole process group
@@ -152,7 +152,7 @@ def worker_main(
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     signal.signal(signal.SIGTERM, signal.SIG_IGN)
     try:
-        _run_worker(args, shared, optimizer, stage, stop, queue, decisions)
+        _run_worker(args, shared, optimizer, stage, stop, queue, decisions, replay)
     except NpcSdkError as e:  # an expected failure (bad scene, bad input): its message says it all
         queue.put(("error", args.rank, str(e)))
         raise SystemExit(1) from None
@@ -177,9 +177,13 @@ class Worker:
     """
 
     def __init__(
-        self, env, shared: NavNet, optimizer: torch.optim.Optimizer, config, seed: int, difficulty
+        self, env, shared: NavNet, optimizer: torch.optim.Optimizer, config, seed: int, difficulty, replay=None
     ) -> None:
         self.envs = list(env) if isinstance(env, (list, tuple)) else [env]
+        self.replay = replay
+        """Labelled states of the pretraining (``pretrain.replay_coef``): visual codes, linear, commands."""
+        self.replay_coef = config.pretrain.replay_coef
+        self.replay_batch = config.pretrain.replay_batch
         self.teachers = [_teacher(config.a3c.teacher, e) for e in self.envs]
         self.shared = shared
         self.optimizer = optimizer
@@ -349,6 +353,15 @@ class Worker:
             a.teacher_coef,
             torch.tensor(flat(sampled)) if a.teacher_takeover > 0 else None,
         )
+        if self.replay is not None and self.replay_coef > 0:
+            idx = np.sort(self.rng.integers(len(self.replay["commands"]), size=self.replay_batch))
+            rv = torch.from_numpy(self.replay["visual"][idx].astype(np.float32) / 8)
+            rl = torch.from_numpy(np.ascontiguousarray(self.replay["linear"][idx]))
+            replay_logits, _, _ = local(rv, rl, local.initial_state(len(idx)))
+            replay_loss = F.cross_entropy(replay_logits, torch.from_numpy(self.replay["commands"][idx]))
+            loss = loss + self.replay_coef * replay_loss
+            stats["replay"] = float(replay_loss.detach())
+            stats["loss"] = float(loss.detach())
         if not math.isfinite(stats["loss"]):
             raise FloatingPointError(f"loss is {stats['loss']} ({stats})")
         self.optimizer.zero_grad()
@@ -370,7 +383,7 @@ def _teacher(name: str, env):
     return AStarAgent(env, field=True)
 
 
-def _run_worker(args: WorkerArgs, shared: NavNet, optimizer, stage, stop, queue, decisions) -> None:
+def _run_worker(args: WorkerArgs, shared: NavNet, optimizer, stage, stop, queue, decisions, replay) -> None:
     from npc_sdk.train.config import config_from_dict
     from npc_sdk.train.curriculum import STAGES
     from npc_sdk.train.envs import make_env
@@ -379,7 +392,7 @@ def _run_worker(args: WorkerArgs, shared: NavNet, optimizer, stage, stop, queue,
     torch.set_num_threads(config.a3c.torch_threads)
     torch.manual_seed(args.seed)
     envs = [make_env(config) for _ in range(config.a3c.envs_per_worker)]
-    worker = Worker(envs, shared, optimizer, config, args.seed, lambda: STAGES[stage.value])
+    worker = Worker(envs, shared, optimizer, config, args.seed, lambda: STAGES[stage.value], replay)
     parent = os.getppid()
     while not stop.is_set() and os.getppid() == parent:  # a main process killed with -9 leaves no workers
         episodes, stats, played = worker.step()

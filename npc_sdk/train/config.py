@@ -178,6 +178,13 @@ class PretrainConfig:
     """Passes over all the samples after each round."""
     lr: float = 3e-4
     """Adam's learning rate for the fits."""
+    replay_coef: float = 0.0
+    """During A3C, each update also adds this times the cross-entropy of the policy against A*'s
+    commands on ``replay_batch`` samples drawn from the pretraining's labelled states (kept in
+    ``RUN/demos/``): the demonstrations stay in the loss, as in DQfD (Hester et al. 2018), so the
+    policy gradient refines the imitation rather than forgetting it. 0: off."""
+    replay_batch: int = 32
+    """Samples of the labelled states per update (with ``replay_coef``)."""
 
     @property
     def enabled(self) -> bool:
@@ -253,6 +260,7 @@ _POSITIVE = {
     "checkpoint_every",
     "epochs",
     "dagger_episodes",
+    "replay_batch",
 }
 _FRACTIONS = {"dagger_beta", "teacher_takeover", "gamma", "gae_lambda", "easy_threshold", "hard_threshold", "easy_review", "easy_on_structures"}
 

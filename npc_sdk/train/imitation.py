@@ -24,16 +24,19 @@ from __future__ import annotations
 import math
 import time
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Any
 
 import numpy as np
 import torch
 import torch.nn.functional as F
 
+from npc_sdk.errors import NpcSdkError
+from npc_sdk.io import atomic_write
 from npc_sdk.sim_reference.astar_agent import AStarAgent
 from npc_sdk.train.models import NavNet
 
-__all__ = ["Demonstrations", "collect_expert", "fit", "play", "pretrain"]
+__all__ = ["Demonstrations", "collect_expert", "fit", "load_replay", "play", "pretrain"]
 
 
 @dataclass
@@ -67,6 +70,32 @@ class Demonstrations:
 
     def histogram(self) -> list[int]:
         return np.bincount(np.array(self.commands, np.int64), minlength=6).tolist()
+
+    def save(self, folder: Path) -> None:
+        """Write the labelled states as ``.npy`` files (each to a temporary name, then renamed)."""
+        folder.mkdir(parents=True, exist_ok=True)
+        arrays = {
+            "visual": np.stack(self.visual),
+            "linear": np.stack(self.linear),
+            "commands": np.array(self.commands, np.int64),
+        }
+        for name, array in arrays.items():
+            atomic_write(folder / f"{name}.npy", lambda tmp, a=array: np.save(tmp, a))
+
+
+def load_replay(folder: Path) -> dict[str, np.ndarray]:
+    """The labelled states :meth:`Demonstrations.save` wrote, memory-mapped (read-only, so forked
+    workers share the pages)."""
+    out = {}
+    for name in ("visual", "linear", "commands"):
+        path = folder / f"{name}.npy"
+        try:
+            out[name] = np.load(path, mmap_mode="r")
+        except (OSError, ValueError) as e:
+            raise NpcSdkError(f"{path}: the pretraining's labelled states cannot be read ({e})") from e
+    if not len(out["visual"]) == len(out["linear"]) == len(out["commands"]) > 0:
+        raise NpcSdkError(f"{folder}: visual, linear and commands differ in length (a partial write?)")
+    return out
 
 
 def collect_expert(
@@ -172,8 +201,9 @@ def fit(
     return log
 
 
-def pretrain(config, net: NavNet, *, progress: bool = True) -> dict[str, Any]:
-    """Fit ``net`` in place to the A* teacher as ``config.pretrain`` says; returns the report."""
+def pretrain(config, net: NavNet, *, progress: bool = True, keep: Path | None = None) -> dict[str, Any]:
+    """Fit ``net`` in place to the A* teacher as ``config.pretrain`` says; returns the report. With
+    ``keep``, the labelled states are saved there (for ``replay_coef``)."""
     from npc_sdk.train.envs import make_env
 
     p = config.pretrain
@@ -225,6 +255,8 @@ def pretrain(config, net: NavNet, *, progress: bool = True) -> dict[str, Any]:
         report["rounds"].append({"round": r + 1, "labelled_play": played, "samples": len(data)})
     report["episodes"] = p.hard_episodes + p.easy_episodes + p.dagger_rounds * p.dagger_episodes
     report["samples"] = len(data)
+    if keep is not None:
+        data.save(keep)
     report["seconds"] = round(time.perf_counter() - t0, 1)
     return report
 

@@ -6,6 +6,8 @@ Run directory::
     RUN/metrics.csv           one row per episode
     RUN/losses.csv            mean loss terms (policy, value, entropy) every 50 updates
     RUN/checkpoints/latest.pt written atomically every ``checkpoint_every`` episodes and at the end
+    RUN/checkpoints/pretrained.pt  the network after the ``pretrain`` phase, when there is one
+    RUN/demos/*.npy           the pretraining's labelled states, with ``pretrain.replay_coef``
     RUN/summary.json          written at the end: episodes, stage reached, success, wall-clock
     RUN/tb/                   TensorBoard events, when tensorboard is installed
 
@@ -224,15 +226,24 @@ def train(
         decisions0 = int(ckpt["decisions"])
     pretrained = ckpt.get("pretrain") if ckpt is not None else None
     if ckpt is None and config.pretrain.enabled:
-        pretrained = _pretrain(config, shared, progress)
+        pretrained = _pretrain(config, shared, progress, run / "demos" if config.pretrain.replay_coef > 0 else None)
         elapsed0 = pretrained["seconds"]
-        _atomic_torch_save(
-            _checkpoint(shared, optimizer, spec, config, curriculum, 0, generation, elapsed0, pretrained),
-            latest,
-        )  # killed from here on, --resume starts A3C from the pretrained weights
+        state = _checkpoint(shared, optimizer, spec, config, curriculum, 0, generation, elapsed0, pretrained)
+        _atomic_torch_save(state, ckpt_dir / "pretrained.pt")  # the imitation alone, to eval or export
+        _atomic_torch_save(state, latest)  # killed from here on, --resume starts A3C from these weights
     metrics = _Metrics(run / "metrics.csv", keep_until=curriculum.episodes if resume else None)
     tb = _tensorboard(run)
 
+    replay = None
+    if config.pretrain.replay_coef > 0:
+        if not config.pretrain.enabled:
+            raise ConfigError(
+                "needs the labelled states of a pretraining", path="$.pretrain.replay_coef",
+                expected="pretrain.hard_episodes or easy_episodes > 0, or replay_coef 0",
+            )  # fmt: skip
+        from npc_sdk.train.imitation import load_replay
+
+        replay = load_replay(run / "demos")  # memory-mapped: the forked workers share its pages
     ctx = mp.get_context("fork")
     stage = ctx.Value("i", STAGES.index(curriculum.stage))
     stop = ctx.Event()
@@ -245,7 +256,7 @@ def train(
         args = WorkerArgs(rank, int(seeds[rank]), config.to_dict(), spec.to_dict())
         p = ctx.Process(
             target=worker_main,
-            args=(args, shared, optimizer, stage, stop, q, decisions),
+            args=(args, shared, optimizer, stage, stop, q, decisions, replay),
             name=f"npc-sdk-worker-{rank}",
             daemon=True,
         )
@@ -280,7 +291,11 @@ def train(
     last_losses: dict[str, float] = {}
     loss_sums: list[dict[str, float]] = []
     losses_path = run / "losses.csv"
-    loss_columns = LOSS_COLUMNS + (("imitation",) if config.a3c.teacher != "none" else ())
+    loss_columns = (
+        LOSS_COLUMNS
+        + (("imitation",) if config.a3c.teacher != "none" else ())
+        + (("replay",) if replay is not None else ())
+    )
     if not losses_path.exists():
         losses_path.write_text("decisions,episodes," + ",".join(loss_columns) + "\n")
     losses_file = losses_path.open("a")
@@ -428,14 +443,14 @@ def _checkpoint(shared, optimizer, spec, config, curriculum, decisions, generati
     return state
 
 
-def _pretrain(config: TrainConfig, shared: NavNet, progress: bool) -> dict[str, Any]:
+def _pretrain(config: TrainConfig, shared: NavNet, progress: bool, keep: Path | None) -> dict[str, Any]:
     """Imitation of A* before the workers start, on as many torch threads as there will be workers."""
     from npc_sdk.train.imitation import pretrain
 
     threads = torch.get_num_threads()
     torch.set_num_threads(config.resolved_workers())
     try:
-        return pretrain(config, shared, progress=progress)
+        return pretrain(config, shared, progress=progress, keep=keep)
     finally:
         torch.set_num_threads(threads)
 

@@ -67,11 +67,12 @@ def test_pretraining_fits_the_teacher_and_is_seeded():
 
 def test_a_run_pretrains_once_and_resumes_from_the_pretrained_weights(tmp_path, monkeypatch):
     run = tmp_path / "run"
-    first = train(config(), run, progress=False, max_seconds=0.0)  # stops as soon as A3C starts
+    first = train(config(replay_coef=0.5), run, progress=False, max_seconds=0.0)  # stops as A3C starts
     assert first.interrupted and first.episodes < 8
     ckpt = load_checkpoint(run)
     report = ckpt["pretrain"]
     assert report["samples"] > 0 and ckpt["elapsed"] >= report["seconds"]
+    assert load_checkpoint(run / "checkpoints" / "pretrained.pt")["episodes"] == 0
     # Resumed, the run does not pretrain again: it starts A3C from the checkpoint's weights.
     import npc_sdk.train.imitation as imitation
 
@@ -84,4 +85,12 @@ def test_a_run_pretrains_once_and_resumes_from_the_pretrained_weights(tmp_path, 
     summary = json.loads((run / "summary.json").read_text())
     assert summary["pretrain"] == report and summary["seconds"] >= report["seconds"]
     assert load_checkpoint(run)["pretrain"] == report
-    assert (run / "losses.csv").read_text().splitlines()[0].endswith(",loss,imitation")
+    assert (run / "losses.csv").read_text().splitlines()[0].endswith(",loss,imitation,replay")
+    # The labelled states stay on disk for the replay term: as many as the pretraining gathered.
+    from npc_sdk.train.imitation import load_replay
+
+    replay = load_replay(run / "demos")
+    assert len(replay["commands"]) == report["samples"] and replay["visual"].dtype == np.uint8
+    (run / "demos" / "linear.npy").write_bytes(b"broken")
+    with pytest.raises(Exception, match=r"linear\.npy: the pretraining's labelled states cannot be read"):
+        train(None, run, resume=True, progress=False)

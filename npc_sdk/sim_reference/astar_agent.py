@@ -14,8 +14,8 @@ animations and timing as a learned policy. It reads the character's pose from th
 
 As a teacher (``field=True``, :meth:`label`), it plans once per episode a distance-to-goal field over
 the whole neighbourhood (:meth:`WalkGraph.search_to`), and then reads the cheapest path from wherever
-the character stands in microseconds: the command A* would send from any state a learner drives the
-character into (DAgger, Ross et al. 2011; ``a3c.teacher`` in ``npc_sdk.train``).
+the character stands in a tenth of a millisecond: the command A* would send from any state a learner
+drives the character into (DAgger, Ross et al. 2011; ``npc_sdk.train.imitation``).
 """
 
 from __future__ import annotations

@@ -85,20 +85,12 @@ def a3c_loss(
     gae_lambda: float,
     entropy_coef: float,
     value_coef: float,
-    labels: torch.Tensor | None = None,
-    teacher_coef: float = 0.0,
-    on_policy: torch.Tensor | None = None,
 ) -> tuple[torch.Tensor, dict[str, float]]:
     """The A3C loss of one rollout of L steps.
 
     ``bootstrap[t]`` is V(s_{t+1}) where the episode continued past step t (the next rollout state, or
     the last state of a truncated episode) and 0 where it terminated; ``dones[t]`` marks steps after
     which the next value is not ``values[t + 1]``.
-
-    With a teacher, ``labels[t]`` is its command for state t (-1: none, e.g. in the air) and the loss
-    adds ``teacher_coef`` times the cross-entropy of the policy against it (the ``imitation`` term);
-    ``on_policy[t]`` is False where the teacher's command was played instead of a sampled one, and the
-    policy-gradient term leaves those steps out (their advantage belongs to another policy).
     """
     L = rewards.shape[0]
     v = values.detach()
@@ -117,21 +109,10 @@ def a3c_loss(
     returns = adv + v
     logp = F.log_softmax(logits, dim=-1)
     entropy = -(logp.exp() * logp).sum(-1)
-    pg = logp.gather(1, actions[:, None]).squeeze(1) * adv
-    if on_policy is not None:
-        pg = pg * on_policy.to(pg.dtype)
-    policy_loss = -pg.mean()
+    policy_loss = -(logp.gather(1, actions[:, None]).squeeze(1) * adv).mean()
     value_loss = 0.5 * (returns - values).pow(2).mean()
     loss = policy_loss + value_coef * value_loss - entropy_coef * entropy.mean()
-    stats = {"policy_loss": policy_loss, "value_loss": value_loss, "entropy": entropy.mean()}
-    if labels is not None:
-        known = labels >= 0
-        imitation = (
-            F.nll_loss(logp[known], labels[known]) if bool(known.any()) else torch.zeros((), dtype=logp.dtype)
-        )
-        loss = loss + teacher_coef * imitation
-        stats["imitation"] = imitation
-    stats["loss"] = loss
+    stats = {"policy_loss": policy_loss, "value_loss": value_loss, "entropy": entropy.mean(), "loss": loss}
     return loss, {k: float(v.detach()) for k, v in stats.items()}
 
 
@@ -184,7 +165,6 @@ class Worker:
         """Labelled states of the pretraining (``pretrain.replay_coef``): visual codes, linear, commands."""
         self.replay_coef = config.pretrain.replay_coef
         self.replay_batch = config.pretrain.replay_batch
-        self.teachers = [_teacher(config.a3c.teacher, e) for e in self.envs]
         self.shared = shared
         self.optimizer = optimizer
         self.a = config.a3c
@@ -199,8 +179,6 @@ class Worker:
         for i, e in enumerate(self.envs):
             env_seed = (seed + 1_000_003 * i) % 2**63
             obs, info = e.reset(seed=env_seed, options={"difficulty": self._next_difficulty(difficulty())})
-            if self.teachers[i] is not None:
-                self.teachers[i].reset()
             self.obs.append(obs)
             self.to_goal.append(info.get("path_distance", math.nan))
         k = len(self.envs)
@@ -249,7 +227,7 @@ class Worker:
         local.load_state_dict(self.shared.state_dict())
         state = self.state
         state0 = None if state is None else (state[0].detach().clone(), state[1].detach().clone())
-        vis, lin, actions, rewards, dones, boots, labels, sampled = ([[] for _ in range(k)] for _ in range(8))
+        vis, lin, actions, rewards, dones, boots = ([[] for _ in range(k)] for _ in range(6))
         episodes: list[dict[str, Any]] = []
         stopped = False
         for _ in range(a.n_steps):
@@ -258,17 +236,10 @@ class Worker:
             chosen = torch.multinomial(probs, 1, generator=self.gen)[:, 0].tolist()
             for i, env in enumerate(self.envs):
                 action = int(chosen[i])
-                teacher = self.teachers[i]
-                label = None if teacher is None else teacher.label()
-                own = True
-                if label is not None and a.teacher_takeover > 0 and self.rng.random() < a.teacher_takeover:
-                    action, own = label, False
                 obs, reward, terminated, truncated, info = env.step(action)
                 vis[i].append(v[i])
                 lin[i].append(li[i])
                 actions[i].append(action)
-                labels[i].append(-1 if label is None else label)
-                sampled[i].append(own)
                 rewards[i].append((reward + self._shaping(i, info, terminated)) * a.reward_scale)
                 self.ep_return[i] += reward
                 self.ep_len[i] += 1
@@ -298,8 +269,6 @@ class Worker:
                     else:
                         obs, reset_info = env.reset(options={"difficulty": self._next_difficulty(stage)})
                         self.to_goal[i] = reset_info.get("path_distance", math.nan)
-                        if teacher is not None:
-                            teacher.reset()
                     if state is not None:
                         state = (state[0].clone(), state[1].clone())
                         state[0][:, i] = 0.0
@@ -349,9 +318,6 @@ class Worker:
             a.gae_lambda,
             a.entropy_coef,
             a.value_coef,
-            torch.tensor(flat(labels)) if self.teachers[0] is not None else None,
-            a.teacher_coef,
-            torch.tensor(flat(sampled)) if a.teacher_takeover > 0 else None,
         )
         if self.replay is not None and self.replay_coef > 0:
             idx = np.sort(self.rng.integers(len(self.replay["commands"]), size=self.replay_batch))
@@ -372,15 +338,6 @@ class Worker:
             sp._grad = lp.grad  # Hogwild: this worker's gradient, applied to the shared parameters
         self.optimizer.step()
         return episodes, stats, played
-
-
-def _teacher(name: str, env):
-    """The teacher of ``a3c.teacher`` for one env: None, or the A* baseline labelling every state."""
-    if name == "none":
-        return None
-    from npc_sdk.sim_reference.astar_agent import AStarAgent
-
-    return AStarAgent(env, field=True)
 
 
 def _run_worker(args: WorkerArgs, shared: NavNet, optimizer, stage, stop, queue, decisions, replay) -> None:

@@ -116,17 +116,6 @@ class A3CConfig:
     straight-line distance (which a wall under a roof goal stops); being potential-based, it leaves
     the optimal policy unchanged. The env's reward, the observation's ``r_t`` and the reported
     returns stay Eq. 2. 0 turns it off (the paper's reward alone)."""
-    teacher: str = "none"
-    """``astar``: the A* baseline (``npc_sdk.sim_reference.astar_agent``) labels every state a worker
-    plays with the command it would send from there, and the loss adds ``teacher_coef`` times the
-    policy's cross-entropy against it: on-line imitation (DAgger, Ross et al. 2011) alongside A3C, the
-    way a game that has a NavMesh can teach its NPCs. Training only: the exported policy runs alone.
-    ``none``: the paper's A3C alone."""
-    teacher_coef: float = 1.0
-    """Weight of the imitation term (with a teacher)."""
-    teacher_takeover: float = 0.0
-    """Chance per decision that the teacher's command is played instead of the sampled one (the
-    policy-gradient term leaves those steps out)."""
     max_grad_norm: float = 40.0
     """Gradient clipping (global L2 norm) per worker update."""
     torch_threads: int = 1
@@ -236,7 +225,6 @@ PRESETS: dict[str, TrainConfig] = {
 _CHOICES = {
     ("model", "core"): ("ff", "lstm"),
     ("a3c", "optimizer"): ("adam", "rmsprop"),
-    ("a3c", "teacher"): ("none", "astar"),
 }
 _POSITIVE = {
     "reward_scale",
@@ -262,7 +250,7 @@ _POSITIVE = {
     "dagger_episodes",
     "replay_batch",
 }
-_FRACTIONS = {"dagger_beta", "teacher_takeover", "gamma", "gae_lambda", "easy_threshold", "hard_threshold", "easy_review", "easy_on_structures"}
+_FRACTIONS = {"dagger_beta", "gamma", "gae_lambda", "easy_threshold", "hard_threshold", "easy_review", "easy_on_structures"}
 
 
 def _apply(obj: Any, data: Any, path: str, c: FieldChecker) -> None:

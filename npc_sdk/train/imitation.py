@@ -13,10 +13,15 @@ A game that ships a NavMesh has a teacher for its NPCs: the A* baseline
    A* labels every state it reached with the command it would send from there; the network fits the
    whole aggregated set for ``dagger_epochs`` more passes.
 
-A3C then starts from these weights; with ``a3c.teacher: astar`` it keeps learning A*'s commands on the
-states it plays. The pretraining's episodes are the teacher's and the network's play outside the
-curriculum's budget; the run reports them (``summary.json``, ``pretrain``). Seeds: the run seed picks
-the task seeds of each phase, disjoint from the workers' and from the test phase's.
+A3C then starts from these weights. With ``replay_coef``, every A3C update also fits a batch of the
+labelled states again, so the policy gradient refines the imitation instead of forgetting it. (Asking
+A* for a label on every state A3C plays, and fitting those on-line, made the policy collapse into
+turning on the spot within a few hundred updates: off the teacher's path most labels are turns;
+docs/benchmarks.md.)
+
+The pretraining's episodes are the teacher's and the network's play outside the curriculum's budget;
+the run reports them (``summary.json``, ``pretrain``). Seeds: the run seed picks the task seeds of each
+phase, disjoint from the workers' and from the test phase's.
 """
 
 from __future__ import annotations

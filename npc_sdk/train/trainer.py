@@ -291,11 +291,7 @@ def train(
     last_losses: dict[str, float] = {}
     loss_sums: list[dict[str, float]] = []
     losses_path = run / "losses.csv"
-    loss_columns = (
-        LOSS_COLUMNS
-        + (("imitation",) if config.a3c.teacher != "none" else ())
-        + (("replay",) if replay is not None else ())
-    )
+    loss_columns = LOSS_COLUMNS + (("replay",) if replay is not None else ())
     if not losses_path.exists():
         losses_path.write_text("decisions,episodes," + ",".join(loss_columns) + "\n")
     losses_file = losses_path.open("a")

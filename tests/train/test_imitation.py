@@ -35,7 +35,7 @@ def config(**pre):
         "base",
         {
             "env": {"scene": "playground", "max_decisions": 40},
-            "a3c": {"workers": 2, "teacher": "astar"},
+            "a3c": {"workers": 2},
             "curriculum": {"max_episodes": 8, "window": 4},
             "pretrain": {**values, **pre},
             "checkpoint_every": 4,
@@ -85,7 +85,7 @@ def test_a_run_pretrains_once_and_resumes_from_the_pretrained_weights(tmp_path, 
     summary = json.loads((run / "summary.json").read_text())
     assert summary["pretrain"] == report and summary["seconds"] >= report["seconds"]
     assert load_checkpoint(run)["pretrain"] == report
-    assert (run / "losses.csv").read_text().splitlines()[0].endswith(",loss,imitation,replay")
+    assert (run / "losses.csv").read_text().splitlines()[0].endswith(",loss,replay")
     # The labelled states stay on disk for the replay term: as many as the pretraining gathered.
     from npc_sdk.train.imitation import load_replay
 

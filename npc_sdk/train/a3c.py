@@ -125,7 +125,14 @@ class WorkerArgs:
 
 
 def worker_main(
-    args: WorkerArgs, shared: NavNet, optimizer: torch.optim.Optimizer, stage, stop, queue, decisions, replay=None
+    args: WorkerArgs,
+    shared: NavNet,
+    optimizer: torch.optim.Optimizer,
+    stage,
+    stop,
+    queue,
+    decisions,
+    replay=None,
 ) -> None:
     """Body of one worker process. Any exception is reported to the main process, then the worker exits."""
     # The main process handles Ctrl-C and SIGTERM and stops us (a `kill` of the whole process group
@@ -158,7 +165,14 @@ class Worker:
     """
 
     def __init__(
-        self, env, shared: NavNet, optimizer: torch.optim.Optimizer, config, seed: int, difficulty, replay=None
+        self,
+        env,
+        shared: NavNet,
+        optimizer: torch.optim.Optimizer,
+        config,
+        seed: int,
+        difficulty,
+        replay=None,
     ) -> None:
         self.envs = list(env) if isinstance(env, (list, tuple)) else [env]
         self.replay = replay

@@ -222,10 +222,7 @@ PRESETS: dict[str, TrainConfig] = {
     "var3": _preset("var3", env={"frame_stack": FRAME_STACK_LSTM}, model={"core": "lstm", "lstm_layers": 2}),
 }
 
-_CHOICES = {
-    ("model", "core"): ("ff", "lstm"),
-    ("a3c", "optimizer"): ("adam", "rmsprop"),
-}
+_CHOICES = {("model", "core"): ("ff", "lstm"), ("a3c", "optimizer"): ("adam", "rmsprop")}
 _POSITIVE = {
     "reward_scale",
     "envs_per_worker",
@@ -250,7 +247,15 @@ _POSITIVE = {
     "dagger_episodes",
     "replay_batch",
 }
-_FRACTIONS = {"dagger_beta", "gamma", "gae_lambda", "easy_threshold", "hard_threshold", "easy_review", "easy_on_structures"}
+_FRACTIONS = {
+    "dagger_beta",
+    "gamma",
+    "gae_lambda",
+    "easy_threshold",
+    "hard_threshold",
+    "easy_review",
+    "easy_on_structures",
+}
 
 
 def _apply(obj: Any, data: Any, path: str, c: FieldChecker) -> None:
@@ -351,4 +356,4 @@ def _yaml_load(text: str) -> Any:
         re.compile(r"^[-+]?(?:[0-9][0-9_]*)(?:\.[0-9_]*)?[eE][-+]?[0-9]+$"),
         list("-+0123456789"),
     )
-    return yaml.load(text, Loader=Loader) or {}  # noqa: S506 (a SafeLoader subclass)
+    return yaml.load(text, Loader=Loader) or {}  # a SafeLoader subclass

@@ -104,9 +104,16 @@ def load_replay(folder: Path) -> dict[str, np.ndarray]:
 
 
 def collect_expert(
-    env, teacher: AStarAgent, episodes: int, difficulty: str, seed0: int, data: Demonstrations,
-    reward_scale: float = 1.0, gamma: float = 0.99, progress=None,
-) -> float:  # fmt: skip
+    env,
+    teacher: AStarAgent,
+    episodes: int,
+    difficulty: str,
+    seed0: int,
+    data: Demonstrations,
+    reward_scale: float = 1.0,
+    gamma: float = 0.99,
+    progress=None,
+) -> float:
     """A* plays ``episodes`` tasks (seeds ``seed0 + k``); its grounded decisions go into ``data`` with
     their returns. Returns its success rate."""
     wins = 0
@@ -132,10 +139,20 @@ def collect_expert(
 
 
 def play(
-    net: NavNet, env, episodes: int, seed0: int, *, greedy: bool, generator: torch.Generator,
-    teacher: AStarAgent | None = None, data: Demonstrations | None = None, beta: float = 0.0,
-    rng: np.random.Generator | None = None, difficulty: str = "hard", progress=None,
-) -> dict[str, float]:  # fmt: skip
+    net: NavNet,
+    env,
+    episodes: int,
+    seed0: int,
+    *,
+    greedy: bool,
+    generator: torch.Generator,
+    teacher: AStarAgent | None = None,
+    data: Demonstrations | None = None,
+    beta: float = 0.0,
+    rng: np.random.Generator | None = None,
+    difficulty: str = "hard",
+    progress=None,
+) -> dict[str, float]:
     """The network plays ``episodes`` tasks. With a ``teacher`` and ``data``, every grounded state is
     labelled with the teacher's command (DAgger), which is played instead with probability ``beta``."""
     wins, lengths = 0, []
@@ -147,7 +164,9 @@ def play(
         done, n = False, 0
         while not done:
             with torch.no_grad():
-                logits, _, _ = net(torch.from_numpy(obs["visual"])[None], torch.from_numpy(obs["linear"])[None])
+                logits, _, _ = net(
+                    torch.from_numpy(obs["visual"])[None], torch.from_numpy(obs["linear"])[None]
+                )
             if greedy:
                 command = int(logits[0].argmax())
             else:
@@ -170,9 +189,16 @@ def play(
 
 
 def fit(
-    net: NavNet, data: Demonstrations, epochs: int, rng: np.random.Generator, *, lr: float = 3e-4,
-    batch: int = 128, value_coef: float = 0.0, progress=None,
-) -> list[dict[str, float]]:  # fmt: skip
+    net: NavNet,
+    data: Demonstrations,
+    epochs: int,
+    rng: np.random.Generator,
+    *,
+    lr: float = 3e-4,
+    batch: int = 128,
+    value_coef: float = 0.0,
+    progress=None,
+) -> list[dict[str, float]]:
     """Fit the policy head to the commands (cross-entropy) and, with ``value_coef``, the value head to
     the known returns; Adam, shuffled batches. One log entry per epoch (loss, accuracy, seconds)."""
     visual, linear = np.stack(data.visual), np.stack(data.linear)
@@ -201,8 +227,14 @@ def fit(
             right += int((logits.argmax(1) == a).sum())
             if progress is not None:
                 progress(len(idx))
-        log.append({"samples": n, "loss": round(total / n, 4), "accuracy": round(right / n, 4),
-                    "seconds": round(time.perf_counter() - t0, 1)})  # fmt: skip
+        log.append(
+            {
+                "samples": n,
+                "loss": round(total / n, 4),
+                "accuracy": round(right / n, 4),
+                "seconds": round(time.perf_counter() - t0, 1),
+            }
+        )
     return log
 
 
@@ -228,17 +260,25 @@ def pretrain(config, net: NavNet, *, progress: bool = True, keep: Path | None = 
         done["wins"] += bool(success)
         if bar is not None:
             bar.update(1)
-            bar.set_postfix(success=f"{done['wins'] / done['episodes']:.2f}", samples=len(data), refresh=False)
+            bar.set_postfix(
+                success=f"{done['wins'] / done['episodes']:.2f}", samples=len(data), refresh=False
+            )
 
     a = config.a3c
-    expert_hard = collect_expert(env, teacher, p.hard_episodes, "hard", base, data, a.reward_scale, a.gamma, tick)
+    expert_hard = collect_expert(
+        env, teacher, p.hard_episodes, "hard", base, data, a.reward_scale, a.gamma, tick
+    )
     expert_easy = collect_expert(
         env, teacher, p.easy_episodes, "easy", base + 50_000, data, a.reward_scale, a.gamma, tick
     )
     _close(bar)
     report: dict[str, Any] = {
-        "teacher": {"hard_success": expert_hard, "easy_success": expert_easy, "samples": len(data),
-                    "command_histogram": data.histogram()},  # fmt: skip
+        "teacher": {
+            "hard_success": expert_hard,
+            "easy_success": expert_easy,
+            "samples": len(data),
+            "command_histogram": data.histogram(),
+        },
         "fits": [],
         "rounds": [],
     }
@@ -249,9 +289,18 @@ def pretrain(config, net: NavNet, *, progress: bool = True, keep: Path | None = 
         bar = _bar(progress, p.dagger_episodes, f"pretrain: DAgger round {r + 1}/{p.dagger_rounds}")
         done.update(episodes=0, wins=0)
         played = play(
-            net, env, p.dagger_episodes, base + 100_000 + 1000 * r, greedy=False, generator=generator,
-            teacher=teacher, data=data, beta=p.dagger_beta, rng=rng, progress=tick,
-        )  # fmt: skip
+            net,
+            env,
+            p.dagger_episodes,
+            base + 100_000 + 1000 * r,
+            greedy=False,
+            generator=generator,
+            teacher=teacher,
+            data=data,
+            beta=p.dagger_beta,
+            rng=rng,
+            progress=tick,
+        )
         _close(bar)
         bar = _bar(progress, p.dagger_epochs * len(data), f"pretrain: fit round {r + 1}", unit="sample")
         fits = fit(net, data, p.dagger_epochs, rng, lr=p.lr, value_coef=a.value_coef, progress=_counter(bar))

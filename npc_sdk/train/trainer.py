@@ -206,6 +206,12 @@ def train(
             )
     assert config is not None
     load_scene(config.env.scene)  # a bad scene fails here, once, before any worker starts
+    if config.pretrain.replay_coef > 0 and not config.pretrain.enabled:
+        raise ConfigError(
+            "needs the labelled states of a pretraining",
+            path="$.pretrain.replay_coef",
+            expected="pretrain.hard_episodes or easy_episodes > 0, or replay_coef 0",
+        )
     run.mkdir(parents=True, exist_ok=True)
     ckpt_dir.mkdir(exist_ok=True)
     config.save(run / "config.json")
@@ -226,7 +232,8 @@ def train(
         decisions0 = int(ckpt["decisions"])
     pretrained = ckpt.get("pretrain") if ckpt is not None else None
     if ckpt is None and config.pretrain.enabled:
-        pretrained = _pretrain(config, shared, progress, run / "demos" if config.pretrain.replay_coef > 0 else None)
+        keep = run / "demos" if config.pretrain.replay_coef > 0 else None
+        pretrained = _pretrain(config, shared, progress, keep)
         elapsed0 = pretrained["seconds"]
         state = _checkpoint(shared, optimizer, spec, config, curriculum, 0, generation, elapsed0, pretrained)
         _atomic_torch_save(state, ckpt_dir / "pretrained.pt")  # the imitation alone, to eval or export
@@ -236,11 +243,6 @@ def train(
 
     replay = None
     if config.pretrain.replay_coef > 0:
-        if not config.pretrain.enabled:
-            raise ConfigError(
-                "needs the labelled states of a pretraining", path="$.pretrain.replay_coef",
-                expected="pretrain.hard_episodes or easy_episodes > 0, or replay_coef 0",
-            )  # fmt: skip
         from npc_sdk.train.imitation import load_replay
 
         replay = load_replay(run / "demos")  # memory-mapped: the forked workers share its pages

@@ -94,3 +94,12 @@ def test_a_run_pretrains_once_and_resumes_from_the_pretrained_weights(tmp_path, 
     (run / "demos" / "linear.npy").write_bytes(b"broken")
     with pytest.raises(Exception, match=r"linear\.npy: the pretraining's labelled states cannot be read"):
         train(None, run, resume=True, progress=False)
+
+
+def test_replay_without_a_pretraining_is_a_config_error(tmp_path):
+    c = config(hard_episodes=0, easy_episodes=0, replay_coef=1.0)
+    with pytest.raises(
+        Exception, match=r"\$\.pretrain\.replay_coef: needs the labelled states of a pretraining"
+    ):
+        train(c, tmp_path / "run", progress=False)
+    assert not (tmp_path / "run" / "checkpoints").exists()

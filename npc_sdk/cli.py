@@ -163,7 +163,9 @@ def build_parser() -> argparse.ArgumentParser:
         "success, then hard goals until 90 % or the episode budget. Presets follow Table I: base (FF, with "
         "animation status), var1 (FF, without), var2 (LSTM, 1 layer), var3 (LSTM, 2 layers). The run "
         "directory gets config.json, metrics.csv, checkpoints/latest.pt and summary.json. Ctrl-C stops "
-        "cleanly and saves; --resume continues from the latest checkpoint.",
+        "cleanly and saves; --resume continues from the latest checkpoint. A 'pretrain' section in "
+        "--config first fits the network to the A* baseline's commands (behaviour cloning, DAgger), "
+        "see README.",
     )
     t.add_argument(
         "--preset",

@@ -206,6 +206,12 @@ def train(
             )
     assert config is not None
     load_scene(config.env.scene)  # a bad scene fails here, once, before any worker starts
+    if config.pretrain.enabled and config.model.core != "ff":
+        raise ConfigError(
+            "fits single decisions, not sequences: the LSTM presets cannot use it yet",
+            path="$.pretrain",
+            expected="a feed-forward preset (base, var1), or no pretrain section",
+        )
     if config.pretrain.replay_coef > 0 and not config.pretrain.enabled:
         raise ConfigError(
             "needs the labelled states of a pretraining",

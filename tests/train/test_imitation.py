@@ -103,3 +103,6 @@ def test_replay_without_a_pretraining_is_a_config_error(tmp_path):
     ):
         train(c, tmp_path / "run", progress=False)
     assert not (tmp_path / "run" / "checkpoints").exists()
+    lstm = load_config(None, "var2", {"env": {"scene": "playground"}, "pretrain": {"hard_episodes": 1}})
+    with pytest.raises(Exception, match=r"\$\.pretrain: fits single decisions, not sequences"):
+        train(lstm, tmp_path / "lstm", progress=False)

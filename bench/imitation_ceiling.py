@@ -44,6 +44,7 @@ def main() -> int:
     from npc_sdk.sim_reference.astar_agent import AStarAgent
     from npc_sdk.train.config import load_config
     from npc_sdk.train.envs import make_env, model_spec
+    from npc_sdk.train.imitation import choose
     from npc_sdk.train.models import NavNet
 
     torch.set_num_threads(1)
@@ -81,14 +82,7 @@ def main() -> int:
                 expert.reset()
             done, n = False, 0
             while not done:
-                with torch.no_grad():
-                    logits, _, _ = net(
-                        torch.from_numpy(obs["visual"])[None], torch.from_numpy(obs["linear"])[None]
-                    )
-                if greedy:
-                    command = int(logits[0].argmax())
-                else:
-                    command = int(torch.multinomial(torch.softmax(logits[0], -1), 1, generator=gen))
+                command = choose(net, obs, greedy, gen)
                 if label:
                     if env.body.controller.grounded:
                         expert._plan()  # from where the network's character stands

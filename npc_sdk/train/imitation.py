@@ -41,7 +41,7 @@ from npc_sdk.io import atomic_write
 from npc_sdk.sim_reference.astar_agent import AStarAgent
 from npc_sdk.train.models import NavNet
 
-__all__ = ["Demonstrations", "collect_expert", "fit", "load_replay", "play", "pretrain"]
+__all__ = ["Demonstrations", "choose", "collect_expert", "fit", "load_replay", "play", "pretrain"]
 
 
 @dataclass
@@ -138,6 +138,15 @@ def collect_expert(
     return wins / max(episodes, 1)
 
 
+def choose(net: NavNet, obs: dict[str, np.ndarray], greedy: bool, generator: torch.Generator) -> int:
+    """The network's command for one observation: its most likely one, or one sampled."""
+    with torch.no_grad():
+        logits, _, _ = net(torch.from_numpy(obs["visual"])[None], torch.from_numpy(obs["linear"])[None])
+    if greedy:
+        return int(logits[0].argmax())
+    return int(torch.multinomial(torch.softmax(logits[0], -1), 1, generator=generator))
+
+
 def play(
     net: NavNet,
     env,
@@ -163,14 +172,7 @@ def play(
             teacher.reset()
         done, n = False, 0
         while not done:
-            with torch.no_grad():
-                logits, _, _ = net(
-                    torch.from_numpy(obs["visual"])[None], torch.from_numpy(obs["linear"])[None]
-                )
-            if greedy:
-                command = int(logits[0].argmax())
-            else:
-                command = int(torch.multinomial(torch.softmax(logits[0], -1), 1, generator=generator))
+            command = choose(net, obs, greedy, generator)
             if teacher is not None:
                 label = teacher.label()
                 if label is not None:

@@ -38,13 +38,13 @@ def main() -> int:
     args = ap.parse_args()
 
     import torch
-    import torch.nn.functional as F
 
     from npc_sdk.io import atomic_write_text
     from npc_sdk.sim_reference.astar_agent import AStarAgent
     from npc_sdk.train.config import load_config
     from npc_sdk.train.envs import make_env, model_spec
-    from npc_sdk.train.imitation import choose
+    from npc_sdk.train.imitation import Demonstrations, choose
+    from npc_sdk.train.imitation import fit as fit_commands
     from npc_sdk.train.models import NavNet
 
     torch.set_num_threads(1)
@@ -53,12 +53,8 @@ def main() -> int:
     expert = AStarAgent(env)
     rng = np.random.default_rng(0)
     gen = torch.Generator().manual_seed(0)
-    data: tuple[list, list, list] = ([], [], [])
-
-    def store(obs, command: int) -> None:
-        data[0].append(np.rint(obs["visual"] * 8).astype(np.uint8))  # codes: a quarter of the memory
-        data[1].append(obs["linear"].copy())
-        data[2].append(command)
+    data = Demonstrations()
+    store = data.add
 
     def collect(episodes: int, difficulty: str, seed0: int) -> float:
         wins = 0
@@ -97,25 +93,8 @@ def main() -> int:
         return {"success": wins / episodes, "mean_length": float(np.mean(lengths))}
 
     def fit(net, epochs: int, log: list) -> None:
-        visual, linear, commands = np.stack(data[0]), np.stack(data[1]), np.array(data[2])
-        opt = torch.optim.Adam(net.parameters(), lr=3e-4)
-        n = len(commands)
-        for _ in range(epochs):
-            perm = rng.permutation(n)
-            total, right, t0 = 0.0, 0, time.perf_counter()
-            for b in range(0, n, 128):
-                idx = perm[b : b + 128]
-                v = torch.from_numpy(visual[idx].astype(np.float32) / 8)
-                a = torch.from_numpy(commands[idx]).long()
-                logits, _, _ = net(v, torch.from_numpy(linear[idx]))
-                loss = F.cross_entropy(logits, a)
-                opt.zero_grad()
-                loss.backward()
-                opt.step()
-                total += float(loss.detach()) * len(idx)
-                right += int((logits.argmax(1) == a).sum())
-            log.append({"samples": n, "loss": round(total / n, 4), "accuracy": round(right / n, 4),
-                        "seconds": round(time.perf_counter() - t0, 1)})  # fmt: skip
+        for entry in fit_commands(net, data, epochs, rng):
+            log.append(entry)
             print(f"  fit: {log[-1]}", flush=True)
 
     t0 = time.perf_counter()
@@ -124,8 +103,8 @@ def main() -> int:
     result: dict = {
         "machine": machine(cores_used=1),
         "args": vars(args),
-        "expert": {"hard_success": expert_hard, "easy_success": expert_easy, "samples": len(data[2]),
-                   "command_histogram": np.bincount(np.array(data[2]), minlength=6).tolist(),
+        "expert": {"hard_success": expert_hard, "easy_success": expert_easy, "samples": len(data),
+                   "command_histogram": data.histogram(),
                    "seconds": round(time.perf_counter() - t0, 1)},
         "fits": [],
         "rounds": [],
@@ -141,7 +120,7 @@ def main() -> int:
         else:
             labelled = None
         entry = {"round": r, "labelled_play": labelled, "greedy": play(net, args.test, 90_000, True),
-                 "sampled": play(net, args.test, 90_000, False), "samples": len(data[2])}  # fmt: skip
+                 "sampled": play(net, args.test, 90_000, False), "samples": len(data)}  # fmt: skip
         result["rounds"].append(entry)
         print(f"round {r}: {entry}", flush=True)
     result["seconds"] = round(time.perf_counter() - t0, 1)

@@ -430,7 +430,7 @@ class WalkGraph:
         is eroded by the agent's radius: a follower keeps off edges it could fall from.
         """
         h, blocked, result, args = self._window((start, goal), margin, obstacles)
-        extra = _ledges(h, self.step_height) * np.float32(edge_cost) if edge_cost > 0 else None
+        extra = self._ledge_costs(h, edge_cost)
         _dijkstra(h, blocked, result._local(start), np.inf, *args, result._local(goal), extra)
         return result.cost(goal), result.path(goal)
 
@@ -450,9 +450,13 @@ class WalkGraph:
         entering a node at a ledge, as in :meth:`astar`.
         """
         h, blocked, result, args = self._window((goal, *around), margin, obstacles)
-        extra = _ledges(h, self.step_height) * np.float32(edge_cost) if edge_cost > 0 else None
+        extra = self._ledge_costs(h, edge_cost)
         _dijkstra_to(h, blocked, result._local(goal), np.inf, *args, extra)
         return result
+
+    def _ledge_costs(self, h: np.ndarray, edge_cost: float) -> np.ndarray | None:
+        """The entry cost of each node of window ``h``: ``edge_cost`` at ledges, else 0 (None for 0)."""
+        return _ledges(h, self.step_height) * np.float32(edge_cost) if edge_cost > 0 else None
 
     def _window(self, nodes: tuple[int, ...], margin: float, obstacles: tuple[Obstacle, ...]):
         """The search window around ``nodes`` widened by ``margin`` metres: its heights and blocked

@@ -21,6 +21,7 @@ import torch.nn.functional as F
 from torch import nn
 
 from npc_sdk.errors import NpcSdkError
+from npc_sdk.train.imitation import decode_visual
 from npc_sdk.train.models import NavNet
 
 __all__ = ["SharedAdam", "SharedRMSprop", "Worker", "WorkerArgs", "a3c_loss", "make_optimizer", "worker_main"]
@@ -335,7 +336,7 @@ class Worker:
         )
         if self.replay is not None and self.replay_coef > 0:
             idx = np.sort(self.rng.integers(len(self.replay["commands"]), size=self.replay_batch))
-            rv = torch.from_numpy(self.replay["visual"][idx].astype(np.float32) / 8)
+            rv = torch.from_numpy(decode_visual(self.replay["visual"][idx]))
             rl = torch.from_numpy(np.ascontiguousarray(self.replay["linear"][idx]))
             replay_logits, _, _ = local(rv, rl, local.initial_state(len(idx)))
             replay_loss = F.cross_entropy(replay_logits, torch.from_numpy(self.replay["commands"][idx]))

@@ -38,10 +38,34 @@ import torch.nn.functional as F
 
 from npc_sdk.errors import NpcSdkError
 from npc_sdk.io import atomic_write
+from npc_sdk.runtime.observation import CODE_VALUES, visual_frames
 from npc_sdk.sim_reference.astar_agent import AStarAgent
 from npc_sdk.train.models import NavNet
 
-__all__ = ["Demonstrations", "choose", "collect_expert", "fit", "load_replay", "play", "pretrain"]
+__all__ = [
+    "Demonstrations",
+    "choose",
+    "collect_expert",
+    "decode_visual",
+    "encode_visual",
+    "fit",
+    "load_replay",
+    "play",
+    "pretrain",
+]
+
+
+def encode_visual(values: np.ndarray) -> np.ndarray:
+    """Stacked visual frames (float32 code values) back to their uint8 object codes: a quarter of the
+    memory, for keeping many labelled states."""
+    return np.rint(values * (len(CODE_VALUES) - 1)).astype(np.uint8)
+
+
+def decode_visual(codes: np.ndarray) -> np.ndarray:
+    """uint8 object codes of stacked frames (any leading shape) to the float32 values the network
+    sees, by the runtime's own conversion (:func:`~npc_sdk.runtime.observation.visual_frames`)."""
+    codes = np.asarray(codes)
+    return visual_frames(codes.reshape(-1, *codes.shape[-2:])).reshape(codes.shape)
 
 
 @dataclass
@@ -58,7 +82,7 @@ class Demonstrations:
         return len(self.commands)
 
     def add(self, obs: dict[str, np.ndarray], command: int) -> None:
-        self.visual.append(np.rint(obs["visual"] * 8).astype(np.uint8))
+        self.visual.append(encode_visual(obs["visual"]))
         self.linear.append(obs["linear"].copy())
         self.commands.append(int(command))
         self.returns.append(math.nan)
@@ -213,7 +237,7 @@ def fit(
         total, right, t0 = 0.0, 0, time.perf_counter()
         for b in range(0, n, batch):
             idx = perm[b : b + batch]
-            v = torch.from_numpy(visual[idx].astype(np.float32) / 8)
+            v = torch.from_numpy(decode_visual(visual[idx]))
             a = commands[idx]
             logits, values, _ = net(v, torch.from_numpy(linear[idx]))
             loss = F.cross_entropy(logits, a)

@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-import time
-
 import numpy as np
 import pytest
 import torch
@@ -105,13 +103,16 @@ class StraightAhead(NavEnv):
         return super().reset(seed=seed, options={"task": TASK})
 
 
-def test_learns_a_goal_straight_ahead_above_chance():
+@pytest.mark.parametrize(("preset", "budget"), [("base", 260), ("var2", 220)])
+def test_learns_a_goal_straight_ahead_above_chance(preset, budget):
+    """Both cores learn the trivial task: the LSTM presets' failure on the city (docs/results.md) is
+    not a broken recurrent path."""
     torch.set_num_threads(1)
-    config = load_config(None, "base", {"env": {"scene": "playground"}, "a3c": {"lr": 3e-4}})
+    config = load_config(None, preset, {"env": {"scene": "playground"}, "a3c": {"lr": 3e-4}})
     torch.manual_seed(0)
     shared = NavNet(model_spec(config))
     worker = Worker(
-        StraightAhead("playground", max_decisions=30),
+        StraightAhead("playground", max_decisions=30, frame_stack=config.env.frame_stack),
         shared,
         make_optimizer("adam", shared, 3e-4),
         config,
@@ -120,8 +121,7 @@ def test_learns_a_goal_straight_ahead_above_chance():
     )
     episodes = []
     losses = []
-    start = time.perf_counter()
-    while len(episodes) < 260 and time.perf_counter() - start < 45:
+    while len(episodes) < budget:
         finished, stats, _ = worker.step()
         episodes += finished
         losses.append(stats["loss"])

@@ -55,6 +55,8 @@ demo: $(STAMP)
 # BENCH_IMITATION=0 skips it.
 BENCH_TRAIN_MINUTES ?= 30
 BENCH_IMITATION ?= 1
+# LIMITS_CKPT=RUN/checkpoints/pretrained.pt also runs bench/imitation_limits.py on that network.
+LIMITS_CKPT ?=
 TRAIN_RUN := bench/results/train_to_success/run
 bench: $(STAMP)
 	$(PY) bench/sim_throughput.py
@@ -63,6 +65,7 @@ bench: $(STAMP)
 	@if [ -f $(TRAIN_RUN)/checkpoints/latest.pt ]; then \
 		$(PY) bench/runtime_latency.py --run $(TRAIN_RUN); else $(PY) bench/runtime_latency.py; fi
 	@if [ "$(BENCH_IMITATION)" != "0" ]; then $(PY) bench/imitation_ceiling.py; fi
+	@if [ -n "$(LIMITS_CKPT)" ]; then $(PY) bench/imitation_limits.py $(LIMITS_CKPT); fi
 	$(PY) bench/summary.py
 
 clean:

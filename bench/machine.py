@@ -11,14 +11,12 @@ from importlib import metadata
 def machine(cores_used: int) -> dict[str, object]:
     """CPU model, cores, Python and the versions of the packages the figures depend on."""
     cpu = platform.processor() or platform.machine()
-    try:
+    if os.path.exists("/proc/cpuinfo"):  # Linux names the model there; elsewhere platform's answer stays
         with open("/proc/cpuinfo") as f:
             for line in f:
                 if line.startswith("model name"):
                     cpu = line.split(":", 1)[1].strip()
                     break
-    except OSError:
-        pass
     versions = {}
     for pkg in ("numpy", "onnxruntime", "torch", "pymunk", "numba"):
         try:

@@ -71,6 +71,19 @@ def rows() -> list[tuple[str, str, str, str]]:
                 "bench/imitation_ceiling.py",
             )
         )
+    il = _load("imitation_limits.json")
+    if il:
+        temps = " / ".join(f"{v:.1%}" for v in il["temperatures"].values())
+        at = il["limit"]["success_at"]
+        out.append(
+            (
+                f"imitation (diagnostic): hard success at temperature {' / '.join(il['temperatures'])}; "
+                f"without time limit at 500 / {max(at, key=int)} decisions",
+                f"{temps}; {at.get('500', float('nan')):.1%} / {at[max(at, key=int)]:.1%}",
+                "(what holds it back)",
+                "bench/imitation_limits.py CKPT",
+            )
+        )
     tr = _load("train_to_success/train_to_success.json")
     if tr:
         cmd = "bench/train_to_success.py --minutes M (resumable)"

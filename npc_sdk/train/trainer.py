@@ -382,11 +382,11 @@ def train(
         stop.set()
         deadline = time.perf_counter() + 15.0
         while any(p.is_alive() for p in procs) and time.perf_counter() < deadline:
-            try:  # a worker cannot exit while its queued reports are unread
-                while True:
+            while True:  # a worker cannot exit while its queued reports are unread: drain them
+                try:
                     q.get_nowait()
-            except queue_mod.Empty:
-                pass
+                except queue_mod.Empty:
+                    break
             for p in procs:
                 p.join(timeout=0.1)
         for p in procs:

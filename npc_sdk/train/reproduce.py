@@ -79,7 +79,13 @@ def _state(out: Path, preset: str, seed: int, threshold: float) -> RunState:
         if "done" in started and st.train_success >= threshold:
             st.to_90 = int(started["done"])
     elif (path / "checkpoints" / "latest.pt").exists():
+        # Training now, or killed before it wrote its summary: the checkpoint says how far it got.
+        from npc_sdk.train.trainer import load_checkpoint
+
         st.status = "partial"
+        ckpt = load_checkpoint(path)
+        st.episodes = int(ckpt.get("episodes", 0))
+        st.seconds = float(ckpt.get("elapsed", 0.0))
     test_f = path / TEST_DIR / "eval.json"
     if st.status == "finished" and test_f.exists():
         st.test = json.loads(test_f.read_text())

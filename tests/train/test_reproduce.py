@@ -76,3 +76,7 @@ def test_a_small_reproduction_end_to_end(tmp_path, capsys):
     said = capsys.readouterr().out
     assert "training" not in said and "test phase" not in said and "wrote" in said
     assert (out / "base-seed0" / "metrics.csv").read_text() == before
+    # A run with a checkpoint and no summary yet (training now, or killed): its checkpoint's progress.
+    (out / "var1-seed0" / "summary.json").unlink()
+    var1 = run_states(out, 1, ("base", "var1"))[1]
+    assert var1.status == "partial" and var1.episodes >= 10 and var1.seconds > 0

@@ -19,6 +19,7 @@ One core. Writes bench/results/imitation_limits.json.
 from __future__ import annotations
 
 import argparse
+import copy
 import json
 import sys
 from collections import Counter
@@ -57,7 +58,7 @@ def main() -> int:
     config_dict = ckpt["config"]
 
     def env_with(**changes):
-        d = json.loads(json.dumps(config_dict))
+        d = copy.deepcopy(config_dict)
         d["env"].update(changes)
         return make_env(config_from_dict(d))
 

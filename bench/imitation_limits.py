@@ -27,8 +27,6 @@ from pathlib import Path
 
 import numpy as np
 
-COMMANDS = ("forward", "backward", "left", "right", "jump", "jump_forward")
-
 
 def main() -> int:
     sys.path.insert(0, str(Path(__file__).parent))
@@ -46,6 +44,7 @@ def main() -> int:
     import torch
 
     from npc_sdk.io import atomic_write_text
+    from npc_sdk.runtime.contract import COMMANDS
     from npc_sdk.sim_reference.astar_agent import AStarAgent
     from npc_sdk.train.config import config_from_dict
     from npc_sdk.train.envs import make_env
@@ -123,9 +122,9 @@ def main() -> int:
     for o, trace in zip(outcomes, traces, strict=True):
         if o is None:
             for label, chosen, p in trace[-100:]:
-                labels[COMMANDS[label]] += 1
-                pairs[f"{COMMANDS[label]} -> {COMMANDS[chosen]}"] += 1
-                p_label.setdefault(COMMANDS[label], []).append(p)
+                labels[COMMANDS[label].name] += 1
+                pairs[f"{COMMANDS[label].name} -> {COMMANDS[chosen].name}"] += 1
+                p_label.setdefault(COMMANDS[label].name, []).append(p)
     result["failures"] = {
         "success": rate(outcomes),
         "failed": sum(o is None for o in outcomes),

@@ -167,6 +167,8 @@ class PretrainConfig:
     """Passes over all the samples after each round."""
     lr: float = 3e-4
     """Adam's learning rate for the fits."""
+    mirror: bool = True
+    """Show half of each fitting batch mirrored left to right, turns swapped (``imitation.mirror``)."""
     replay_coef: float = 0.0
     """During A3C, each update also adds this times the cross-entropy of the policy against A*'s
     commands on ``replay_batch`` samples drawn from the pretraining's labelled states (kept in

@@ -13,6 +13,12 @@ A game that ships a NavMesh has a teacher for its NPCs: the A* baseline
    A* labels every state it reached with the command it would send from there; the network fits the
    whole aggregated set for ``dagger_epochs`` more passes.
 
+With ``mirror`` (the default), each fitting batch shows half its samples mirrored (:func:`mirror`): the
+same state in the world reflected left to right, with turn left and turn right swapped. The task is
+symmetric, so this doubles the data for free and keeps the network from preferring one side; fitted
+on session 4's labelled states it held the cross-entropy on unseen DAgger states at 0.99 where the
+plain fit overfitted to 1.31, and played more tasks alone (docs/benchmarks.md).
+
 A3C then starts from these weights. With ``replay_coef``, every A3C update also fits a batch of the
 labelled states again, so the policy gradient refines the imitation instead of forgetting it. (Asking
 A* for a label on every state A3C plays, and fitting those on-line, made the policy collapse into
@@ -38,6 +44,7 @@ import torch.nn.functional as F
 
 from npc_sdk.errors import NpcSdkError
 from npc_sdk.io import atomic_write
+from npc_sdk.runtime.contract import COMMANDS, NUM_COMMANDS, linear_fields
 from npc_sdk.runtime.observation import CODE_VALUES, visual_frames
 from npc_sdk.sim_reference.astar_agent import AStarAgent
 from npc_sdk.train.models import NavNet
@@ -50,6 +57,7 @@ __all__ = [
     "encode_visual",
     "fit",
     "load_replay",
+    "mirror",
     "play",
     "pretrain",
 ]
@@ -66,6 +74,40 @@ def decode_visual(codes: np.ndarray) -> np.ndarray:
     sees, by the runtime's own conversion (:func:`~npc_sdk.runtime.observation.visual_frames`)."""
     codes = np.asarray(codes)
     return visual_frames(codes.reshape(-1, *codes.shape[-2:])).reshape(codes.shape)
+
+
+_TURNS = tuple(next(c.code for c in COMMANDS if c.name == name) for name in ("turn_left", "turn_right"))
+
+
+def mirror(
+    visual: np.ndarray, linear: np.ndarray, commands: np.ndarray, animation_status: bool = True
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The same states and commands in the world mirrored through a vertical plane along +x (y -> -y).
+
+    The image is flipped left to right (``I[row, col]`` becomes ``I[row, 29 - col]``); in the linear
+    sensor the y components of ``d_t`` and ``f_t`` change sign and the previous command's turn left
+    and turn right swap; the command's turns swap too. Distances, heights, ``delta_t``, touches and
+    rewards stay. Its own inverse. Arrays: ``visual`` [N, T, H, W] (codes or values), ``linear``
+    [N, T * F], ``commands`` [N]; new arrays are returned.
+    """
+    fields = linear_fields(animation_status)
+    size = sum(f.size for f in fields)
+    if linear.ndim != 2 or linear.shape[1] % size:
+        raise NpcSdkError(f"linear states have shape {linear.shape}, expected [N, T * {size}]")
+    offset = {}
+    at = 0
+    for f in fields:
+        offset[f.name] = at
+        at += f.size
+    left, right = _TURNS
+    frames = linear.reshape(len(linear), -1, size).copy()
+    frames[:, :, offset["goal_direction"] + 1] *= -1
+    frames[:, :, offset["forward"] + 1] *= -1
+    prev = offset["previous_command"]
+    frames[:, :, [prev + left, prev + right]] = frames[:, :, [prev + right, prev + left]]
+    swap = np.arange(NUM_COMMANDS)
+    swap[left], swap[right] = right, left
+    return np.ascontiguousarray(visual[..., ::-1]), frames.reshape(linear.shape), swap[commands]
 
 
 @dataclass
@@ -223,10 +265,14 @@ def fit(
     lr: float = 3e-4,
     batch: int = 128,
     value_coef: float = 0.0,
+    mirror_half: bool = False,
+    animation_status: bool = True,
     progress=None,
 ) -> list[dict[str, float]]:
     """Fit the policy head to the commands (cross-entropy) and, with ``value_coef``, the value head to
-    the known returns; Adam, shuffled batches. One log entry per epoch (loss, accuracy, seconds)."""
+    the known returns; Adam, shuffled batches. With ``mirror_half``, each sample of a batch is shown
+    mirrored (:func:`mirror`) with probability one half. One log entry per epoch (loss, accuracy,
+    seconds)."""
     visual, linear = np.stack(data.visual), np.stack(data.linear)
     commands = torch.from_numpy(np.array(data.commands, np.int64))
     returns = torch.from_numpy(np.array(data.returns, np.float32))
@@ -237,9 +283,13 @@ def fit(
         total, right, t0 = 0.0, 0, time.perf_counter()
         for b in range(0, n, batch):
             idx = perm[b : b + batch]
-            v = torch.from_numpy(decode_visual(visual[idx]))
-            a = commands[idx]
-            logits, values, _ = net(v, torch.from_numpy(linear[idx]))
+            v, lin, a = decode_visual(visual[idx]), linear[idx], commands[idx].numpy()
+            if mirror_half:
+                flip = rng.random(len(idx)) < 0.5
+                v, lin, a = v.copy(), lin.copy(), a.copy()
+                v[flip], lin[flip], a[flip] = mirror(v[flip], lin[flip], a[flip], animation_status)
+            a = torch.from_numpy(a)
+            logits, values, _ = net(torch.from_numpy(v), torch.from_numpy(lin))
             loss = F.cross_entropy(logits, a)
             if value_coef > 0:
                 g = returns[idx]
@@ -309,7 +359,10 @@ def pretrain(config, net: NavNet, *, progress: bool = True, keep: Path | None = 
         "rounds": [],
     }
     bar = _bar(progress, p.epochs * len(data), "pretrain: behaviour cloning", unit="sample")
-    report["fits"] += fit(net, data, p.epochs, rng, lr=p.lr, value_coef=a.value_coef, progress=_counter(bar))
+    mirrored = {"mirror_half": p.mirror, "animation_status": config.env.animation_status}
+    report["fits"] += fit(
+        net, data, p.epochs, rng, lr=p.lr, value_coef=a.value_coef, progress=_counter(bar), **mirrored
+    )
     _close(bar)
     for r in range(p.dagger_rounds):
         bar = _bar(progress, p.dagger_episodes, f"pretrain: DAgger round {r + 1}/{p.dagger_rounds}")
@@ -329,7 +382,10 @@ def pretrain(config, net: NavNet, *, progress: bool = True, keep: Path | None = 
         )
         _close(bar)
         bar = _bar(progress, p.dagger_epochs * len(data), f"pretrain: fit round {r + 1}", unit="sample")
-        fits = fit(net, data, p.dagger_epochs, rng, lr=p.lr, value_coef=a.value_coef, progress=_counter(bar))
+        fits = fit(
+            net, data, p.dagger_epochs, rng, lr=p.lr, value_coef=a.value_coef, progress=_counter(bar),
+            **mirrored,
+        )  # fmt: skip
         _close(bar)
         report["fits"] += fits
         report["rounds"].append({"round": r + 1, "labelled_play": played, "samples": len(data)})

@@ -106,3 +106,78 @@ def test_replay_without_a_pretraining_is_a_config_error(tmp_path):
     lstm = load_config(None, "var2", {"env": {"scene": "playground"}, "pretrain": {"hard_episodes": 1}})
     with pytest.raises(Exception, match=r"\$\.pretrain: fits single decisions, not sequences"):
         train(lstm, tmp_path / "lstm", progress=False)
+
+
+def _yard(mirrored: bool) -> dict:
+    """A 20 x 20 m scene of boxes with different codes and heights, none symmetric; mirrored through
+    y = 10 when asked (footprints reflected, their points reversed to keep the orientation)."""
+    boxes = [
+        ("wall", [[5, 2], [5.5, 2], [5.5, 12], [5, 12]], 2.5),
+        ("building", [[10, 11], [16, 11], [16, 17], [10, 17]], 2.0),
+        ("platform", [[2, 14], [8, 14], [8, 15], [2, 15]], 1.0),
+        ("stairs", [[12, 3], [14, 3], [14, 7], [12, 7]], 0.5),
+        ("ramp", [[16, 5], [19, 5], [19, 6], [16, 6]], 3.5),
+    ]
+    objects = []
+    for code, footprint, top in boxes:
+        if mirrored:
+            footprint = [[x, 20 - y] for x, y in reversed(footprint)]
+        objects.append({"type": "box", "footprint": footprint, "top": top, "code": code})
+    return {
+        "format": "npc-sdk/scene",
+        "version": 1,
+        "metadata": {"name": "yard", "size": [20, 20], "height": 6},
+        "ground": {"z": 0},
+        "objects": objects,
+    }
+
+
+def _frame(position, goal, yaw, previous, touch_wall, animation_status):
+    from npc_sdk.runtime.observation import linear_frame
+
+    return linear_frame(
+        position, goal, yaw, True, 0.0, touch_wall, False, previous, 0.3, animation_status=animation_status
+    )
+
+
+def test_mirror_is_what_the_sensors_see_in_the_mirrored_world():
+    """The image and the linear frame of a pose in the mirrored scene are the mirror of the pose's own."""
+    from npc_sdk.runtime.contract import linear_size
+    from npc_sdk.sim_reference.raycast import RaySensor
+    from npc_sdk.sim_reference.scene import parse_scene
+    from npc_sdk.sim_reference.world import World
+    from npc_sdk.train.imitation import mirror
+
+    worlds = [World.from_scene(parse_scene(_yard(m)), cache=False) for m in (False, True)]
+    a, b = (RaySensor(w.heightfield) for w in worlds)
+    rng = np.random.default_rng(3)
+    goal = (14.0, 15.0, 2.0)
+    mirrored_goal = (14.0, 5.0, 2.0)
+    seen = set()
+    for k in range(40):
+        x, y, yaw = rng.uniform(1, 19), rng.uniform(1, 19), rng.uniform(-np.pi, np.pi)
+        image = a.cast((x, y, 1.6), yaw, goal=(*goal, 0.5, 1.0)).copy()
+        other = b.cast((x, 20 - y, 1.6), -yaw, goal=(*mirrored_goal, 0.5, 1.0))
+        assert np.array_equal(image[:, ::-1], other), k
+        seen.update(np.unique(image).tolist())
+        for status in (True, False):
+            touch = {"touch_wall": k % 2 == 0, "animation_status": status}
+            frames = [_frame((x, y, 0.0), goal, yaw, p, **touch) for p in (2, 3, 0, 5)]
+            twins = [_frame((x, 20 - y, 0.0), mirrored_goal, -yaw, p, **touch) for p in (3, 2, 0, 5)]
+            lin = np.concatenate(frames)[None]
+            assert lin.shape == (1, 4 * linear_size(status))
+            v, m, c = mirror(image[None, None], lin, np.array([2]), status)
+            np.testing.assert_allclose(m[0], np.concatenate(twins), atol=1e-6)
+            assert c.tolist() == [3]
+            # Its own inverse.
+            v2, m2, c2 = mirror(v, m, c, status)
+            assert np.array_equal(v2, image[None, None]) and np.array_equal(m2, lin) and c2.tolist() == [2]
+    assert {1, 2, 3, 4, 5, 6, 8} <= seen  # every code of the yard was in view somewhere
+
+
+def test_mirror_refuses_a_linear_size_of_another_layout():
+    from npc_sdk.errors import NpcSdkError
+    from npc_sdk.train.imitation import mirror
+
+    with pytest.raises(NpcSdkError, match=r"expected \[N, T \* 19\]"):
+        mirror(np.zeros((1, 4, 30, 30)), np.zeros((1, 70)), np.zeros(1, np.int64))

@@ -246,6 +246,12 @@ class CharacterController:
         Raises:
             InputError: for a command out of range, a non-finite support height or a bad dt.
         """
+        return self._output(*self.advance(command, support_height, dt))
+
+    def advance(self, command: int, support_height: float, dt: float) -> tuple[tuple[str, ...], int]:
+        """:meth:`step` without building its :class:`ControllerOutput`: the events fired and the number
+        of ticks run. For a host that reads the controller's attributes (``x``, ``yaw``, ``grounded``
+        ...) itself, in a loop where the output object would be thrown away."""
         command = _command_code(command)
         if not math.isfinite(support_height):
             raise InputError(f"support_height is {support_height}, expected a finite number (m)")
@@ -264,7 +270,7 @@ class CharacterController:
         if self.z < support_height:
             # A call too short for a tick still honours the floor; contact is resolved next tick.
             self.z = support_height
-        return self._output(tuple(events), ticks)
+        return tuple(events), ticks
 
     def _tick(self, command: int, support: float, h: float) -> tuple[str, ...]:
         p = self.params

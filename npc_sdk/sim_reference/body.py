@@ -108,15 +108,23 @@ class AgentBody:
         return self.world.support_height(c.x, c.y, c.z, self.params.step_height, self.obstacles)
 
     def tick(self, command: int) -> ControllerOutput:
-        """One fixed tick of ``params.tick`` seconds."""
+        """One fixed tick of ``params.tick`` seconds; the controller's output."""
+        out = self.controller.step(command, self.support(), self.params.tick)
+        self._collide()
+        return out
+
+    def advance(self, command: int) -> None:
+        """:meth:`tick` without building the output (the env's loop reads the controller itself)."""
+        self.controller.advance(command, self.support(), self.params.tick)
+        self._collide()
+
+    def _collide(self) -> None:
         c = self.controller
-        out = c.step(command, self.support(), self.params.tick)
         x, y, resolved = self.physics_step(c.vx, c.vy, self.params.tick, c.z)
         if resolved is None:
             c.sync_planar(x, y)
         else:  # a wall stopped the body this tick: it keeps only the resolved velocity
             c.sync_planar(x, y, *resolved)
-        return out
 
     def physics_step(
         self, vx: float, vy: float, dt: float, z: float

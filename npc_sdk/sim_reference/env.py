@@ -307,7 +307,7 @@ class NavEnv(gym.Env):
         touched = False
         for _ in range(self.ticks_per_decision):
             x0, y0, z0 = c.x, c.y, c.z
-            body.tick(command)
+            body.advance(command)
             self.path_length += math.dist((x0, y0, z0), (c.x, c.y, c.z))
             if self._touching_goal():
                 touched = True

@@ -1,9 +1,11 @@
 """The visual sensor: a 30 x 30 ray-cast image of object codes (paper Fig. 6, ``spec/observation.md``).
 
 Rays leave the eyes through a symmetric 90-degree perspective frustum looking level along the
-forward vector. Each ray walks the layered heightfield cell by cell (a 2-D DDA; within a cell it
-tests the ray's z interval against every span), and is tested analytically against the ground plane,
-the goal cylinder and the run-time obstacle boxes. :func:`cast_image_reference` marches rays in fine
+forward vector. Each is tested analytically against the ground plane, the goal cylinder and the
+run-time obstacle boxes, and against the layered heightfield by a 2-D DDA: the rays of one image
+column share their horizontal direction, so the column walks the cells once (4 m blocks that no ray's
+z range meets are skipped whole) and tests each cell's spans against every ray of the column still
+looking, each with its own z interval there. :func:`cast_image_reference` marches rays in fine
 steps instead; tests hold the two equal.
 """
 
@@ -147,25 +149,45 @@ def _cast(
     cy_ = math.cos(yaw)
     sy_ = math.sin(yaw)
     rows, cols = out.shape
-    for r in range(rows):
-        for q in range(cols):
+    # Per row of one column: horizontal length of the ray's unit direction, rise per metre walked
+    # horizontally, the nearest hit so far (horizontal metres) and its code; the rows still looking.
+    hn = np.empty(rows)
+    slope = np.empty(rows)
+    best = np.empty(rows)
+    hit = np.empty(rows, np.int64)
+    active = np.empty(rows, np.int64)
+    for q in range(cols):
+        # Every ray of a column has the same horizontal direction (ex, ey): they cross the same cells
+        # in the same order, so the column walks the grid once and tests each cell against all the
+        # rays still looking, each with its own z range there.
+        f0 = dirs[0, q, 0]
+        l0 = dirs[0, q, 1]
+        h0 = math.sqrt(f0 * f0 + l0 * l0)
+        ex = (f0 * cy_ - l0 * sy_) / h0
+        ey = (f0 * sy_ + l0 * cy_) / h0
+        n_active = 0
+        reach = 0.0
+        for r in range(rows):
             f = dirs[r, q, 0]
             lf = dirs[r, q, 1]
             dz = dirs[r, q, 2]
             dx = f * cy_ - lf * sy_
             dy = f * sy_ + lf * cy_
-            best = max_range
-            hit = 0
+            h = math.sqrt(f * f + lf * lf)
+            hn[r] = h
+            slope[r] = dz / h
+            t_best = max_range
+            code_best = 0
             if dz < 0.0:
                 tg = -oz / dz
-                if tg < best:
-                    best = tg
-                    hit = GROUND
+                if tg < t_best:
+                    t_best = tg
+                    code_best = GROUND
             if goal[5] > 0.0:
                 t = _ray_cylinder(ox, oy, oz, dx, dy, dz, goal[0], goal[1], goal[2], goal[3], goal[4])
-                if t < best:
-                    best = t
-                    hit = GOAL
+                if t < t_best:
+                    t_best = t
+                    code_best = GOAL
             for k in range(obstacles.shape[0]):
                 t = _ray_box(
                     ox,
@@ -181,35 +203,67 @@ def _cast(
                     obstacles[k, 4],
                     obstacles[k, 5],
                 )
-                if t < best:
-                    best = t
-                    hit = OBSTACLE
-            # Two-level DDA up to the best analytic hit: blocks of `block` cells whose span range the
-            # ray passes above or below are skipped whole; others are walked cell by cell. (One
-            # function on purpose: a call that takes arrays costs atomic reference counts per ray.)
-            size = cell * block
-            bx, sbx, tbx, dbx = _setup(ox, dx, 0.0, size)
-            by, sby, tby, dby = _setup(oy, dy, 0.0, size)
-            t0 = 0.0
-            done = False
-            while t0 < best and not done:
-                t1 = min(tbx, tby, best)
-                if 0 <= bx < nbx and 0 <= by < nby:
-                    za = oz + dz * t0
-                    zb = oz + dz * t1
-                    if min(za, zb) <= bmax[by, bx] and max(za, zb) >= bmin[by, bx]:
-                        ix, sx, tmx, tdx = _setup(ox, dx, t0, cell)
-                        iy, sy, tmy, tdy = _setup(oy, dy, t0, cell)
-                        c0 = t0
-                        while c0 < t1:
-                            c1 = min(tmx, tmy, t1)
-                            if 0 <= ix < nx and 0 <= iy < ny:
-                                n = count[iy, ix]
-                                if n > 0:
-                                    ca = oz + dz * c0
-                                    cb = oz + dz * c1
+                if t < t_best:
+                    t_best = t
+                    code_best = OBSTACLE
+            out[r, q] = code_best
+            dist[r, q] = t_best if code_best else max_range
+            best[r] = t_best * h
+            hit[r] = -1
+            active[n_active] = r
+            n_active += 1
+            reach = max(reach, best[r])
+        # Two-level DDA in horizontal metres s up to the farthest analytic hit of the rows: blocks of
+        # `block` cells whose span range no row's z range meets are skipped whole; the others are
+        # walked cell by cell. (One function on purpose: a call that takes arrays costs atomic
+        # reference counts per call.)
+        size = cell * block
+        bx, sbx, tbx, dbx = _setup(ox, ex, 0.0, size)
+        by, sby, tby, dby = _setup(oy, ey, 0.0, size)
+        s0 = 0.0
+        while s0 < reach and n_active > 0:
+            s1 = min(tbx, tby, reach)
+            if 0 <= bx < nbx and 0 <= by < nby:
+                lo_b = bmin[by, bx]
+                hi_b = bmax[by, bx]
+                meets = False
+                reach = 0.0
+                j = 0
+                while j < n_active:
+                    r = active[j]
+                    if s0 >= best[r]:  # past its nearest hit: this row is final
+                        n_active -= 1
+                        active[j] = active[n_active]
+                        continue
+                    reach = max(reach, best[r])
+                    if not meets:
+                        za = oz + slope[r] * s0
+                        zb = oz + slope[r] * min(s1, best[r])
+                        meets = min(za, zb) <= hi_b and max(za, zb) >= lo_b
+                    j += 1
+                s1 = min(s1, reach)
+                if meets:
+                    ix, sx, tmx, tdx = _setup(ox, ex, s0, cell)
+                    iy, sy, tmy, tdy = _setup(oy, ey, s0, cell)
+                    c0 = s0
+                    while c0 < s1 and n_active > 0:
+                        c1 = min(tmx, tmy, s1)
+                        if 0 <= ix < nx and 0 <= iy < ny:
+                            n = count[iy, ix]
+                            if n > 0:
+                                j = 0
+                                while j < n_active:
+                                    r = active[j]
+                                    if c0 >= best[r]:  # past its nearest hit: this row is final
+                                        n_active -= 1
+                                        active[j] = active[n_active]
+                                        continue
+                                    sl = slope[r]
+                                    ca = oz + sl * c0
+                                    cb = oz + sl * min(c1, best[r])
                                     lo = min(ca, cb)
                                     hi = max(ca, cb)
+                                    found = False
                                     for k in range(n):
                                         b = bottom[k, iy, ix]
                                         tp = top[k, iy, ix]
@@ -217,40 +271,45 @@ def _cast(
                                             if b <= ca <= tp:
                                                 th = c0
                                             elif ca > tp:
-                                                th = c0 + (tp - ca) / dz
+                                                th = c0 + (tp - ca) / sl
                                             else:
-                                                th = c0 + (b - ca) / dz
-                                            if th < best:
-                                                best = th
-                                                hit = code[k, iy, ix]
-                                                done = True
-                                    if done:
-                                        break
-                            if tmx < tmy:
-                                ix += sx
-                                c0 = tmx
-                                tmx += tdx
-                            else:
-                                iy += sy
-                                c0 = tmy
-                                tmy += tdy
-                elif (
-                    (bx < 0 and sbx <= 0)
-                    or (bx >= nbx and sbx >= 0)
-                    or (by < 0 and sby <= 0)
-                    or (by >= nby and sby >= 0)
-                ):
-                    break  # left the grid for good
-                if tbx < tby:
-                    bx += sbx
-                    t0 = tbx
-                    tbx += dbx
-                else:
-                    by += sby
-                    t0 = tby
-                    tby += dby
-            out[r, q] = hit
-            dist[r, q] = best if hit else max_range
+                                                th = c0 + (b - ca) / sl
+                                            if th < best[r]:
+                                                best[r] = th
+                                                hit[r] = code[k, iy, ix]
+                                                found = True
+                                    if found:
+                                        n_active -= 1
+                                        active[j] = active[n_active]
+                                    else:
+                                        j += 1
+                        if tmx < tmy:
+                            ix += sx
+                            c0 = tmx
+                            tmx += tdx
+                        else:
+                            iy += sy
+                            c0 = tmy
+                            tmy += tdy
+            elif (
+                (bx < 0 and sbx <= 0)
+                or (bx >= nbx and sbx >= 0)
+                or (by < 0 and sby <= 0)
+                or (by >= nby and sby >= 0)
+            ):
+                break  # left the grid for good
+            if tbx < tby:
+                bx += sbx
+                s0 = tbx
+                tbx += dbx
+            else:
+                by += sby
+                s0 = tby
+                tby += dby
+        for r in range(rows):
+            if hit[r] >= 0:
+                out[r, q] = hit[r]
+                dist[r, q] = best[r] / hn[r]
 
 
 class RaySensor:

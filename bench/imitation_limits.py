@@ -9,7 +9,12 @@ A diagnostic for the training benchmark (docs/benchmarks.md, "Session 5"). For o
 - ``failures``: at temperature 1 and the run's limits, A* labels every decision (its command from where
   the character stands); over the last 100 decisions of each failed episode it counts A*'s commands,
   what the network chose instead, and the probability the network gave A*'s command. It also records
-  where each failure ended.
+  where each failure ended;
+- ``anatomy`` (the same pass): success by the goal's object code; each failure's kind by the highest
+  point the character reached (``never_climbed``: below 0.2 m; ``reached_goal_level``: within 0.1 m
+  of the goal's height or above; else ``partial``); and how often the start of A*'s climb (the first
+  point of its path above 0.1 m) lay within the 90-degree view (occlusion ignored) while the
+  character stood on the ground, for the successes and the failures.
 
 One core. Writes bench/results/imitation_limits.json.
 
@@ -21,6 +26,7 @@ from __future__ import annotations
 import argparse
 import copy
 import json
+import math
 import sys
 from collections import Counter
 from pathlib import Path
@@ -44,7 +50,7 @@ def main() -> int:
     import torch
 
     from npc_sdk.io import atomic_write_text
-    from npc_sdk.runtime.contract import COMMANDS
+    from npc_sdk.runtime.contract import COMMANDS, OBJECT_CODES
     from npc_sdk.sim_reference.astar_agent import AStarAgent
     from npc_sdk.train.config import config_from_dict
     from npc_sdk.train.envs import make_env
@@ -71,7 +77,10 @@ def main() -> int:
             if teacher is not None:
                 teacher.reset()
             done, t, trace = False, 0, []
+            top, in_view = 0.0, []
             while not done:
+                c = env.body.controller
+                top = max(top, c.z)
                 with torch.no_grad():
                     logits, _, _ = net(
                         torch.from_numpy(obs["visual"])[None], torch.from_numpy(obs["linear"])[None]
@@ -82,17 +91,27 @@ def main() -> int:
                     label = teacher.label()
                     if label is not None:
                         trace.append((label, command, float(torch.softmax(logits[0], -1)[label])))
+                        if c.z < 0.1 and (up := np.flatnonzero(teacher.path[:, 2] > 0.1)).size:
+                            px, py = teacher.path[up[0], :2]
+                            bearing = math.atan2(py - c.y, px - c.x) - c.yaw
+                            in_view.append(abs(math.remainder(bearing, math.tau)) <= math.pi / 4)
                 obs, _, terminated, truncated, info = env.step(command)
                 done, t = terminated or truncated, t + 1
             outcomes.append(t if info["success"] else None)
             traces.append(trace)
             c = env.body.controller
+            graph = env.walk_graph
+            level, ix, iy = graph.unravel(graph.node_at(*env.task.goal))
             ends.append(
                 {
                     "x": round(c.x, 1),
                     "y": round(c.y, 1),
                     "z": round(c.z, 2),
                     "distance": round(info["distance"], 1),
+                    "goal_code": OBJECT_CODES[int(graph.codes[level, iy, ix])].name,
+                    "goal_z": round(env.task.goal[2], 2),
+                    "highest_z": round(max(top, c.z), 2),
+                    "climb_start_in_view": round(float(np.mean(in_view)), 3) if in_view else None,
                 }
             )
         return outcomes, traces, ends
@@ -133,6 +152,26 @@ def main() -> int:
         "mean_p_of_label": {k: round(float(np.mean(v)), 3) for k, v in p_label.items()},
         "ends": [e for o, e in zip(outcomes, ends, strict=True) if o is None],
     }
+    by_goal: dict[str, list[int]] = {}
+    kinds: Counter = Counter()
+    views: dict[str, list[float]] = {"success": [], "failure": []}
+    for o, e in zip(outcomes, ends, strict=True):
+        tally = by_goal.setdefault(e["goal_code"], [0, 0])
+        tally[0] += o is not None
+        tally[1] += 1
+        if e["climb_start_in_view"] is not None:
+            views["success" if o is not None else "failure"].append(e["climb_start_in_view"])
+        if o is None:
+            top = e["highest_z"]
+            level = e["goal_z"] - 0.1
+            kinds["never_climbed" if top < 0.2 else "reached_goal_level" if top >= level else "partial"] += 1
+    result["anatomy"] = {
+        "success_by_goal_code": {k: {"success": v[0], "tasks": v[1]} for k, v in sorted(by_goal.items())},
+        "failure_kinds": dict(kinds),
+        "climb_start_in_view_mean": {k: round(float(np.mean(v)), 3) if v else None for k, v in views.items()},
+        "tasks": [dict(e, success=o is not None) for o, e in zip(outcomes, ends, strict=True)],
+    }
+    print("anatomy:", json.dumps({k: v for k, v in result["anatomy"].items() if k != "tasks"}), flush=True)
     print("failures:", json.dumps({k: v for k, v in result["failures"].items() if k != "ends"}), flush=True)
     atomic_write_text(args.out, json.dumps(result, indent=2) + "\n")
     return 0

@@ -84,6 +84,19 @@ def rows() -> list[tuple[str, str, str, str]]:
                 "bench/imitation_limits.py CKPT",
             )
         )
+        an = il.get("anatomy")
+        if an:
+            kinds, view = an["failure_kinds"], an["climb_start_in_view_mean"]
+            out.append(
+                (
+                    "imitation (diagnostic): failures that never climbed / climbed part way / reached the "
+                    "goal's level; A*'s climb start in view, successes / failures",
+                    f"{kinds.get('never_climbed', 0)} / {kinds.get('partial', 0)} / "
+                    f"{kinds.get('reached_goal_level', 0)}; {view['success']:.0%} / {view['failure']:.0%}",
+                    "(where it fails)",
+                    "bench/imitation_limits.py CKPT",
+                )
+            )
     tr = _load("train_to_success/train_to_success.json")
     if tr:
         cmd = "bench/train_to_success.py --minutes M (resumable)"

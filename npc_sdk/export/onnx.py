@@ -57,11 +57,11 @@ def contract_metadata(ckpt: dict[str, Any]) -> dict[str, str]:
     """The metadata_props of an exported policy, from its checkpoint."""
     config = config_from_dict(ckpt["config"], file=ckpt.get("path"))
     params = ControllerParams()
-    fields_ = contract.linear_fields(config.env.animation_status)
-    layout, offset = [], 0
-    for f in fields_:
-        layout.append({"name": f.name, "symbol": f.symbol, "offset": offset, "size": f.size})
-        offset += f.size
+    offsets = contract.linear_offsets(config.env.animation_status)
+    layout = [
+        {"name": f.name, "symbol": f.symbol, "offset": offsets[f.name], "size": f.size}
+        for f in contract.linear_fields(config.env.animation_status)
+    ]
     curriculum = ckpt["curriculum"]
     recent = curriculum.get("recent", [])
     training = {
@@ -78,7 +78,7 @@ def contract_metadata(ckpt: dict[str, Any]) -> dict[str, str]:
         "observation": json.dumps(
             {
                 "linear_fields": layout,
-                "linear_size": offset,
+                "linear_size": contract.linear_size(config.env.animation_status),
                 "image_size": contract.IMAGE_SIZE,
                 "field_of_view": contract.FIELD_OF_VIEW,
                 "max_range": config.env.max_range,

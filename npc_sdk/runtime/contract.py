@@ -142,6 +142,15 @@ def linear_size(animation_status: bool = True) -> int:
     return sum(f.size for f in linear_fields(animation_status))
 
 
+def linear_offsets(animation_status: bool = True) -> dict[str, int]:
+    """Where each field of one linear frame starts: its name to its first index in L_t."""
+    offsets, at = {}, 0
+    for f in linear_fields(animation_status):
+        offsets[f.name] = at
+        at += f.size
+    return offsets
+
+
 FRAME_STACK_FF = 4
 """Frames stacked for the feed-forward presets (O_t holds L_{t-3..t} and I_{t-3..t})."""
 FRAME_STACK_LSTM = 8

@@ -45,7 +45,7 @@ import torch.nn.functional as F
 
 from npc_sdk.errors import NpcSdkError
 from npc_sdk.io import atomic_write
-from npc_sdk.runtime.contract import COMMANDS, NUM_COMMANDS, linear_fields
+from npc_sdk.runtime.contract import COMMANDS, NUM_COMMANDS, linear_offsets, linear_size
 from npc_sdk.runtime.observation import CODE_VALUES, visual_frames
 from npc_sdk.sim_reference.astar_agent import AStarAgent
 from npc_sdk.train.models import NavNet
@@ -91,15 +91,10 @@ def mirror(
     rewards stay. Its own inverse. Arrays: ``visual`` [N, T, H, W] (codes or values), ``linear``
     [N, T * F], ``commands`` [N]; new arrays are returned.
     """
-    fields = linear_fields(animation_status)
-    size = sum(f.size for f in fields)
+    size = linear_size(animation_status)
     if linear.ndim != 2 or linear.shape[1] % size:
         raise NpcSdkError(f"linear states have shape {linear.shape}, expected [N, T * {size}]")
-    offset = {}
-    at = 0
-    for f in fields:
-        offset[f.name] = at
-        at += f.size
+    offset = linear_offsets(animation_status)
     left, right = _TURNS
     frames = linear.reshape(len(linear), -1, size).copy()
     frames[:, :, offset["goal_direction"] + 1] *= -1
@@ -286,8 +281,7 @@ def fit(
             idx = perm[b : b + batch]
             v, lin, a = decode_visual(visual[idx]), linear[idx], commands[idx].numpy()
             if mirror_half:
-                flip = rng.random(len(idx)) < 0.5
-                v, lin, a = v.copy(), lin.copy(), a.copy()
+                flip = rng.random(len(idx)) < 0.5  # v, lin and a are copies already (fancy indexing)
                 v[flip], lin[flip], a[flip] = mirror(v[flip], lin[flip], a[flip], animation_status)
             a = torch.from_numpy(a)
             logits, values, _ = net(torch.from_numpy(v), torch.from_numpy(lin))

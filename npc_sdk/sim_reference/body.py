@@ -41,7 +41,7 @@ class AgentBody:
         space.collision_slop = 0.002
         space.iterations = 10
         self.space = space
-        self._zrange: dict[pymunk.Shape, tuple[float, float]] = {}
+        self._zrange: dict[pymunk.Shape, tuple[float, float, float]] = {}
         static = space.static_body
         shapes = []
         for f in world.faces:
@@ -49,7 +49,7 @@ class AgentBody:
             seg.collision_type = STATIC
             seg.friction = 0.0
             seg.elasticity = 0.0
-            self._zrange[seg] = (f.bottom, f.top)
+            self._zrange[seg] = (f.bottom, f.top, f.below)
             shapes.append(seg)
         space.add(*shapes)
         self.body = pymunk.Body(70.0, math.inf)
@@ -69,9 +69,10 @@ class AgentBody:
     def _pre_solve(self, arbiter: pymunk.Arbiter, space: pymunk.Space, data: object) -> None:
         first = arbiter.shapes[0] is self.shape
         other = arbiter.shapes[1] if first else arbiter.shapes[0]
-        bottom, top = self._zrange[other]
+        bottom, top, below = self._zrange[other]
         z = self._contact_z
-        if z + self.params.step_height < top and z + self.params.body_height > bottom:
+        step = self.params.step_height
+        if z + step < top and z + self.params.body_height > bottom and below + step < top:
             self.touched_wall = True
             n = arbiter.normal  # from shapes[0] to shapes[1]
             self._normals.append((n.x, n.y) if first else (-n.x, -n.y))
@@ -89,7 +90,7 @@ class AgentBody:
             poly = pymunk.Poly(static, [(o.x0, o.y0), (o.x1, o.y0), (o.x1, o.y1), (o.x0, o.y1)])
             poly.collision_type = OBSTACLE
             poly.friction = 0.0
-            self._zrange[poly] = (o.bottom, o.top)
+            self._zrange[poly] = (o.bottom, o.top, -math.inf)
             self._obstacle_shapes.append(poly)
         if self._obstacle_shapes:
             self.space.add(*self._obstacle_shapes)

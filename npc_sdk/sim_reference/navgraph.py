@@ -70,10 +70,24 @@ def _steep_beside(h, jx, jy, px, py, hv, limit, step):
 
 
 @njit(cache=True)
-def _expand(h, blocked, u, cell, step, reach, penalty, out_v, out_c):
+def _stair_rise(climb, foot, hu, u, v):
+    """How high a walk from node ``u`` (at ``hu``) to node ``v`` may rise over stairs whose risers
+    are each walkable: both on such stairs, or ``u`` at the foot of the stairs ``v`` stands on."""
+    cu = climb.flat[u]
+    cv = climb.flat[v]
+    if cu > 0.0 and cv > 0.0:
+        return max(cu, cv)
+    if cv > 0.0 and abs(hu - foot.flat[v]) < 0.01:
+        return cv
+    return 0.0
+
+
+@njit(cache=True)
+def _expand(h, climb, foot, blocked, u, cell, step, reach, penalty, out_v, out_c):
     """The edges out of node ``u``: writes their target nodes and costs into ``out_v``/``out_c``.
 
-    Returns how many. The arrays need room for ``16 * levels`` edges.
+    Returns how many. The arrays need room for ``16 * levels`` edges. ``climb`` and ``foot`` (same
+    shape as ``h``) describe stairs with walkable risers (:meth:`WalkGraph.from_world`).
     """
     levels, ny, nx = h.shape
     plane = ny * nx
@@ -100,9 +114,11 @@ def _expand(h, blocked, u, cell, step, reach, penalty, out_v, out_c):
                 if span == 1:
                     if dh > reach:
                         continue
-                    if dh > step:
+                    v = (lv * ny + jy) * nx + jx
+                    rise = max(step, _stair_rise(climb, foot, hu, u, v))  # a walk may rise this much
+                    if dh > rise + 1e-4:
                         cost += penalty
-                    elif dh > 0.01 and _steep_beside(h, jx, jy, dys[k], dxs[k], hv, hu + step, step):
+                    elif dh > 0.01 and _steep_beside(h, jx, jy, dys[k], dxs[k], hv, hu + rise, rise):
                         continue  # a side step onto a slope: the body's width meets a higher face
                 else:
                     if dh > reach or dh < -1.0:
@@ -153,15 +169,21 @@ def _expand(h, blocked, u, cell, step, reach, penalty, out_v, out_c):
                 continue
             for lv in range(levels):
                 hv = h[lv, jy, jx]
-                if hv == hv and abs(hv - hu) <= step:
-                    out_v[count] = (lv * ny + jy) * nx + jx
+                v = (lv * ny + jy) * nx + jx
+                if hv == hv and (
+                    abs(hv - hu) <= step
+                    or (climb.flat[u] > 0.0 and abs(hv - hu) <= _stair_rise(climb, foot, hu, u, v) + 1e-4)
+                ):
+                    out_v[count] = v
                     out_c[count] = cell * 1.4142135623730951
                     count += 1
     return count
 
 
 @njit(cache=True)
-def _dijkstra(h, blocked, start, max_cost, cell, step, reach, penalty, dist, parent, goal=-1, extra=None):
+def _dijkstra(
+    h, climb, foot, blocked, start, max_cost, cell, step, reach, penalty, dist, parent, goal=-1, extra=None
+):
     """Dijkstra from ``start``; with a ``goal`` node, A* towards it (stops when the goal is settled).
 
     ``extra`` (same shape as ``h``, >= 0) adds a cost for entering each node.
@@ -190,7 +212,7 @@ def _dijkstra(h, blocked, start, max_cost, cell, step, reach, penalty, dist, par
             continue
         if u == goal:
             break
-        for e in range(_expand(h, blocked, u, cell, step, reach, penalty, out_v, out_c)):
+        for e in range(_expand(h, climb, foot, blocked, u, cell, step, reach, penalty, out_v, out_c)):
             v = out_v[e]
             nd = d + out_c[e]
             if extra is not None:
@@ -207,7 +229,9 @@ def _dijkstra(h, blocked, start, max_cost, cell, step, reach, penalty, dist, par
 
 
 @njit(cache=True)
-def _dijkstra_to(h, blocked, goal, max_cost, cell, step, reach, penalty, dist, parent, extra=None):
+def _dijkstra_to(
+    h, climb, foot, blocked, goal, max_cost, cell, step, reach, penalty, dist, parent, extra=None
+):
     """Costs of the cheapest paths from every node to ``goal`` (Dijkstra over the reversed edges).
 
     ``extra`` (same shape as ``h``, >= 0) adds a cost for entering each node, as in :func:`_dijkstra`.
@@ -230,7 +254,7 @@ def _dijkstra_to(h, blocked, goal, max_cost, cell, step, reach, penalty, dist, p
     for u in range(size):
         if flat[u] != flat[u]:
             continue
-        k = _expand(h, blocked, u, cell, step, reach, penalty, out_v, out_c)
+        k = _expand(h, climb, foot, blocked, u, cell, step, reach, penalty, out_v, out_c)
         if m + k > src.size:  # grow
             grow = max(src.size, k)
             src = np.concatenate((src, np.empty(grow, np.int64)))
@@ -271,9 +295,37 @@ def _dijkstra_to(h, blocked, goal, max_cost, cell, step, reach, penalty, dist, p
                 heapq.heappush(heap, (nd, u))
 
 
-def _ledges(h: np.ndarray, step: float) -> np.ndarray:
-    """1 where a surface has a 4-neighbour cell with no surface within ``step`` of its height, else 0."""
+def _stairs(world: World, h: np.ndarray, step: float) -> tuple[np.ndarray, np.ndarray]:
+    """``climb`` and ``foot`` of :class:`WalkGraph`: every stairs solid whose risers are walkable
+    marks the nodes on its treads."""
+    climb = np.zeros(h.shape, np.float32)
+    foot = np.zeros(h.shape, np.float32)
+    cell = world.heightfield.cell
+    for cells in world.sloped.items():
+        c, solids = cells
+        iy, ix = divmod(c, h.shape[2])
+        for s, centre in solids:
+            if s.kind != "stairs" or s.rect is None or s.steps < 1:
+                continue
+            riser = (s.top - s.low) / s.steps
+            r = s.rect
+            length = (r.x1 - r.x0) if s.up in ("+x", "-x") else (r.y1 - r.y0)
+            tread = length / s.steps
+            if riser > step + 1e-6 or tread <= 0:
+                continue
+            rise = riser * max(1, math.ceil(cell * math.sqrt(2.0) / tread - 1e-6))
+            for lv in range(h.shape[0]):
+                if abs(h[lv, iy, ix] - centre) < 1e-4:
+                    climb[lv, iy, ix] = max(climb[lv, iy, ix], rise)
+                    foot[lv, iy, ix] = s.low
+    return climb, foot
+
+
+def _ledges(h: np.ndarray, step: float, climb: np.ndarray | None = None) -> np.ndarray:
+    """1 where a surface has a 4-neighbour cell with no surface within ``step`` of its height (or,
+    on stairs with walkable risers, within the rise a walk may make there: ``climb``), else 0."""
     levels, ny, nx = h.shape
+    tol = np.float32(step) if climb is None else np.maximum(np.float32(step), climb)
     out = np.zeros(h.shape, np.float32)
     pad = np.full((levels, ny + 2, nx + 2), np.nan, np.float32)
     pad[:, 1:-1, 1:-1] = h
@@ -282,7 +334,7 @@ def _ledges(h: np.ndarray, step: float) -> np.ndarray:
             nb = pad[:, 1 + dy : ny + 1 + dy, 1 + dx : nx + 1 + dx]
             near = np.zeros(h.shape, bool)
             for lv in range(levels):
-                near |= np.abs(nb[lv][None] - h) <= step
+                near |= np.abs(nb[lv][None] - h) <= tol
             out[~near & ~np.isnan(h)] = 1.0
     return out
 
@@ -297,6 +349,19 @@ class WalkGraph:
     step_height: float
     jump_reach: float
     jump_penalty: float = 1.0
+    climb: np.ndarray | None = None
+    """(L + 1, ny, nx) float32: on stairs whose risers are each walkable (at most ``step_height``),
+    the most a walk between neighbouring cells may rise there (the risers a move of one diagonal
+    can cross); 0 elsewhere. Two risers can fall between two cell centres: that is still walking."""
+    foot: np.ndarray | None = None
+    """(L + 1, ny, nx) float32: the height of the foot of those stairs (where their first riser
+    starts), for the walk onto them."""
+
+    def __post_init__(self) -> None:
+        if self.climb is None:
+            self.climb = np.zeros(self.heights.shape, np.float32)
+        if self.foot is None:
+            self.foot = np.zeros(self.heights.shape, np.float32)
 
     @classmethod
     def from_world(
@@ -314,7 +379,21 @@ class WalkGraph:
         p = params or ControllerParams()
         hf = world.heightfield
         h, c = _surfaces(hf.count, hf.bottom, hf.top, hf.code, float(p.body_height))
-        return cls(world, h, c, p.step_height - step_margin, p.jump_height - jump_margin)
+        step = p.step_height - step_margin
+        climb, foot = _stairs(world, h, step)
+        return cls(world, h, c, step, p.jump_height - jump_margin, climb=climb, foot=foot)
+
+    def is_jump(self, u: int, v: int) -> bool:
+        """Whether the move from node ``u`` to its neighbour ``v`` takes a jump: a rise above a step
+        (that is not a flight of walkable stairs) or a gap wider than a cell."""
+        _, ux, uy = self.unravel(u)
+        _, vx, vy = self.unravel(v)
+        if max(abs(ux - vx), abs(uy - vy)) > 1:
+            return True
+        hu, hv = float(self.heights.flat[u]), float(self.heights.flat[v])
+        if hv - hu <= self.step_height + 1e-6:
+            return False
+        return hv - hu > _stair_rise(self.climb, self.foot, hu, u, v) + 1e-4
 
     @property
     def shape(self) -> tuple[int, int, int]:
@@ -396,12 +475,15 @@ class WalkGraph:
         x0, x1 = max(sx - r, 0), min(sx + r + 1, nx)
         y0, y1 = max(sy - r, 0), min(sy + r + 1, ny)
         h = np.ascontiguousarray(self.heights[:, y0:y1, x0:x1])
+        climb, foot = self._stairs_window(x0, x1, y0, y1)
         blocked = self.blocked_mask(obstacles)[y0:y1, x0:x1]
         dist = np.empty(h.size, np.float64)
         parent = np.empty(h.size, np.int64)
         result = SearchResult(self, (x0, y0, x1 - x0, y1 - y0), dist, parent, float(max_cost))
         _dijkstra(
             h,
+            climb,
+            foot,
             np.ascontiguousarray(blocked),
             result._local(start),
             float(max_cost),
@@ -429,9 +511,9 @@ class WalkGraph:
         node at a ledge (a neighbour with no surface within a step of its height), the way a NavMesh
         is eroded by the agent's radius: a follower keeps off edges it could fall from.
         """
-        h, blocked, result, args = self._window((start, goal), margin, obstacles)
-        extra = self._ledge_costs(h, edge_cost)
-        _dijkstra(h, blocked, result._local(start), np.inf, *args, result._local(goal), extra)
+        h, stairs, blocked, result, args = self._window((start, goal), margin, obstacles)
+        extra = self._ledge_costs(h, edge_cost, stairs[0])
+        _dijkstra(h, *stairs, blocked, result._local(start), np.inf, *args, result._local(goal), extra)
         return result.cost(goal), result.path(goal)
 
     def search_to(
@@ -449,14 +531,21 @@ class WalkGraph:
         ``path(node)[::-1]`` is the cheapest path from ``node`` to the goal. ``edge_cost`` is added for
         entering a node at a ledge, as in :meth:`astar`.
         """
-        h, blocked, result, args = self._window((goal, *around), margin, obstacles)
-        extra = self._ledge_costs(h, edge_cost)
-        _dijkstra_to(h, blocked, result._local(goal), np.inf, *args, extra)
+        h, stairs, blocked, result, args = self._window((goal, *around), margin, obstacles)
+        extra = self._ledge_costs(h, edge_cost, stairs[0])
+        _dijkstra_to(h, *stairs, blocked, result._local(goal), np.inf, *args, extra)
         return result
 
-    def _ledge_costs(self, h: np.ndarray, edge_cost: float) -> np.ndarray | None:
+    def _ledge_costs(self, h: np.ndarray, edge_cost: float, climb: np.ndarray) -> np.ndarray | None:
         """The entry cost of each node of window ``h``: ``edge_cost`` at ledges, else 0 (None for 0)."""
-        return _ledges(h, self.step_height) * np.float32(edge_cost) if edge_cost > 0 else None
+        return _ledges(h, self.step_height, climb) * np.float32(edge_cost) if edge_cost > 0 else None
+
+    def _stairs_window(self, x0: int, x1: int, y0: int, y1: int) -> tuple[np.ndarray, np.ndarray]:
+        assert self.climb is not None and self.foot is not None
+        return (
+            np.ascontiguousarray(self.climb[:, y0:y1, x0:x1]),
+            np.ascontiguousarray(self.foot[:, y0:y1, x0:x1]),
+        )
 
     def _window(self, nodes: tuple[int, ...], margin: float, obstacles: tuple[Obstacle, ...]):
         """The search window around ``nodes`` widened by ``margin`` metres: its heights and blocked
@@ -468,11 +557,13 @@ class WalkGraph:
         x0, x1 = max(min(c[0] for c in cells) - m, 0), min(max(c[0] for c in cells) + m + 1, nx)
         y0, y1 = max(min(c[1] for c in cells) - m, 0), min(max(c[1] for c in cells) + m + 1, ny)
         h = np.ascontiguousarray(self.heights[:, y0:y1, x0:x1])
+        stairs = self._stairs_window(x0, x1, y0, y1)
         blocked = np.ascontiguousarray(self.blocked_mask(obstacles)[y0:y1, x0:x1])
         dist = np.empty(h.size, np.float64)
         parent = np.empty(h.size, np.int64)
         result = SearchResult(self, (x0, y0, x1 - x0, y1 - y0), dist, parent)
-        return h, blocked, result, (cell, self.step_height, self.jump_reach, self.jump_penalty, dist, parent)
+        args = (cell, self.step_height, self.jump_reach, self.jump_penalty, dist, parent)
+        return h, stairs, blocked, result, args
 
     def path_length(self, path: list[int]) -> float:
         """Length (m) of the polyline through the nodes' surface points: ℓ of SPL."""

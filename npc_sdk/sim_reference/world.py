@@ -277,6 +277,10 @@ class Face:
     by: float
     bottom: float
     top: float
+    below: float = -math.inf
+    """A stair's riser: the height of the tread in front of it. A riser within a step of its tread is
+    walked, however high the feet stand below it (two treads ahead, say, when a tread is narrower
+    than the body). -inf for every other face."""
 
 
 def solid_faces(s: Solid, piece: float = 0.25) -> list[Face]:
@@ -318,7 +322,9 @@ def solid_faces(s: Solid, piece: float = 0.25) -> list[Face]:
             faces.append(Face(*point(a, v), *point(b, v), s.bottom, top))
         if s.kind == "stairs":  # the riser at the low side of this tread
             lo = a if forward else b
-            faces.append(Face(*point(lo, v0), *point(lo, v1), s.bottom, height_at(mid)))
+            tread = height_at(mid)
+            riser = (s.top - s.low) / s.steps
+            faces.append(Face(*point(lo, v0), *point(lo, v1), s.bottom, tread, tread - riser))
     low_u, high_u = (u0, u1) if forward else (u1, u0)
     if s.kind == "ramp" and s.low > s.bottom:
         faces.append(Face(*point(low_u, v0), *point(low_u, v1), s.bottom, s.low))
@@ -342,6 +348,9 @@ class World:
     scene: Scene
     heightfield: Heightfield
     faces: list[Face] = field(repr=False)
+    sloped: dict[int, tuple[tuple[Solid, float], ...]] = field(default_factory=dict, repr=False)
+    """Cells (``iy * nx + ix``) under a ramp or stairs: each such solid with its height at the cell's
+    centre (what the heightfield holds), so :meth:`support_height` can read the true surface."""
 
     @classmethod
     def from_scene(
@@ -354,12 +363,16 @@ class World:
         hf = load_or_build_heightfield(scene, cell, layers, cache)
         faces = [f for s in scene.solids for f in solid_faces(s)]
         faces.extend(_boundary_faces(scene))
-        return cls(scene, hf, faces)
+        return cls(scene, hf, faces, _sloped_cells(scene, hf))
 
     def support_height(
         self, x: float, y: float, z: float, step: float, obstacles: tuple[Obstacle, ...] = ()
     ) -> float:
-        """The highest walkable top at or below ``z + step`` at (x, y): a span top, an obstacle top or 0."""
+        """The highest walkable top at or below ``z + step`` at (x, y): a span top, an obstacle top or 0.
+
+        Over ramps and stairs the top is the solid's true surface at (x, y), not its height at the
+        cell's centre: a stair's riser is met where it stands, so risers up to ``step`` are walked
+        however many of them fall in one cell."""
         hf = self.heightfield
         limit = z + step
         best = 0.0
@@ -367,8 +380,17 @@ class World:
         iy = int(y // hf.cell)
         if 0 <= ix < hf.nx and 0 <= iy < hf.ny:
             top = hf.top
+            sloped = self.sloped.get(iy * hf.nx + ix)
             for k in range(int(hf.count[iy, ix])):
                 t = float(top[k, iy, ix])
+                if sloped is not None:
+                    for solid, centre in sloped:
+                        if abs(t - centre) < 1e-4:  # this span's top is that solid's surface
+                            r = solid.rect
+                            assert r is not None
+                            # Its true surface at (x, y); none where (x, y) is beside the solid.
+                            t = solid.surface(x, y) if r.x0 <= x <= r.x1 and r.y0 <= y <= r.y1 else -1.0
+                            break
                 if best < t <= limit:
                     best = t
         for o in obstacles:
@@ -380,6 +402,19 @@ class World:
         """Every walkable height at (x, y): the ground and each span top, bottom-up."""
         ix, iy = self.heightfield.cell_of(x, y)
         return [0.0] + [t for _, t, _ in self.heightfield.spans(ix, iy)]
+
+
+def _sloped_cells(scene: Scene, hf: Heightfield) -> dict[int, tuple[tuple[Solid, float], ...]]:
+    """The cells under each ramp and stairs, with the solid and its surface at the cell's centre."""
+    out: dict[int, list[tuple[Solid, float]]] = {}
+    for s in scene.solids:
+        if s.kind not in ("ramp", "stairs"):
+            continue
+        iy, ix = _cells_inside(s.polygon, hf.cell, hf.nx, hf.ny)
+        tops = _solid_tops(s, iy, ix, hf.cell)
+        for c, t in zip((iy * hf.nx + ix).tolist(), tops.tolist(), strict=True):
+            out.setdefault(c, []).append((s, float(np.float32(t))))
+    return {c: tuple(v) for c, v in out.items()}
 
 
 def _boundary_faces(scene: Scene) -> list[Face]:

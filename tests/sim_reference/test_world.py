@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import itertools
 import math
 
 import numpy as np
@@ -87,8 +88,10 @@ def test_ramp_climbs_to_the_deck_and_the_agent_falls_off_its_edge(body):
     body.reset(18.0, 3.5, 0.0, 0.0)
     outs = walk(body, 0, 11.0)
     heights = [o.z for o in outs if 20.0 < o.x < 28.0]
-    # Up the ramp, monotonically; the last 0.5 m cell of the ramp is at its centre height, 2 * 7.75 / 8.
-    assert heights == sorted(heights) and heights[-1] == pytest.approx(1.9375)
+    # Up the ramp, monotonically, on its true surface (2 m over 8 m): the last sample before x = 28 is
+    # within two ticks' walk (1.4 m/s / 60 each; the feet take the support of the tick's start) of the top.
+    assert heights == sorted(heights)
+    assert heights[-1] == pytest.approx(2.0, abs=2 * 2.0 * 1.4 / 60 / 8)
     on_deck = [o for o in outs if 28.5 < o.x < 33.5]
     assert on_deck and all(o.z == pytest.approx(2.0) for o in on_deck)
     outs = walk(body, 0, 2.0)  # off the far edge at x = 34
@@ -144,3 +147,80 @@ def test_cache_is_memory_mapped_and_identical(tmp_path):
         assert np.array_equal(getattr(built, name), getattr(first, name))
         assert np.array_equal(getattr(built, name), getattr(again, name))
     assert len(list(tmp_path.iterdir())) == 1
+
+
+def _standard_stairs_scene(riser: float, tread: float, steps: int):
+    """A building whose roof a flight of stairs reaches: ``steps`` risers of ``riser`` m on ``tread`` m."""
+    from npc_sdk.sim_reference.generator import _doc
+
+    top = riser * steps
+    objects = [
+        {"type": "building", "id": "house", "min": [14, 4], "max": [24, 16], "height": top},
+        {
+            "type": "stairs",
+            "id": "flight",
+            "min": [14 - tread * steps, 9],
+            "max": [14, 11],
+            "bottom": 0,
+            "top": top,
+            "steps": steps,
+            "up": "+x",
+        },
+    ]
+    spawns = [{"min": [1, 1], "max": [6, 19]}]
+    return parse_scene(
+        _doc("stairs-as-built", 30, 10, None, objects, spawns, "standard stairs"), file="stairs.json"
+    )
+
+
+@pytest.mark.parametrize(("riser", "tread"), [(0.18, 0.28), (0.15, 0.25), (0.2, 0.3), (0.17, 0.29)])
+def test_standard_stairs_are_walked_up(riser, tread):
+    """Building-code stairs (two risers can fall between two 0.5 m cell centres) are walked: the
+    support height is the stairs' true surface, the walk graph links their cells without a jump, and
+    A* plans and follows a path up them to the roof."""
+    from npc_sdk.sim_reference.astar_agent import AStarAgent
+    from npc_sdk.sim_reference.env import NavEnv
+    from npc_sdk.sim_reference.navgraph import WalkGraph
+    from npc_sdk.sim_reference.tasks import Task
+
+    steps = 10
+    scene = _standard_stairs_scene(riser, tread, steps)
+    world = World.from_scene(scene, cache=False)
+    b = AgentBody(world)
+    x0 = 14 - tread * steps - 2.0
+    b.reset(x0, 10.0, 0.0, 0.0)
+    outs = walk(b, 0, 6.0)  # forward only, never a jump
+    assert {o.anim_state_name for o in outs} <= {"idle", "walk"}
+    x, _, z = b.position
+    assert z == pytest.approx(riser * steps) and x > 15.0  # on the roof
+    # The graph: every link of the path up is a walk.
+    g = WalkGraph.from_world(world)
+    start, roof = g.node_at(x0, 10.0, 0.0), g.node_at(18.0, 10.0, riser * steps)
+    cost, nodes = g.astar(start, roof)
+    assert math.isfinite(cost) and nodes
+    assert not any(g.is_jump(u, v) for u, v in itertools.pairwise(nodes))
+    assert cost == pytest.approx(g.path_length(nodes), abs=2.0)  # no jump penalties
+    # The A* follower walks it (it used to reach 1 of 10 such goals, jumping every cell edge).
+    env = NavEnv(scene, max_decisions=200, cache=False)
+    goal = (18.25, 10.25, riser * steps)
+    env.reset(seed=0, options={"task": Task("hard", (x0, 10.0, 0.0), 0.0, goal, 10.0)})
+    agent = AStarAgent(env)
+    agent.reset()
+    done, info = False, {}
+    while not done:
+        _, _, terminated, truncated, info = env.step(agent.act())
+        done = terminated or truncated
+    assert info["success"]
+    assert 5 not in {c for *_, c, _ in env.trajectory}  # no jump forward on the way
+
+
+def test_stairs_whose_risers_are_too_high_still_need_a_jump():
+    world = World.from_scene(_standard_stairs_scene(0.4, 0.5, 5), cache=False)
+    from npc_sdk.sim_reference.navgraph import WalkGraph
+
+    g = WalkGraph.from_world(world)
+    assert not g.climb.any()
+    b = AgentBody(world)
+    b.reset(9.0, 10.0, 0.0, 0.0)
+    walk(b, 0, 3.0)
+    assert b.position[2] == 0.0 and b.position[0] < 11.6  # blocked at the first 0.4 m riser

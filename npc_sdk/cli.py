@@ -12,6 +12,8 @@ from collections.abc import Sequence
 
 from npc_sdk import __version__
 from npc_sdk.errors import NpcSdkError
+from npc_sdk.train.config import EVAL_AGENTS as AGENTS
+from npc_sdk.train.config import PRESETS
 
 EPILOG = """\
 commands:
@@ -170,8 +172,9 @@ def build_parser() -> argparse.ArgumentParser:
     t.add_argument(
         "--preset",
         default="base",
-        choices=("base", "var1", "var2", "var3"),
-        help="Table I preset (default: base)",
+        choices=tuple(PRESETS),
+        help="guided (the product's: route-guided, trained with props on the route) or a Table I preset "
+        "(default: base)",
     )
     t.add_argument(
         "--config", help="YAML, TOML or JSON file overriding preset fields (strict: unknown keys fail)"
@@ -210,15 +213,34 @@ def build_parser() -> argparse.ArgumentParser:
         help="a run directory or a checkpoint file (not with --agent astar)",
     )
     e.add_argument(
-        "--agent", choices=("policy", "astar"), default="policy", help="who plays (default: the policy)"
+        "--agent",
+        choices=AGENTS,
+        default="policy",
+        help="who plays: the policy (default), astar (A* that knows every obstacle and prop) or "
+        "astar-stale (the same follower on the route as baked, blind to the props)",
     )
     e.add_argument("--scene", help="scene file or bundled name (default: the run's; the city for astar)")
     e.add_argument("--episodes", type=int, default=100, help="test episodes (default 100)")
     e.add_argument("--seed", type=int, default=0, help="test seed (default 0)")
     e.add_argument(
-        "--difficulty", choices=("easy", "hard"), default="hard", help="task difficulty (default hard)"
+        "--difficulty",
+        choices=("easy", "hard", "trip"),
+        default="hard",
+        help="task difficulty (default hard); trip: an open-world trip, a goal 100-350 m away, with a time "
+        "limit in proportion to its path",
+    )
+    e.add_argument(
+        "--max-decisions",
+        type=int,
+        help="decision cap per episode (default: the run's, 500; 20000 for trips, so their time limit decides)",
     )
     e.add_argument("--obstacles", type=int, default=8, help="random obstacles per episode (default 8)")
+    e.add_argument(
+        "--props",
+        type=int,
+        help="props placed on each episode's route, unknown to the route (default: 3 for a route-guided "
+        "policy, else 0)",
+    )
     e.add_argument("--greedy", action="store_true", help="take the most likely command instead of sampling")
     e.add_argument(
         "--render", type=int, default=0, metavar="N", help="write Fig. 11-style pictures of N episodes"
@@ -417,8 +439,8 @@ def _eval(args: argparse.Namespace) -> int:
     if args.agent == "policy" and args.source is None:
         print("npc-sdk eval: a RUN_OR_CHECKPOINT is needed (or --agent astar)", file=sys.stderr)
         return 2
-    if args.agent == "astar" and args.source is not None:
-        print("npc-sdk eval: --agent astar takes no RUN_OR_CHECKPOINT", file=sys.stderr)
+    if args.agent != "policy" and args.source is not None:
+        print(f"npc-sdk eval: --agent {args.agent} takes no RUN_OR_CHECKPOINT", file=sys.stderr)
         return 2
     r = evaluate(
         args.source,
@@ -428,6 +450,8 @@ def _eval(args: argparse.Namespace) -> int:
         seed=args.seed,
         difficulty=args.difficulty,
         obstacles=args.obstacles,
+        props=args.props,
+        max_decisions=args.max_decisions,
         greedy=args.greedy,
         render=args.render,
         out=args.out,
@@ -436,7 +460,9 @@ def _eval(args: argparse.Namespace) -> int:
     lo, hi = r.success_ci95
     print(
         f"{r.preset} on {r.difficulty} tasks, {r.episodes} test episodes (seed {r.seed}, "
-        f"{r.obstacles} obstacles): success {r.success_rate:.3f} [95 % CI {lo:.3f}, {hi:.3f}], "
+        f"{sum(r.placed_obstacles) / r.episodes:.1f} boxes placed on average, "
+        f"{sum(r.placed_props) / r.episodes:.1f} of them props on the route): "
+        f"success {r.success_rate:.3f} [95 % CI {lo:.3f}, {hi:.3f}], "
         f"mean length {r.mean_length:.1f} decisions, path walked {r.mean_path_length:.1f} m "
         f"(shortest {r.mean_shortest_path:.1f} m), SPL {r.spl:.3f}"
     )

@@ -19,9 +19,12 @@ from npc_sdk.runtime.controller import ControllerParams
 SPEC = Path(__file__).resolve().parents[1] / "spec"
 
 
-def table(page: str, first_header: str) -> list[dict[str, str]]:
-    """The rows of the Markdown table in spec/``page`` whose first header cell is ``first_header``."""
+def table(page: str, first_header: str, after: str | None = None) -> list[dict[str, str]]:
+    """The rows of the Markdown table in spec/``page`` whose first header cell is ``first_header``
+    (the first one after the line ``after``, when given)."""
     lines = (SPEC / page).read_text(encoding="utf-8").splitlines()
+    if after is not None:
+        lines = lines[lines.index(after) :]
     for i, line in enumerate(lines):
         cells = _cells(line)
         if cells and cells[0] == first_header:
@@ -145,7 +148,7 @@ def test_onnx_tensor_and_metadata_tables():
     names = [r["name"] for r in rows]
     assert names == list(contract.TensorNames.INPUTS_LSTM) + list(contract.TensorNames.OUTPUTS_LSTM)
     keys = [r["key"] for r in table("onnx.md", "key")]
-    assert keys == list(contract.METADATA_KEYS)
+    assert keys == list(contract.METADATA_KEYS) + list(contract.METADATA_OPTIONAL_KEYS)
     assert "(opset `ONNX_OPSET`)" in (SPEC / "onnx.md").read_text()
 
 
@@ -157,3 +160,33 @@ def test_c_abi_error_codes():
     for r in rows:
         assert f"#define {r['name']} {r['code']}" in header
         assert getattr(capi, r["name"]) == int(r["code"])
+
+
+def test_route_fields_of_a_guided_frame():
+    rows = table("observation.md", "offset", after="## Route-guided frames")
+    fields_ = contract.ROUTE_FIELDS
+    assert [r["field"] for r in rows] == [f.name for f in fields_]
+    offset = contract.linear_size(True)
+    for r, f in zip(rows, fields_, strict=True):
+        assert int(r["offset"]) == offset == contract.linear_offsets(True, True)[f.name], f.name
+        assert (int(r["size"]), r["symbol"]) == (f.size, f.symbol), f.name
+        offset += f.size
+    assert contract.linear_size(True, True) == offset == 35
+    text = (SPEC / "observation.md").read_text(encoding="utf-8")
+    assert f"appends {sum(f.size for f in fields_)} route fields" in text
+    assert f"so `F` is {contract.linear_size(True, True)} for the `guided` preset" in text
+    assert f"the route fields start at {contract.linear_size(False)} instead of" in text
+
+
+def test_route_page_constants_and_link_kinds():
+    rows = table("route.md", "constant")
+    names = [r["constant"] for r in rows]
+    code = {n for n in dir(contract) if n.startswith(("ROUTE_", "OFF_ROUTE_")) and n != "ROUTE_FIELDS"}
+    assert len(names) == len(code) and set(names) == code
+    for r in rows:
+        assert _num(r["value"]) == getattr(contract, r["constant"]), r["constant"]
+    kinds = table("route.md", "code")
+    assert [(int(r["code"]), r["kind"]) for r in kinds] == list(enumerate(contract.LINK_KINDS))
+    header = (SPEC / "c_abi" / "npc_sdk.h").read_text()
+    for r in kinds:
+        assert f"#define {r['C constant']} {r['code']}" in header

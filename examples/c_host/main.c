@@ -37,10 +37,21 @@ int main(int argc, char **argv) {
     npc_sensors *sensors = calloc(n, sizeof *sensors);
     npc_output *out = calloc(n, sizeof *out);
     uint8_t *images = calloc((size_t)n * NPC_IMAGE_SIZE * NPC_IMAGE_SIZE, 1);
+    int guided = 1;
     for (int i = 0; i < n; i++) {
         check(npc_add(group, 2.0 + i, 3.0, 0.0, 0.3 * i, 8.0, 5.0 + i, 0.0, &ids[i]), "npc_add");
         sensors[i].x = 2.0 + i;
         sensors[i].y = 3.0;
+        /* A route-guided policy follows the host's NavMesh path: here a corner, then a step up. */
+        const double route[9] = {2.0 + i, 3.0, 0.0, 5.0, 3.0, 0.0, 8.0, 5.0 + i, 0.2};
+        const int32_t kinds[3] = {NPC_LINK_WALK, NPC_LINK_WALK, NPC_LINK_STEP_UP};
+        int code = npc_set_route(group, ids[i], 3, route, kinds);
+        if (code == NPC_ERR_CONTRACT && i == 0) {
+            fprintf(stderr, "no route guidance: %s\n", npc_last_error());
+            guided = 0;
+        } else if (guided) {
+            check(code, "npc_set_route");
+        }
     }
     const double dt = 1.0 / 60.0;
     for (int f = 0; f < frames; f++) {
@@ -62,6 +73,19 @@ int main(int argc, char **argv) {
             printf("%d,%d,%d,%d,%.9f,%.9f,%.9f,%.9f,%d\n", f, out[i].id, out[i].command, out[i].decided, out[i].x,
                    out[i].y, out[i].z, out[i].yaw, out[i].anim_state);
         }
+    }
+    if (guided) {
+        for (int i = 0; i < n; i++) {
+            int32_t off = 0;
+            double progress = 0.0;
+            check(npc_route_status(group, ids[i], &off, &progress), "npc_route_status");
+            fprintf(stderr, "route of NPC %d: off_route %d, progress %.6f m\n", ids[i], off, progress);
+        }
+        const double bad[6] = {0.0, 0.0, 0.0, NAN, 1.0, 0.0};
+        if (npc_set_route(group, ids[0], 2, bad, NULL) != NPC_ERR_RANGE) return 13;
+        fprintf(stderr, "bad route rejected: %s\n", npc_last_error());
+        if (npc_set_route(group, ids[0], 1, bad, NULL) != NPC_ERR_ARGUMENT) return 14;
+        if (npc_route_status(group, 999, NULL, NULL) != NPC_ERR_ARGUMENT) return 15;
     }
     /* Bad calls return an error code and a message, and never crash. */
     if (npc_update(group, -1.0, n, ids, sensors, out) != NPC_ERR_RANGE) return 3;

@@ -27,6 +27,7 @@ from npc_sdk.io import atomic_write
 from npc_sdk.runtime import contract
 from npc_sdk.runtime.contract import ACTION_VECTORS, ONNX_OPSET, TensorNames
 from npc_sdk.runtime.controller import ControllerParams
+from npc_sdk.runtime.route import RouteParams
 from npc_sdk.train.config import config_from_dict
 from npc_sdk.train.models import NavNet
 from npc_sdk.train.trainer import build_model, load_checkpoint
@@ -53,14 +54,20 @@ class PolicyGraph(nn.Module):
         return logits, probs, value, command, action, state[0], state[1]
 
 
+def route_metadata() -> dict[str, Any]:
+    """The ``route`` metadata of a route-guided policy: how progress becomes features, the link kinds."""
+    return {**RouteParams().to_dict(), "link_kinds": list(contract.LINK_KINDS)}
+
+
 def contract_metadata(ckpt: dict[str, Any]) -> dict[str, str]:
     """The metadata_props of an exported policy, from its checkpoint."""
     config = config_from_dict(ckpt["config"], file=ckpt.get("path"))
     params = ControllerParams()
-    offsets = contract.linear_offsets(config.env.animation_status)
+    status, route = config.env.animation_status, config.env.route
+    offsets = contract.linear_offsets(status, route)
     layout = [
         {"name": f.name, "symbol": f.symbol, "offset": offsets[f.name], "size": f.size}
-        for f in contract.linear_fields(config.env.animation_status)
+        for f in contract.linear_fields(status, route)
     ]
     curriculum = ckpt["curriculum"]
     recent = curriculum.get("recent", [])
@@ -78,7 +85,8 @@ def contract_metadata(ckpt: dict[str, Any]) -> dict[str, str]:
         "observation": json.dumps(
             {
                 "linear_fields": layout,
-                "linear_size": contract.linear_size(config.env.animation_status),
+                "linear_size": contract.linear_size(status, route),
+                "route": route,
                 "image_size": contract.IMAGE_SIZE,
                 "field_of_view": contract.FIELD_OF_VIEW,
                 "max_range": config.env.max_range,
@@ -104,6 +112,7 @@ def contract_metadata(ckpt: dict[str, Any]) -> dict[str, str]:
         "anim_graph": default_graph().to_json(),
         "model": json.dumps(ckpt["model_spec"]),
         "training": json.dumps(training),
+        **({"route": json.dumps(route_metadata())} if route else {}),
     }
 
 

@@ -181,6 +181,39 @@ def bind(ffi, lib) -> None:
             o.accepted_command, o.reached_goal = c.accepted_command, int(r.reached_goal)
         return NPC_OK
 
+    @ffi.def_extern()
+    @_guard
+    def npc_set_route(ptr, npc_id, n, waypoints, kinds):
+        from npc_sdk.runtime.route import Route
+
+        group = group_of(ptr)
+        if int(npc_id) not in group.ids:
+            return _fail(NPC_ERR_ARGUMENT, f"npc_set_route: no NPC with id {npc_id} (ids: {group.ids})")
+        if n < 2 or waypoints == ffi.NULL:
+            return _fail(NPC_ERR_ARGUMENT, f"npc_set_route: n is {n} (expected >= 2) or waypoints is NULL")
+        if n > 1_000_000:
+            return _fail(NPC_ERR_RANGE, f"npc_set_route: n is {n}, expected at most 1000000 waypoints")
+        pts = np.frombuffer(ffi.buffer(waypoints, 8 * 3 * n), np.float64).reshape(n, 3).copy()
+        codes = None
+        if kinds != ffi.NULL:
+            codes = np.frombuffer(ffi.buffer(kinds, 4 * n), np.int32).tolist()
+        group.set_route(int(npc_id), Route(pts, codes))
+        return NPC_OK
+
+    @ffi.def_extern()
+    @_guard
+    def npc_route_status(ptr, npc_id, off_out, progress_out):
+        group = group_of(ptr)
+        if off_out == ffi.NULL or progress_out == ffi.NULL:
+            return _fail(
+                NPC_ERR_ARGUMENT, "npc_route_status: off_route_out and progress_out must not be NULL"
+            )
+        if int(npc_id) not in group.ids:
+            return _fail(NPC_ERR_ARGUMENT, f"npc_route_status: no NPC with id {npc_id} (ids: {group.ids})")
+        status = group.route_status(int(npc_id))
+        off_out[0], progress_out[0] = int(status[0]), status[1]
+        return NPC_OK
+
 
 def _declarations() -> tuple[str, str]:
     """(types, functions) of the header, in the subset of C that cffi's cdef reads."""

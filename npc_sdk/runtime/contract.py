@@ -10,8 +10,11 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-CONTRACT_VERSION = "1.0.0"
-"""Semantic version of the contract. A host refuses a model whose major version differs."""
+CONTRACT_VERSION = "1.1.0"
+"""Semantic version of the contract. A host refuses a model whose major version differs.
+
+1.1 adds the route-guided observation (the route fields after L_t, ``spec/route.md``) and the optional
+``route`` metadata key: a model that carries it needs a host that tracks routes."""
 
 
 # ---------------------------------------------------------------------------------------------------
@@ -132,20 +135,62 @@ LINEAR_FIELDS: tuple[LinearField, ...] = (
 )
 
 
-def linear_fields(animation_status: bool = True) -> tuple[LinearField, ...]:
-    """The linear sensor's fields in order; without S_t when ``animation_status`` is False (VAR1)."""
-    return tuple(f for f in LINEAR_FIELDS if animation_status or not f.animation_status)
+# ---------------------------------------------------------------------------------------------------
+# Level 0: the route (spec/route.md). A route-guided policy's linear frame is L_t followed by these.
+# ---------------------------------------------------------------------------------------------------
+
+LINK_KINDS: tuple[str, ...] = ("walk", "step_up", "jump_up", "drop", "gap_jump")
+"""Kinds of the link that leads to a route waypoint, by code: what a NavMesh path with off-mesh links
+says of each corner. ``walk`` is level or gently sloped ground (a descent of at most a step too)."""
+LINK_CODES: dict[str, int] = {name: code for code, name in enumerate(LINK_KINDS)}
+NUM_LINK_KINDS = len(LINK_KINDS)
+
+ROUTE_LOOKAHEAD = 2.0
+"""Metres along the route from the NPC's progress point to its lookahead target."""
+ROUTE_LINK_HORIZON = 10.0
+"""The next link (not ``walk``) is looked for this far (m) along the route; its distance is scaled by it."""
+ROUTE_DISTANCE_SCALE = 5.0
+"""The lookahead target's distance is reported as ``min(d / ROUTE_DISTANCE_SCALE, 1)`` (m)."""
+ROUTE_HEIGHT_SCALE = 2.0
+"""The target's height above the feet is reported as ``clip(dz / ROUTE_HEIGHT_SCALE, -1, 1)`` (m)."""
+ROUTE_REMAINING_SCALE = 100.0
+"""The route's remaining length is reported as ``min(s / ROUTE_REMAINING_SCALE, 1)`` (m)."""
+OFF_ROUTE_DISTANCE = 3.0
+"""An NPC farther than this (m, horizontally) from every segment at its level is off its route."""
+OFF_ROUTE_HEIGHT = 1.5
+"""...or whose feet are farther than this (m) above or below the nearest point of the route."""
 
 
-def linear_size(animation_status: bool = True) -> int:
+ROUTE_FIELDS: tuple[LinearField, ...] = (
+    LinearField("route_direction", "u_t", 3),
+    LinearField("route_distance", "e_t", 1),
+    LinearField("route_height", "z_t", 1),
+    LinearField("next_link", "k_t", NUM_LINK_KINDS),
+    LinearField("next_link_distance", "n_t", 1),
+    LinearField("next_link_bearing", "b_t", 2),
+    LinearField("next_link_reach", "m_t", 1),
+    LinearField("route_remaining", "s_t", 1),
+    LinearField("off_route", "o_t", 1),
+)
+"""The route fields a route-guided frame appends to L_t (spec/observation.md, "Route-guided")."""
+
+
+def linear_fields(animation_status: bool = True, route: bool = False) -> tuple[LinearField, ...]:
+    """The linear sensor's fields in order; without S_t when ``animation_status`` is False (VAR1);
+    followed by the route fields when ``route`` (route-guided presets)."""
+    paper = tuple(f for f in LINEAR_FIELDS if animation_status or not f.animation_status)
+    return paper + ROUTE_FIELDS if route else paper
+
+
+def linear_size(animation_status: bool = True, route: bool = False) -> int:
     """F, the number of floats in one frame of the linear sensor."""
-    return sum(f.size for f in linear_fields(animation_status))
+    return sum(f.size for f in linear_fields(animation_status, route))
 
 
-def linear_offsets(animation_status: bool = True) -> dict[str, int]:
+def linear_offsets(animation_status: bool = True, route: bool = False) -> dict[str, int]:
     """Where each field of one linear frame starts: its name to its first index in L_t."""
     offsets, at = {}, 0
-    for f in linear_fields(animation_status):
+    for f in linear_fields(animation_status, route):
         offsets[f.name] = at
         at += f.size
     return offsets
@@ -224,3 +269,7 @@ METADATA_KEYS = (
 )
 """Keys of the ONNX model's metadata_props; JSON values except the version, frame_stack, animation_status
 and decision_interval, which are plain text."""
+
+METADATA_OPTIONAL_KEYS = ("route",)
+"""Keys a model may carry: ``route`` (JSON: lookahead, link horizon, scales, off-route thresholds) makes
+it route-guided; a host without route tracking refuses it."""

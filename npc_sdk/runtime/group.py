@@ -17,12 +17,13 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from npc_sdk.anim_graph import AnimGraph
-from npc_sdk.errors import InputError
-from npc_sdk.runtime.contract import IMAGE_SIZE, NUM_COMMANDS
+from npc_sdk.errors import ContractError, InputError
+from npc_sdk.runtime.contract import IMAGE_SIZE, NUM_COMMANDS, linear_size
 from npc_sdk.runtime.controller import CharacterController, ControllerOutput, ControllerParams
 from npc_sdk.runtime.observation import BatchFrameStack, linear_frame, linear_frames, visual_frames
 from npc_sdk.runtime.policy import OnnxPolicy
 from npc_sdk.runtime.reward import ProgressReward, touches_goal
+from npc_sdk.runtime.route import Route, RouteFeatures, RouteTracker, route_frame
 
 __all__ = ["NpcGroup", "NpcOutput"]
 
@@ -44,6 +45,9 @@ class _Npc:
     touch_wall: bool = False
     started: bool = False
     state: tuple[np.ndarray, np.ndarray] | None = field(default=None, repr=False)
+    tracker: RouteTracker | None = field(default=None, repr=False)
+    """Progress along the NPC's route (route-guided policies)."""
+    route_features: RouteFeatures | None = field(default=None, repr=False)
 
 
 @dataclass(frozen=True)
@@ -58,6 +62,11 @@ class NpcOutput:
     controller: ControllerOutput
     """Velocity, yaw, yaw rate, height, animation state, clip and normalised time, events."""
     reached_goal: bool
+    off_route: bool = False
+    """Route-guided policies: at the last decision the NPC was off its route (``spec/route.md``);
+    plan a new route from where it stands and give it with :meth:`NpcGroup.set_route`."""
+    route_progress: float = 0.0
+    """Route-guided policies: metres along the route at the last decision."""
 
 
 class NpcGroup:
@@ -92,9 +101,23 @@ class NpcGroup:
         self._rows: list[int] = []
         """NPC ids in row order: row i of the stack belongs to ``self._rows[i]``."""
         c = policy.contract
-        self._stack = BatchFrameStack(c.frame_stack, c.animation_status, capacity=8)
+        self.route_params = c.route
+        """The route parameters of a route-guided policy (None: the policy takes no route)."""
+        self._paper_size = linear_size(c.animation_status)
+        self._stack = BatchFrameStack(
+            c.frame_stack, c.animation_status, capacity=8, route=c.route is not None
+        )
         self._next_id = 0
         self._clock = self.interval  # the first update decides at once
+
+    @classmethod
+    def from_default_policy(cls, *, int8: bool = False, threads: int = 1, **kwargs) -> NpcGroup:
+        """A group driven by the route-guided policy that ships with npc-sdk (``npc_sdk/policies``):
+        NPCs that follow the routes you give them, with no training. ``kwargs`` go to the group
+        (``params``, ``graph``, ``greedy``, ``seed``)."""
+        from npc_sdk.policies import policy_path
+
+        return cls(OnnxPolicy(policy_path(int8=int8), threads=threads), **kwargs)
 
     # -- membership --------------------------------------------------------------------------------
 
@@ -102,8 +125,18 @@ class NpcGroup:
     def ids(self) -> list[int]:
         return list(self._npcs)
 
-    def add(self, position: Sequence[float], yaw: float, goal: Sequence[float]) -> int:
-        """A new NPC at ``position`` (feet) facing ``yaw``, heading for ``goal``; returns its id."""
+    @property
+    def route_guided(self) -> bool:
+        """Whether the policy follows routes (give each NPC one with ``add``/``set_route``)."""
+        return self.route_params is not None
+
+    def add(
+        self, position: Sequence[float], yaw: float, goal: Sequence[float], route: Route | None = None
+    ) -> int:
+        """A new NPC at ``position`` (feet) facing ``yaw``, heading for ``goal``; returns its id.
+
+        ``route`` (route-guided policies): the way to the goal, e.g. from the host's NavMesh path
+        query; without one, the straight line from ``position`` to ``goal``."""
         npc_id = self._next_id
         self._next_id += 1
         ctl = CharacterController(self.params, self.graph)
@@ -112,7 +145,7 @@ class NpcGroup:
             self._stack.grow(2 * self._stack.capacity)
         self._npcs[npc_id] = npc
         self._rows.append(npc_id)
-        self.reset(npc_id, position, yaw, goal)
+        self.reset(npc_id, position, yaw, goal, route)
         return npc_id
 
     def remove(self, npc_id: int) -> None:
@@ -126,17 +159,55 @@ class NpcGroup:
         self._rows.pop()
         del self._npcs[npc_id]
 
-    def reset(self, npc_id: int, position: Sequence[float], yaw: float, goal: Sequence[float]) -> None:
-        """Start a new episode for ``npc_id``: new pose and goal, fresh stack, state and reward."""
+    def reset(
+        self,
+        npc_id: int,
+        position: Sequence[float],
+        yaw: float,
+        goal: Sequence[float],
+        route: Route | None = None,
+    ) -> None:
+        """Start a new episode for ``npc_id``: new pose and goal (and route), fresh stack, state and
+        reward."""
         npc = self._get(npc_id)
         p = _vec3(position, f"NPC {npc_id} position")
         g = _vec3(goal, f"NPC {npc_id} goal")
+        if route is not None and not isinstance(route, Route):
+            raise InputError(f"NPC {npc_id} route is {type(route).__name__}, expected a runtime.route.Route")
+        if self.route_params is not None:
+            npc.tracker = RouteTracker(route if route is not None else Route([p, g]), self.route_params)
+            npc.route_features = None
         npc.controller.reset(p[0], p[1], p[2], float(yaw))
         npc.goal = g
         npc.reward.reset(math.dist(p, g))
         npc.command, npc.previous, npc.last_reward = -1, None, 0.0
         npc.touch_wall, npc.started = False, False
         npc.state = self.policy.initial_state(1)
+
+    def set_route(
+        self, npc_id: int, waypoints: Route | Sequence[Sequence[float]], kinds: Sequence | None = None
+    ) -> None:
+        """Give ``npc_id`` a new route (a :class:`Route`, or waypoints and link kinds): after the host
+        planned again, e.g. on ``off_route``. Its progress is searched afresh at the next decision; the
+        episode (stack, reward) goes on. A refused route leaves the old one in place."""
+        npc = self._get(npc_id)
+        if self.route_params is None:
+            raise ContractError(
+                f"NPC {npc_id}: the policy {self.policy.path} is not route-guided; it takes no route"
+            )
+        route = waypoints if isinstance(waypoints, Route) else Route(waypoints, kinds)
+        npc.tracker = RouteTracker(route, self.route_params)
+
+    def route_status(self, npc_id: int) -> tuple[bool, float]:
+        """``(off_route, progress)`` of ``npc_id`` at the last decision (``(False, 0.0)`` before it,
+        and for policies that take no route)."""
+        rf = self._get(npc_id).route_features
+        return (False, 0.0) if rf is None else (bool(rf.off_route), float(rf.progress))
+
+    def route(self, npc_id: int) -> Route | None:
+        """The route ``npc_id`` follows (None when the policy is not route-guided)."""
+        npc = self._get(npc_id)
+        return None if npc.tracker is None else npc.tracker.route
 
     def _get(self, npc_id: int) -> _Npc:
         try:
@@ -190,7 +261,16 @@ class NpcGroup:
             reached = touches_goal(
                 (o.x, o.y, o.z), npc.goal, self.params.body_radius, self.params.body_height
             )
-            out[npc_id] = NpcOutput(npc_id, npc.command, npc_id in decided, o, reached)
+            rf = npc.route_features
+            out[npc_id] = NpcOutput(
+                npc_id,
+                npc.command,
+                npc_id in decided,
+                o,
+                reached,
+                bool(rf.off_route) if rf is not None else False,
+                rf.progress if rf is not None else 0.0,
+            )
         self._clock += dt
         return out
 
@@ -239,7 +319,7 @@ class NpcGroup:
             touched.append(hit)
             previous.append(-1 if npc.previous is None else npc.previous)
             npc.touch_wall = False
-        linear = self._stack.linear[:n, -1]
+        linear = self._stack.linear[:n, -1, : self._paper_size]
         if n <= SCALAR_FRAMES_UP_TO:  # numpy's per-call cost outweighs a few scalar frames
             for i in range(n):
                 linear_frame(
@@ -268,8 +348,15 @@ class NpcGroup:
                 animation_status=c.animation_status,
                 out=linear,
             )
+        if self.route_params is not None:
+            route_part = self._stack.linear[:n, -1, self._paper_size :]
+            for i, npc in enumerate(npcs):
+                pos = positions[3 * i : 3 * i + 3]
+                assert npc.tracker is not None
+                npc.route_features = npc.tracker.update(pos)
+                route_frame(npc.route_features, pos, yaw[i], self.route_params, out=route_part[i])
         for i in fresh:  # a new episode: its stack is padded with the first frame
-            self._stack.reset(i, visual[i], linear[i])
+            self._stack.reset(i, visual[i], self._stack.linear[i, -1])
         state = None
         if self.policy.recurrent:
             state = (

@@ -217,12 +217,15 @@ class BatchFrameStack:
     them in, one non-overlapping copy (4x faster than shifting in place, which numpy does slot by slot).
     """
 
-    def __init__(self, frames: int, animation_status: bool = True, capacity: int = 1) -> None:
+    def __init__(
+        self, frames: int, animation_status: bool = True, capacity: int = 1, route: bool = False
+    ) -> None:
         if frames < 1:
             raise InputError(f"frame stack of {frames} frames, expected at least 1")
         self.frames = frames
         self.animation_status = animation_status
-        self.linear_size = linear_size(animation_status)
+        self.route = route
+        self.linear_size = linear_size(animation_status, route)
         self.visual = np.zeros((capacity, frames, IMAGE_SIZE, IMAGE_SIZE), np.float32)
         self.linear = np.zeros((capacity, frames, self.linear_size), np.float32)
         self._spare = (np.zeros_like(self.visual), np.zeros_like(self.linear))
@@ -280,10 +283,11 @@ class FrameStack:
     Args:
         frames: T (4 for the feed-forward presets, 8 for the LSTM presets).
         animation_status: whether L_t includes S_t (False for VAR1).
+        route: whether each frame carries the route fields after L_t (route-guided presets).
     """
 
-    def __init__(self, frames: int, animation_status: bool = True) -> None:
-        self._batch = BatchFrameStack(frames, animation_status, capacity=1)
+    def __init__(self, frames: int, animation_status: bool = True, route: bool = False) -> None:
+        self._batch = BatchFrameStack(frames, animation_status, capacity=1, route=route)
         self.frames = frames
         self.animation_status = animation_status
         self.linear_size = self._batch.linear_size

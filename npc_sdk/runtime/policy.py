@@ -16,7 +16,16 @@ from typing import Any
 import numpy as np
 
 from npc_sdk.errors import ContractError, InputError
-from npc_sdk.runtime.contract import CONTRACT_VERSION, IMAGE_SIZE, METADATA_KEYS, NUM_COMMANDS, TensorNames
+from npc_sdk.runtime.contract import (
+    CONTRACT_VERSION,
+    IMAGE_SIZE,
+    LINK_KINDS,
+    METADATA_KEYS,
+    NUM_COMMANDS,
+    TensorNames,
+    linear_size,
+)
+from npc_sdk.runtime.route import RouteParams
 
 __all__ = ["OnnxPolicy", "PolicyContract"]
 
@@ -34,6 +43,8 @@ class PolicyContract:
     lstm_layers: int
     lstm_size: int
     metadata: dict[str, str]
+    route: RouteParams | None = None
+    """The route parameters of a route-guided policy (its ``route`` metadata); None for the others."""
 
     def json(self, key: str) -> Any:
         return json.loads(self.metadata[key])
@@ -52,9 +63,11 @@ class OnnxPolicy:
     Args:
         path: the ``.onnx`` file.
         threads: onnxruntime intra-op threads (set explicitly: the default takes every core).
+        route_support: whether the host tracks routes (``NpcGroup`` does). A route-guided model (one
+            with ``route`` metadata) is refused with a :class:`ContractError` by a host without.
     """
 
-    def __init__(self, path: str | Path, threads: int = 1) -> None:
+    def __init__(self, path: str | Path, threads: int = 1, *, route_support: bool = True) -> None:
         import onnxruntime as ort
 
         self.path = Path(path)
@@ -77,8 +90,26 @@ class OnnxPolicy:
                 f"{self.path}: contract version {version} is incompatible with this runtime's "
                 f"{CONTRACT_VERSION} (major versions differ); re-export the policy with a matching npc-sdk"
             )
-        model = json.loads(meta["model"])
-        observation = json.loads(meta["observation"])
+        try:
+            model = json.loads(meta["model"])
+            observation = json.loads(meta["observation"])
+            route_meta = json.loads(meta["route"]) if "route" in meta else None
+        except json.JSONDecodeError as e:
+            raise ContractError(f"{self.path}: metadata is not valid JSON ({e})") from None
+        route = None
+        if route_meta is not None:
+            if not route_support:
+                raise ContractError(
+                    f"{self.path}: a route-guided policy (contract {version}, metadata 'route'); this "
+                    "host has no route tracking: give it routes (npc_sdk.runtime.route, contract >= 1.1) "
+                    "or use a policy without route guidance"
+                )
+            kinds = route_meta.pop("link_kinds", list(LINK_KINDS)) if isinstance(route_meta, dict) else None
+            if kinds != list(LINK_KINDS):
+                raise ContractError(
+                    f"{self.path}: metadata route.link_kinds is {kinds!r}, expected {list(LINK_KINDS)}"
+                )
+            route = RouteParams.from_dict(route_meta, file=str(self.path))
         self.contract = PolicyContract(
             version=version,
             frame_stack=int(meta["frame_stack"]),
@@ -89,7 +120,15 @@ class OnnxPolicy:
             lstm_layers=int(model.get("lstm_layers", 1)),
             lstm_size=int(model.get("lstm_size", 128)),
             metadata=meta,
+            route=route,
         )
+        expected_size = linear_size(self.contract.animation_status, route is not None)
+        if self.contract.linear_size != expected_size:
+            raise ContractError(
+                f"{self.path}: metadata observation.linear_size is {self.contract.linear_size}, expected "
+                f"{expected_size} for animation_status={self.contract.animation_status} and "
+                f"route={'yes' if route is not None else 'no'}"
+            )
         expected_in = TensorNames.INPUTS_LSTM if self.contract.recurrent else TensorNames.INPUTS_FF
         expected_out = TensorNames.OUTPUTS_LSTM if self.contract.recurrent else TensorNames.OUTPUTS_FF
         names_in = tuple(i.name for i in self.session.get_inputs())

@@ -20,6 +20,7 @@ drives the character into (DAgger, Ross et al. 2011; ``npc_sdk.train.imitation``
 
 from __future__ import annotations
 
+import itertools
 import math
 
 import numpy as np
@@ -48,6 +49,10 @@ class AStarAgent:
         edge_cost: metres added for each ledge cell on the path (see :meth:`WalkGraph.astar`).
         field: plan by a distance-to-goal field computed at :meth:`reset` (``field_margin`` metres
             around the spawn and the goal) instead of an A* search each time: the teacher's mode.
+        knows_obstacles: plan around the episode's obstacles and props (the privileged teacher, a
+            NavMesh rebaked after they were placed); False plans on the scene as baked, as the route
+            does: the "A*, same stale route" baseline, which replans when stuck but never learns of
+            the box in its way.
     """
 
     def __init__(
@@ -59,8 +64,10 @@ class AStarAgent:
         edge_cost: float = 2.0,
         field: bool = False,
         field_margin: float = 30.0,
+        knows_obstacles: bool = True,
     ) -> None:
         self.edge_cost = edge_cost
+        self.knows_obstacles = knows_obstacles
         self.field = field
         self.field_margin = field_margin
         self._to_goal = None
@@ -85,9 +92,12 @@ class AStarAgent:
             start, goal = g.nearest_node(c.x, c.y, c.z), g.node_at(*env.task.goal)
             if start is not None and goal is not None:
                 self._to_goal = g.search_to(
-                    goal, (start,), self.field_margin, env.task.obstacles, edge_cost=self.edge_cost
+                    goal, (start,), self.field_margin, self._obstacles(), edge_cost=self.edge_cost
                 )
         return self._plan()
+
+    def _obstacles(self) -> tuple:
+        return self.env.task.obstacles if self.knows_obstacles else ()
 
     def label(self) -> int | None:
         """The command A* would send from where the character stands now (None in the air, where
@@ -113,7 +123,7 @@ class AStarAgent:
             cost = math.inf if field is None else field.cost(start)
             nodes = field.path(start)[::-1] if math.isfinite(cost) else []
         else:
-            cost, nodes = g.astar(start, goal, env.task.obstacles, edge_cost=self.edge_cost)
+            cost, nodes = g.astar(start, goal, self._obstacles(), edge_cost=self.edge_cost)
         self.planned_cost = cost
         if not nodes:  # out of the field's window, or cut off from the goal
             self.path, self.jumps, self.index = np.zeros((0, 3)), np.zeros(0, bool), 0
@@ -121,11 +131,9 @@ class AStarAgent:
         pts = np.array([g.position(n) for n in nodes]).reshape(-1, 3)
         pts[-1, :2] = env.task.goal[:2]  # the goal's own point, not its cell centre
         self.path = pts
-        # Link k (pts[k] -> pts[k+1]) is a jump when it climbs more than a step or spans a gap.
-        cell = g.world.heightfield.cell
-        rise = np.diff(pts[:, 2]) if len(pts) > 1 else np.zeros(0)
-        span = np.linalg.norm(np.diff(pts[:, :2], axis=0), axis=1) if len(pts) > 1 else np.zeros(0)
-        self.jumps = (rise > g.step_height + 1e-6) | (span > 1.5 * cell)
+        # Link k (pts[k] -> pts[k+1]) is a jump when it climbs more than a step (not on walkable
+        # stairs) or spans a gap.
+        self.jumps = np.array([g.is_jump(a, b) for a, b in itertools.pairwise(nodes)], bool)
         self.index = 0
         return len(nodes) > 0
 

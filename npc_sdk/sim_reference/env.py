@@ -25,9 +25,11 @@ from npc_sdk.runtime.contract import (
 from npc_sdk.runtime.controller import ControllerParams
 from npc_sdk.runtime.observation import FrameStack, linear_frame, visual_frame
 from npc_sdk.runtime.reward import ProgressReward, touches_goal
+from npc_sdk.runtime.route import Route, RouteParams, RouteTracker, route_frame
 from npc_sdk.sim_reference.body import AgentBody
 from npc_sdk.sim_reference.navgraph import SearchResult, WalkGraph
 from npc_sdk.sim_reference.raycast import RaySensor
+from npc_sdk.sim_reference.routes import plan_route
 from npc_sdk.sim_reference.scene import Scene, load_scene
 from npc_sdk.sim_reference.tasks import DIFFICULTIES, Task, TaskSampler
 from npc_sdk.sim_reference.world import World
@@ -95,6 +97,11 @@ class NavEnv(gym.Env):
     | 12 | previous_command a_{t-1} | 6 | one-hot |
     | 18 | reward r_t | 1 | clip(r, -1, 1) |
 
+    With ``route=True`` (route-guided, contract 1.1) each linear frame is followed by the 16 route
+    fields of ``spec/observation.md`` ("Route-guided frames"): the lookahead target, the next link,
+    the remaining route and ``off_route``, from the episode's route planned on the static scene
+    (``spec/route.md``), so ``F`` = 35.
+
     The visual frame is the 30 × 30 ray-cast image of object codes through a 90° frustum from the
     eyes, each code stored as ``code / 8`` (0 none, 1 ground, 2 wall, 3 building, 4 ramp, 5 stairs,
     6 platform, 7 obstacle, 8 goal).
@@ -111,7 +118,8 @@ class NavEnv(gym.Env):
     on open ground near it), ``hard`` on a roof, platform or high on
     stairs within ``hard_max_distance`` (and ``hard_max_path`` of walking); every goal is reachable
     through the walkable graph with jump links. With ``random_obstacles`` > 0, that many boxes are
-    placed at random (test phase).
+    placed at random (test phase); with ``route_props`` > 0, up to that many props stand on the
+    route's ground cells (the route does not know them).
 
     ## Episode End
 
@@ -132,11 +140,14 @@ class NavEnv(gym.Env):
       40 m), ``easy_radius`` (default 4.5 m), ``hard_max_distance`` (default 30 m),
       ``hard_max_path`` (default 45 m), ``easy_on_structures`` (default 0.5),
       ``time_limit_factor`` (default 3), ``path_distance`` (default False: also report the walkable
-      graph's distance to the goal, below), ``params``
+      graph's distance to the goal, below), ``route`` (default False: route-guided observation),
+      ``route_props`` (default 0: props on the route, needs ``route``), ``params``
       (``ControllerParams``), ``graph`` (``AnimGraph``), ``cache`` (use the on-disk heightfield cache).
 
     ``info`` holds ``success``, ``distance`` (m to the goal), ``path_length`` (m walked),
-    ``shortest_path`` (m, for SPL), ``difficulty``, ``decisions``, ``animation_state``; with
+    ``shortest_path`` (m, for SPL), ``difficulty``, ``decisions``, ``animation_state``,
+    ``obstacles`` (boxes in the way: random obstacles and props); with ``route``, also ``props`` (how
+    many of them are props) and ``off_route``; with
     ``path_distance``, also ``path_distance``: the cost (m, jumps with their penalty) of the cheapest
     walkable path from the agent to the goal, from a distance field searched at reset (its last value
     while the agent is in the air or off the field). The trainer's potential-based shaping uses it;
@@ -167,6 +178,8 @@ class NavEnv(gym.Env):
         easy_on_structures: float = 0.5,
         time_limit_factor: float = 3.0,
         path_distance: bool = False,
+        route: bool = False,
+        route_props: int = 0,
         params: ControllerParams | None = None,
         graph: AnimGraph | None = None,
         render_mode: str | None = None,
@@ -176,6 +189,8 @@ class NavEnv(gym.Env):
             raise InputError(f"difficulty {difficulty!r}: expected one of {', '.join(DIFFICULTIES)}")
         if ticks_per_decision < 1 or max_decisions < 1:
             raise InputError("ticks_per_decision and max_decisions must be >= 1")
+        if route_props and not route:
+            raise InputError("route_props needs route=True: props are placed on the episode's route")
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise InputError(f"render_mode {render_mode!r}: expected one of {self.metadata['render_modes']}")
         self.scene = scene if isinstance(scene, Scene) else load_scene(scene)
@@ -190,7 +205,14 @@ class NavEnv(gym.Env):
             hard_max_path=hard_max_path,
             easy_on_structures=easy_on_structures,
             obstacles=random_obstacles,
+            routes=route,
+            props=route_props,
         )
+        self.route_guided = route
+        self.route_params = RouteParams()
+        self.route: Route | None = None
+        self.tracker: RouteTracker | None = None
+        self.route_features = None
         self.difficulty = difficulty
         self.animation_status = animation_status
         self.ticks_per_decision = ticks_per_decision
@@ -201,8 +223,9 @@ class NavEnv(gym.Env):
         self._path_distance = math.nan
         self.render_mode = render_mode
         self.reward_fn = ProgressReward(alpha)
-        self.stack = FrameStack(frame_stack, animation_status)
-        f = linear_size(animation_status)
+        self.stack = FrameStack(frame_stack, animation_status, route)
+        f = linear_size(animation_status, route)
+        self._paper_size = linear_size(animation_status)
         self.action_space = spaces.Discrete(NUM_COMMANDS)
         self.observation_space = spaces.Dict(
             {
@@ -241,8 +264,17 @@ class NavEnv(gym.Env):
             previous,
             reward,
             animation_status=self.animation_status,
-            out=self._linear,
+            out=self._linear[: self._paper_size],
         )
+        if self.tracker is not None:
+            self.route_features = self.tracker.update((c.x, c.y, c.z))
+            route_frame(
+                self.route_features,
+                (c.x, c.y, c.z),
+                c.yaw,
+                self.route_params,
+                out=self._linear[self._paper_size :],
+            )
 
     def _touching_goal(self) -> bool:
         assert self.task is not None
@@ -276,6 +308,9 @@ class NavEnv(gym.Env):
         ).reshape(-1, 6)
         x, y, z = self.task.spawn
         self.body.reset(x, y, z, self.task.yaw)
+        if self.route_guided:
+            self.route = self.task.route or plan_route(self.walk_graph, self.task.spawn, self.task.goal)
+            self.tracker = RouteTracker(self.route, self.route_params)
         self.reward_fn.reset(self._distance())
         self.decisions = 0
         self.decision_limit = self._decision_limit(self.task)
@@ -351,6 +386,12 @@ class NavEnv(gym.Env):
             "difficulty": self.task.difficulty,
             "decisions": self.decisions,
             "animation_state": self.body.controller.player.state_name,
+            "obstacles": len(self.task.obstacles),
+            **(
+                {"props": self.task.props, "off_route": bool(self.route_features.off_route)}
+                if self.route_features is not None
+                else {}
+            ),
         }
 
     def render(self):

@@ -112,6 +112,7 @@ def overlay(record: dict[str, Any]) -> dict[str, Any]:
         "points": record["points"],
         "goal": tuple(record["goal"]),
         "obstacles": _obstacles(record.get("obstacles", [])),
+        "route": record.get("route"),
     }
 
 

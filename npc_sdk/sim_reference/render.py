@@ -12,7 +12,7 @@ from npc_sdk.runtime.contract import OBJECT_CODES
 from npc_sdk.sim_reference.scene import Scene
 from npc_sdk.sim_reference.world import Heightfield, Obstacle
 
-__all__ = ["PALETTE", "fit_view", "render_scene", "view_rgb"]
+__all__ = ["PALETTE", "fit_view", "render_scene", "render_trips", "view_rgb"]
 
 PALETTE = np.array(
     [
@@ -57,6 +57,67 @@ def _top_surface(hf: Heightfield) -> tuple[np.ndarray, np.ndarray]:
     return top, code
 
 
+def _draw_map(fig, ax, scene: Scene, hf: Heightfield, colorbar: bool = True):
+    """Heights as colours (a power scale, so low roofs and steps stay visible) and outlines of walls,
+    ramps and stairs."""
+    from matplotlib.colors import PowerNorm
+
+    from npc_sdk.runtime.contract import OBJECT_CODE_BY_NAME as C
+
+    top, code = _top_surface(hf)
+    extent = (0, hf.nx * hf.cell, 0, hf.ny * hf.cell)
+    norm = PowerNorm(0.45, vmin=0.0, vmax=max(scene.height, 1.0))
+    im = ax.imshow(top, origin="lower", extent=extent, cmap="viridis", norm=norm)
+    if colorbar:
+        fig.colorbar(im, ax=ax, label="top surface height (m, power scale 0.45)", shrink=0.8)
+    for name, colour in (("wall", "black"), ("ramp", "orange"), ("stairs", "magenta")):
+        mask = (code == C[name]).astype(float)
+        if mask.any():
+            ax.contour(mask, levels=[0.5], colors=[colour], linewidths=0.6, origin="lower", extent=extent)
+    return im
+
+
+def _draw_trajectory(plt, ax, tr: dict, label: str | None = None) -> None:
+    """One episode: its route (dashed), the walk (red) and jumps (blue), start, goal and boxes."""
+    if tr.get("route") is not None:
+        route = np.asarray(tr["route"], float)
+        ax.plot(route[:, 0], route[:, 1], ls="--", color="white", lw=1.2, alpha=0.9)
+    pts = np.asarray([p[:3] for p in tr["points"]], float)
+    grounded = [bool(p[4]) for p in tr["points"]]
+    for i in range(1, len(pts)):
+        colour = "red" if grounded[i] and grounded[i - 1] else "blue"
+        ax.plot(pts[i - 1 : i + 1, 0], pts[i - 1 : i + 1, 1], color=colour, lw=1.6)
+    ax.plot(*pts[0, :2], "o", color="white", mec="black", ms=6)
+    if label:
+        ax.annotate(label, pts[0, :2], xytext=(6, 6), textcoords="offset points", fontsize=9,
+                    color="black", bbox={"boxstyle": "round", "fc": "white", "alpha": 0.85})  # fmt: skip
+    gx, gy, _ = tr["goal"]
+    ax.add_patch(plt.Circle((gx, gy), 0.5, color="limegreen", ec="black"))
+    ax.plot(gx, gy, "*", color="limegreen", mec="black", ms=13)  # visible at any zoom
+    for o in tr.get("obstacles", ()):
+        assert isinstance(o, Obstacle)
+        ax.add_patch(plt.Rectangle((o.x0, o.y0), o.x1 - o.x0, o.y1 - o.y0, color="crimson", alpha=0.8))
+
+
+def _legend_handles(routes: bool):
+    from matplotlib.lines import Line2D
+    from matplotlib.patches import Patch
+
+    handles = [
+        Line2D([], [], color="red", label="walking"),
+        Line2D([], [], color="blue", label="jump / fall"),
+        Line2D([], [], marker="o", ls="", color="white", mec="black", label="start"),
+        Line2D([], [], marker="*", ls="", color="limegreen", mec="black", ms=11, label="goal"),
+        Patch(color="crimson", alpha=0.8, label="obstacle / prop"),
+        Line2D([], [], color="orange", lw=0.8, label="ramp outline"),
+        Line2D([], [], color="magenta", lw=0.8, label="stairs outline"),
+        Line2D([], [], color="black", lw=0.8, label="wall outline"),
+    ]
+    if routes:
+        handles.insert(0, Line2D([], [], color="grey", ls="--", label="route (baked before the props)"))
+    return handles
+
+
 def render_scene(
     scene: Scene,
     hf: Heightfield,
@@ -69,39 +130,15 @@ def render_scene(
     """Write a top-down PNG: heights as colours, hatched object types, and episode overlays.
 
     Each trajectory is ``{"points": [(x, y, z, command, grounded), ...], "goal": (x, y, z),
-    "obstacles": [Obstacle, ...]}``: red where the agent walked, blue where it was in the air (a
-    jump), the goal in green, as in Fig. 11. ``view`` crops to (x0, y0, x1, y1).
+    "obstacles": [Obstacle, ...]}`` and optionally ``"route": [(x, y, z), ...]``: red where the agent
+    walked, blue where it was in the air (a jump), the goal in green, as in Fig. 11, the route dashed.
+    ``view`` crops to (x0, y0, x1, y1).
     """
     plt = pyplot()
-    top, code = _top_surface(hf)
-    fig, ax = plt.subplots(figsize=(9, 8))
-    extent = (0, hf.nx * hf.cell, 0, hf.ny * hf.cell)
-    from matplotlib.colors import PowerNorm
-
-    norm = PowerNorm(0.45, vmin=0.0, vmax=max(scene.height, 1.0))  # low roofs and steps stay visible
-    im = ax.imshow(top, origin="lower", extent=extent, cmap="viridis", norm=norm)
-    fig.colorbar(im, ax=ax, label="top surface height (m)", shrink=0.8)
-    from npc_sdk.runtime.contract import OBJECT_CODE_BY_NAME as C
-
-    for name, colour in (("wall", "black"), ("ramp", "orange"), ("stairs", "magenta")):
-        mask = (code == C[name]).astype(float)
-        if mask.any():
-            ax.contour(mask, levels=[0.5], colors=[colour], linewidths=0.6, origin="lower", extent=extent)
-    for k, tr in enumerate(trajectories):
-        pts = np.asarray([p[:3] for p in tr["points"]], float)
-        grounded = [bool(p[4]) for p in tr["points"]]
-        for i in range(1, len(pts)):
-            colour = "red" if grounded[i] and grounded[i - 1] else "blue"
-            ax.plot(pts[i - 1 : i + 1, 0], pts[i - 1 : i + 1, 1], color=colour, lw=1.6)
-        ax.plot(*pts[0, :2], "o", color="white", mec="black", ms=6, label="start" if k == 0 else None)
-        gx, gy, _ = tr["goal"]
-        ax.add_patch(
-            plt.Circle((gx, gy), 0.5, color="limegreen", ec="black", label="goal" if k == 0 else None)
-        )
-        ax.plot(gx, gy, "*", color="limegreen", mec="black", ms=13)  # visible at any zoom
-        for o in tr.get("obstacles", ()):
-            assert isinstance(o, Obstacle)
-            ax.add_patch(plt.Rectangle((o.x0, o.y0), o.x1 - o.x0, o.y1 - o.y0, color="crimson", alpha=0.8))
+    fig, ax = plt.subplots(figsize=(10, 8))
+    _draw_map(fig, ax, scene, hf)
+    for tr in trajectories:
+        _draw_trajectory(plt, ax, tr)
     if view is not None:
         ax.set_xlim(view[0], view[2])
         ax.set_ylim(view[1], view[3])
@@ -109,15 +146,56 @@ def render_scene(
     ax.set_ylabel("y (m)")
     ax.set_title(title or f"{scene.name}: {scene.width:g} x {scene.depth:g} x {scene.height:g} m")
     if trajectories:
-        from matplotlib.lines import Line2D
-
-        handles = [
-            Line2D([], [], color="red", label="walking"),
-            Line2D([], [], color="blue", label="jump / fall"),
-            Line2D([], [], marker="o", ls="", color="limegreen", label="goal"),
-        ]
-        ax.legend(handles=handles, loc="upper right", fontsize=8)
+        routes = any(tr.get("route") is not None for tr in trajectories)
+        ax.legend(handles=_legend_handles(routes), loc="upper left", bbox_to_anchor=(1.25, 1.0), fontsize=8)
     fig.tight_layout()
+    out = _save(fig, path)
+    plt.close(fig)
+    return out
+
+
+def render_trips(
+    scene: Scene,
+    hf: Heightfield,
+    path: str | Path,
+    trips: Sequence[dict],
+    *,
+    title: str | None = None,
+    pad: float = 6.0,
+) -> Path:
+    """Write one panel per trip, each zoomed on its own route and walk: a labelled NPC, whether and
+    when it reached its goal, the route it was given and the props on it.
+
+    Each trip is a trajectory as :func:`render_scene` takes it, plus ``"name"`` (its label),
+    ``"success"`` and optionally ``"seconds"`` (when it arrived) and ``"distance"`` (metres left)."""
+    plt = pyplot()
+    n = len(trips)
+    if n == 0:
+        raise ValueError("render_trips needs at least one trip")
+    cols = min(3, n)
+    rows = (n + cols - 1) // cols
+    fig, axes = plt.subplots(rows, cols, figsize=(4.6 * cols + 2.2, 4.4 * rows), squeeze=False)
+    for k, tr in enumerate(trips):
+        ax = axes[k // cols][k % cols]
+        _draw_map(fig, ax, scene, hf, colorbar=False)
+        name = tr.get("name", f"NPC {k}")
+        _draw_trajectory(plt, ax, tr, label=name)
+        x0, y0, x1, y1 = fit_view([{**tr, "points": [*tr["points"], *(tr.get("route") or [])]}], pad)
+        ax.set_xlim(x0, x1)
+        ax.set_ylim(y0, y1)
+        if tr.get("success"):
+            verdict, colour = f"reached in {tr.get('seconds', 0):.1f} s", "darkgreen"
+        else:
+            verdict, colour = f"not reached ({tr.get('distance', float('nan')):.1f} m left)", "firebrick"
+        ax.set_title(f"{name}: {verdict}", color=colour, fontsize=10)
+        ax.tick_params(labelsize=7)
+    for k in range(n, rows * cols):
+        axes[k // cols][k % cols].axis("off")
+    routes = any(tr.get("route") is not None for tr in trips)
+    fig.legend(handles=_legend_handles(routes), loc="center right", fontsize=8)
+    if title:
+        fig.suptitle(title)
+    fig.tight_layout(rect=(0, 0, 1 - 2.0 / (4.6 * cols + 2.2), 1))
     out = _save(fig, path)
     plt.close(fig)
     return out

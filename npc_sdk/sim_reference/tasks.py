@@ -7,7 +7,10 @@
   walkable near a spawn-region start. Climbing is then learnt where the way up is in view;
 - **hard**: a goal on a building's roof, a platform or high on stairs, up to ``hard_max_distance``
   (30 m) away in a straight line and ``hard_max_path`` (45 m) along the walkable graph, so that the
-  goal can be reached well within the episode's time.
+  goal can be reached well within the episode's time;
+- **trip**: an open-world trip, a goal ``TRIP_DISTANCE`` (100-350 m) away in a straight line, on a
+  structure (as hard goals) or on the ground, half and half: a test condition for route-guided
+  policies, whose time limit grows with the path (the env's ``max_decisions`` must allow it).
 
 Every goal is reachable: the sampler searches the layered walkable graph (with jump links) from the
 spawn and draws goals only among the nodes it reached. All draws come from the generator passed in.
@@ -15,6 +18,7 @@ spawn and draws goals only among the nodes it reached. All draws come from the g
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass
 
@@ -22,12 +26,16 @@ import numpy as np
 
 from npc_sdk.errors import NpcSdkError
 from npc_sdk.runtime.contract import OBJECT_CODE_BY_NAME
+from npc_sdk.runtime.route import Route
 from npc_sdk.sim_reference.navgraph import WalkGraph
+from npc_sdk.sim_reference.routes import place_props, plan_route, route_nodes
 from npc_sdk.sim_reference.world import Obstacle
 
 __all__ = ["DIFFICULTIES", "Task", "TaskSampler"]
 
-DIFFICULTIES = ("easy", "hard")
+DIFFICULTIES = ("easy", "hard", "trip")
+TRIP_DISTANCE = (100.0, 350.0)
+"""Straight-line distance (m) of a ``trip`` goal from its spawn: open-world trips across a city."""
 HARD_CODES = (OBJECT_CODE_BY_NAME["building"], OBJECT_CODE_BY_NAME["platform"], OBJECT_CODE_BY_NAME["stairs"])
 
 
@@ -42,6 +50,11 @@ class Task:
     shortest_path: float
     """Length (m) of the graph's shortest path from spawn to goal (through its cell centres), ℓ of SPL."""
     obstacles: tuple[Obstacle, ...] = ()
+    """Every box in the way at run time: the random obstacles, then the props."""
+    route: Route | None = None
+    """The route planned on the static scene (it knows none of the obstacles), when routes are on."""
+    props: int = 0
+    """How many of ``obstacles`` (the last ones) are props placed on the route."""
 
 
 class TaskSampler:
@@ -53,6 +66,9 @@ class TaskSampler:
         hard_max_distance: hard goals lie within this straight-line distance (m).
         hard_max_path: hard goals lie within this path cost (m, jumps with their penalty).
         obstacles: number of random obstacle boxes per task (test phase, section V); 0 for none.
+        routes: plan each task's route on the static scene (``Task.route``).
+        props: boxes placed on that route's ground cells, which the route does not know (implies
+            ``routes``); fewer where the route has no room (``Task.props`` says how many).
     """
 
     def __init__(
@@ -64,8 +80,12 @@ class TaskSampler:
         hard_max_path: float = 45.0,
         easy_on_structures: float = 0.5,
         min_distance: float = 1.5,
+        routes: bool = False,
+        props: int = 0,
     ) -> None:
         self.graph = graph
+        self.routes = routes or props > 0
+        self.props = props
         self.easy_radius = easy_radius
         self.hard_max_distance = hard_max_distance
         self.hard_max_path = hard_max_path
@@ -135,6 +155,8 @@ class TaskSampler:
         if difficulty not in DIFFICULTIES:
             raise NpcSdkError(f"difficulty {difficulty!r}: expected one of {', '.join(DIFFICULTIES)}")
         g = self.graph
+        if difficulty == "trip":
+            return self._trip(rng)
         limit = self.easy_radius if difficulty == "easy" else self.hard_max_distance
         if difficulty == "easy" and self._structure_goals.size and rng.random() < self.easy_on_structures:
             task = self._easy_on_structure(rng)
@@ -172,10 +194,39 @@ class TaskSampler:
                 else:
                     obstacles = ()
             yaw = float(rng.uniform(-math.pi, math.pi))
-            return Task(difficulty, spawn, yaw, goal, path, obstacles)
+            return self._routed(rng, Task(difficulty, spawn, yaw, goal, path, obstacles))
         raise NpcSdkError(
             f"scene {g.world.scene.name!r}: no reachable {difficulty} goal found after 200 spawns "
             f"(limit {limit:g} m)"
+        )
+
+    def _trip(self, rng: np.random.Generator) -> Task:
+        """A goal 100-350 m away, reachable from a spawn-region start (A* over the walkable graph)."""
+        g = self.graph
+        lo, hi = TRIP_DISTANCE
+        walkable = np.flatnonzero(~np.isnan(g.heights.reshape(-1)))
+        ground = walkable[walkable < g.shape[1] * g.shape[2]]
+        structure = np.flatnonzero(self._hard)
+        for _ in range(200):
+            start = self._spawn(rng)
+            spawn = g.position(start)
+            pool = structure if rng.random() < 0.5 and structure.size else ground
+            goal_node = int(rng.choice(pool))
+            goal = g.position(goal_node)
+            if not lo <= math.dist(spawn[:2], goal[:2]) <= hi:
+                continue
+            cost, nodes = g.astar(start, goal_node)
+            if not math.isfinite(cost):
+                continue
+            obstacles = self._obstacles(rng, spawn, goal) if self.obstacles else ()
+            around = g.astar(start, goal_node, obstacles)[1] if obstacles else nodes
+            if not around:  # the random boxes cut the goal off: none this time
+                obstacles, around = (), nodes
+            yaw = float(rng.uniform(-math.pi, math.pi))
+            task = Task("trip", spawn, yaw, goal, g.path_length(around), obstacles)
+            return self._routed(rng, task)
+        raise NpcSdkError(
+            f"scene {g.world.scene.name!r}: no reachable trip goal {lo:g}-{hi:g} m away after 200 spawns"
         )
 
     def _easy_on_structure(self, rng: np.random.Generator) -> Task | None:
@@ -205,8 +256,26 @@ class TaskSampler:
                 continue
             path = g.path_length(result.path(goal_node))
             yaw = float(rng.uniform(-math.pi, math.pi))
-            return Task("easy", g.position(start), yaw, (gx, gy, gz), path, ())
+            return self._routed(rng, Task("easy", g.position(start), yaw, (gx, gy, gz), path, ()))
         return None
+
+    def _routed(self, rng: np.random.Generator, task: Task) -> Task:
+        """``task`` with its static route and, with ``props``, the props on it (the shortest path
+        then goes around every box, as A* that knows them walks it)."""
+        if not self.routes:
+            return task
+        g = self.graph
+        nodes = route_nodes(g, task.spawn, task.goal)
+        route = plan_route(g, task.spawn, task.goal, nodes)
+        props = place_props(g, rng, nodes, self.props, task.spawn, task.goal, task.obstacles)
+        if not props:
+            return dataclasses.replace(task, route=route)
+        obstacles = (*task.obstacles, *props)
+        _, around = g.astar(nodes[0], nodes[-1], obstacles)
+        path = g.path_length(around) if around else task.shortest_path
+        return dataclasses.replace(
+            task, obstacles=obstacles, route=route, props=len(props), shortest_path=path
+        )
 
     def _positions(self, nodes: np.ndarray) -> np.ndarray:
         g = self.graph

@@ -22,7 +22,9 @@ from npc_sdk.runtime.contract import DEFAULT_ALPHA, DEFAULT_MAX_RANGE, FRAME_STA
 from npc_sdk.validation import FieldChecker, describe
 
 __all__ = [
+    "EVAL_AGENTS",
     "PRESETS",
+    "TABLE_I_PRESETS",
     "A3CConfig",
     "CurriculumConfig",
     "EnvConfig",
@@ -60,6 +62,12 @@ class EnvConfig:
     """...and within this walking distance (m) along the walkable graph."""
     random_obstacles: int = 0
     """Obstacle boxes placed at random per training episode (the test phase uses its own)."""
+    route: bool = False
+    """Route-guided observation: each linear frame carries the route fields after L_t (level 0, the
+    route planned on the static scene; spec/route.md). False for the Table I presets."""
+    route_props: int = 0
+    """Props placed per training episode on the route's ground cells, which the route does not know
+    (needs ``route``)."""
 
 
 @dataclass
@@ -222,7 +230,30 @@ PRESETS: dict[str, TrainConfig] = {
     "var1": _preset("var1", env={"animation_status": False}),
     "var2": _preset("var2", env={"frame_stack": FRAME_STACK_LSTM}, model={"core": "lstm", "lstm_layers": 1}),
     "var3": _preset("var3", env={"frame_stack": FRAME_STACK_LSTM}, model={"core": "lstm", "lstm_layers": 2}),
+    # The product's default: Base's network and sensors plus the route fields, trained with 3 props on
+    # every route; imitation of A* that knows the props (privileged teacher, DAgger), then A3C.
+    "guided": _preset(
+        "guided",
+        env={"route": True, "route_props": 3},
+        a3c={"lr": 3e-5},
+        curriculum={"easy_review": 0.1},
+        pretrain={
+            "hard_episodes": 300,
+            "easy_episodes": 60,
+            "epochs": 4,
+            "dagger_rounds": 4,
+            "dagger_episodes": 100,
+            "dagger_beta": 0.2,
+            "dagger_epochs": 2,
+            "replay_coef": 1.0,
+        },
+    ),
 }
+TABLE_I_PRESETS = ("base", "var1", "var2", "var3")
+EVAL_AGENTS = ("policy", "astar", "astar-stale")
+"""Who plays a test phase (``npc_sdk.train.evaluate``): a trained policy, A* that knows every obstacle
+and prop, or the same follower on the stale route."""
+"""The paper's configurations (the reproduction); the other presets are the product's."""
 
 _CHOICES = {("model", "core"): ("ff", "lstm"), ("a3c", "optimizer"): ("adam", "rmsprop")}
 _POSITIVE = {

@@ -10,8 +10,9 @@ from npc_sdk.train.models import ModelSpec
 __all__ = ["make_env", "model_spec"]
 
 
-def make_env(config: TrainConfig, *, random_obstacles: int | None = None) -> NavEnv:
-    """A NavEnv as the config describes (``random_obstacles`` overrides the config, for the test phase)."""
+def make_env(config: TrainConfig, *, random_obstacles: int | None = None, props: int | None = None) -> NavEnv:
+    """A NavEnv as the config describes (``random_obstacles`` and ``props`` override the config, for
+    the test phase)."""
     e = config.env
     return NavEnv(
         e.scene,
@@ -29,6 +30,8 @@ def make_env(config: TrainConfig, *, random_obstacles: int | None = None) -> Nav
         hard_max_path=e.hard_max_path,
         time_limit_factor=e.time_limit_factor,
         path_distance=config.a3c.path_shaping > 0,
+        route=e.route,
+        route_props=e.route_props if props is None else props,
     )
 
 
@@ -36,7 +39,7 @@ def model_spec(config: TrainConfig) -> ModelSpec:
     m = config.model
     return ModelSpec(
         frames=config.env.frame_stack,
-        linear_size=linear_size(config.env.animation_status),
+        linear_size=linear_size(config.env.animation_status, config.env.route),
         core=m.core,
         hidden=m.hidden,
         lstm_layers=m.lstm_layers,

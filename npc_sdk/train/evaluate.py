@@ -4,16 +4,22 @@ Reports the success rate with its 95 % Wilson interval, the mean episode length,
 (Anderson et al. 2018, with the walkable graph's shortest paths), a Fig. 10-style moving-average curve,
 and optionally Fig. 11-style pictures of the first episodes.
 
-Two agents play the same episodes: a trained policy (``agent="policy"``), or the classic baseline
+Three agents play the same episodes: a trained policy (``agent="policy"``), or the classic baseline
 (``agent="astar"``: A* on the walkable graph and a path follower, through the same six commands,
-controller and animations; :mod:`npc_sdk.sim_reference.astar_agent`).
+controller and animations; :mod:`npc_sdk.sim_reference.astar_agent`), which knows every obstacle and
+prop, or the same follower on the stale route (``agent="astar-stale"``: it plans on the scene as baked,
+as the route does, and never learns of the boxes placed since).
+
+``props`` places that many boxes on each episode's route (the product's condition, route-guided
+policies; the route does not know them); ``obstacles`` keeps the paper's random boxes. The report
+gives the counts actually placed, per episode, since a short route has no room for every prop.
 """
 
 from __future__ import annotations
 
 import json
 import math
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -24,13 +30,16 @@ import torch.nn.functional as F
 from npc_sdk.errors import NpcSdkError
 from npc_sdk.io import atomic_write_text
 from npc_sdk.sim_reference.astar_agent import AStarAgent
-from npc_sdk.train.config import TrainConfig, config_from_dict
+from npc_sdk.train.config import EVAL_AGENTS, TrainConfig, config_from_dict
 from npc_sdk.train.envs import make_env
 from npc_sdk.train.trainer import build_model, load_checkpoint
 
 __all__ = ["AGENTS", "EVAL_SEED_BASE", "EvalReport", "evaluate", "wilson_interval"]
 
-AGENTS = ("policy", "astar")
+AGENTS = EVAL_AGENTS
+
+TRIP_MAX_DECISIONS = 20_000
+"""Decision cap of an open-world trip's test episode: above any trip's time limit (3 x the walk)."""
 
 EVAL_SEED_BASE = 2**40
 """Test-phase episode seeds start here; training seeds are 32-bit, so the two never meet."""
@@ -57,6 +66,9 @@ class EvalReport:
     episodes: int
     seed: int
     obstacles: int
+    """Random obstacles asked for per episode (the paper's test phase)."""
+    props: int
+    """Props asked for per episode on the route (route-guided condition)."""
     greedy: bool
     success_rate: float
     success_ci95: tuple[float, float]
@@ -75,6 +87,12 @@ class EvalReport:
     shortest_paths: list[float]
     """Metres of each episode's shortest path (ℓ of SPL)."""
     output_dir: str
+    placed_obstacles: list[int] = field(default_factory=list)
+    """Boxes in each episode (random obstacles and props): fewer than asked where no room was found."""
+    placed_props: list[int] = field(default_factory=list)
+    """Props in each episode."""
+    max_decisions: int = 0
+    """The episode's decision cap (each episode also ends at its time limit, spec/reward.md)."""
 
     def to_dict(self) -> dict[str, Any]:
         return asdict(self)
@@ -89,6 +107,8 @@ def evaluate(
     seed: int = 0,
     difficulty: str = "hard",
     obstacles: int = 8,
+    props: int | None = None,
+    max_decisions: int | None = None,
     greedy: bool = False,
     render: int = 0,
     out: str | Path | None = None,
@@ -97,6 +117,9 @@ def evaluate(
     """Run the test phase of the checkpoint (or run directory) ``source``, or of the A* baseline.
 
     ``scene`` overrides the scene the policy trained on (the A* baseline's default is the city).
+    ``props`` defaults to the route-guided policies' 3 (``env.route_props`` of their config) and to 0
+    otherwise. ``max_decisions`` caps an episode (default: the run's, 500; for ``trip`` tasks
+    ``TRIP_MAX_DECISIONS``, so that the time limit in proportion to the path decides).
     """
     if agent not in AGENTS:
         raise NpcSdkError(f"agent {agent!r}: expected one of {', '.join(AGENTS)}")
@@ -113,12 +136,30 @@ def evaluate(
         default_out = Path("runs") / "astar"
     if scene is not None:
         config.env.scene = scene
+    if props is None:
+        props = config.env.route_props if config.env.route else 0
+    if max_decisions is None and difficulty == "trip":
+        max_decisions = TRIP_MAX_DECISIONS
+    if max_decisions is not None:
+        if max_decisions < 1:
+            raise NpcSdkError(f"max_decisions {max_decisions}: expected at least 1")
+        config.env.max_decisions = max_decisions
+    if props < 0 or obstacles < 0 or episodes < 1:
+        raise NpcSdkError(
+            f"episodes {episodes}, obstacles {obstacles}, props {props}: expected episodes >= 1, "
+            "obstacles >= 0 and props >= 0"
+        )
+    if props and agent != "policy":
+        config.env.route = True  # the props stand on the route, so the baseline's episodes have one
+    if props and not config.env.route:
+        raise NpcSdkError(f"{checkpoint}: props stand on a route; this policy is not route-guided")
     torch.set_num_threads(1)
-    env = make_env(config, random_obstacles=obstacles)
-    follower = AStarAgent(env) if agent == "astar" else None
+    env = make_env(config, random_obstacles=obstacles, props=props)
+    follower = AStarAgent(env, knows_obstacles=agent == "astar") if agent != "policy" else None
     out_dir = Path(out) if out else default_out / f"eval-{difficulty}-seed{seed}"
     out_dir.mkdir(parents=True, exist_ok=True)
     successes, lengths, distances, walked, shortest_paths, spl_terms, records = [], [], [], [], [], [], []
+    placed, placed_props = [], []
     bar = None
     if progress:
         from tqdm import tqdm
@@ -148,6 +189,8 @@ def evaluate(
             done = terminated or truncated
         s = int(info["success"])
         successes.append(s)
+        placed.append(len(env.task.obstacles))
+        placed_props.append(env.task.props)
         lengths.append(int(info["decisions"]))
         distances.append(round(float(info["distance"]), 6))
         walked.append(round(float(info["path_length"]), 6))
@@ -162,7 +205,14 @@ def evaluate(
             task = env.task
             assert task is not None
             records.append(
-                overlay({"points": env.trajectory, "goal": task.goal, "obstacles": list(task.obstacles)})
+                overlay(
+                    {
+                        "points": env.trajectory,
+                        "goal": task.goal,
+                        "obstacles": list(task.obstacles),
+                        **({"route": task.route.waypoints.tolist()} if task.route is not None else {}),
+                    }
+                )
             )
         if bar is not None:
             bar.update(1)
@@ -178,6 +228,7 @@ def evaluate(
         episodes=episodes,
         seed=seed,
         obstacles=obstacles,
+        props=props,
         greedy=greedy,
         success_rate=n_succ / episodes,
         success_ci95=wilson_interval(n_succ, episodes),
@@ -191,6 +242,9 @@ def evaluate(
         path_lengths=walked,
         shortest_paths=[round(x, 6) for x in shortest_paths],
         output_dir=str(out_dir),
+        placed_obstacles=placed,
+        placed_props=placed_props,
+        max_decisions=env.max_decisions,
     )
     atomic_write_text(out_dir / "eval.json", json.dumps(report.to_dict(), indent=2) + "\n")
     from npc_sdk.plotting import plot_success_curves

@@ -81,24 +81,32 @@ _TURNS = tuple(next(c.code for c in COMMANDS if c.name == name) for name in ("tu
 
 
 def mirror(
-    visual: np.ndarray, linear: np.ndarray, commands: np.ndarray, animation_status: bool = True
+    visual: np.ndarray,
+    linear: np.ndarray,
+    commands: np.ndarray,
+    animation_status: bool = True,
+    route: bool = False,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """The same states and commands in the world mirrored through a vertical plane along +x (y -> -y).
 
     The image is flipped left to right (``I[row, col]`` becomes ``I[row, 29 - col]``); in the linear
     sensor the y components of ``d_t`` and ``f_t`` change sign and the previous command's turn left
-    and turn right swap; the command's turns swap too. Distances, heights, ``delta_t``, touches and
-    rewards stay. Its own inverse. Arrays: ``visual`` [N, T, H, W] (codes or values), ``linear``
+    and turn right swap; the command's turns swap too; with ``route``, the left components of the
+    route's agent-frame directions change sign. Distances, heights, ``delta_t``, touches, link kinds
+    and rewards stay. Its own inverse. Arrays: ``visual`` [N, T, H, W] (codes or values), ``linear``
     [N, T * F], ``commands`` [N]; new arrays are returned.
     """
-    size = linear_size(animation_status)
+    size = linear_size(animation_status, route)
     if linear.ndim != 2 or linear.shape[1] % size:
         raise NpcSdkError(f"linear states have shape {linear.shape}, expected [N, T * {size}]")
-    offset = linear_offsets(animation_status)
+    offset = linear_offsets(animation_status, route)
     left, right = _TURNS
-    frames = linear.reshape(len(linear), -1, size).copy()
+    frames = linear.reshape(len(linear), linear.shape[1] // size, size).copy()  # also for no rows
     frames[:, :, offset["goal_direction"] + 1] *= -1
     frames[:, :, offset["forward"] + 1] *= -1
+    if route:  # agent-frame (forward, left, ...) vectors: the left component changes sign
+        frames[:, :, offset["route_direction"] + 1] *= -1
+        frames[:, :, offset["next_link_bearing"] + 1] *= -1
     prev = offset["previous_command"]
     frames[:, :, [prev + left, prev + right]] = frames[:, :, [prev + right, prev + left]]
     swap = np.arange(NUM_COMMANDS)
@@ -263,6 +271,7 @@ def fit(
     value_coef: float = 0.0,
     mirror_half: bool = False,
     animation_status: bool = True,
+    route: bool = False,
     progress=None,
 ) -> list[dict[str, float]]:
     """Fit the policy head to the commands (cross-entropy) and, with ``value_coef``, the value head to
@@ -282,7 +291,7 @@ def fit(
             v, lin, a = decode_visual(visual[idx]), linear[idx], commands[idx].numpy()
             if mirror_half:
                 flip = rng.random(len(idx)) < 0.5  # v, lin and a are copies already (fancy indexing)
-                v[flip], lin[flip], a[flip] = mirror(v[flip], lin[flip], a[flip], animation_status)
+                v[flip], lin[flip], a[flip] = mirror(v[flip], lin[flip], a[flip], animation_status, route)
             a = torch.from_numpy(a)
             logits, values, _ = net(torch.from_numpy(v), torch.from_numpy(lin))
             loss = F.cross_entropy(logits, a)
@@ -354,7 +363,11 @@ def pretrain(config, net: NavNet, *, progress: bool = True, keep: Path | None = 
         "rounds": [],
     }
     bar = _bar(progress, p.epochs * len(data), "pretrain: behaviour cloning", unit="sample")
-    mirrored = {"mirror_half": p.mirror, "animation_status": config.env.animation_status}
+    mirrored = {
+        "mirror_half": p.mirror,
+        "animation_status": config.env.animation_status,
+        "route": config.env.route,
+    }
     report["fits"] += fit(
         net, data, p.epochs, rng, lr=p.lr, value_coef=a.value_coef, progress=_counter(bar), **mirrored
     )

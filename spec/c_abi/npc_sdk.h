@@ -22,6 +22,13 @@ extern "C" {
 
 #define NPC_IMAGE_SIZE 30
 
+/* Kinds of the link that leads to a route waypoint (spec/route.md). */
+#define NPC_LINK_WALK 0
+#define NPC_LINK_STEP_UP 1
+#define NPC_LINK_JUMP_UP 2
+#define NPC_LINK_DROP 3
+#define NPC_LINK_GAP_JUMP 4
+
 typedef struct npc_group npc_group; /* opaque */
 
 /* What the host measured for one NPC this frame. */
@@ -49,7 +56,7 @@ typedef struct {
 } npc_output;
 
 const char *npc_version(void);           /* npc-sdk version, e.g. "0.1.0" */
-const char *npc_contract_version(void);  /* contract version, e.g. "1.0.0" */
+const char *npc_contract_version(void);  /* contract version, e.g. "1.1.0" */
 const char *npc_last_error(void);        /* why the last failing call failed ("" if none) */
 
 int npc_group_create(const char *model_path, int32_t greedy, uint64_t seed, npc_group **out);
@@ -62,6 +69,15 @@ int npc_decision_due(npc_group *group, int32_t *due_out);
    group's NPC count. */
 int npc_update(npc_group *group, double dt, int32_t n, const int32_t *ids, const npc_sensors *sensors,
                npc_output *outputs);
+/* Route-guided policies (contract >= 1.1): give NPC id the route of n >= 2 waypoints (x, y, z triples,
+   start first, goal last) with the kind of link into each (kinds[0] is not used; NULL: every link
+   walks). Replaces its route; its progress is searched afresh at the next decision. An NPC added without
+   a route follows the straight line to its goal. NPC_ERR_CONTRACT when the policy is not route-guided;
+   a refused route leaves the old one. */
+int npc_set_route(npc_group *group, int32_t id, int32_t n, const double *waypoints, const int32_t *kinds);
+/* Where NPC id stands on its route at the last decision: 1 in *off_route_out when the host should plan a
+   new route from where the NPC stands, and the metres along the route in *progress_out. */
+int npc_route_status(npc_group *group, int32_t id, int32_t *off_route_out, double *progress_out);
 
 #ifdef __cplusplus
 }

@@ -17,24 +17,34 @@ from npc_sdk.runtime.policy import OnnxPolicy
 ROOT = Path(__file__).resolve().parents[2]
 
 
-@pytest.fixture(scope="module")
-def policy_path(tmp_path_factory):
+def _tiny_policy(root: Path, preset: str) -> Path:
     from npc_sdk.export.onnx import export_policy
     from npc_sdk.train.config import load_config
     from npc_sdk.train.trainer import train
 
-    root = tmp_path_factory.mktemp("capi-policy")
+    no_pretraining = {"hard_episodes": 0, "easy_episodes": 0, "dagger_rounds": 0, "replay_coef": 0.0}
     config = load_config(
         None,
-        "base",
+        preset,
         {
             "env": {"scene": "playground", "max_decisions": 20},
             "curriculum": {"max_episodes": 2},
             "a3c": {"workers": 1},
+            **({"pretrain": no_pretraining} if preset == "guided" else {}),
         },
     )
-    train(config, root / "run", progress=False)
-    return Path(export_policy(root / "run", root / "base.onnx").path)
+    train(config, root / preset, progress=False)
+    return Path(export_policy(root / preset, root / f"{preset}.onnx").path)
+
+
+@pytest.fixture(scope="module")
+def policy_path(tmp_path_factory):
+    return _tiny_policy(tmp_path_factory.mktemp("capi-policy"), "base")
+
+
+@pytest.fixture(scope="module")
+def guided_path(tmp_path_factory):
+    return _tiny_policy(tmp_path_factory.mktemp("capi-guided"), "guided")
 
 
 def _env(capi: Path) -> dict[str, str]:
@@ -50,6 +60,9 @@ def _python_reference(policy: Path, n: int, frames: int) -> list[str]:
     """The example's loop, in Python: the same synthetic sensors, the same runtime."""
     group = NpcGroup(OnnxPolicy(policy), greedy=True, seed=0)
     ids = [group.add((2.0 + i, 3.0, 0.0), 0.3 * i, (8.0, 5.0 + i, 0.0)) for i in range(n)]
+    if group.route_guided:
+        for i in ids:
+            group.set_route(i, [(2.0 + i, 3.0, 0.0), (5.0, 3.0, 0.0), (8.0, 5.0 + i, 0.2)], [0, 0, 1])
     pos = {i: (2.0 + i, 3.0, 0.0) for i in ids}
     lines = []
     p = np.arange(900)
@@ -75,6 +88,37 @@ def _python_reference(policy: Path, n: int, frames: int) -> list[str]:
     return lines
 
 
+@pytest.fixture(scope="module")
+def built(tmp_path_factory):
+    """The library and the example host, built once."""
+    root = tmp_path_factory.mktemp("capi-build")
+    capi = root / "capi"
+    assert main(["build-capi", "-o", str(capi)]) == 0
+    host = root / "c_host"
+    shutil.copytree(ROOT / "examples" / "c_host", host)
+    subprocess.run(["make", "-s", f"CAPI={capi}"], cwd=host, check=True, timeout=120)
+    return capi, host
+
+
+def test_c_host_follows_routes_like_the_python_runtime(built, guided_path):
+    capi, host = built
+    n, frames = 3, 40
+    run = subprocess.run(
+        [str(host / "c_host"), str(guided_path), str(n), str(frames)],
+        cwd=host,
+        env=_env(capi),
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+    assert run.returncode == 0, run.stderr
+    assert "no route guidance" not in run.stderr
+    assert "bad route rejected: route waypoint 1 is (nan, 1.0, 0.0), expected finite numbers" in run.stderr
+    assert run.stdout.splitlines() == _python_reference(guided_path, n, frames)
+    group_status = [line for line in run.stderr.splitlines() if line.startswith("route of NPC")]
+    assert len(group_status) == n and all("off_route 0" in line for line in group_status)
+
+
 def test_c_host_matches_the_python_runtime(tmp_path, policy_path, capsys):
     capi = tmp_path / "capi"
     assert main(["build-capi", "-o", str(capi)]) == 0
@@ -92,7 +136,8 @@ def test_c_host_matches_the_python_runtime(tmp_path, policy_path, capsys):
         timeout=120,
     )
     assert run.returncode == 0, run.stderr
-    assert "npc-sdk 0.1.0, contract 1.0.0" in run.stderr
+    assert "npc-sdk 0.1.0, contract 1.1.0" in run.stderr
+    assert "no route guidance: NPC 0: the policy" in run.stderr
     assert "bad dt rejected: dt is -1.0, expected seconds in (0, 1]" in run.stderr
     assert "NULL pointers, unknown ids and wrong sizes rejected" in run.stderr
     got = run.stdout.splitlines()

@@ -25,7 +25,8 @@ from npc_sdk.train.trainer import build_model, load_checkpoint, train
 def runs(tmp_path_factory):
     root = tmp_path_factory.mktemp("onnx")
     out = {}
-    for preset in ("base", "var2"):
+    for preset in ("base", "var2", "guided"):
+        no_pretraining = {"hard_episodes": 0, "easy_episodes": 0, "dagger_rounds": 0, "replay_coef": 0.0}
         config = load_config(
             None,
             preset,
@@ -33,6 +34,7 @@ def runs(tmp_path_factory):
                 "env": {"scene": "playground", "max_decisions": 30},
                 "curriculum": {"max_episodes": 4, "window": 4},
                 "a3c": {"workers": 1, "n_steps": 10},
+                **({"pretrain": no_pretraining} if preset == "guided" else {}),
             },
         )
         train(config, root / preset, progress=False)
@@ -108,7 +110,7 @@ def test_policy_refuses_another_major_version(runs, tmp_path):
     bad = tmp_path / "v2.onnx"
     onnx.save(model, str(bad))
     with pytest.raises(
-        ContractError, match=r"contract version 2\.1\.0 is incompatible with this runtime's 1\.0\.0"
+        ContractError, match=r"contract version 2\.1\.0 is incompatible with this runtime's 1\.1\.0"
     ):
         OnnxPolicy(bad)
     del model.metadata_props[:]
@@ -118,6 +120,54 @@ def test_policy_refuses_another_major_version(runs, tmp_path):
     (tmp_path / "junk.onnx").write_bytes(b"not a model")
     with pytest.raises(ContractError, match="not a loadable ONNX model"):
         OnnxPolicy(tmp_path / "junk.onnx")
+
+
+def test_a_route_guided_policy_carries_its_route_contract(runs, tmp_path):
+    from npc_sdk.runtime.route import Route, RouteParams
+
+    path = runs["guided"][1]
+    meta = {p.key: p.value for p in onnx.load(str(path)).metadata_props}
+    route = json.loads(meta["route"])
+    assert route == {**RouteParams().to_dict(), "link_kinds": list(contract.LINK_KINDS)}
+    layout = json.loads(meta["observation"])
+    assert layout["route"] is True and layout["linear_size"] == contract.linear_size(True, True) == 35
+    assert [f["name"] for f in layout["linear_fields"]][-len(contract.ROUTE_FIELDS) :] == [
+        f.name for f in contract.ROUTE_FIELDS
+    ]
+    policy = OnnxPolicy(path)
+    assert policy.contract.route == RouteParams() and policy.contract.linear_size == 35
+    assert OnnxPolicy(runs["base"][1]).contract.route is None
+    # A host without route tracking refuses it, naming the file and what it lacks.
+    with pytest.raises(ContractError, match=r"guided.onnx: a route-guided policy .* no route tracking"):
+        OnnxPolicy(path, route_support=False)
+    OnnxPolicy(runs["base"][1], route_support=False)  # the paper's policies need none
+    # Bad route metadata is a contract error naming the field.
+    model = onnx.load(str(path))
+    for p in model.metadata_props:
+        if p.key == "route":
+            p.value = json.dumps({**route, "lookahead": -2})
+    bad = tmp_path / "bad_route.onnx"
+    onnx.save(model, str(bad))
+    with pytest.raises(ContractError, match=r"bad_route.onnx: metadata route parameter lookahead is -2"):
+        OnnxPolicy(bad)
+    # The group: routes per NPC, replaced by set_route; a bad route leaves the old one.
+    g = NpcGroup(policy)
+    a = g.add((1.0, 1.0, 0.0), 0.0, (9.0, 1.0, 0.0))
+    assert g.route(a).waypoints.tolist() == [[1.0, 1.0, 0.0], [9.0, 1.0, 0.0]]  # straight by default
+    g.set_route(a, [(1, 1, 0), (5, 1, 0), (5, 5, 1)], ["walk", "walk", "jump_up"])
+    with pytest.raises(InputError, match="route link kind 2 is 'fly'"):
+        g.set_route(a, [(1, 1, 0), (5, 1, 0), (5, 5, 1)], ["walk", "walk", "fly"])
+    assert g.route(a).kinds.tolist() == [0, 0, 2]
+    out = g.update(1 / 60, _sensors(g, (1.0, 1.0, 0.0)))[a]
+    assert out.decided and not out.off_route and out.route_progress == pytest.approx(0.0)
+    g.set_route(a, Route([(20, 20, 0), (30, 20, 0)]))
+    g.update(0.1, _sensors(g, (1.0, 1.0, 0.0)))
+    assert g.update(1 / 60, _sensors(g, (1.0, 1.0, 0.0)))[a].off_route
+    plain = NpcGroup(OnnxPolicy(runs["base"][1]))
+    b = plain.add((1.0, 1.0, 0.0), 0.0, (9.0, 1.0, 0.0))
+    with pytest.raises(ContractError, match="is not route-guided; it takes no route"):
+        plain.set_route(b, [(1, 1, 0), (2, 1, 0)])
+    assert plain.route(b) is None
 
 
 def _sensors(group, pose, visual=True):
@@ -182,7 +232,8 @@ def test_group_rejects_bad_sensors(runs):
         g.update(0, {})
 
 
-def test_runtime_in_the_sim_gives_the_envs_commands_and_trajectory(runs):
+@pytest.mark.parametrize("preset", ["base", "guided"])
+def test_runtime_in_the_sim_gives_the_envs_commands_and_trajectory(runs, preset):
     """The runtime acts in the reference sim as a host engine would (raw sensors every frame) and must
     reproduce, exactly, the env-based greedy evaluation of the same policy on the same task."""
     from npc_sdk.runtime.contract import GOAL_HEIGHT, GOAL_RADIUS
@@ -193,11 +244,12 @@ def test_runtime_in_the_sim_gives_the_envs_commands_and_trajectory(runs):
 
     # Seeded sampling, the same on both sides, so the episode turns, jumps and backs up: the tiny
     # policy is still close to uniform.
-    run, path, _ = runs["base"]
+    run, path, _ = runs[preset]
+    guided = preset == "guided"
     net = build_model(load_checkpoint(run)).eval()
     rng = np.random.default_rng(7)
     task = Task("easy", (3.0, 5.0, 0.0), 0.3, (7.0, 6.0, 0.0), 4.5)
-    env = NavEnv("playground", max_decisions=60, time_limit_factor=0)
+    env = NavEnv("playground", max_decisions=60, time_limit_factor=0, route=guided)
     obs, _ = env.reset(seed=0, options={"task": task})
     env_commands, done = [], False
     while not done:
@@ -215,7 +267,8 @@ def test_runtime_in_the_sim_gives_the_envs_commands_and_trajectory(runs):
     body = AgentBody(env.world)
     body.reset(*task.spawn, task.yaw)
     sensor = RaySensor(env.world.heightfield)
-    npc = group.add(task.spawn, task.yaw, task.goal)
+    npc = group.add(task.spawn, task.yaw, task.goal, route=env.route)
+    assert group.route_guided == guided
     x, y, z = task.spawn
     yaw, resolved, touched = task.yaw, None, False
     rt_commands, rt_trajectory = [], [(x, y, z)]
@@ -283,7 +336,8 @@ def test_group_rows_stay_packed_when_npcs_leave(runs):
         assert np.array_equal(g._stack.visual[g._npcs[i].row], before[i])
 
 
-def test_play_in_python_loop_example(runs, tmp_path):
+@pytest.mark.parametrize("preset", ["base", "guided"])
+def test_play_in_python_loop_example(runs, tmp_path, preset):
     import importlib.util
     from pathlib import Path
 
@@ -294,13 +348,19 @@ def test_play_in_python_loop_example(runs, tmp_path):
     out = tmp_path / "play.png"
     assert (
         mod.main(
-            [str(runs["base"][1]), "--scene", "playground", "--npcs", "3", "--seconds", "4", "-o", str(out)]
+            [str(runs[preset][1]), "--scene", "playground", "--npcs", "3", "--seconds", "4", "-o", str(out)]
         )
         == 0
     )
     assert out.read_bytes()[:4] == b"\x89PNG"
-    results = mod.play(str(runs["base"][1]), "playground", npcs=3, seconds=2.0)
+    results = mod.play(str(runs[preset][1]), "playground", npcs=3, seconds=2.0)
     assert len(results) == 3
     for r in results:
         assert len(r["points"]) >= 2  # decided at least once and moved through the engine's physics
         assert all(math.isfinite(v) for p in r["points"] for v in p[:3])
+        if preset == "guided":  # each NPC got its route from the start to its goal
+            assert r["route"][0] == pytest.approx(list(r["start"])) and r["route"][-1] == pytest.approx(
+                list(r["goal"])
+            )
+        else:
+            assert r["route"] is None and r["obstacles"] == []

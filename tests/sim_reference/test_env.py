@@ -47,6 +47,7 @@ def test_spaces_and_options():
         "difficulty",
         "decisions",
         "animation_state",
+        "obstacles",
     }
 
 

@@ -70,14 +70,15 @@ def _steep_beside(h, jx, jy, px, py, hv, limit, step):
 
 
 @njit(cache=True)
-def _stair_rise(climb, foot, hu, u, v):
+def _stair_rise(climb, foot, hu, u, v, axis):
     """How high a walk from node ``u`` (at ``hu``) to node ``v`` may rise over stairs whose risers
-    are each walkable: both on such stairs, or ``u`` at the foot of the stairs ``v`` stands on."""
+    are each walkable: both on such stairs, or ``u`` at the foot of the stairs ``v`` stands on and
+    the move runs up them (``axis``: 1 along x, 2 along y, 0 diagonal), not onto them from a side."""
     cu = climb.flat[u]
     cv = climb.flat[v]
     if cu > 0.0 and cv > 0.0:
         return max(cu, cv)
-    if cv > 0.0 and abs(hu - foot.flat[v]) < 0.01:
+    if cv > 0.0 and abs(hu - foot.flat[v]) < 0.01 and axis == foot.flat[v + climb.size]:
         return cv
     return 0.0
 
@@ -115,7 +116,8 @@ def _expand(h, climb, foot, blocked, u, cell, step, reach, penalty, out_v, out_c
                     if dh > reach:
                         continue
                     v = (lv * ny + jy) * nx + jx
-                    rise = max(step, _stair_rise(climb, foot, hu, u, v))  # a walk may rise this much
+                    axis = 1 if k < 2 else 2
+                    rise = max(step, _stair_rise(climb, foot, hu, u, v, axis))  # a walk may rise this
                     if dh > rise + 1e-4:
                         cost += penalty
                     elif dh > 0.01 and _steep_beside(h, jx, jy, dys[k], dxs[k], hv, hu + rise, rise):
@@ -172,7 +174,7 @@ def _expand(h, climb, foot, blocked, u, cell, step, reach, penalty, out_v, out_c
                 v = (lv * ny + jy) * nx + jx
                 if hv == hv and (
                     abs(hv - hu) <= step
-                    or (climb.flat[u] > 0.0 and abs(hv - hu) <= _stair_rise(climb, foot, hu, u, v) + 1e-4)
+                    or (climb.flat[u] > 0.0 and abs(hv - hu) <= _stair_rise(climb, foot, hu, u, v, 0) + 1e-4)
                 ):
                     out_v[count] = v
                     out_c[count] = cell * 1.4142135623730951
@@ -299,7 +301,7 @@ def _stairs(world: World, h: np.ndarray, step: float) -> tuple[np.ndarray, np.nd
     """``climb`` and ``foot`` of :class:`WalkGraph`: every stairs solid whose risers are walkable
     marks the nodes on its treads."""
     climb = np.zeros(h.shape, np.float32)
-    foot = np.zeros(h.shape, np.float32)
+    foot = np.zeros((2, *h.shape), np.float32)
     cell = world.heightfield.cell
     for cells in world.sloped.items():
         c, solids = cells
@@ -317,7 +319,8 @@ def _stairs(world: World, h: np.ndarray, step: float) -> tuple[np.ndarray, np.nd
             for lv in range(h.shape[0]):
                 if abs(h[lv, iy, ix] - centre) < 1e-4:
                     climb[lv, iy, ix] = max(climb[lv, iy, ix], rise)
-                    foot[lv, iy, ix] = s.low
+                    foot[0, lv, iy, ix] = s.low
+                    foot[1, lv, iy, ix] = 1.0 if s.up in ("+x", "-x") else 2.0
     return climb, foot
 
 
@@ -354,14 +357,14 @@ class WalkGraph:
     the most a walk between neighbouring cells may rise there (the risers a move of one diagonal
     can cross); 0 elsewhere. Two risers can fall between two cell centres: that is still walking."""
     foot: np.ndarray | None = None
-    """(L + 1, ny, nx) float32: the height of the foot of those stairs (where their first riser
-    starts), for the walk onto them."""
+    """(2, L + 1, ny, nx) float32: the height of the foot of those stairs (where their first riser
+    starts), and the axis they rise along (1 x, 2 y), for the walk onto them from below."""
 
     def __post_init__(self) -> None:
         if self.climb is None:
             self.climb = np.zeros(self.heights.shape, np.float32)
         if self.foot is None:
-            self.foot = np.zeros(self.heights.shape, np.float32)
+            self.foot = np.zeros((2, *self.heights.shape), np.float32)
 
     @classmethod
     def from_world(
@@ -393,7 +396,8 @@ class WalkGraph:
         hu, hv = float(self.heights.flat[u]), float(self.heights.flat[v])
         if hv - hu <= self.step_height + 1e-6:
             return False
-        return hv - hu > _stair_rise(self.climb, self.foot, hu, u, v) + 1e-4
+        axis = 0 if ux != vx and uy != vy else (1 if ux != vx else 2)
+        return hv - hu > _stair_rise(self.climb, self.foot, hu, u, v, axis) + 1e-4
 
     @property
     def shape(self) -> tuple[int, int, int]:
@@ -544,7 +548,7 @@ class WalkGraph:
         assert self.climb is not None and self.foot is not None
         return (
             np.ascontiguousarray(self.climb[:, y0:y1, x0:x1]),
-            np.ascontiguousarray(self.foot[:, y0:y1, x0:x1]),
+            np.ascontiguousarray(self.foot[:, :, y0:y1, x0:x1]),
         )
 
     def _window(self, nodes: tuple[int, ...], margin: float, obstacles: tuple[Obstacle, ...]):

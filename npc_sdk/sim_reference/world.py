@@ -386,10 +386,7 @@ class World:
                 if sloped is not None:
                     for solid, centre in sloped:
                         if abs(t - centre) < 1e-4:  # this span's top is that solid's surface
-                            r = solid.rect
-                            assert r is not None
-                            # Its true surface at (x, y); none where (x, y) is beside the solid.
-                            t = solid.surface(x, y) if r.x0 <= x <= r.x1 and r.y0 <= y <= r.y1 else -1.0
+                            t = solid.surface(x, y)  # its true surface (at its edge beside it)
                             break
                 if best < t <= limit:
                     best = t

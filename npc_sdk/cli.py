@@ -17,17 +17,19 @@ from npc_sdk.train.config import PRESETS
 
 EPILOG = """\
 commands:
+  play [POLICY.onnx]        send NPCs across the city with the shipped route-guided policy, no training
   anim validate FILE        check an animation graph document
   anim simulate ...         drive the character controller with a command schedule
   scene generate ...        build a procedural city scene (Fig. 8)
   scene validate FILE       check a scene document
   scene render SCENE ...    top-down picture of a scene, with an episode overlay (Fig. 11)
-  train --preset base ...   train a policy with A3C and the curriculum (Table I presets)
+  train --preset guided ... train a policy: imitation of A*, A3C and the curriculum (guided, Table I)
   eval RUN_OR_CHECKPOINT    test phase: success with a 95 % interval, SPL, Fig. 10 curve
   plot RUN... -o fig.png    training success curves of runs on one figure (Fig. 9)
   export RUN -o p.onnx      a trained policy as a self-describing ONNX model
   export-fmu -o ctl.fmu     the character controller as an FMI 2.0 co-simulation FMU
   build-capi -o DIR         the runtime as a C shared library (spec/c_abi/npc_sdk.h)
+  reproduce ...             train and test Table I and the A* baseline, write docs/results.md
 
 Run `npc-sdk COMMAND --help` for the options of each. Contracts: spec/ in the source tree.
 """
@@ -232,7 +234,7 @@ def build_parser() -> argparse.ArgumentParser:
     e.add_argument(
         "--max-decisions",
         type=int,
-        help="decision cap per episode (default: the run's, 500; 20000 for trips, so their time limit decides)",
+        help="decision cap per episode (default: the run's, 500; 20000 for trips: their time limit decides)",
     )
     e.add_argument("--obstacles", type=int, default=8, help="random obstacles per episode (default 8)")
     e.add_argument(
@@ -287,6 +289,29 @@ def build_parser() -> argparse.ArgumentParser:
     pl.add_argument("-o", "--output", required=True, help="PNG file to write")
     pl.add_argument("--window", type=int, default=100, help="moving-average window (default 100)")
     pl.set_defaults(func=_plot)
+
+    pa = sub.add_parser(
+        "play",
+        help="send NPCs across a city with the shipped route-guided policy (or POLICY.onnx)",
+        description="Play a policy through the npc-sdk runtime with the reference sim as the engine: each "
+        "NPC gets a task, the route the sim's navigation query plans on the scene as baked (props placed "
+        "since are unknown to it), and the runtime drives it every frame; an NPC that leaves its route gets "
+        "a new one. Writes one zoomed panel per NPC (its route, walk, jumps, props, goal, whether it "
+        "arrived). Without POLICY.onnx it plays the policy that ships in npc_sdk/policies. Needs the train "
+        "extra (the reference sim).",
+        formatter_class=argparse.ArgumentDefaultsHelpFormatter,
+    )
+    pa.add_argument("policy", nargs="?", help="an exported policy (default: the shipped route-guided one)")
+    pa.add_argument("--scene", default="city", help="scene file or bundled name")
+    pa.add_argument("--npcs", type=_bounded_int(1, 64), default=6, help="NPCs to send")
+    pa.add_argument("--seconds", type=float, default=60.0, help="longest play (s)")
+    pa.add_argument("--difficulty", choices=("easy", "hard", "trip"), default="hard", help="their tasks")
+    pa.add_argument("--props", type=_bounded_int(0, 20), default=3, help="props on each route")
+    pa.add_argument(
+        "--seed", type=_bounded_int(0, 2**32 - 1), default=0, help="seed of the tasks and sampling"
+    )
+    pa.add_argument("-o", "--output", default="play.png", help="PNG to write")
+    pa.set_defaults(func=_play)
 
     ex = sub.add_parser(
         "export",
@@ -493,6 +518,54 @@ def _plot(args: argparse.Namespace) -> int:
     from npc_sdk.train.reports import plot_runs
 
     print(f"wrote {plot_runs(args.runs, args.output, args.window)}")
+    return 0
+
+
+def _bounded_int(lo: int, hi: int):
+    def parse(text: str) -> int:
+        try:
+            value = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"{text!r} is not an integer") from None
+        if not lo <= value <= hi:
+            raise argparse.ArgumentTypeError(f"{value} is outside [{lo}, {hi}]")
+        return value
+
+    return parse
+
+
+def _play(args: argparse.Namespace) -> int:
+    if not (args.seconds > 0 and args.seconds <= 3600):
+        print(f"npc-sdk play: error: --seconds {args.seconds} is outside (0, 3600]", file=sys.stderr)
+        return 2
+    try:
+        from npc_sdk.sim_reference.play import play
+        from npc_sdk.sim_reference.render import render_trips
+        from npc_sdk.sim_reference.scene import load_scene
+        from npc_sdk.sim_reference.world import World
+    except ImportError as e:
+        raise NpcSdkError(
+            f"npc-sdk play runs the reference sim, which needs the train extra ({e.name} is missing): "
+            "pip install 'npc-sdk[train]'"
+        ) from None
+    results = play(args.policy, args.scene, args.npcs, args.seconds, args.seed, args.difficulty, args.props)
+    scene = load_scene(args.scene)
+    done = sum(r["success"] for r in results)
+    out = render_trips(
+        scene,
+        World.from_scene(scene).heightfield,
+        args.output,
+        results,
+        title=f"{len(results)} NPCs driven by the npc-sdk runtime on {scene.name}: {done} reached their goal",
+    )
+    for r in results:
+        state = (
+            f"reached its goal in {r['seconds']:.1f} s"
+            if r["success"]
+            else f"{r['distance']:.1f} m from its goal after {args.seconds:g} s"
+        )
+        print(f"{r['name']}: {state} ({len(r['obstacles'])} props on its route, {r['replans']} new routes)")
+    print(f"{done} of {len(results)} NPCs reached their goal; wrote {out}")
     return 0
 
 

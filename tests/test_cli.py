@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import argparse
 import json
 import subprocess
 import sys
@@ -121,3 +122,26 @@ def test_scene_errors(tmp_path, capsys):
     assert f"{bad}: $.version: is missing" in capsys.readouterr().err
     assert main(["scene", "render", "playground", "--episode", "wander", "-o", str(tmp_path / "x.png")]) == 1
     assert "not a built-in agent" in capsys.readouterr().err
+
+
+def test_the_epilog_lists_every_subcommand():
+    from npc_sdk.cli import EPILOG, build_parser
+
+    parser = build_parser()
+    sub = next(a for a in parser._actions if isinstance(a, argparse._SubParsersAction))
+    listed = {line.split()[0] for line in EPILOG.splitlines()[1:] if line.startswith("  ")}
+    assert listed == set(sub.choices)
+
+
+def test_play_refuses_bad_flag_values(capsys):
+    cases = {
+        ("--npcs", "0"): "0 is outside [1, 64]",
+        ("--npcs", "x"): "'x' is not an integer",
+        ("--seed", "-1"): "-1 is outside [0, 4294967295]",
+        ("--props", "99"): "99 is outside [0, 20]",
+    }
+    for flags, message in cases.items():
+        with pytest.raises(SystemExit) as e:
+            main(["play", *flags])
+        assert e.value.code == 2
+        assert message in capsys.readouterr().err

@@ -337,23 +337,19 @@ def test_group_rows_stay_packed_when_npcs_leave(runs):
 
 
 @pytest.mark.parametrize("preset", ["base", "guided"])
-def test_play_in_python_loop_example(runs, tmp_path, preset):
-    import importlib.util
+def test_play_command_and_example(runs, tmp_path, preset, capsys):
+    import subprocess
+    import sys
     from pathlib import Path
 
-    path = Path(__file__).resolve().parents[2] / "examples" / "play_in_python_loop.py"
-    spec = importlib.util.spec_from_file_location("play_loop", path)
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
+    from npc_sdk.sim_reference.play import play
+
     out = tmp_path / "play.png"
-    assert (
-        mod.main(
-            [str(runs[preset][1]), "--scene", "playground", "--npcs", "3", "--seconds", "4", "-o", str(out)]
-        )
-        == 0
-    )
-    assert out.read_bytes()[:4] == b"\x89PNG"
-    results = mod.play(str(runs[preset][1]), "playground", npcs=3, seconds=2.0)
+    argv = [str(runs[preset][1]), "--scene", "playground", "--npcs", "3", "--seconds", "4", "-o", str(out)]
+    assert main(["play", *argv]) == 0
+    text = capsys.readouterr().out
+    assert out.read_bytes()[:4] == b"\x89PNG" and "of 3 NPCs reached their goal" in text
+    results = play(str(runs[preset][1]), "playground", npcs=3, seconds=2.0)
     assert len(results) == 3
     for r in results:
         assert len(r["points"]) >= 2  # decided at least once and moved through the engine's physics
@@ -364,3 +360,11 @@ def test_play_in_python_loop_example(runs, tmp_path, preset):
             )
         else:
             assert r["route"] is None and r["obstacles"] == []
+    if preset == "guided":  # the example is the same command
+        example = Path(__file__).resolve().parents[2] / "examples" / "play_in_python_loop.py"
+        run = subprocess.run(
+            [sys.executable, str(example), *argv[:-1], str(tmp_path / "example.png")],
+            capture_output=True, text=True, timeout=300,
+        )  # fmt: skip
+        assert run.returncode == 0, run.stderr
+        assert (tmp_path / "example.png").exists() and "of 3 NPCs reached their goal" in run.stdout

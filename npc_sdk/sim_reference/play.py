@@ -1,0 +1,126 @@
+"""A host's game loop with the npc-sdk runtime, the reference sim standing in for the engine.
+
+The "engine" owns what a game engine owns: a pymunk body per NPC (collisions with the walls and the
+props), the support height under each one, a ray caster for the 30 x 30 view, and a navigation query
+for routes (the sim's walk graph, baked without the props, like a NavMesh baked before they were
+placed). The npc-sdk runtime (``NpcGroup``, numpy + onnxruntime only) decides every 0.1 s for all NPCs
+in one batched call and drives each NPC's controller every frame; when an NPC leaves its route, the
+loop plans a new one from where it stands, as a host answers ``off_route``.
+
+``npc-sdk play`` and ``examples/play_in_python_loop.py`` run it; read :func:`play` as the template
+of a host loop.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+__all__ = ["play"]
+
+
+def play(
+    policy_path: str | None = None,
+    scene: str = "city",
+    npcs: int = 6,
+    seconds: float = 60.0,
+    seed: int = 0,
+    difficulty: str = "hard",
+    props: int = 3,
+    fps: int = 60,
+) -> list[dict]:
+    """Run ``npcs`` NPCs until each reached its goal or ``seconds`` passed; one record per NPC."""
+    from npc_sdk.runtime.contract import GOAL_HEIGHT, GOAL_RADIUS
+    from npc_sdk.runtime.group import NpcGroup
+    from npc_sdk.runtime.policy import OnnxPolicy
+    from npc_sdk.sim_reference.body import AgentBody
+    from npc_sdk.sim_reference.navgraph import WalkGraph
+    from npc_sdk.sim_reference.raycast import RaySensor
+    from npc_sdk.sim_reference.routes import plan_route
+    from npc_sdk.sim_reference.scene import load_scene
+    from npc_sdk.sim_reference.tasks import TaskSampler
+    from npc_sdk.sim_reference.world import World
+
+    world = World.from_scene(load_scene(scene))
+    if policy_path is None:
+        group = NpcGroup.from_default_policy(greedy=False, seed=seed)
+    else:
+        group = NpcGroup(OnnxPolicy(policy_path), greedy=False, seed=seed)
+    graph = WalkGraph.from_world(world, group.params)
+    guided = group.route_guided
+    sampler = TaskSampler(graph, routes=guided, props=props if guided else 0)
+    rng = np.random.default_rng(seed)
+    sensor = RaySensor(world.heightfield)
+    npc = {}
+    for _ in range(npcs):
+        task = sampler.sample(rng, difficulty)
+        body = AgentBody(world, group.params)
+        body.set_obstacles(task.obstacles)
+        body.reset(*task.spawn, task.yaw)
+        i = group.add(task.spawn, task.yaw, task.goal, route=task.route)
+        boxes = np.array([[o.x0, o.y0, o.bottom, o.x1, o.y1, o.top] for o in task.obstacles]).reshape(-1, 6)
+        npc[i] = {
+            "task": task,
+            "body": body,
+            "boxes": boxes,
+            "pose": (*task.spawn, task.yaw),
+            "resolved": None,
+            "touched": False,
+            "points": [(*task.spawn, -1, True)],
+            "done": False,
+            "replans": 0,
+        }
+    dt = 1.0 / fps
+    for frame in range(round(seconds * fps)):
+        due = group.decision_due()
+        sensors = {}
+        for i, n in npc.items():
+            x, y, z, yaw = n["pose"]
+            s = {
+                "position": (x, y, z),
+                "touch_wall": n["touched"],
+                "support_height": world.support_height(
+                    x, y, z, group.params.step_height, n["task"].obstacles
+                ),
+            }
+            if n["resolved"] is not None:
+                s["velocity"] = n["resolved"]
+            if due:
+                goal = (*n["task"].goal, GOAL_RADIUS, GOAL_HEIGHT)
+                s["visual"] = sensor.cast((x, y, z + group.params.eye_height), yaw, goal, n["boxes"]).copy()
+            sensors[i] = s
+        out = group.update(dt, sensors)
+        for i, n in list(npc.items()):
+            o = out[i]
+            c = o.controller
+            n["body"].touched_wall = False
+            x, y, n["resolved"] = n["body"].physics_step(c.vx, c.vy, dt, c.z)  # the engine's physics
+            n["touched"] = n["body"].touched_wall
+            n["pose"] = (x, y, c.z, c.yaw)
+            if o.decided:
+                n["points"].append((x, y, c.z, o.command, c.grounded))
+                if o.off_route and c.grounded and not n["done"]:  # the host plans again
+                    group.set_route(i, plan_route(graph, (x, y, c.z), n["task"].goal))
+                    n["replans"] += 1
+            if o.reached_goal and not n["done"]:
+                n["done"] = True
+                n["points"].append((x, y, c.z, o.command, c.grounded))
+                n["seconds"] = (frame + 1) * dt
+        if all(n["done"] for n in npc.values()):
+            break
+    return [
+        {
+            "name": f"NPC {k}",
+            "points": n["points"],
+            "goal": n["task"].goal,
+            "obstacles": list(n["task"].obstacles),
+            "route": None if n["task"].route is None else n["task"].route.waypoints.tolist(),
+            "success": n["done"],
+            "seconds": n.get("seconds"),
+            "distance": math.dist(n["points"][-1][:3], n["task"].goal),
+            "replans": n["replans"],
+            "start": n["task"].spawn,
+        }
+        for k, n in enumerate(npc.values())
+    ]

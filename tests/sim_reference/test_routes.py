@@ -1,0 +1,111 @@
+"""Routes in the reference sim: planned on the static scene, props they do not know, guided frames."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from npc_sdk.errors import InputError
+from npc_sdk.runtime.contract import LINK_CODES, linear_offsets, linear_size
+from npc_sdk.runtime.route import RouteTracker, route_frame
+from npc_sdk.sim_reference.astar_agent import AStarAgent
+from npc_sdk.sim_reference.env import NavEnv
+from npc_sdk.sim_reference.routes import link_kinds, place_props, plan_route, route_nodes
+from npc_sdk.sim_reference.tasks import TRIP_DISTANCE, Task
+
+
+@pytest.fixture(scope="module")
+def env():
+    return NavEnv("playground", difficulty="hard", route=True, route_props=3)
+
+
+def test_a_route_runs_from_the_spawn_to_the_goal_with_its_links(env):
+    g = env.walk_graph
+    # Up the tall stairs of the playground (0.5 m risers: jumps) to their top, 2 m up.
+    spawn, goal = (17.0, 15.0, 0.0), (23.75, 15.25, 2.0)
+    nodes = route_nodes(g, spawn, goal)
+    kinds = link_kinds(g, nodes)
+    assert kinds.count(LINK_CODES["jump_up"]) == 4  # one per 0.5 m riser
+    route = plan_route(g, spawn, goal)
+    assert route.waypoints[0].tolist() == list(spawn) and route.waypoints[-1].tolist() == list(goal)
+    assert (route.kinds == LINK_CODES["jump_up"]).sum() == 4
+    assert len(route) < len(nodes)  # string-pulled: the walk on the flat keeps only its corners
+    # Within the tolerance of the cells it was planned through.
+    pts = np.array([g.position(n) for n in nodes])
+    for p in route.waypoints[1:-1]:
+        assert np.min(np.linalg.norm(pts - p, axis=1)) < 1e-9  # waypoints are cells of the path
+    # Unreachable goal (none in the baked scene): the straight line.
+    assert plan_route(g, spawn, (-5.0, -5.0, 0.0)).waypoints.tolist() == [list(spawn), [-5.0, -5.0, 0.0]]
+
+
+def test_props_stand_on_the_route_and_leave_the_goal_reachable(env):
+    g = env.walk_graph
+    spawn, goal = (3.0, 12.0, 0.0), (37.0, 12.0, 0.0)
+    nodes = route_nodes(g, spawn, goal)
+    for seed in range(10):
+        props = place_props(g, np.random.default_rng(seed), nodes, 3, spawn, goal)
+        assert 1 <= len(props) <= 3
+        for o in props:
+            cx, cy = (o.x0 + o.x1) / 2, (o.y0 + o.y1) / 2
+            assert min(math.dist((cx, cy), g.position(n)[:2]) for n in nodes) <= 0.3 * math.sqrt(2) + 1e-9
+            assert math.dist((cx, cy), spawn[:2]) >= 3.0 and math.dist((cx, cy), goal[:2]) >= 3.0
+            assert 0.6 <= o.x1 - o.x0 <= 1.6 and 1.0 <= o.top <= 2.0
+        cost, _ = g.astar(nodes[0], nodes[-1], props)
+        assert math.isfinite(cost)
+    # The same seed, the same props.
+    a = place_props(g, np.random.default_rng(4), nodes, 3, spawn, goal)
+    assert a == place_props(g, np.random.default_rng(4), nodes, 3, spawn, goal)
+
+
+def test_env_gives_route_guided_frames_and_the_route_ignores_the_props(env):
+    obs, info = env.reset(seed=3)
+    task = env.task
+    assert (
+        task.route is env.route and info["props"] == task.props and info["obstacles"] == len(task.obstacles)
+    )
+    assert obs["linear"].shape == (4 * linear_size(True, True),)
+    # The route is the static scene's: the same as planning it without any obstacle.
+    again = plan_route(env.walk_graph, task.spawn, task.goal)
+    assert again.waypoints.tolist() == task.route.waypoints.tolist()
+    # The frame's route part is the runtime's route_frame at the spawn.
+    start = linear_size(True)
+    tracker = RouteTracker(task.route, env.route_params)
+    expected = route_frame(tracker.update(task.spawn), task.spawn, task.yaw, env.route_params)
+    np.testing.assert_array_equal(obs["linear"][-linear_size(True, True) :][start:], expected)
+    off = linear_offsets(True, True)["off_route"]
+    assert obs["linear"][-linear_size(True, True) + off] == 0.0
+    with pytest.raises(InputError, match="route_props needs route=True"):
+        NavEnv("playground", route_props=2)
+
+
+def test_a_star_that_knows_the_props_beats_the_stale_route():
+    env = NavEnv("city", difficulty="hard", route=True, route_props=3)
+    wins = {True: 0, False: 0}
+    for knows in (True, False):
+        for k in range(12):
+            env.reset(seed=500 + k)
+            agent = AStarAgent(env, knows_obstacles=knows)
+            agent.reset()
+            done, info = False, {}
+            while not done:
+                _, _, terminated, truncated, info = env.step(agent.act())
+                done = terminated or truncated
+            wins[knows] += info["success"]
+    assert wins[True] == 12
+    assert wins[False] <= 8  # the props on its route stop it in a third of the tasks or more
+
+
+def test_trip_tasks_cross_the_city():
+    env = NavEnv("city", difficulty="trip", route=True, route_props=3, max_decisions=20_000)
+    obs, _ = env.reset(seed=1)
+    task = env.task
+    lo, hi = TRIP_DISTANCE
+    assert task.difficulty == "trip" and lo <= math.dist(task.spawn[:2], task.goal[:2]) <= hi
+    assert task.route.length >= lo
+    # The time limit follows the path: 3 x its walking time plus 5 s, in decisions of 0.1 s.
+    assert env.decision_limit == math.ceil(3.0 * task.shortest_path / (1.4 * 0.1) + 50)
+    again, _ = env.reset(seed=1)
+    np.testing.assert_array_equal(obs["linear"], again["linear"])  # seeded
+    assert isinstance(env.task, Task) and env.task.goal == task.goal

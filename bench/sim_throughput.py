@@ -1,6 +1,7 @@
 """Reference-simulation throughput on the paper-scale city (400 x 400 x 35 m), pinned to one core.
 
-Measures: env decisions per second (all sensors on, single env, steady state and with resets), the
+Measures: env decisions per second (all sensors on, single env, steady state and with resets; and
+route-guided, the route tracked and its 16 fields built every decision, 3 props on the route), the
 time of one 30 x 30 ray-cast image, and the world's memory and build/load time. Writes JSON to
 bench/results/sim_throughput.json and prints a summary.
 
@@ -83,6 +84,18 @@ def main() -> int:
         env.step(int(c))
     steady = args.decisions / (time.perf_counter() - t)
 
+    guided = None
+    try:
+        env = NavEnv(scene, difficulty="hard", max_decisions=10**9, route=True, route_props=3)
+    except TypeError:  # a version without routes (A/B runs against older code)
+        env = None
+    if env is not None:
+        env.reset(seed=0)
+        t = time.perf_counter()
+        for c in commands:
+            env.step(int(c))
+        guided = args.decisions / (time.perf_counter() - t)
+
     env = NavEnv(scene, difficulty="easy")
     env.reset(seed=1)
     n = 0
@@ -99,6 +112,7 @@ def main() -> int:
         "machine": machine(cores_used=1),
         "env_decisions_per_s": round(steady, 1),
         "env_decisions_per_s_easy_with_resets": round(with_resets, 1),
+        "env_decisions_per_s_guided": None if guided is None else round(guided, 1),
         "us_per_image": round(us_image, 2),
         "world_heightfield_mb": round(hf.nbytes / 2**20, 2),
         "world_faces": len(world.faces),

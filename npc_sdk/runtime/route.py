@@ -14,6 +14,7 @@ remaining length, and ``off_route``, which a host answers by planning again. num
 
 from __future__ import annotations
 
+import bisect
 import itertools
 import math
 from collections.abc import Mapping, Sequence
@@ -149,8 +150,18 @@ class Route:
         # index m >= j of the first such segment (m + 1's kind is the link), or M - 1 when none.
         action = np.isin(codes[1:], _ACTION_LINKS)
         step = codes[1:] == STEP_UP
-        self._next_action = _next_index(action)
-        self._next_step = _next_index(step)
+        self._next_action = _next_index(action).tolist()
+        self._next_step = _next_index(step).tolist()
+        # Plain Python rows for the per-decision search: a few segments at a time, where numpy's
+        # per-call cost would outweigh the arithmetic.
+        self._rows = [
+            (a[0], a[1], a[2], d[0], d[1], d[2], xy2)
+            for a, d, xy2 in zip(pts[:-1].tolist(), seg.tolist(), self._seg_xy2.tolist(), strict=True)
+        ]
+        self._lengths = self._seg_len.tolist()
+        self._cum = self.cumulative.tolist()
+        self._pts = pts.tolist()
+        self._codes = codes.tolist()
 
     @property
     def length(self) -> float:
@@ -266,14 +277,18 @@ class RouteTracker:
 
     def update(self, position: Sequence[float]) -> RouteFeatures:
         """Move the progress to where the feet at ``position`` are and return the features."""
-        p = np.asarray(position, np.float64)
-        if p.shape != (3,) or not np.isfinite(p).all():
+        try:
+            x, y, z = (float(v) for v in position)
+        except (TypeError, ValueError):
+            raise InputError(f"route tracker position is {position!r}, expected (x, y, z)") from None
+        if not (math.isfinite(x) and math.isfinite(y) and math.isfinite(z)):
             raise InputError(f"route tracker position is {position!r}, expected finite (x, y, z)")
+        p = (x, y, z)
         r = self.route
-        nseg = len(r.waypoints) - 1
+        nseg = len(r._rows)
         if self._started:
-            lo = int(np.searchsorted(r.cumulative, self.progress - _BEHIND, side="right")) - 1
-            hi = int(np.searchsorted(r.cumulative, self.progress + _AHEAD, side="left"))
+            lo = bisect.bisect_right(r._cum, self.progress - _BEHIND) - 1
+            hi = bisect.bisect_left(r._cum, self.progress + _AHEAD)
             lo, hi = max(lo, 0), min(max(hi, lo + 1), nseg)
             j, t, dh, dv, cost = _nearest(r, p, lo, hi)
             if cost > self.params.off_route_distance:
@@ -282,74 +297,77 @@ class RouteTracker:
             j, t, dh, dv, cost = _nearest(r, p, 0, nseg)
             self._started = True
         self.segment = j
-        self.progress = float(r.cumulative[j] + t * r._seg_len[j])
+        self.progress = r._cum[j] + t * r._lengths[j]
         off = dh > self.params.off_route_distance or abs(dv) > self.params.off_route_height
         return self._features(off)
 
     def _features(self, off: bool) -> RouteFeatures:
         r, par, j, s = self.route, self.params, self.segment, self.progress
-        pts, cum, kinds = r.waypoints, r.cumulative, r.kinds
+        pts, cum, kinds = r._pts, r._cum, r._codes
         last = len(pts) - 1
         if kinds[j + 1] in _ACTION_LINKS:  # on a jump or a drop: head for its end
             target = pts[j + 1]
         else:
-            m = int(r._next_action[j])  # the first action segment from j on
+            m = r._next_action[j]  # the first action segment from j on
             stop = cum[m] if m < last else cum[last]
             target = _point_at(r, min(s + par.lookahead, stop))
-        m = int(r._next_action[j])
+        m = r._next_action[j]
         if m >= last or cum[m] - s > par.link_horizon:
-            m = int(r._next_step[j])
+            m = r._next_step[j]
             if m >= last or cum[m] - s > par.link_horizon:
                 m = -1
         if m >= 0:
-            kind, dist, end = int(kinds[m + 1]), max(float(cum[m] - s), 0.0), pts[m + 1]
+            kind, dist, end = kinds[m + 1], max(cum[m] - s, 0.0), pts[m + 1]
         else:
             kind, dist, end = WALK, par.link_horizon, target
         return RouteFeatures(
             segment=j,
             progress=s,
-            target=(float(target[0]), float(target[1]), float(target[2])),
+            target=(target[0], target[1], target[2]),
             next_kind=kind,
             next_distance=dist,
-            next_end=(float(end[0]), float(end[1]), float(end[2])),
-            remaining=max(float(cum[last]) - s, 0.0),
+            next_end=(end[0], end[1], end[2]),
+            remaining=max(cum[last] - s, 0.0),
             off_route=bool(off),
         )
 
 
-def _nearest(r: Route, p: np.ndarray, lo: int, hi: int) -> tuple[int, float, float, float, float]:
+def _nearest(
+    r: Route, p: tuple[float, float, float], lo: int, hi: int
+) -> tuple[int, float, float, float, float]:
     """The segment in [lo, hi) nearest to ``p``: index, parameter, horizontal and vertical offsets, cost.
 
     The cost is the horizontal distance plus twice the height difference beyond ``_HEIGHT_SLACK``, so a
     segment on the floor above or below does not win; ties go to the segment farther along."""
-    a = r.waypoints[lo:hi]
-    d = r._seg[lo:hi]
-    xy2 = r._seg_xy2[lo:hi]
-    rel = p - a
-    with np.errstate(invalid="ignore", divide="ignore"):
-        t = np.where(xy2 > 1e-12, (rel[:, 0] * d[:, 0] + rel[:, 1] * d[:, 1]) / xy2, 0.0)
-    t = np.clip(t, 0.0, 1.0)
-    q = a + t[:, None] * d
-    dh = np.hypot(p[0] - q[:, 0], p[1] - q[:, 1])
-    dv = p[2] - q[:, 2]
-    cost = dh + 2.0 * np.maximum(np.abs(dv) - _HEIGHT_SLACK, 0.0)
-    best = float(cost.min())
-    k = int(np.flatnonzero(cost <= best + 1e-9)[-1])
-    return lo + k, float(t[k]), float(dh[k]), float(dv[k]), float(cost[k])
+    px, py, pz = p
+    best = (lo, 0.0, math.inf, 0.0, math.inf)
+    best_cost = math.inf
+    rows = r._rows
+    for k in range(lo, hi):
+        ax, ay, az, dx, dy, dz, xy2 = rows[k]
+        t = ((px - ax) * dx + (py - ay) * dy) / xy2 if xy2 > 1e-12 else 0.0
+        t = 0.0 if t < 0.0 else (1.0 if t > 1.0 else t)
+        dh = math.hypot(px - (ax + t * dx), py - (ay + t * dy))
+        dv = pz - (az + t * dz)
+        cost = dh + 2.0 * max(abs(dv) - _HEIGHT_SLACK, 0.0)
+        if cost <= best_cost + 1e-9:
+            best = (k, t, dh, dv, cost)
+            best_cost = min(best_cost, cost)
+    return best
 
 
-def _point_at(r: Route, s: float) -> np.ndarray:
+def _point_at(r: Route, s: float) -> list[float]:
     """The point ``s`` metres along the route (clamped to its ends)."""
-    cum = r.cumulative
+    cum = r._cum
     if s <= 0.0:
-        return r.waypoints[0]
+        return r._pts[0]
     if s >= cum[-1]:
-        return r.waypoints[-1]
-    j = int(np.searchsorted(cum, s, side="right")) - 1
-    j = min(j, len(cum) - 2)
-    length = r._seg_len[j]
+        return r._pts[-1]
+    j = min(bisect.bisect_right(cum, s) - 1, len(cum) - 2)
+    length = r._lengths[j]
     t = (s - cum[j]) / length if length > 0 else 0.0
-    return r.waypoints[j] + t * r._seg[j]
+    ax, ay, az, dx, dy, dz, _ = r._rows[j]
+    return [ax + t * dx, ay + t * dy, az + t * dz]
 
 
 def route_frame(

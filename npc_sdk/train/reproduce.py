@@ -29,6 +29,8 @@ from npc_sdk.train.config import PRESETS, load_config
 __all__ = ["TABLE_I", "RunState", "fisher_exact", "reproduce", "run_states", "write_report"]
 
 TABLE_I = ("base", "var1", "var2", "var3")
+KEPT_SECTION = "## Guided navigation"
+"""A report's section that :func:`write_report` keeps (``bench/guided_results.py`` writes it)."""
 LABELS = {"base": "Base", "var1": "VAR1", "var2": "VAR2", "var3": "VAR3", "astar": "A* baseline"}
 MODELS = {
     "base": "FF, with animation status",
@@ -332,7 +334,12 @@ def write_report(
             "Run the same `npc-sdk reproduce` command again to continue; finished runs are skipped.",
         ]
     lines.append("")
-    atomic_write_text(report, "\n".join(lines))
+    kept = ""
+    if report.exists():  # sections other tools write (``## Guided navigation``) stay as they are
+        old = report.read_text(encoding="utf-8")
+        if KEPT_SECTION in old:
+            kept = old[old.index(KEPT_SECTION) :]
+    atomic_write_text(report, "\n".join(lines) + ("\n" + kept if kept else ""))
     return report
 
 

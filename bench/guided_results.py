@@ -1,0 +1,175 @@
+"""The guided-navigation table of docs/results.md: the route-guided policy against A* on the same episodes.
+
+Every figure comes from ``npc-sdk eval`` (the command is printed beside it): the policy, A* on the same
+stale route (``--agent astar-stale``: it plans on the scene as baked, blind to the props), and A* that
+knows every box (``--agent astar``). Conditions:
+
+- hard tasks with 3 props on the route that the route does not know;
+- the paper's test phase: hard tasks with 8 random obstacles;
+- open-world trips, goals 100-350 m away, time limit in proportion to the path;
+- 5 cities made by ``npc-sdk scene generate`` with seeds never trained on, hard tasks with 3 props.
+
+Resumable: an evaluation whose ``eval.json`` exists is not run again. Writes the section
+``## Guided navigation`` of the report (``npc-sdk reproduce`` keeps it).
+
+    .venv/bin/python bench/guided_results.py RUN_OR_CHECKPOINT [--episodes 200] [--jobs 2] \\
+        [--out runs/guided-eval] [--report docs/results.md]
+"""
+
+from __future__ import annotations
+
+import argparse
+import concurrent.futures
+import json
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+CITY_SEEDS = (101, 102, 103, 104, 105)
+"""Generated cities for the generalisation rows (the bundled city is seed 7, the only one trained on)."""
+TARGETS = {"props": 0.90, "paper": 0.95, "trips": 0.85, "city": 0.85}
+AGENTS = (("policy", "guided"), ("astar-stale", "A*, same stale route"), ("astar", "A*, props known"))
+
+
+def conditions(out: Path) -> list[dict]:
+    rows = [
+        {"key": "props", "label": "hard tasks, 3 unknown props on the route", "args": ["--difficulty", "hard", "--props", "3", "--obstacles", "0"]},
+        {"key": "paper", "label": "the paper's test phase (hard, 8 random obstacles)", "args": ["--difficulty", "hard", "--props", "0", "--obstacles", "8"]},
+        {"key": "trips", "label": "open-world trips, goals 100-350 m away, 3 props", "args": ["--difficulty", "trip", "--props", "3", "--obstacles", "0"]},
+    ]  # fmt: skip
+    for seed in CITY_SEEDS:
+        scene = out / "cities" / f"city-seed{seed}.json"
+        rows.append(
+            {
+                "key": "city",
+                "label": f"generated city, seed {seed} (never trained on), hard, 3 props",
+                "args": ["--difficulty", "hard", "--props", "3", "--obstacles", "0", "--scene", str(scene)],
+                "scene_seed": seed,
+                "scene": scene,
+            }
+        )
+    return rows
+
+
+def _npc_sdk() -> str:
+    exe = Path(sys.executable).parent / "npc-sdk"
+    return str(exe) if exe.exists() else (shutil.which("npc-sdk") or "npc-sdk")
+
+
+def command(source: str, agent: str, row: dict, episodes: int, out_dir: Path) -> list[str]:
+    head = ["npc-sdk", "eval", source] if agent == "policy" else ["npc-sdk", "eval", "--agent", agent]
+    return [*head, "--episodes", str(episodes), "--seed", "0", *row["args"], "--out", str(out_dir)]
+
+
+def run_one(cmd: list[str], out_dir: Path) -> Path:
+    result = out_dir / "eval.json"
+    if result.exists():
+        return result
+    run = subprocess.run([_npc_sdk(), *cmd[1:], "--no-progress"], capture_output=True, text=True)
+    if run.returncode != 0:
+        raise SystemExit(f"{' '.join(cmd)} failed ({run.returncode}):\n{run.stderr[-2000:]}")
+    print(run.stdout.strip().splitlines()[0], flush=True)
+    return result
+
+
+def _cell(r: dict) -> str:
+    lo, hi = r["success_ci95"]
+    return f"{r['success_rate']:.2f} [{lo:.2f}, {hi:.2f}], SPL {r['spl']:.2f} ({r['episodes']} ep.)"
+
+
+def write_section(report: Path, rows: list[dict], results: dict, commands: dict, source: str) -> None:
+    lines = [
+        "## Guided navigation",
+        "",
+        "The product's default: the route-guided policy (`guided` preset, `npc_sdk/policies/guided.onnx`) "
+        "follows a route planned on the scene as baked (level 0), and walks around what the route does not "
+        "know. Written by `bench/guided_results.py` from `npc-sdk eval` runs; every column of a row plays the "
+        "same episodes (test seeds, disjoint from training). Success with its 95 % Wilson interval, then SPL. "
+        "*A\\*, same stale route* plans on the scene as baked, as the route does, and replans when stuck; "
+        "*A\\*, props known* plans around every box.",
+        "",
+        f"Policy: `{source}`.",
+        "",
+        "| condition | target | guided | A*, same stale route | A*, props known | met |",
+        "|---|---|---|---|---|---|",
+    ]
+    for i, row in enumerate(rows):
+        cells = [results.get((i, a)) for a, _ in AGENTS]
+        guided = cells[0]
+        target = TARGETS[row["key"]]
+        if guided is None:
+            met = "not run"
+        elif row["key"] == "props":
+            lo = guided["success_ci95"][0]
+            met = (
+                "yes"
+                if guided["success_rate"] >= target and lo >= 0.85 and guided["spl"] >= 0.75
+                else "**no**"
+            )
+        else:
+            met = "yes" if guided["success_rate"] >= target else "**no**"
+        goal = f"≥ {target:.0%}" + (" (lower bound ≥ 85 %, SPL ≥ 0.75)" if row["key"] == "props" else "")
+        shown = [_cell(c) if c is not None else "—" for c in cells]
+        lines.append(f"| {row['label']} | {goal} | {' | '.join(shown)} | {met} |")
+    lines += ["", "Commands (each row's three columns):", ""]
+    for i, row in enumerate(rows):
+        lines.append(f"- {row['label']}:")
+        for a, name in AGENTS:
+            lines.append(f"  - {name}: `{' '.join(commands[(i, a)])}`")
+    lines.append("")
+    from npc_sdk.io import atomic_write_text
+
+    text = report.read_text(encoding="utf-8") if report.exists() else ""
+    head = text[: text.index("## Guided navigation")] if "## Guided navigation" in text else text
+    atomic_write_text(report, head.rstrip("\n") + "\n\n" + "\n".join(lines))
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("source", help="the guided run directory or checkpoint")
+    ap.add_argument("--episodes", type=int, default=200, help="test episodes per evaluation (default 200)")
+    ap.add_argument("--trip-baseline-episodes", type=int, default=100, help="A*'s episodes on trips (slow)")
+    ap.add_argument("--jobs", type=int, default=2, help="evaluations at once (default 2)")
+    ap.add_argument("--out", default="runs/guided-eval", help="where the evaluations go")
+    ap.add_argument("--report", default="docs/results.md")
+    ap.add_argument("--only", help="comma-separated condition keys to run (props, paper, trips, city)")
+    ap.add_argument("--agents", help="comma-separated agents to run (policy, astar-stale, astar)")
+    args = ap.parse_args()
+    out = Path(args.out)
+    rows = conditions(out)
+    for row in rows:
+        if "scene" in row and not row["scene"].exists():
+            row["scene"].parent.mkdir(parents=True, exist_ok=True)
+            subprocess.run(
+                [_npc_sdk(), "scene", "generate", "--size", "400", "--height", "35", "--seed", str(row["scene_seed"]), "-o", str(row["scene"])],
+                check=True, capture_output=True,
+            )  # fmt: skip
+    only = set(args.only.split(",")) if args.only else None
+    agents = set(args.agents.split(",")) if args.agents else None
+    jobs, commands = {}, {}
+    for i, row in enumerate(rows):
+        for agent, _ in AGENTS:
+            episodes = (
+                args.trip_baseline_episodes if row["key"] == "trips" and agent != "policy" else args.episodes
+            )
+            d = out / f"{i:02d}-{row['key']}-{agent}"
+            commands[(i, agent)] = command(args.source, agent, row, episodes, d)
+            if (only is None or row["key"] in only) and (agents is None or agent in agents):
+                jobs[(i, agent)] = (commands[(i, agent)], d)
+    results = {}
+    with concurrent.futures.ThreadPoolExecutor(args.jobs) as pool:
+        futures = {pool.submit(run_one, cmd, d): key for key, (cmd, d) in jobs.items()}
+        for f in concurrent.futures.as_completed(futures):
+            results[futures[f]] = json.loads(f.result().read_text())
+    for key in commands:  # earlier runs of the evaluations not asked for this time
+        d = out / f"{key[0]:02d}-{rows[key[0]]['key']}-{key[1]}"
+        if key not in results and (d / "eval.json").exists():
+            results[key] = json.loads((d / "eval.json").read_text())
+    write_section(Path(args.report), rows, results, commands, args.source)
+    print(f"wrote {args.report}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

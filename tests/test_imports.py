@@ -26,7 +26,8 @@ def test_runtime_imports_without_training_stack():
     code = BLOCKER + (
         "import npc_sdk.runtime, npc_sdk.runtime.controller, npc_sdk.runtime.contract, "
         "npc_sdk.runtime.reward, npc_sdk.runtime.timeline, npc_sdk.runtime.observation, "
-        "npc_sdk.runtime.policy, npc_sdk.runtime.group, npc_sdk.anim_graph\n"
+        "npc_sdk.runtime.policy, npc_sdk.runtime.group, npc_sdk.runtime.route, npc_sdk.policies, "
+        "npc_sdk.anim_graph\n"
         "c = npc_sdk.runtime.CharacterController(); c.step(4, 0.0, 0.5)\n"
         f"print(sorted(m for m in sys.modules if m.split('.')[0] in {HEAVY!r}))\n"
     )

@@ -236,7 +236,7 @@ PRESETS: dict[str, TrainConfig] = {
         "guided",
         env={"route": True, "route_props": 3},
         a3c={"lr": 3e-5},
-        curriculum={"easy_review": 0.1},
+        curriculum={"easy_review": 0.1, "max_episodes": 5200},  # + 760 imitation episodes: 5,960
         pretrain={
             "hard_episodes": 300,
             "easy_episodes": 60,

@@ -132,8 +132,8 @@ def evaluate(
         checkpoint, label = str(ckpt["path"]), config.preset
         default_out = Path(ckpt["path"]).parent.parent
     else:
-        config, model, checkpoint, label = TrainConfig(), None, "", "astar"
-        default_out = Path("runs") / "astar"
+        config, model, checkpoint, label = TrainConfig(), None, "", agent
+        default_out = Path("runs") / agent
     if scene is not None:
         config.env.scene = scene
     if props is None:

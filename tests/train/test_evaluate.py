@@ -7,6 +7,7 @@ import json
 import pytest
 
 from npc_sdk.cli import main
+from npc_sdk.errors import NpcSdkError
 from npc_sdk.train.config import load_config
 from npc_sdk.train.evaluate import evaluate, wilson_interval
 from npc_sdk.train.trainer import train
@@ -109,3 +110,22 @@ def test_eval_of_the_astar_baseline(tmp_path, capsys):
     assert "astar on hard tasks" in capsys.readouterr().out
     assert main(["eval", "--episodes", "2"]) == 2  # a policy eval needs a run
     assert "RUN_OR_CHECKPOINT is needed" in capsys.readouterr().err
+
+
+def test_eval_with_props_on_the_route_and_the_stale_baseline(tmp_path, capsys):
+    kw = {"scene": "city", "episodes": 6, "seed": 2, "obstacles": 0, "props": 3, "progress": False}
+    known = evaluate(agent="astar", out=tmp_path / "known", **kw)
+    stale = evaluate(agent="astar-stale", out=tmp_path / "stale", **kw)
+    assert known.preset == "astar" and stale.preset == "astar-stale"
+    # The same episodes for both: the same boxes, all of them props on the route.
+    assert known.placed_props == stale.placed_props == known.placed_obstacles
+    assert sum(known.placed_props) >= 6 and known.props == 3 and known.obstacles == 0
+    assert known.shortest_paths == stale.shortest_paths
+    assert sum(known.successes) >= sum(stale.successes)
+    data = json.loads((tmp_path / "stale" / "eval.json").read_text())
+    assert data["agent"] == "astar-stale" and data["placed_props"] == stale.placed_props
+    with pytest.raises(NpcSdkError, match=r"episodes 0, obstacles 8, props 0: expected episodes >= 1"):
+        evaluate(agent="astar", episodes=0, props=0, progress=False, out=tmp_path / "none")
+    assert main(["eval", "--agent", "astar-stale", "--episodes", "1", "--scene", "playground", "--props", "2",
+                 "--obstacles", "0", "--out", str(tmp_path / "cli"), "--no-progress"]) == 0  # fmt: skip
+    assert "astar-stale on hard tasks, 1 test episodes" in capsys.readouterr().out

@@ -25,22 +25,24 @@ format: $(STAMP)
 	$(VENV)/bin/ruff format .
 	$(VENV)/bin/ruff check --fix .
 
-# The main job on the embedded default scene: train the base preset briefly (progress bar), evaluate it
-# in the test phase next to the A* baseline on the same episodes, plot the training curve, export it to ONNX and play it through the runtime with
-# the sim as the engine; render the city with a scripted episode; plot the two-level controller's jump
-# timeline. About 2 minutes on 2 cores once .venv exists. The full 6,000-episode training:
-#   .venv/bin/npc-sdk train --preset base --out runs/base    (resumable with --resume)
+# The main job on the embedded default scene. First the product: the route-guided policy that ships in
+# the package sends 6 NPCs to hard goals across the city through the runtime, 3 props on each route
+# (demo-out/play.png, one zoomed panel per NPC). Then a short training run of the paper's base preset
+# (progress bar), its test phase next to the A* baseline on the same episodes, the training curve, its
+# ONNX export; the city with a scripted episode; the two-level controller's jump timeline. About 4
+# minutes on 2 cores once .venv exists. The full trainings:
+#   .venv/bin/npc-sdk train --preset guided --out runs/guided   (the shipped policy's recipe)
+#   .venv/bin/npc-sdk train --preset base --out runs/base       (the paper's; resumable with --resume)
 DEMO_EPISODES ?= 300
 demo: $(STAMP)
 	@mkdir -p $(DEMO_OUT)
+	$(VENV)/bin/npc-sdk play --npcs 6 --seconds 60 -o $(DEMO_OUT)/play.png
 	rm -rf $(DEMO_OUT)/run
 	$(VENV)/bin/npc-sdk train --preset base --episodes $(DEMO_EPISODES) --max-minutes 3 --out $(DEMO_OUT)/run
 	$(VENV)/bin/npc-sdk eval $(DEMO_OUT)/run --episodes 30 --difficulty easy --render 2 --out $(DEMO_OUT)/eval
 	$(VENV)/bin/npc-sdk eval --agent astar --episodes 30 --difficulty easy --out $(DEMO_OUT)/eval_astar
 	$(VENV)/bin/npc-sdk plot $(DEMO_OUT)/run -o $(DEMO_OUT)/training_success.png
 	$(VENV)/bin/npc-sdk export $(DEMO_OUT)/run -o $(DEMO_OUT)/policy.onnx
-	$(PY) examples/play_in_python_loop.py $(DEMO_OUT)/policy.onnx --scene city --npcs 4 --seconds 20 \
-		-o $(DEMO_OUT)/play.png
 	$(VENV)/bin/npc-sdk scene render city -o $(DEMO_OUT)/city.png
 	$(VENV)/bin/npc-sdk scene render city --episode greedy --difficulty hard --seed 3 \
 		-o $(DEMO_OUT)/episode_scripted.png --save-episode $(DEMO_OUT)/episode_scripted.json

@@ -18,7 +18,7 @@ import numpy as np
 
 from npc_sdk.anim_graph import AnimGraph
 from npc_sdk.errors import ContractError, InputError
-from npc_sdk.runtime.contract import IMAGE_SIZE, NUM_COMMANDS, linear_size
+from npc_sdk.runtime.contract import IMAGE_SIZE, NUM_COMMANDS, OBJECT_CODES, linear_size
 from npc_sdk.runtime.controller import CharacterController, ControllerOutput, ControllerParams
 from npc_sdk.runtime.observation import BatchFrameStack, linear_frame, linear_frames, visual_frames
 from npc_sdk.runtime.policy import OnnxPolicy
@@ -26,6 +26,11 @@ from npc_sdk.runtime.reward import ProgressReward, touches_goal
 from npc_sdk.runtime.route import Route, RouteFeatures, RouteTracker, route_frame
 
 __all__ = ["NpcGroup", "NpcOutput"]
+
+MAX_COORDINATE = 1e6
+"""Positions, goals and support heights beyond this many metres are refused (float32 observations and
+the controller's arithmetic lose their metre long before)."""
+NUM_OBJECT_CODES = len(OBJECT_CODES)
 
 SCALAR_FRAMES_UP_TO = 8
 """Decision frames of up to this many NPCs build their linear frames one by one (same numbers)."""
@@ -136,7 +141,13 @@ class NpcGroup:
         """A new NPC at ``position`` (feet) facing ``yaw``, heading for ``goal``; returns its id.
 
         ``route`` (route-guided policies): the way to the goal, e.g. from the host's NavMesh path
-        query; without one, the straight line from ``position`` to ``goal``."""
+        query; without one, the straight line from ``position`` to ``goal``. A refused NPC (a bad
+        pose, goal or route) leaves the group as it was."""
+        _vec3(position, "new NPC position")
+        _vec3(goal, "new NPC goal")
+        _finite(yaw, "new NPC yaw")
+        if route is not None and not isinstance(route, Route):
+            raise InputError(f"new NPC route is {type(route).__name__}, expected a runtime.route.Route")
         npc_id = self._next_id
         self._next_id += 1
         ctl = CharacterController(self.params, self.graph)
@@ -172,6 +183,7 @@ class NpcGroup:
         npc = self._get(npc_id)
         p = _vec3(position, f"NPC {npc_id} position")
         g = _vec3(goal, f"NPC {npc_id} goal")
+        yaw = _finite(yaw, f"NPC {npc_id} yaw")
         if route is not None and not isinstance(route, Route):
             raise InputError(f"NPC {npc_id} route is {type(route).__name__}, expected a runtime.route.Route")
         if self.route_params is not None:
@@ -229,34 +241,38 @@ class NpcGroup:
         the planar velocity the host's collisions left, when they changed it), and on decision frames
         (:meth:`decision_due`) ``visual`` (30 x 30 integer object codes).
         """
-        if not (isinstance(dt, (int, float)) and math.isfinite(dt) and 0 < dt <= 1):
+        if isinstance(dt, (bool, np.bool_)) or not isinstance(dt, (int, float, np.integer, np.floating)):
+            raise InputError(f"dt is {dt!r}, expected seconds in (0, 1]")
+        dt = float(dt)
+        if not (math.isfinite(dt) and 0 < dt <= 1):
             raise InputError(f"dt is {dt}, expected seconds in (0, 1]")
+        if not isinstance(sensors, Mapping):
+            raise InputError(f"sensors is {type(sensors).__name__}, expected a mapping of NPC id to sensors")
         for npc_id in self._npcs:
             if npc_id not in sensors:
                 raise InputError(f"sensors lack NPC {npc_id}")
         for npc_id in sensors:
             self._get(npc_id)
         deciding = self.decision_due()
+        # Every input is checked before any state moves: a refused call changes nothing.
+        checked = {npc_id: _check_sensors(npc_id, sensors[npc_id], deciding) for npc_id in self._npcs}
         if deciding:
             self._clock = 0.0
         # Where the host's physics put each character, and what it touched.
         for npc_id, npc in self._npcs.items():
-            s = sensors[npc_id]
-            p = _vec3(s.get("position"), f"NPC {npc_id} position")
-            v = s.get("velocity")
+            p, v, _, touched, _ = checked[npc_id]
             if v is None:
                 npc.controller.sync_planar(p[0], p[1])
             else:
-                vx, vy = (_finite(a, f"NPC {npc_id} velocity") for a in v)  # type: ignore[union-attr]
-                npc.controller.sync_planar(p[0], p[1], vx, vy)
-            if "touch_wall" in s and bool(s["touch_wall"]):
+                npc.controller.sync_planar(p[0], p[1], v[0], v[1])
+            if touched:
                 npc.touch_wall = True
         decided = set()
         if deciding:
-            decided = self._decide(sensors)
+            decided = self._decide({i: c[4] for i, c in checked.items()})
         out = {}
         for npc_id, npc in self._npcs.items():
-            support = _finite(sensors[npc_id].get("support_height"), f"NPC {npc_id} support_height")
+            support = checked[npc_id][2]
             o = npc.controller.step(npc.command, support, dt)
             reached = touches_goal(
                 (o.x, o.y, o.z), npc.goal, self.params.body_radius, self.params.body_height
@@ -274,24 +290,13 @@ class NpcGroup:
         self._clock += dt
         return out
 
-    def _decide(self, sensors: Mapping[int, Mapping[str, object]]) -> set[int]:
+    def _decide(self, images: Mapping[int, np.ndarray]) -> set[int]:
         npcs = [self._npcs[i] for i in self._rows]
         n = len(npcs)
         if not n:
             return set()
         c = self.policy.contract
-        codes = []
-        for npc in npcs:
-            img = sensors[npc.id].get("visual")
-            if img is None:
-                raise InputError(f"NPC {npc.id}: this update decides, so sensors need its visual image")
-            img = np.asarray(img)
-            if img.shape != (IMAGE_SIZE, IMAGE_SIZE) or img.dtype.kind not in "iu":
-                raise InputError(
-                    f"NPC {npc.id} visual: {img.dtype} array of shape {img.shape}, expected "
-                    f"({IMAGE_SIZE}, {IMAGE_SIZE}) integer object codes"
-                )
-            codes.append(img)
+        codes = [images[npc.id] for npc in npcs]
         # The frames go straight into the stack's newest slot (no intermediate arrays to copy).
         self._stack.shift(slice(0, n))
         visual = self._stack.visual[:n, -1]
@@ -381,6 +386,46 @@ class NpcGroup:
         return {m.id for m in npcs}
 
 
+def _check_sensors(npc_id: int, s: object, deciding: bool):
+    """One NPC's sensors, checked: position, planar velocity or None, support height, touch_wall and,
+    on a decision frame, the image of object codes (else None)."""
+    if not isinstance(s, Mapping):
+        raise InputError(f"NPC {npc_id} sensors are {type(s).__name__}, expected a mapping")
+    p = _vec3(s.get("position"), f"NPC {npc_id} position")
+    v = s.get("velocity")
+    if v is not None:
+        try:
+            v = tuple(v)  # type: ignore[arg-type]
+        except TypeError:
+            raise InputError(f"NPC {npc_id} velocity is {v!r}, expected (vx, vy)") from None
+        if len(v) != 2:
+            raise InputError(f"NPC {npc_id} velocity has {len(v)} values, expected (vx, vy)")
+        v = (_finite(v[0], f"NPC {npc_id} velocity"), _finite(v[1], f"NPC {npc_id} velocity"))
+    support = _finite(s.get("support_height"), f"NPC {npc_id} support_height")
+    if abs(support) > MAX_COORDINATE:
+        raise InputError(f"NPC {npc_id} support_height is {support}, expected |z| <= {MAX_COORDINATE:g} m")
+    touched = s.get("touch_wall", False)
+    if not isinstance(touched, (bool, np.bool_)) and touched not in (0, 1):
+        raise InputError(f"NPC {npc_id} touch_wall is {touched!r}, expected a bool")
+    img = None
+    if deciding:
+        img = s.get("visual")
+        if img is None:
+            raise InputError(f"NPC {npc_id}: this update decides, so sensors need its visual image")
+        img = np.asarray(img)
+        if img.shape != (IMAGE_SIZE, IMAGE_SIZE) or img.dtype.kind not in "iu":
+            raise InputError(
+                f"NPC {npc_id} visual: {img.dtype} array of shape {img.shape}, expected "
+                f"({IMAGE_SIZE}, {IMAGE_SIZE}) integer object codes"
+            )
+        if int(img.min()) < 0 or int(img.max()) > NUM_OBJECT_CODES - 1:
+            raise InputError(
+                f"NPC {npc_id} visual holds codes {int(img.min())}..{int(img.max())}, "
+                f"expected 0..{NUM_OBJECT_CODES - 1}"
+            )
+    return p, v, support, bool(touched), img
+
+
 def _finite(value: object, name: str) -> float:
     try:
         x = float(value)  # type: ignore[arg-type]
@@ -398,4 +443,6 @@ def _vec3(value: object, name: str) -> tuple[float, float, float]:
         raise InputError(f"{name} is {value!r}, expected (x, y, z)") from None
     if not all(math.isfinite(v) for v in (x, y, z)):
         raise InputError(f"{name} is ({x}, {y}, {z}), expected finite numbers")
+    if max(abs(x), abs(y), abs(z)) > MAX_COORDINATE:
+        raise InputError(f"{name} is ({x}, {y}, {z}), expected coordinates within {MAX_COORDINATE:g} m")
     return x, y, z

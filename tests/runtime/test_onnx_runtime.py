@@ -368,3 +368,49 @@ def test_play_command_and_example(runs, tmp_path, preset, capsys):
         )  # fmt: skip
         assert run.returncode == 0, run.stderr
         assert (tmp_path / "example.png").exists() and "of 3 NPCs reached their goal" in run.stdout
+
+
+def test_a_refused_call_changes_nothing(runs):
+    """Two groups in lockstep; one of them also gets each failing call. Their outputs stay equal."""
+    path = runs["base"][1]
+    a, b = NpcGroup(OnnxPolicy(path), greedy=False, seed=3), NpcGroup(OnnxPolicy(path), greedy=False, seed=3)
+    for g in (a, b):
+        g.add((5.0, 5.0, 0.0), 0.0, (8.0, 5.0, 0.0))
+        g.add((2.0, 2.0, 0.0), 1.0, (2.0, 6.0, 0.0))
+    rng = np.random.default_rng(0)
+
+    def sensors(g, frame, **bad):
+        out = {}
+        for i in g.ids:
+            img = rng.integers(0, 9, (30, 30)).astype(np.uint8) if g.decision_due() else None
+            out[i] = {"position": (5.0 + 0.01 * frame + i, 5.0, 0.0), "support_height": 0.0, "visual": img}
+        for i, changes in bad.items():
+            out[int(i[1:])].update(changes)
+        return out
+
+    failing = [
+        ({"n1": {"position": (float("nan"), 0.0, 0.0)}}, "NPC 1 position is"),
+        ({"n1": {"support_height": float("nan")}}, "NPC 1 support_height is nan"),
+        ({"n1": {"visual": np.full((30, 30), 9, np.uint8)}}, "NPC 1 visual holds codes 9..9"),
+        ({"n0": {"velocity": (1.0, 2.0, 3.0)}}, "NPC 0 velocity has 3 values"),
+        ({"n1": {"touch_wall": "no"}}, "NPC 1 touch_wall is 'no', expected a bool"),
+    ]
+    for frame in range(40):
+        state = rng.bit_generator.state
+        good_a = sensors(a, frame)
+        rng.bit_generator.state = state
+        good_b = sensors(b, frame)
+        if frame % 6 == 0:  # a decision frame, and others: the failing call first, on b alone
+            bad, message = failing[(frame // 6) % len(failing)]
+            rng.bit_generator.state = state
+            with pytest.raises(InputError, match=message):
+                b.update(1 / 60, sensors(b, frame, **bad))
+            with pytest.raises(InputError, match=r"new NPC position is \(1e\+308, 0\.0, 0\.0\)"):
+                b.add((1e308, 0.0, 0.0), 0.0, (1.0, 1.0, 0.0))
+            with pytest.raises(InputError, match="dt is True"):
+                b.update(True, good_b)
+        oa, ob = a.update(1 / 60, good_a), b.update(np.float64(1 / 60), good_b)
+        assert len(b.ids) == 2
+        for i in a.ids:
+            assert (oa[i].command, oa[i].decided) == (ob[i].command, ob[i].decided)
+            assert oa[i].controller == ob[i].controller

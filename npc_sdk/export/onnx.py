@@ -23,7 +23,7 @@ from torch import nn
 
 from npc_sdk.anim_graph import default_graph
 from npc_sdk.errors import NpcSdkError
-from npc_sdk.io import atomic_write
+from npc_sdk.io import atomic_write, atomic_write_text
 from npc_sdk.runtime import contract
 from npc_sdk.runtime.contract import ACTION_VECTORS, ONNX_OPSET, TensorNames
 from npc_sdk.runtime.controller import ControllerParams
@@ -189,16 +189,47 @@ def export_policy(
             verbose=False,
         )
     model = program.model_proto
-    for key, value in contract_metadata(ckpt).items():
+    meta = contract_metadata(ckpt)
+    for key, value in meta.items():
         model.metadata_props.add(key=key, value=value)
     model.producer_name = "npc-sdk"
     onnx.checker.check_model(model, full_check=True)
     atomic_write(out, lambda tmp: onnx.save(model, str(tmp)))
     diff = verify_parity(net, out, seed=seed)
     report = ExportReport(str(out), out.stat().st_size, diff)
+    write_contract_json(meta, contract_json_path(out))
     if int8:
         _quantize(report, ckpt, net, out, seed)
+        q = Path(report.int8_path or "")
+        quantized = onnx.load(str(q))
+        del quantized.metadata_props[:]  # exactly the float model's contract, nothing the quantizer added
+        for key, value in meta.items():
+            quantized.metadata_props.add(key=key, value=value)
+        atomic_write(q, lambda tmp: onnx.save(quantized, str(tmp)))
+        write_contract_json(meta, contract_json_path(q))
     return report
+
+
+def contract_json_path(model: Path) -> Path:
+    """``X.npc.json`` beside ``X.onnx``: the contract for hosts that cannot read ``metadata_props``."""
+    return model.with_name(model.stem + ".npc.json")
+
+
+_PLAIN = {"contract_version": str, "frame_stack": int, "decision_interval": float}
+
+
+def write_contract_json(meta: dict[str, str], path: Path) -> Path:
+    """The model's metadata as one JSON document (the same content; plain-text values typed), so a
+    JavaScript, C# or C host reads the contract without parsing protobuf."""
+    doc: dict[str, Any] = {}
+    for key, value in meta.items():
+        if key == "animation_status":
+            doc[key] = value == "true"
+        elif key in _PLAIN:
+            doc[key] = _PLAIN[key](value)
+        else:
+            doc[key] = json.loads(value)
+    return atomic_write_text(path, json.dumps(doc, indent=1) + "\n")
 
 
 def verify_parity(

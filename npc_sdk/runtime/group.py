@@ -116,13 +116,17 @@ class NpcGroup:
         self._clock = self.interval  # the first update decides at once
 
     @classmethod
-    def from_default_policy(cls, *, int8: bool = False, threads: int = 1, **kwargs) -> NpcGroup:
+    def from_default_policy(
+        cls, *, int8: bool = False, threads: int = 1, greedy: bool = False, seed: int = 0, **kwargs
+    ) -> NpcGroup:
         """A group driven by the route-guided policy that ships with npc-sdk (``npc_sdk/policies``):
-        NPCs that follow the routes you give them, with no training. ``kwargs`` go to the group
-        (``params``, ``graph``, ``greedy``, ``seed``)."""
+        NPCs that follow the routes you give them, with no training. It samples its commands (seeded
+        by ``seed``) by default: taken greedily, an imitation of A* gets stuck where a sample gets
+        it out (``npc_sdk/policies/README.md`` has both figures). ``kwargs`` go to the group
+        (``params``, ``graph``)."""
         from npc_sdk.policies import policy_path
 
-        return cls(OnnxPolicy(policy_path(int8=int8), threads=threads), **kwargs)
+        return cls(OnnxPolicy(policy_path(int8=int8), threads=threads), greedy=greedy, seed=seed, **kwargs)
 
     # -- membership --------------------------------------------------------------------------------
 

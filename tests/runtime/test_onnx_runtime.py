@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import math
+from pathlib import Path
 
 import numpy as np
 import onnx
@@ -414,3 +415,21 @@ def test_a_refused_call_changes_nothing(runs):
         for i in a.ids:
             assert (oa[i].command, oa[i].decided) == (ob[i].command, ob[i].decided)
             assert oa[i].controller == ob[i].controller
+
+
+def test_the_contract_also_sits_beside_the_model_and_int8_carries_the_same(runs):
+    _, path, report = runs["base"]
+    meta = {p.key: p.value for p in onnx.load(str(path)).metadata_props}
+    side = json.loads(path.with_name(path.stem + ".npc.json").read_text())
+    assert set(side) == set(meta)
+    assert side["contract_version"] == meta["contract_version"] and side["frame_stack"] == int(
+        meta["frame_stack"]
+    )
+    assert side["animation_status"] is True and side["decision_interval"] == float(meta["decision_interval"])
+    assert side["observation"] == json.loads(meta["observation"])
+    q = onnx.load(report.int8_path)
+    assert {p.key: p.value for p in q.metadata_props} == meta
+    int8_side = json.loads(
+        Path(report.int8_path).with_name(Path(report.int8_path).stem + ".npc.json").read_text()
+    )
+    assert int8_side == side

@@ -145,8 +145,10 @@ says of each corner. ``walk`` is level or gently sloped ground (a descent of at 
 LINK_CODES: dict[str, int] = {name: code for code, name in enumerate(LINK_KINDS)}
 NUM_LINK_KINDS = len(LINK_KINDS)
 
-ROUTE_LOOKAHEAD = 2.0
-"""Metres along the route from the NPC's progress point to its lookahead target."""
+ROUTE_LOOKAHEAD = 1.0
+"""Metres along the route from the NPC's progress point to its lookahead target: the A* follower's own
+pure-pursuit distance. A longer one cuts the corners where a route turns onto a ramp or stairs (a
+follower steering by the route fields alone reached 38 of 60 hard goals at 2 m, 53 at 1 m)."""
 ROUTE_LINK_HORIZON = 10.0
 """The next link (not ``walk``) is looked for this far (m) along the route; its distance is scaled by it."""
 ROUTE_DISTANCE_SCALE = 5.0

@@ -48,22 +48,22 @@ def test_progress_lookahead_and_the_next_link():
     tr = RouteTracker(r)
     f = tr.update((2.0, 0.4, 0.0))
     assert f.segment == 0 and f.progress == pytest.approx(2.0)
-    assert f.target == pytest.approx((4.0, 0.0, 0.0))  # 2 m on along the route
+    assert f.target == pytest.approx((3.0, 0.0, 0.0))  # 1 m on along the route
     assert f.next_kind == JUMP_UP and f.next_distance == pytest.approx(8.0)
     assert f.next_end == (11.0, 0.0, 1.0)
     assert f.remaining == pytest.approx(r.length - 2.0)
     assert not f.off_route
     # Near the take-off the lookahead stops at the jump's start.
-    f = tr.update((9.0, 0.0, 0.0))
+    f = tr.update((9.5, 0.0, 0.0))
     assert f.target == pytest.approx((10.0, 0.0, 0.0))
-    assert f.next_distance == pytest.approx(1.0)
+    assert f.next_distance == pytest.approx(0.5)
     # On the jump link: head for the landing.
     f = tr.update((10.3, 0.0, 0.0))
     assert f.segment == 1 and f.target == (11.0, 0.0, 1.0) and f.next_kind == JUMP_UP
     assert f.next_distance == 0.0
     # Landed on the roof: the progress is on the roof's segment, nothing special ahead.
     f = tr.update((11.0, 1.0, 1.0))
-    assert f.segment == 2 and f.target == pytest.approx((11.0, 3.0, 1.0))
+    assert f.segment == 2 and f.target == pytest.approx((11.0, 2.0, 1.0))
     assert f.next_kind == WALK and f.next_distance == RouteParams().link_horizon
     assert f.next_end == f.target
 
@@ -111,7 +111,7 @@ def test_route_frame_fields_in_the_agents_frame():
     off = {f.name: linear_offsets(True, True)[f.name] - start for f in ROUTE_FIELDS}
     d = f[off["route_direction"] : off["route_direction"] + 3]
     assert d == pytest.approx([0.0, -1.0, 0.0], abs=1e-6)
-    assert f[off["route_distance"]] == pytest.approx(2.0 / RouteParams().distance_scale)
+    assert f[off["route_distance"]] == pytest.approx(1.0 / RouteParams().distance_scale)
     assert f[off["route_height"]] == 0.0
     kind = f[off["next_link"] : off["next_link"] + NUM_LINK_KINDS]
     assert kind.tolist() == [0, 0, 1, 0, 0]

@@ -1,0 +1,54 @@
+"""The route-guided policy that ships inside the package plays right after install."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from npc_sdk.errors import ContractError
+from npc_sdk.policies import DEFAULT_POLICY, policy_path
+from npc_sdk.runtime import NpcGroup, OnnxPolicy, Route
+from npc_sdk.runtime.contract import CONTRACT_VERSION, linear_size
+
+
+def test_the_shipped_policy_is_route_guided_and_carries_its_contract():
+    path = policy_path()
+    assert path.name == f"{DEFAULT_POLICY}.onnx" and path.stat().st_size < 20 * 2**20
+    policy = OnnxPolicy(path)
+    c = policy.contract
+    assert c.route is not None and c.linear_size == linear_size(True, True)
+    assert c.version.split(".")[0] == CONTRACT_VERSION.split(".")[0]
+    training = c.json("training")
+    assert training["preset"] == "guided" and training["scene"] == "city"
+    side = json.loads(path.with_name(path.stem + ".npc.json").read_text())
+    assert side["route"]["lookahead"] == c.route.lookahead
+    q = OnnxPolicy(policy_path(int8=True))
+    assert q.contract.metadata == c.metadata
+    with pytest.raises(ContractError, match="no shipped policy 'nothing.onnx'"):
+        policy_path("nothing")
+    readme = path.with_name("README.md").read_text()
+    assert "npc-sdk train --preset guided" in readme and "npc-sdk eval" in readme
+
+
+def test_a_group_from_the_default_policy_follows_a_route():
+    group = NpcGroup.from_default_policy(seed=1)
+    assert group.route_guided and not group.greedy
+    npc = group.add((5.0, 5.0, 0.0), 0.0, (15.0, 5.0, 0.0), route=Route([(5, 5, 0), (15, 5, 0)]))
+    img = np.ones((30, 30), np.uint8)
+    img[:15] = 0  # sky above, open ground below
+    pos = (5.0, 5.0, 0.0)
+    commands = []
+    for _ in range(120):
+        s = {"position": pos, "support_height": 0.0}
+        if group.decision_due():
+            s["visual"] = img
+        out = group.update(1 / 60, {npc: s})[npc]
+        if out.decided:
+            commands.append(out.command)
+        c = out.controller
+        pos = (c.x, c.y, c.z)
+    assert len(commands) == 20
+    assert pos[0] > 5.5  # it walked along its route, towards the goal
+    assert not group.route_status(npc)[0]

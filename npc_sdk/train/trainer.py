@@ -22,6 +22,7 @@ import multiprocessing as mp
 import os
 import queue as queue_mod
 import signal
+import sys
 import threading
 import time
 from dataclasses import dataclass
@@ -147,6 +148,18 @@ class _Metrics:
         self.file.close()
 
 
+def _cut_losses(path: Path, columns: tuple[str, ...], keep_until: int | None) -> None:
+    """Start ``losses.csv`` afresh, or (resuming) keep its rows up to the checkpoint's episode count, as
+    ``metrics.csv`` is: rows written after the checkpoint describe updates the resumed run redoes."""
+    header = "decisions,episodes," + ",".join(columns) + "\n"
+    rows: list[str] = []
+    if keep_until is not None and path.exists():
+        lines = path.read_text().splitlines(keepends=True)
+        if lines and lines[0] == header:
+            rows = [ln for ln in lines[1:] if ln.count(",") and int(ln.split(",")[1]) <= keep_until]
+    atomic_write_text(path, header + "".join(rows))
+
+
 def _tensorboard(run_dir: Path):
     try:
         from torch.utils.tensorboard import SummaryWriter
@@ -230,6 +243,12 @@ def train(
     curriculum = Curriculum(config.curriculum)
     generation, elapsed0, decisions0 = 0, 0.0, 0
     ckpt = None
+    if resume and not latest.exists():
+        print(
+            f"{run}: no checkpoint yet (the run stopped before its first one, written after the "
+            "pretraining or the first 100 episodes): starting over",
+            file=sys.stderr,
+        )
     if resume and latest.exists():
         ckpt = load_checkpoint(latest)
         restore(ckpt, shared, optimizer, curriculum)
@@ -300,8 +319,7 @@ def train(
     loss_sums: list[dict[str, float]] = []
     losses_path = run / "losses.csv"
     loss_columns = LOSS_COLUMNS + (("replay",) if replay is not None else ())
-    if not losses_path.exists():
-        losses_path.write_text("decisions,episodes," + ",".join(loss_columns) + "\n")
+    _cut_losses(losses_path, loss_columns, curriculum.episodes if ckpt is not None else None)
     losses_file = losses_path.open("a")
     last_check = t0
     # Ctrl-C and SIGTERM both stop cleanly with a checkpoint. A shell starts background jobs with

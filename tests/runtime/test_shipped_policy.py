@@ -26,7 +26,7 @@ def test_the_shipped_policy_is_route_guided_and_carries_its_contract():
     assert side["route"]["lookahead"] == c.route.lookahead
     q = OnnxPolicy(policy_path(int8=True))
     assert q.contract.metadata == c.metadata
-    with pytest.raises(ContractError, match="no shipped policy 'nothing.onnx'"):
+    with pytest.raises(ContractError, match=r"no shipped policy 'nothing\.onnx'"):
         policy_path("nothing")
     readme = path.with_name("README.md").read_text()
     assert "npc-sdk train --preset guided" in readme and "npc-sdk eval" in readme

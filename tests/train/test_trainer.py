@@ -83,11 +83,16 @@ def test_resume_continues_the_budget(tmp_path):
     first = train(tiny(200), run, progress=False, max_seconds=3.0)
     assert first.interrupted and first.episodes < 200
     saved = load_checkpoint(run)["episodes"]
+    with (run / "losses.csv").open("a") as f:  # a row written after the checkpoint (killed then)
+        f.write(f"999999,{saved + 1000},1,1,1\n")
     again = train(None, run, resume=True, progress=False)
     assert again.episodes == 200 and again.stage == "done"
     eps = [int(r["episode"]) for r in rows(run)]
     assert eps == list(range(1, 201)), "no episode lost or counted twice across the resume"
     assert load_checkpoint(run)["generation"] == 1 and saved <= 200
+    losses = (run / "losses.csv").read_text().splitlines()
+    assert losses[0].startswith("decisions,episodes,")
+    assert all(int(r.split(",")[1]) <= 200 for r in losses[1:])  # cut back to the checkpoint
     with pytest.raises(Exception, match="differs from the run being resumed"):
         train(tiny(400), run, resume=True, progress=False)
 
@@ -206,3 +211,14 @@ def test_a_max_minutes_stop_exits_0_and_resumes(tmp_path, capsys):
     first = load_checkpoint(run)["episodes"]
     assert main(["train", "--out", str(run), "--resume", "--max-minutes", "0.05", "--no-progress"]) == 0
     assert load_checkpoint(run)["episodes"] >= first
+
+
+def test_resuming_a_run_killed_before_its_first_checkpoint_says_it_starts_over(tmp_path, capsys):
+    run = tmp_path / "run"
+    train(tiny(4), run, progress=False)
+    (run / "checkpoints" / "latest.pt").unlink()  # as if killed before the first checkpoint
+    again = train(None, run, resume=True, progress=False)
+    err = capsys.readouterr().err
+    assert f"{run}: no checkpoint yet" in err and "starting over" in err
+    assert again.episodes == 4
+    assert [int(r["episode"]) for r in rows(run)] == [1, 2, 3, 4]  # not 8: the old rows are gone

@@ -242,6 +242,7 @@ def build_capi(out_dir: str | Path) -> Path:
         import cffi
     except ImportError as e:
         raise NpcSdkError("build-capi needs cffi: pip install 'npc-sdk[capi]'") from e
+    import shlex
     import shutil
     import sys
     import sysconfig
@@ -267,8 +268,8 @@ def build_capi(out_dir: str | Path) -> Path:
     (out / "npc_sdk_env.sh").write_text(
         "# Source this before running a host linked with libnpc_sdk.so: the embedded Python needs its\n"
         "# standard library and the environment where npc-sdk, numpy and onnxruntime are installed.\n"
-        f"export PYTHONHOME={sys.base_prefix}\n"
-        f"export PYTHONPATH={':'.join(_python_path())}\n"
-        f"export LD_LIBRARY_PATH={libdir}:{out.resolve()}:${{LD_LIBRARY_PATH:-}}\n"
+        f"export PYTHONHOME={shlex.quote(sys.base_prefix)}\n"
+        f"export PYTHONPATH={shlex.quote(':'.join(_python_path()))}\n"
+        f'export LD_LIBRARY_PATH={shlex.quote(f"{libdir}:{out.resolve()}")}:"${{LD_LIBRARY_PATH:-}}"\n'
     )
     return dest

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-import os
+import shlex
 import shutil
 import subprocess
 from pathlib import Path
@@ -48,12 +48,10 @@ def guided_path(tmp_path_factory):
 
 
 def _env(capi: Path) -> dict[str, str]:
-    env = dict(os.environ)
-    for line in (capi / "npc_sdk_env.sh").read_text().splitlines():
-        if line.startswith("export "):
-            key, value = line[len("export ") :].split("=", 1)
-            env[key] = value.replace("${LD_LIBRARY_PATH:-}", os.environ.get("LD_LIBRARY_PATH", ""))
-    return env
+    """The environment after sourcing ``npc_sdk_env.sh`` in a shell, as a host's launcher does."""
+    script = shlex.quote(str(capi / "npc_sdk_env.sh"))
+    out = subprocess.run(["bash", "-c", f". {script} && env -0"], capture_output=True, check=True, timeout=30)
+    return dict(item.split("=", 1) for item in out.stdout.decode().split("\0") if "=" in item)
 
 
 def _python_reference(policy: Path, n: int, frames: int) -> list[str]:
@@ -92,11 +90,12 @@ def _python_reference(policy: Path, n: int, frames: int) -> list[str]:
 def built(tmp_path_factory):
     """The library and the example host, built once."""
     root = tmp_path_factory.mktemp("capi-build")
-    capi = root / "capi"
+    capi = root / "capi with space"  # the env script quotes its paths
     assert main(["build-capi", "-o", str(capi)]) == 0
     host = root / "c_host"
     shutil.copytree(ROOT / "examples" / "c_host", host)
-    subprocess.run(["make", "-s", f"CAPI={capi}"], cwd=host, check=True, timeout=120)
+    (root / "capi").symlink_to(capi)  # make cannot take a path with a space
+    subprocess.run(["make", "-s", f"CAPI={root / 'capi'}"], cwd=host, check=True, timeout=120)
     return capi, host
 
 

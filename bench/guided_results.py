@@ -125,6 +125,56 @@ def write_section(report: Path, rows: list[dict], results: dict, commands: dict,
     atomic_write_text(report, head.rstrip("\n") + "\n\n" + "\n".join(lines))
 
 
+def write_policy_readme(path: Path, rows: list[dict], results: dict, source: str, command_line: str) -> None:
+    """``npc_sdk/policies/README.md``: what the shipped policy is, how it was trained, its test figures."""
+    run = Path(source)
+    run = run if run.is_dir() else run.parent.parent
+    summary = json.loads((run / "summary.json").read_text()) if (run / "summary.json").exists() else {}
+    config = json.loads((run / "config.json").read_text())
+    pre = summary.get("pretrain") or {}
+    lines = [
+        "# Shipped policies",
+        "",
+        "`guided.onnx` is the route-guided policy of the `guided` preset (contract 1.1: the route fields "
+        "follow the paper's linear sensor, `spec/observation.md`), `guided.int8.onnx` its int8 variant (same "
+        "metadata, 4x smaller), and `guided.npc.json` / `guided.int8.npc.json` the contract as JSON. "
+        "`NpcGroup.from_default_policy()` and `npc-sdk play` use `guided.onnx`, sampling its commands.",
+        "",
+        "## How it was trained",
+        "",
+        f"    {command_line}",
+        "",
+        "from scratch on the bundled city (seed 7), on 2 cores, with the preset's config (saved as the run's "
+        "`config.json`; the `guided` entry of `PRESETS` in `npc_sdk/train/config.py`):",
+        "",
+        f"- imitation: {config['pretrain']['hard_episodes']} hard and {config['pretrain']['easy_episodes']} easy "
+        f"episodes of A* that knows the props, {config['pretrain']['dagger_rounds']} DAgger rounds of "
+        f"{config['pretrain']['dagger_episodes']} episodes (A* plays {config['pretrain']['dagger_beta']:.0%} of "
+        f"the commands), {pre.get('samples', '?')} labelled states, {pre.get('seconds', 0) / 60:.0f} min;",
+        f"- then A3C on the curriculum (lr {config['a3c']['lr']:g}, the labelled states replayed in every "
+        f"update, {config['env']['route_props']} props on every route): {summary.get('episodes', '?')} "
+        f"episodes, stage `{summary.get('stage', '?')}`, {summary.get('seconds', 0) / 60:.0f} min in all.",
+        "",
+        "Exported with `npc-sdk export RUN -o npc_sdk/policies/guided.onnx --int8` (onnx.checker and torch "
+        "parity checked).",
+        "",
+        "## Test figures",
+        "",
+        "From `npc-sdk eval` of the run's checkpoint (sampling, test seeds; `docs/results.md`, \"Guided "
+        'navigation", has every command):',
+        "",
+        "| condition | guided | A*, same stale route | A*, props known |",
+        "|---|---|---|---|",
+    ]
+    for i, row in enumerate(rows):
+        cells = [results.get((i, a)) for a, _ in AGENTS]
+        lines.append(f"| {row['label']} | " + " | ".join(_cell(c) if c else "—" for c in cells) + " |")
+    lines.append("")
+    from npc_sdk.io import atomic_write_text
+
+    atomic_write_text(path, "\n".join(lines))
+
+
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("source", help="the guided run directory or checkpoint")
@@ -135,6 +185,10 @@ def main() -> int:
     ap.add_argument("--report", default="docs/results.md")
     ap.add_argument("--only", help="comma-separated condition keys to run (props, paper, trips, city)")
     ap.add_argument("--agents", help="comma-separated agents to run (policy, astar-stale, astar)")
+    ap.add_argument("--policy-readme", help="also write the shipped policy's README.md here")
+    ap.add_argument(
+        "--trained-with", default="", help="the command that trained the policy (for --policy-readme)"
+    )
     args = ap.parse_args()
     out = Path(args.out)
     rows = conditions(out)
@@ -168,6 +222,9 @@ def main() -> int:
             results[key] = json.loads((d / "eval.json").read_text())
     write_section(Path(args.report), rows, results, commands, args.source)
     print(f"wrote {args.report}")
+    if args.policy_readme:
+        write_policy_readme(Path(args.policy_readme), rows, results, args.source, args.trained_with)
+        print(f"wrote {args.policy_readme}")
     return 0
 
 

@@ -92,6 +92,7 @@ def built(tmp_path_factory):
     root = tmp_path_factory.mktemp("capi-build")
     capi = root / "capi with space"  # the env script quotes its paths
     assert main(["build-capi", "-o", str(capi)]) == 0
+    assert (capi / "libnpc_sdk.so").exists() and (capi / "npc_sdk.h").exists()
     host = root / "c_host"
     shutil.copytree(ROOT / "examples" / "c_host", host)
     (root / "capi").symlink_to(capi)  # make cannot take a path with a space
@@ -99,17 +100,21 @@ def built(tmp_path_factory):
     return capi, host
 
 
-def test_c_host_follows_routes_like_the_python_runtime(built, guided_path):
+def _run_host(built, policy: Path, n: int, frames: int) -> subprocess.CompletedProcess:
     capi, host = built
-    n, frames = 3, 40
-    run = subprocess.run(
-        [str(host / "c_host"), str(guided_path), str(n), str(frames)],
+    return subprocess.run(
+        [str(host / "c_host"), str(policy), str(n), str(frames)],
         cwd=host,
         env=_env(capi),
         capture_output=True,
         text=True,
         timeout=120,
     )
+
+
+def test_c_host_follows_routes_like_the_python_runtime(built, guided_path):
+    n, frames = 3, 40
+    run = _run_host(built, guided_path, n, frames)
     assert run.returncode == 0, run.stderr
     assert "no route guidance" not in run.stderr
     assert "bad route rejected: route waypoint 1 is (nan, 1.0, 0.0), expected finite numbers" in run.stderr
@@ -118,22 +123,9 @@ def test_c_host_follows_routes_like_the_python_runtime(built, guided_path):
     assert len(group_status) == n and all("off_route 0" in line for line in group_status)
 
 
-def test_c_host_matches_the_python_runtime(tmp_path, policy_path, capsys):
-    capi = tmp_path / "capi"
-    assert main(["build-capi", "-o", str(capi)]) == 0
-    assert "libnpc_sdk.so" in capsys.readouterr().out
-    host = tmp_path / "c_host"
-    shutil.copytree(ROOT / "examples" / "c_host", host)
-    subprocess.run(["make", "-s", f"CAPI={capi}"], cwd=host, check=True, timeout=120)
+def test_c_host_matches_the_python_runtime(built, policy_path):
     n, frames = 3, 40
-    run = subprocess.run(
-        [str(host / "c_host"), str(policy_path), str(n), str(frames)],
-        cwd=host,
-        env=_env(capi),
-        capture_output=True,
-        text=True,
-        timeout=120,
-    )
+    run = _run_host(built, policy_path, n, frames)
     assert run.returncode == 0, run.stderr
     assert "npc-sdk 0.1.0, contract 1.1.0" in run.stderr
     assert "no route guidance: NPC 0: the policy" in run.stderr

@@ -260,6 +260,18 @@ class NpcGroup:
         deciding = self.decision_due()
         # Every input is checked before any state moves: a refused call changes nothing.
         checked = {npc_id: _check_sensors(npc_id, sensors[npc_id], deciding) for npc_id in self._npcs}
+        images = None
+        if deciding and self._rows:
+            # One range check over every image (a per-NPC check cost 5 µs each on a decision frame).
+            images = np.array([checked[i][4] for i in self._rows])
+            if int(images.min()) < 0 or int(images.max()) > NUM_OBJECT_CODES - 1:
+                bad = np.flatnonzero(((images < 0) | (images > NUM_OBJECT_CODES - 1)).any(axis=(1, 2)))
+                i = self._rows[int(bad[0])]
+                img = images[int(bad[0])]
+                raise InputError(
+                    f"NPC {i} visual holds codes {int(img.min())}..{int(img.max())}, "
+                    f"expected 0..{NUM_OBJECT_CODES - 1}"
+                )
         if deciding:
             self._clock = 0.0
         # Where the host's physics put each character, and what it touched.
@@ -272,8 +284,8 @@ class NpcGroup:
             if touched:
                 npc.touch_wall = True
         decided = set()
-        if deciding:
-            decided = self._decide({i: c[4] for i, c in checked.items()})
+        if images is not None:
+            decided = self._decide(images)
         out = {}
         for npc_id, npc in self._npcs.items():
             support = checked[npc_id][2]
@@ -294,17 +306,15 @@ class NpcGroup:
         self._clock += dt
         return out
 
-    def _decide(self, images: Mapping[int, np.ndarray]) -> set[int]:
+    def _decide(self, images: np.ndarray) -> set[int]:
+        """Decide every NPC: ``images`` holds their object codes in row order, checked already."""
         npcs = [self._npcs[i] for i in self._rows]
         n = len(npcs)
-        if not n:
-            return set()
         c = self.policy.contract
-        codes = [images[npc.id] for npc in npcs]
         # The frames go straight into the stack's newest slot (no intermediate arrays to copy).
         self._stack.shift(slice(0, n))
         visual = self._stack.visual[:n, -1]
-        visual_frames(np.array(codes), out=visual)
+        visual_frames(images, out=visual)
         # Per NPC: plain Python lists (a numpy element write costs as much as the arithmetic).
         body_radius, body_height = self.params.body_radius, self.params.body_height
         positions, goals, yaw, reward = [], [], [], []
@@ -421,11 +431,6 @@ def _check_sensors(npc_id: int, s: object, deciding: bool):
             raise InputError(
                 f"NPC {npc_id} visual: {img.dtype} array of shape {img.shape}, expected "
                 f"({IMAGE_SIZE}, {IMAGE_SIZE}) integer object codes"
-            )
-        if int(img.min()) < 0 or int(img.max()) > NUM_OBJECT_CODES - 1:
-            raise InputError(
-                f"NPC {npc_id} visual holds codes {int(img.min())}..{int(img.max())}, "
-                f"expected 0..{NUM_OBJECT_CODES - 1}"
             )
     return p, v, support, bool(touched), img
 

@@ -13,7 +13,7 @@ from collections.abc import Sequence
 from npc_sdk import __version__
 from npc_sdk.errors import NpcSdkError
 from npc_sdk.train.config import EVAL_AGENTS as AGENTS
-from npc_sdk.train.config import PRESETS
+from npc_sdk.train.config import PRESETS, TABLE_I_PRESETS
 
 EPILOG = """\
 commands:
@@ -267,7 +267,7 @@ def build_parser() -> argparse.ArgumentParser:
     rp.add_argument("--out", default="runs/repro", help="directory of the runs (default runs/repro)")
     rp.add_argument(
         "--presets",
-        default="base,var1,var2,var3",
+        default=",".join(TABLE_I_PRESETS),
         help="comma-separated configurations to run (default all of Table I)",
     )
     rp.add_argument("--config", help="YAML, TOML or JSON file overriding every preset alike")

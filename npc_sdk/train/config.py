@@ -231,12 +231,14 @@ PRESETS: dict[str, TrainConfig] = {
     "var2": _preset("var2", env={"frame_stack": FRAME_STACK_LSTM}, model={"core": "lstm", "lstm_layers": 1}),
     "var3": _preset("var3", env={"frame_stack": FRAME_STACK_LSTM}, model={"core": "lstm", "lstm_layers": 2}),
     # The product's default: Base's network and sensors plus the route fields, trained with 3 props on
-    # every route; imitation of A* that knows the props (privileged teacher, DAgger), then A3C.
+    # every route and 4 random boxes beside it; imitation of A* that knows them (privileged teacher,
+    # DAgger), then A3C past the curriculum's usual 90 %. The shipped policy's exact config, trained
+    # before the random boxes and with the 90 % stop, is npc_sdk/policies/guided-train.json.
     "guided": _preset(
         "guided",
-        env={"route": True, "route_props": 3},
+        env={"route": True, "route_props": 3, "random_obstacles": 4},
         a3c={"lr": 3e-5},
-        curriculum={"easy_review": 0.1, "max_episodes": 5200},  # + 760 imitation episodes: 5,960
+        curriculum={"easy_review": 0.1, "max_episodes": 5200, "hard_threshold": 0.97},  # + 760: 5,960
         pretrain={
             "hard_episodes": 300,
             "easy_episodes": 60,

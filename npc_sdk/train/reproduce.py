@@ -24,11 +24,11 @@ from typing import Any
 
 from npc_sdk.errors import NpcSdkError
 from npc_sdk.io import atomic_write_text
-from npc_sdk.train.config import PRESETS, load_config
+from npc_sdk.train.config import PRESETS, TABLE_I_PRESETS, load_config
 
 __all__ = ["TABLE_I", "RunState", "fisher_exact", "reproduce", "run_states", "write_report"]
 
-TABLE_I = ("base", "var1", "var2", "var3")
+TABLE_I = TABLE_I_PRESETS
 KEPT_SECTION = "## Guided navigation"
 """A report's section that :func:`write_report` keeps (``bench/guided_results.py`` writes it)."""
 LABELS = {"base": "Base", "var1": "VAR1", "var2": "VAR2", "var3": "VAR3", "astar": "A* baseline"}

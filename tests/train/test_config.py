@@ -7,7 +7,7 @@ import json
 import pytest
 
 from npc_sdk.errors import ConfigError
-from npc_sdk.train.config import PRESETS, config_from_dict, load_config
+from npc_sdk.train.config import PRESETS, TABLE_I_PRESETS, config_from_dict, load_config
 
 
 def test_presets_match_table_1():
@@ -26,10 +26,20 @@ def test_presets_match_table_1():
         128,
         8,
     )
-    for p in PRESETS.values():
+    for name in TABLE_I_PRESETS:  # the paper's curriculum, exactly
+        p = PRESETS[name]
         assert p.curriculum.easy_radius == 4.5 and p.curriculum.easy_threshold == 0.5
         assert p.curriculum.hard_threshold == 0.9 and p.curriculum.max_episodes == 6000
-        assert p.curriculum.window == 100
+        assert p.curriculum.window == 100 and not p.env.route and not p.pretrain.enabled
+
+
+def test_the_guided_preset_fits_the_papers_budget():
+    g = PRESETS["guided"]
+    assert g.env.route and g.env.route_props == 3 and g.model.core == "ff" and g.env.frame_stack == 4
+    p = g.pretrain
+    imitation = p.hard_episodes + p.easy_episodes + p.dagger_rounds * p.dagger_episodes
+    assert imitation + g.curriculum.max_episodes <= 6000  # the imitation's episodes count
+    assert g.pretrain.replay_coef > 0 and g.curriculum.easy_threshold == 0.5
 
 
 def test_yaml_toml_json_override_the_preset(tmp_path):

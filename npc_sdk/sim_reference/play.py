@@ -76,6 +76,8 @@ def play(
         due = group.decision_due()
         sensors = {}
         for i, n in npc.items():
+            if n["done"]:
+                continue
             x, y, z, yaw = n["pose"]
             s = {
                 "position": (x, y, z),
@@ -92,6 +94,8 @@ def play(
             sensors[i] = s
         out = group.update(dt, sensors)
         for i, n in list(npc.items()):
+            if n["done"]:
+                continue
             o = out[i]
             c = o.controller
             n["body"].touched_wall = False
@@ -103,10 +107,11 @@ def play(
                 if o.off_route and c.grounded and not n["done"]:  # the host plans again
                     group.set_route(i, plan_route(graph, (x, y, c.z), n["task"].goal))
                     n["replans"] += 1
-            if o.reached_goal and not n["done"]:
+            if o.reached_goal:  # arrived: the host takes the NPC out of the group
                 n["done"] = True
                 n["points"].append((x, y, c.z, o.command, c.grounded))
                 n["seconds"] = (frame + 1) * dt
+                group.remove(i)
         if all(n["done"] for n in npc.values()):
             break
     return [

@@ -181,6 +181,12 @@ def render_trips(
         name = tr.get("name", f"NPC {k}")
         _draw_trajectory(plt, ax, tr, label=name)
         x0, y0, x1, y1 = fit_view([{**tr, "points": [*tr["points"], *(tr.get("route") or [])]}], pad)
+        # Slide the square view inside the map where it fits (no white beyond the map's edge).
+        width, depth = hf.nx * hf.cell, hf.ny * hf.cell
+        if x1 - x0 <= width:
+            x0, x1 = (x0 - min(x0, 0.0) - max(x1 - width, 0.0), x1 - min(x0, 0.0) - max(x1 - width, 0.0))
+        if y1 - y0 <= depth:
+            y0, y1 = (y0 - min(y0, 0.0) - max(y1 - depth, 0.0), y1 - min(y0, 0.0) - max(y1 - depth, 0.0))
         ax.set_xlim(x0, x1)
         ax.set_ylim(y0, y1)
         if tr.get("success"):

@@ -89,7 +89,9 @@ def write_section(report: Path, rows: list[dict], results: dict, commands: dict,
         "*A\\*, same stale route* plans on the scene as baked, as the route does, and replans when stuck; "
         "*A\\*, props known* plans around every box.",
         "",
-        f"Policy: `{source}`.",
+        f"Policy: the run `{source}`, exported as `npc_sdk/policies/guided.onnx` (its README has the training "
+        "command). The A* columns of the trips row ran 50 episodes (its stale follower replans over a 350 m "
+        "window for minutes per episode).",
         "",
         "| condition | target | guided | A*, same stale route | A*, props known | met |",
         "|---|---|---|---|---|---|",
@@ -144,8 +146,9 @@ def write_policy_readme(path: Path, rows: list[dict], results: dict, source: str
         "",
         f"    {command_line}",
         "",
-        "from scratch on the bundled city (seed 7), on 2 cores, with the preset's config (saved as the run's "
-        "`config.json`; the `guided` entry of `PRESETS` in `npc_sdk/train/config.py`):",
+        "from scratch on the bundled city (seed 7), on 2 cores. `guided-train.json` beside this page is the "
+        "run's whole config (its `config.json` less the preset's name), so the command rebuilds it even after "
+        "the `guided` preset of `npc_sdk/train/config.py` moves on:",
         "",
         f"- imitation: {config['pretrain']['hard_episodes']} hard and {config['pretrain']['easy_episodes']} easy "
         f"episodes of A* that knows the props, {config['pretrain']['dagger_rounds']} DAgger rounds of "
@@ -153,7 +156,9 @@ def write_policy_readme(path: Path, rows: list[dict], results: dict, source: str
         f"the commands), {pre.get('samples', '?')} labelled states, {pre.get('seconds', 0) / 60:.0f} min;",
         f"- then A3C on the curriculum (lr {config['a3c']['lr']:g}, the labelled states replayed in every "
         f"update, {config['env']['route_props']} props on every route): {summary.get('episodes', '?')} "
-        f"episodes, stage `{summary.get('stage', '?')}`, {summary.get('seconds', 0) / 60:.0f} min in all.",
+        f"episodes until the hard stage's moving average reached "
+        f"{config['curriculum']['hard_threshold']:.0%} (stage `{summary.get('stage', '?')}`); "
+        f"{summary.get('seconds', 0) / 60:.0f} min in all, imitation included.",
         "",
         "Exported with `npc-sdk export RUN -o npc_sdk/policies/guided.onnx --int8` (onnx.checker and torch "
         "parity checked).",

@@ -7,6 +7,7 @@ printed as one line on stderr and the command exits with status 1, never with a 
 from __future__ import annotations
 
 import argparse
+import math
 import sys
 from collections.abc import Sequence
 
@@ -101,9 +102,21 @@ def build_parser() -> argparse.ArgumentParser:
         help="comma-separated commands: codes 0 forward, 1 backward, 2 turn_left, 3 turn_right, "
         "4 jump, 5 jump_forward, -1 none; or their names",
     )
-    s.add_argument("--hold", type=float, default=0.5, help="seconds each command is held")
-    s.add_argument("--dt", type=float, default=0.02, help="host frame time in seconds")
-    s.add_argument("--tail", type=float, default=1.0, help="seconds of no command at the end")
+    s.add_argument(
+        "--hold",
+        type=_bounded_float(0, 600, lo_open=True),
+        default=0.5,
+        help="seconds each command is held, (0, 600]",
+    )
+    s.add_argument(
+        "--dt",
+        type=_bounded_float(0, 1, lo_open=True),
+        default=0.02,
+        help="host frame time in seconds, (0, 1]",
+    )
+    s.add_argument(
+        "--tail", type=_bounded_float(0, 600), default=1.0, help="seconds of no command at the end, [0, 600]"
+    )
     s.add_argument("--graph", help="animation graph JSON (default: the shipped humanoid graph)")
     s.add_argument(
         "--param",
@@ -114,7 +127,7 @@ def build_parser() -> argparse.ArgumentParser:
         help="override a controller parameter (repeatable), e.g. --param jump_height=0.8",
     )
     s.add_argument("--plot", metavar="PNG", help="write a plot of the timeline to this PNG file")
-    s.add_argument("--every", type=int, default=1, help="print every Nth frame")
+    s.add_argument("--every", type=_bounded_int(1, 10**6), default=1, help="print every Nth frame")
     s.add_argument("--summary", action="store_true", help="print only the state segments and events")
     s.set_defaults(func=_anim_simulate)
 
@@ -127,9 +140,18 @@ def build_parser() -> argparse.ArgumentParser:
         "needing jumps), walls, low obstacles and walkways over streets, like the paper's Fig. 8.",
         formatter_class=argparse.ArgumentDefaultsHelpFormatter,
     )
-    g.add_argument("--size", type=float, default=400.0, help="width and depth in metres")
-    g.add_argument("--height", type=float, default=35.0, help="scene height in metres (tallest tower)")
-    g.add_argument("--seed", type=int, default=7, help="random seed (the bundled city uses 7)")
+    g.add_argument(
+        "--size", type=_bounded_float(80, 1000), default=400.0, help="width and depth in metres, [80, 1000]"
+    )
+    g.add_argument(
+        "--height",
+        type=_bounded_float(5, 200),
+        default=35.0,
+        help="scene height in metres (tallest tower), [5, 200]",
+    )
+    g.add_argument(
+        "--seed", type=_bounded_int(0, 2**32 - 1), default=7, help="random seed (the bundled city uses 7)"
+    )
     g.add_argument("-o", "--output", required=True, help="scene JSON file to write")
     g.set_defaults(func=_scene_generate)
     sv = scene_sub.add_parser(
@@ -151,7 +173,7 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument(
         "--episode", help="an episode record JSON, or a built-in agent to play one: greedy, random"
     )
-    r.add_argument("--seed", type=int, default=0, help="seed of the played episode")
+    r.add_argument("--seed", type=_bounded_int(0, 2**32 - 1), default=0, help="seed of the played episode")
     r.add_argument(
         "--difficulty", choices=("easy", "hard"), default="hard", help="task of the played episode"
     )
@@ -182,16 +204,16 @@ def build_parser() -> argparse.ArgumentParser:
         "--config", help="YAML, TOML or JSON file overriding preset fields (strict: unknown keys fail)"
     )
     t.add_argument("--scene", help="scene file or bundled name (default: the preset's, the city)")
-    t.add_argument("--workers", type=int, help="worker processes (default: one per core)")
-    t.add_argument("--episodes", type=int, help="episode budget (default 6000)")
-    t.add_argument("--seed", type=int, help="run seed (default 0)")
+    t.add_argument("--workers", type=_bounded_int(1, 256), help="worker processes (default: one per core)")
+    t.add_argument("--episodes", type=_bounded_int(1, 10**7), help="episode budget (default: the preset's)")
+    t.add_argument("--seed", type=_bounded_int(0, 2**31 - 1), help="run seed (default 0)")
     t.add_argument("--out", default="runs/base", help="run directory (default: runs/base)")
     t.add_argument(
         "--resume", action="store_true", help="continue the run in --out from its latest checkpoint"
     )
     t.add_argument(
         "--max-minutes",
-        type=float,
+        type=_bounded_float(0, 10**6, lo_open=True),
         help="stop and checkpoint after this many minutes (exit 0; --resume continues)",
     )
     t.add_argument("--no-progress", action="store_true", help="no progress bar")
@@ -222,8 +244,8 @@ def build_parser() -> argparse.ArgumentParser:
         "astar-stale (the same follower on the route as baked, blind to the props)",
     )
     e.add_argument("--scene", help="scene file or bundled name (default: the run's; the city for astar)")
-    e.add_argument("--episodes", type=int, default=100, help="test episodes (default 100)")
-    e.add_argument("--seed", type=int, default=0, help="test seed (default 0)")
+    e.add_argument("--episodes", type=_bounded_int(1, 10**5), default=100, help="test episodes (default 100)")
+    e.add_argument("--seed", type=_bounded_int(0, 2**31 - 1), default=0, help="test seed (default 0)")
     e.add_argument(
         "--difficulty",
         choices=("easy", "hard", "trip"),
@@ -233,19 +255,25 @@ def build_parser() -> argparse.ArgumentParser:
     )
     e.add_argument(
         "--max-decisions",
-        type=int,
+        type=_bounded_int(1, 10**6),
         help="decision cap per episode (default: the run's, 500; 20000 for trips: their time limit decides)",
     )
-    e.add_argument("--obstacles", type=int, default=8, help="random obstacles per episode (default 8)")
+    e.add_argument(
+        "--obstacles", type=_bounded_int(0, 64), default=8, help="random obstacles per episode (default 8)"
+    )
     e.add_argument(
         "--props",
-        type=int,
+        type=_bounded_int(0, 20),
         help="props placed on each episode's route, unknown to the route (default: 3 for a route-guided "
         "policy, else 0)",
     )
     e.add_argument("--greedy", action="store_true", help="take the most likely command instead of sampling")
     e.add_argument(
-        "--render", type=int, default=0, metavar="N", help="write Fig. 11-style pictures of N episodes"
+        "--render",
+        type=_bounded_int(0, 1000),
+        default=0,
+        metavar="N",
+        help="write Fig. 11-style pictures of N episodes",
     )
     e.add_argument("--out", help="output directory")
     e.add_argument("--no-progress", action="store_true", help="no progress bar")
@@ -262,8 +290,12 @@ def build_parser() -> argparse.ArgumentParser:
         "against the measurements. A full reproduction (4 x 6,000 episodes per seed) takes hours on 2 "
         "cores: bound each invocation with --max-minutes and run the same command again to continue.",
     )
-    rp.add_argument("--episodes", type=int, default=6000, help="episode budget per run (default 6000)")
-    rp.add_argument("--seeds", type=int, default=3, help="seeds per configuration (default 3)")
+    rp.add_argument(
+        "--episodes", type=_bounded_int(1, 10**7), default=6000, help="episode budget per run (default 6000)"
+    )
+    rp.add_argument(
+        "--seeds", type=_bounded_int(1, 100), default=3, help="seeds per configuration (default 3)"
+    )
     rp.add_argument("--out", default="runs/repro", help="directory of the runs (default runs/repro)")
     rp.add_argument(
         "--presets",
@@ -272,9 +304,20 @@ def build_parser() -> argparse.ArgumentParser:
     )
     rp.add_argument("--config", help="YAML, TOML or JSON file overriding every preset alike")
     rp.add_argument("--scene", help="scene file or bundled name (default: the city)")
-    rp.add_argument("--workers", type=int, help="worker processes per run (default: one per core)")
-    rp.add_argument("--test-episodes", type=int, default=100, help="test episodes per run (default 100)")
-    rp.add_argument("--max-minutes", type=float, help="stop (resumably) after this many minutes")
+    rp.add_argument(
+        "--workers", type=_bounded_int(1, 256), help="worker processes per run (default: one per core)"
+    )
+    rp.add_argument(
+        "--test-episodes",
+        type=_bounded_int(1, 10**5),
+        default=100,
+        help="test episodes per run (default 100)",
+    )
+    rp.add_argument(
+        "--max-minutes",
+        type=_bounded_float(0, 10**6, lo_open=True),
+        help="stop (resumably) after this many minutes",
+    )
     rp.add_argument("--report", default="docs/results.md", help="results page to write")
     rp.add_argument("--no-progress", action="store_true", help="no progress bars")
     rp.set_defaults(func=_reproduce)
@@ -287,7 +330,9 @@ def build_parser() -> argparse.ArgumentParser:
     )
     pl.add_argument("runs", nargs="+", metavar="RUN", help="run directories")
     pl.add_argument("-o", "--output", required=True, help="PNG file to write")
-    pl.add_argument("--window", type=int, default=100, help="moving-average window (default 100)")
+    pl.add_argument(
+        "--window", type=_bounded_int(1, 10**5), default=100, help="moving-average window (default 100)"
+    )
     pl.set_defaults(func=_plot)
 
     pa = sub.add_parser(
@@ -304,7 +349,12 @@ def build_parser() -> argparse.ArgumentParser:
     pa.add_argument("policy", nargs="?", help="an exported policy (default: the shipped route-guided one)")
     pa.add_argument("--scene", default="city", help="scene file or bundled name")
     pa.add_argument("--npcs", type=_bounded_int(1, 64), default=6, help="NPCs to send")
-    pa.add_argument("--seconds", type=float, default=60.0, help="longest play (s)")
+    pa.add_argument(
+        "--seconds",
+        type=_bounded_float(0, 3600, lo_open=True),
+        default=60.0,
+        help="longest play (s), (0, 3600]",
+    )
     pa.add_argument("--difficulty", choices=("easy", "hard", "trip"), default="hard", help="their tasks")
     pa.add_argument("--props", type=_bounded_int(0, 20), default=3, help="props on each route")
     pa.add_argument(
@@ -534,10 +584,21 @@ def _bounded_int(lo: int, hi: int):
     return parse
 
 
+def _bounded_float(lo: float, hi: float, *, lo_open: bool = False):
+    def parse(text: str) -> float:
+        try:
+            value = float(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
+        left = "(" if lo_open else "["
+        if not (math.isfinite(value) and (value > lo if lo_open else value >= lo) and value <= hi):
+            raise argparse.ArgumentTypeError(f"{value:g} is outside {left}{lo:g}, {hi:g}]")
+        return value
+
+    return parse
+
+
 def _play(args: argparse.Namespace) -> int:
-    if not (args.seconds > 0 and args.seconds <= 3600):
-        print(f"npc-sdk play: error: --seconds {args.seconds} is outside (0, 3600]", file=sys.stderr)
-        return 2
     try:
         from npc_sdk.sim_reference.play import play
         from npc_sdk.sim_reference.render import render_trips

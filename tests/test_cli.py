@@ -145,3 +145,26 @@ def test_play_refuses_bad_flag_values(capsys):
             main(["play", *flags])
         assert e.value.code == 2
         assert message in capsys.readouterr().err
+
+
+@pytest.mark.parametrize(
+    ("argv", "message"),
+    [
+        (["scene", "generate", "--size", "40", "-o", "x.json"], "40 is outside [80, 1000]"),
+        (["scene", "generate", "--size", "nan", "-o", "x.json"], "nan is outside [80, 1000]"),
+        (["scene", "generate", "--size", "20000", "-o", "x.json"], "20000 is outside [80, 1000]"),
+        (["scene", "generate", "--seed", "-1", "-o", "x.json"], "-1 is outside [0, 4294967295]"),
+        (["eval", "--agent", "astar", "--episodes", "0"], "0 is outside [1, 100000]"),
+        (["eval", "--agent", "astar", "--episodes", "-1"], "-1 is outside [1, 100000]"),
+        (["train", "--max-minutes", "nan"], "nan is outside (0, 1e+06]"),
+        (["train", "--max-minutes", "-1"], "-1 is outside (0, 1e+06]"),
+        (["anim", "simulate", "--commands", "0", "--tail", "inf"], "inf is outside [0, 600]"),
+        (["anim", "simulate", "--commands", "0", "--hold", "1e12"], "1e+12 is outside (0, 600]"),
+        (["play", "--seconds", "0"], "0 is outside (0, 3600]"),
+    ],
+)
+def test_bad_flag_values_are_refused_with_their_range(argv, message, capsys):
+    with pytest.raises(SystemExit) as e:
+        main(argv)
+    assert e.value.code == 2
+    assert message in capsys.readouterr().err

@@ -14,7 +14,7 @@ from dataclasses import fields
 from pathlib import Path
 from xml.etree.ElementTree import Element, SubElement
 
-from pythonfmu import Fmi2Causality, Fmi2Slave, Fmi2Variability, Integer, Real
+from pythonfmu import DefaultExperiment, Fmi2Causality, Fmi2Slave, Fmi2Variability, Integer, Real
 from pythonfmu.enums import Fmi2Initial, Fmi2Status
 
 from npc_sdk.anim_graph import parse_graph
@@ -54,6 +54,8 @@ class NpcController(Fmi2Slave):
     author = "npc-sdk"
     description = "npc-sdk character controller (level 2 of the two-level control) with its animation graph"
     version = CONTRACT_VERSION
+    default_experiment = DefaultExperiment(start_time=0.0, stop_time=10.0, step_size=1.0 / 60.0)
+    """10 s at the controller's own tick (the model description's DefaultExperiment)."""
 
     def __init__(self, **kwargs) -> None:
         super().__init__(**kwargs)
@@ -151,6 +153,8 @@ class NpcController(Fmi2Slave):
                 )
             )
         self._ctl: CharacterController | None = None
+        self._time: float | None = None
+        """Where the next step must start: the end of the last one (None before the first)."""
 
     def to_xml(self, model_options=None):
         root = super().to_xml(model_options or {})
@@ -206,6 +210,17 @@ class NpcController(Fmi2Slave):
         if self._ctl is None:
             self.log("do_step before initialization", Fmi2Status.error)
             return False
+        t, h = float(current_time), float(step_size)
+        if not (math.isfinite(t) and math.isfinite(h) and h > 0):
+            self.log(f"step at t = {t} of {h} s: expected a finite time and a step > 0", Fmi2Status.error)
+            return False
+        if self._time is not None and abs(t - self._time) > 1e-9 * max(1.0, abs(t)):
+            self.log(
+                f"step at t = {t!r} s, but the last step ended at {self._time!r} s: the time may not run "
+                "backwards or jump",
+                Fmi2Status.error,
+            )
+            return False
         command, ground = int(self.command), float(self.ground_height)
         if not NO_COMMAND <= command < NUM_COMMANDS:
             self.log(f"input command is {command}: expected -1..{NUM_COMMANDS - 1}", Fmi2Status.error)
@@ -214,8 +229,9 @@ class NpcController(Fmi2Slave):
             self.log(f"input ground_height is {ground}: expected a finite height (m)", Fmi2Status.error)
             return False
         try:
-            self._publish(self._ctl.step(command, ground, float(step_size)))
+            self._publish(self._ctl.step(command, ground, h))
         except NpcSdkError as e:
             self.log(str(e), Fmi2Status.error)
             return False
+        self._time = t + h
         return True

@@ -261,3 +261,23 @@ def test_cosimulation_example_runs(tmp_path):
     assert max(zs) == pytest.approx(2.0)  # up the ramp onto the deck
     assert zs[-1] == 0.0 and any(r["state"] == "fall" for r in records)  # and off its edge
     assert all(r["z"] >= r["ground"] - 1e-12 for r in records)
+
+
+def test_time_may_not_run_backwards_or_jump_and_the_default_experiment(fmu, capfd):
+    md = read_model_description(fmu)
+    assert md.defaultExperiment is not None
+    assert float(md.defaultExperiment.stepSize) == pytest.approx(1 / 60)
+    assert float(md.defaultExperiment.stopTime) == 10.0
+    slave, vr = _instance(fmu, "clock")
+    slave.setInteger([vr["command"]], [0])
+    slave.doStep(currentCommunicationPoint=0.0, communicationStepSize=0.1)
+    before = slave.getReal([vr["x"]])
+    for t in (0.0, 0.5, float("nan")):  # backwards, a jump, not a time
+        with pytest.raises(FMICallException):
+            slave.doStep(currentCommunicationPoint=t, communicationStepSize=0.1)
+        assert slave.getReal([vr["x"]]) == before  # refused: nothing moved
+    assert "the time may not run backwards or jump" in capfd.readouterr().out
+    slave.doStep(currentCommunicationPoint=0.1, communicationStepSize=0.1)  # the right time: it goes on
+    assert slave.getReal([vr["x"]])[0] > before[0]
+    slave.terminate()
+    slave.freeInstance()

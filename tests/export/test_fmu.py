@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 import math
 import zipfile
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -53,7 +54,7 @@ def test_validates_and_describes_every_variable(fmu):
         assert v[f.name].causality == "parameter" and v[f.name].unit == f.metadata["unit"], f.name
         assert float(v[f.name].start) == pytest.approx(f.default)
     names = zipfile.ZipFile(fmu).namelist()
-    assert "resources/anim_graph.json" in names and "resources/npc_sdk/runtime/controller.py" in names
+    assert "resources/anim_graph.json" in names and "resources/_npc_sdk_fmu/runtime/controller.py" in names
 
 
 def _schedule_input(schedule):
@@ -281,3 +282,33 @@ def test_time_may_not_run_backwards_or_jump_and_the_default_experiment(fmu, capf
     assert slave.getReal([vr["x"]])[0] > before[0]
     slave.terminate()
     slave.freeInstance()
+
+
+def test_a_python_master_keeps_its_own_npc_sdk(fmu, tmp_path):
+    """Loading the FMU in a Python master leaves the installed npc_sdk in sys.modules, before and after."""
+    import subprocess
+    import sys
+
+    code = f"""
+import sys
+from fmpy import simulate_fmu
+for first in (False, True):
+    if first:
+        import npc_sdk.runtime.contract
+    simulate_fmu({str(fmu)!r}, stop_time=0.2, step_size=0.02)
+import npc_sdk
+from npc_sdk.runtime.policy import OnnxPolicy
+print(npc_sdk.__file__)
+print(sorted(m for m in sys.modules if m.startswith("_npc_sdk_fmu"))[:1])
+"""
+    run = subprocess.run(
+        [sys.executable, "-c", code], capture_output=True, text=True, timeout=120, cwd=tmp_path
+    )
+    assert run.returncode == 0, run.stderr
+    installed = Path(__file__).resolve().parents[2] / "npc_sdk" / "__init__.py"
+    lines = run.stdout.strip().splitlines()
+    assert Path(lines[-2]).resolve() == installed  # the installed package, not the FMU's copy
+    with zipfile.ZipFile(fmu) as z:
+        names = z.namelist()
+    assert any("_npc_sdk_fmu/runtime/controller.py" in n for n in names)
+    assert not any("/npc_sdk/" in n for n in names)

@@ -21,6 +21,7 @@ from __future__ import annotations
 import argparse
 import concurrent.futures
 import json
+import re
 import shutil
 import subprocess
 import sys
@@ -78,6 +79,19 @@ def _cell(r: dict) -> str:
     return f"{r['success_rate']:.2f} [{lo:.2f}, {hi:.2f}], SPL {r['spl']:.2f} ({r['episodes']} ep.)"
 
 
+def _row_results(results: dict, i: int) -> list[dict | None]:
+    """Row ``i``'s evaluations, one per agent in AGENTS' order (None where not run)."""
+    return [results.get((i, a)) for a, _ in AGENTS]
+
+
+def _shown(cells: list[dict | None]) -> str:
+    return " | ".join(_cell(c) if c is not None else "—" for c in cells)
+
+
+def _out_dir(out: Path, i: int, row: dict, agent: str) -> Path:
+    return out / f"{i:02d}-{row['key']}-{agent}"
+
+
 def write_section(report: Path, rows: list[dict], results: dict, commands: dict, source: str) -> None:
     lines = [
         "## Guided navigation",
@@ -97,7 +111,7 @@ def write_section(report: Path, rows: list[dict], results: dict, commands: dict,
         "|---|---|---|---|---|---|",
     ]
     for i, row in enumerate(rows):
-        cells = [results.get((i, a)) for a, _ in AGENTS]
+        cells = _row_results(results, i)
         guided = cells[0]
         target = TARGETS[row["key"]]
         if guided is None:
@@ -112,8 +126,7 @@ def write_section(report: Path, rows: list[dict], results: dict, commands: dict,
         else:
             met = "yes" if guided["success_rate"] >= target else "**no**"
         goal = f"≥ {target:.0%}" + (" (lower bound ≥ 85 %, SPL ≥ 0.75)" if row["key"] == "props" else "")
-        shown = [_cell(c) if c is not None else "—" for c in cells]
-        lines.append(f"| {row['label']} | {goal} | {' | '.join(shown)} | {met} |")
+        lines.append(f"| {row['label']} | {goal} | {_shown(cells)} | {met} |")
     lines += ["", "Commands (each row's three columns):", ""]
     for i, row in enumerate(rows):
         lines.append(f"- {row['label']}:")
@@ -172,12 +185,19 @@ def write_policy_readme(path: Path, rows: list[dict], results: dict, source: str
         "|---|---|---|---|",
     ]
     for i, row in enumerate(rows):
-        cells = [results.get((i, a)) for a, _ in AGENTS]
-        lines.append(f"| {row['label']} | " + " | ".join(_cell(c) if c else "—" for c in cells) + " |")
+        lines.append(f"| {row['label']} | {_shown(_row_results(results, i))} |")
     lines.append("")
     from npc_sdk.io import atomic_write_text
 
-    atomic_write_text(path, "\n".join(lines))
+    # Sections written by hand after the generated ones ("## Sampling, not greedy", ...) stay.
+    kept = ""
+    if path.exists():
+        old = path.read_text(encoding="utf-8")
+        heads = [m.start() for m in re.finditer(r"^## ", old, re.M)]
+        own = ("## How it was trained", "## Test figures")
+        hand = [h for h in heads if not old.startswith(own, h)]
+        kept = old[hand[0] :] if hand else ""
+    atomic_write_text(path, "\n".join(lines) + ("\n" + kept if kept else ""))
 
 
 def main() -> int:
@@ -212,7 +232,7 @@ def main() -> int:
             episodes = (
                 args.trip_baseline_episodes if row["key"] == "trips" and agent != "policy" else args.episodes
             )
-            d = out / f"{i:02d}-{row['key']}-{agent}"
+            d = _out_dir(out, i, row, agent)
             commands[(i, agent)] = command(args.source, agent, row, episodes, d)
             if (only is None or row["key"] in only) and (agents is None or agent in agents):
                 jobs[(i, agent)] = (commands[(i, agent)], d)
@@ -222,7 +242,7 @@ def main() -> int:
         for f in concurrent.futures.as_completed(futures):
             results[futures[f]] = json.loads(f.result().read_text())
     for key in commands:  # earlier runs of the evaluations not asked for this time
-        d = out / f"{key[0]:02d}-{rows[key[0]]['key']}-{key[1]}"
+        d = _out_dir(out, key[0], rows[key[0]], key[1])
         if key not in results and (d / "eval.json").exists():
             results[key] = json.loads((d / "eval.json").read_text())
     write_section(Path(args.report), rows, results, commands, args.source)

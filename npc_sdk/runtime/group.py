@@ -147,11 +147,7 @@ class NpcGroup:
         ``route`` (route-guided policies): the way to the goal, e.g. from the host's NavMesh path
         query; without one, the straight line from ``position`` to ``goal``. A refused NPC (a bad
         pose, goal or route) leaves the group as it was."""
-        _vec3(position, "new NPC position")
-        _vec3(goal, "new NPC goal")
-        _finite(yaw, "new NPC yaw")
-        if route is not None and not isinstance(route, Route):
-            raise InputError(f"new NPC route is {type(route).__name__}, expected a runtime.route.Route")
+        episode = _episode("new NPC", position, yaw, goal, route)
         npc_id = self._next_id
         self._next_id += 1
         ctl = CharacterController(self.params, self.graph)
@@ -160,7 +156,7 @@ class NpcGroup:
             self._stack.grow(2 * self._stack.capacity)
         self._npcs[npc_id] = npc
         self._rows.append(npc_id)
-        self.reset(npc_id, position, yaw, goal, route)
+        self._start(npc, *episode)
         return npc_id
 
     def remove(self, npc_id: int) -> None:
@@ -185,11 +181,10 @@ class NpcGroup:
         """Start a new episode for ``npc_id``: new pose and goal (and route), fresh stack, state and
         reward."""
         npc = self._get(npc_id)
-        p = _vec3(position, f"NPC {npc_id} position")
-        g = _vec3(goal, f"NPC {npc_id} goal")
-        yaw = _finite(yaw, f"NPC {npc_id} yaw")
-        if route is not None and not isinstance(route, Route):
-            raise InputError(f"NPC {npc_id} route is {type(route).__name__}, expected a runtime.route.Route")
+        self._start(npc, *_episode(f"NPC {npc_id}", position, yaw, goal, route))
+
+    def _start(self, npc: _Npc, p, yaw: float, g, route: Route | None) -> None:
+        """Begin ``npc``'s episode from checked values (:func:`_episode`)."""
         if self.route_params is not None:
             npc.tracker = RouteTracker(route if route is not None else Route([p, g]), self.route_params)
             npc.route_features = None
@@ -398,6 +393,16 @@ class NpcGroup:
             if self.policy.recurrent:
                 npc.state = (result["h_out"][:, i : i + 1].copy(), result["c_out"][:, i : i + 1].copy())
         return {m.id for m in npcs}
+
+
+def _episode(who: str, position: object, yaw: object, goal: object, route: object):
+    """A new episode's pose, yaw, goal and route, checked (``who`` names the NPC in errors)."""
+    p = _vec3(position, f"{who} position")
+    g = _vec3(goal, f"{who} goal")
+    y = _finite(yaw, f"{who} yaw")
+    if route is not None and not isinstance(route, Route):
+        raise InputError(f"{who} route is {type(route).__name__}, expected a runtime.route.Route")
+    return p, y, g, route
 
 
 def _check_sensors(npc_id: int, s: object, deciding: bool):

@@ -141,10 +141,9 @@ class Route:
         self.waypoints = pts
         self.kinds = codes
         seg = pts[1:] - pts[:-1]
-        self._seg = seg
-        self._seg_xy2 = (seg[:, :2] ** 2).sum(axis=1)
-        self._seg_len = np.sqrt((seg**2).sum(axis=1))
-        self.cumulative = np.concatenate([[0.0], np.cumsum(self._seg_len)])
+        seg_xy2 = (seg[:, :2] ** 2).sum(axis=1)
+        seg_len = np.sqrt((seg**2).sum(axis=1))
+        self.cumulative = np.concatenate([[0.0], np.cumsum(seg_len)])
         """Arc length (m) from the start to each waypoint."""
         # The next link that asks for more than walking, from each segment on: for segment j, the
         # index m >= j of the first such segment (m + 1's kind is the link), or M - 1 when none.
@@ -156,9 +155,9 @@ class Route:
         # per-call cost would outweigh the arithmetic.
         self._rows = [
             (a[0], a[1], a[2], d[0], d[1], d[2], xy2)
-            for a, d, xy2 in zip(pts[:-1].tolist(), seg.tolist(), self._seg_xy2.tolist(), strict=True)
+            for a, d, xy2 in zip(pts[:-1].tolist(), seg.tolist(), seg_xy2.tolist(), strict=True)
         ]
-        self._lengths = self._seg_len.tolist()
+        self._lengths = seg_len.tolist()
         self._cum = self.cumulative.tolist()
         self._pts = pts.tolist()
         self._codes = codes.tolist()

@@ -303,8 +303,7 @@ def _stairs(world: World, h: np.ndarray, step: float) -> tuple[np.ndarray, np.nd
     climb = np.zeros(h.shape, np.float32)
     foot = np.zeros((2, *h.shape), np.float32)
     cell = world.heightfield.cell
-    for cells in world.sloped.items():
-        c, solids = cells
+    for c, solids in world.sloped.items():
         iy, ix = divmod(c, h.shape[2])
         for s, centre in solids:
             if s.kind != "stairs" or s.rect is None or s.steps < 1:
@@ -324,11 +323,11 @@ def _stairs(world: World, h: np.ndarray, step: float) -> tuple[np.ndarray, np.nd
     return climb, foot
 
 
-def _ledges(h: np.ndarray, step: float, climb: np.ndarray | None = None) -> np.ndarray:
+def _ledges(h: np.ndarray, step: float, climb: np.ndarray) -> np.ndarray:
     """1 where a surface has a 4-neighbour cell with no surface within ``step`` of its height (or,
     on stairs with walkable risers, within the rise a walk may make there: ``climb``), else 0."""
     levels, ny, nx = h.shape
-    tol = np.float32(step) if climb is None else np.maximum(np.float32(step), climb)
+    tol = np.maximum(np.float32(step), climb)
     out = np.zeros(h.shape, np.float32)
     pad = np.full((levels, ny + 2, nx + 2), np.nan, np.float32)
     pad[:, 1:-1, 1:-1] = h

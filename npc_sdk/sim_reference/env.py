@@ -138,7 +138,8 @@ class NavEnv(gym.Env):
     - ``alpha``: the per-decision penalty (default 0.01).
     - ``ticks_per_decision`` (default 6), ``max_decisions`` (default 500), ``max_range`` (default
       40 m), ``easy_radius`` (default 4.5 m), ``hard_max_distance`` (default 30 m),
-      ``hard_max_path`` (default 45 m), ``easy_on_structures`` (default 0.5),
+      ``hard_max_path`` (default 45 m), ``easy_on_structures`` (default 0.5), ``hard_jump_share``
+      (default 0: the share of hard tasks drawn among goals whose path takes a jump up, for training),
       ``time_limit_factor`` (default 3), ``path_distance`` (default False: also report the walkable
       graph's distance to the goal, below), ``route`` (default False: route-guided observation),
       ``route_props`` (default 0: props on the route, needs ``route``), ``params``
@@ -176,6 +177,7 @@ class NavEnv(gym.Env):
         hard_max_distance: float = 30.0,
         hard_max_path: float = 45.0,
         easy_on_structures: float = 0.5,
+        hard_jump_share: float = 0.0,
         time_limit_factor: float = 3.0,
         path_distance: bool = False,
         route: bool = False,
@@ -204,6 +206,7 @@ class NavEnv(gym.Env):
             hard_max_distance=hard_max_distance,
             hard_max_path=hard_max_path,
             easy_on_structures=easy_on_structures,
+            hard_jump_share=hard_jump_share,
             obstacles=random_obstacles,
             routes=route,
             props=route_props,

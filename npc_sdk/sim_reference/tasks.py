@@ -19,13 +19,14 @@ spawn and draws goals only among the nodes it reached. All draws come from the g
 from __future__ import annotations
 
 import dataclasses
+import itertools
 import math
 from dataclasses import dataclass
 
 import numpy as np
 
 from npc_sdk.errors import NpcSdkError
-from npc_sdk.runtime.contract import OBJECT_CODE_BY_NAME
+from npc_sdk.runtime.contract import LINK_CODES, OBJECT_CODE_BY_NAME
 from npc_sdk.runtime.route import Route
 from npc_sdk.sim_reference.navgraph import WalkGraph
 from npc_sdk.sim_reference.routes import place_props, plan_route, route_nodes
@@ -34,6 +35,7 @@ from npc_sdk.sim_reference.world import Obstacle
 __all__ = ["DIFFICULTIES", "Task", "TaskSampler"]
 
 DIFFICULTIES = ("easy", "hard", "trip")
+JUMP_UP = LINK_CODES["jump_up"]
 TRIP_DISTANCE = (100.0, 350.0)
 """Straight-line distance (m) of a ``trip`` goal from its spawn: open-world trips across a city."""
 HARD_CODES = (OBJECT_CODE_BY_NAME["building"], OBJECT_CODE_BY_NAME["platform"], OBJECT_CODE_BY_NAME["stairs"])
@@ -69,6 +71,8 @@ class TaskSampler:
         routes: plan each task's route on the static scene (``Task.route``).
         props: boxes placed on that route's ground cells, which the route does not know (implies
             ``routes``); fewer where the route has no room (``Task.props`` says how many).
+        hard_jump_share: share of hard tasks drawn among goals whose path takes a jump up (jumping
+            stairs, a ledge): a training emphasis, 0 for the test phase (the natural share is ~7 %).
     """
 
     def __init__(
@@ -82,8 +86,12 @@ class TaskSampler:
         min_distance: float = 1.5,
         routes: bool = False,
         props: int = 0,
+        hard_jump_share: float = 0.0,
     ) -> None:
+        if not 0.0 <= hard_jump_share <= 1.0:
+            raise NpcSdkError(f"hard_jump_share {hard_jump_share}: expected a share in [0, 1]")
         self.graph = graph
+        self.hard_jump_share = hard_jump_share
         self.routes = routes or props > 0
         self.props = props
         self.easy_radius = easy_radius
@@ -165,7 +173,8 @@ class TaskSampler:
         # Search only as far as a goal may be: a hard goal's path is at most hard_max_path, and a
         # 45 m window is ~8x fewer nodes than 4 x 30 + 10 m (a hard reset took ~0.4 s with it).
         reach = 4.0 * limit + 10.0 if difficulty == "easy" else min(4.0 * limit + 10.0, self.hard_max_path)
-        for _ in range(200):
+        jumps = difficulty == "hard" and self.hard_jump_share > 0 and rng.random() < self.hard_jump_share
+        for attempt in range(200):
             start = self._spawn(rng)
             spawn = g.position(start)
             result = g.search(start, max_cost=reach)
@@ -181,6 +190,10 @@ class TaskSampler:
             if ok.size == 0:
                 continue
             goal_node = int(rng.choice(ok))
+            if jumps and attempt < 100:  # after 100 spawns without one, any hard goal
+                goal_node = self._jump_goal(rng, result, ok)
+                if goal_node < 0:
+                    continue
             goal = g.position(goal_node)
             obstacles: tuple[Obstacle, ...] = ()
             path = g.path_length(result.path(goal_node))
@@ -194,7 +207,10 @@ class TaskSampler:
                 else:
                     obstacles = ()
             yaw = float(rng.uniform(-math.pi, math.pi))
-            return self._routed(rng, Task(difficulty, spawn, yaw, goal, path, obstacles))
+            task = self._routed(rng, Task(difficulty, spawn, yaw, goal, path, obstacles))
+            if jumps and attempt < 100 and task.route is not None and JUMP_UP not in task.route.kinds:
+                continue  # the route climbs another way (a ramp, walkable stairs)
+            return task
         raise NpcSdkError(
             f"scene {g.world.scene.name!r}: no reachable {difficulty} goal found after 200 spawns "
             f"(limit {limit:g} m)"
@@ -258,6 +274,17 @@ class TaskSampler:
             yaw = float(rng.uniform(-math.pi, math.pi))
             return self._routed(rng, Task("easy", g.position(start), yaw, (gx, gy, gz), path, ()))
         return None
+
+    def _jump_goal(self, rng: np.random.Generator, result, ok: np.ndarray, tries: int = 12) -> int:
+        """One of the goals ``ok`` whose path in ``result`` takes a jump up, or -1 (``tries`` drawn)."""
+        g = self.graph
+        for goal in rng.choice(ok, size=min(tries, ok.size), replace=False):
+            path = result.path(int(goal))
+            if any(
+                g.heights.flat[v] > g.heights.flat[u] and g.is_jump(u, v) for u, v in itertools.pairwise(path)
+            ):
+                return int(goal)
+        return -1
 
     def _routed(self, rng: np.random.Generator, task: Task) -> Task:
         """``task`` with its static route and, with ``props``, the props on it (the shortest path

@@ -144,6 +144,9 @@ class CurriculumConfig:
     """Share of easy goals that stand on a structure (roof, ramp, stairs, platform), the spawn on open
     ground within ``easy_radius``: the paper places its targets "in one of the buildings". Without
     them no easy task asked for a climb, and hard-stage agents stopped at the wall below the goal."""
+    hard_jump_share: float = 0.0
+    """Share of hard training tasks drawn among goals whose path takes a jump up (jumping stairs, a
+    ledge); 0 keeps the natural share (~7 % of the city's hard tasks). The test phase never uses it."""
     easy_review: float = 0.2
     """Share of the hard stage's episodes that are easy ones again (the paper's conclusion: "a training
     strategy that combines easy and difficult episodes"). They count towards the budget, not the hard
@@ -231,14 +234,19 @@ PRESETS: dict[str, TrainConfig] = {
     "var2": _preset("var2", env={"frame_stack": FRAME_STACK_LSTM}, model={"core": "lstm", "lstm_layers": 1}),
     "var3": _preset("var3", env={"frame_stack": FRAME_STACK_LSTM}, model={"core": "lstm", "lstm_layers": 2}),
     # The product's default: Base's network and sensors plus the route fields, trained with 3 props on
-    # every route and 4 random boxes beside it; imitation of A* that knows them (privileged teacher,
-    # DAgger), then A3C past the curriculum's usual 90 %. The shipped policy's exact config, trained
-    # before the random boxes and with the 90 % stop, is npc_sdk/policies/guided-train.json.
+    # every route and 4 random boxes beside it, a quarter of the hard tasks up jumping stairs or a
+    # ledge; imitation of A* that knows the boxes (privileged teacher, DAgger), then A3C past the
+    # curriculum's usual 90 %. The shipped policy's exact config is npc_sdk/policies/guided-train.json.
     "guided": _preset(
         "guided",
         env={"route": True, "route_props": 3, "random_obstacles": 4},
         a3c={"lr": 3e-5},
-        curriculum={"easy_review": 0.1, "max_episodes": 5200, "hard_threshold": 0.97},  # + 760: 5,960
+        curriculum={
+            "easy_review": 0.1,
+            "max_episodes": 5200,  # + 760 imitation episodes: 5,960
+            "hard_threshold": 0.97,
+            "hard_jump_share": 0.25,
+        },
         pretrain={
             "hard_episodes": 300,
             "easy_episodes": 60,
@@ -252,10 +260,10 @@ PRESETS: dict[str, TrainConfig] = {
     ),
 }
 TABLE_I_PRESETS = ("base", "var1", "var2", "var3")
+"""The paper's configurations (the reproduction); the other presets are the product's."""
 EVAL_AGENTS = ("policy", "astar", "astar-stale")
 """Who plays a test phase (``npc_sdk.train.evaluate``): a trained policy, A* that knows every obstacle
 and prop, or the same follower on the stale route."""
-"""The paper's configurations (the reproduction); the other presets are the product's."""
 
 _CHOICES = {("model", "core"): ("ff", "lstm"), ("a3c", "optimizer"): ("adam", "rmsprop")}
 _POSITIVE = {
@@ -290,6 +298,7 @@ _FRACTIONS = {
     "hard_threshold",
     "easy_review",
     "easy_on_structures",
+    "hard_jump_share",
 }
 
 

@@ -10,9 +10,11 @@ from npc_sdk.train.models import ModelSpec
 __all__ = ["make_env", "model_spec"]
 
 
-def make_env(config: TrainConfig, *, random_obstacles: int | None = None, props: int | None = None) -> NavEnv:
+def make_env(
+    config: TrainConfig, *, random_obstacles: int | None = None, props: int | None = None, test: bool = False
+) -> NavEnv:
     """A NavEnv as the config describes (``random_obstacles`` and ``props`` override the config, for
-    the test phase)."""
+    the test phase; ``test``: the test phase's task distribution, no training emphasis)."""
     e = config.env
     return NavEnv(
         e.scene,
@@ -26,6 +28,7 @@ def make_env(config: TrainConfig, *, random_obstacles: int | None = None, props:
         max_range=e.max_range,
         easy_radius=config.curriculum.easy_radius,
         easy_on_structures=config.curriculum.easy_on_structures,
+        hard_jump_share=0.0 if test else config.curriculum.hard_jump_share,
         hard_max_distance=e.hard_max_distance,
         hard_max_path=e.hard_max_path,
         time_limit_factor=e.time_limit_factor,

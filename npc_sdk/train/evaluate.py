@@ -154,7 +154,7 @@ def evaluate(
     if props and not config.env.route:
         raise NpcSdkError(f"{checkpoint}: props stand on a route; this policy is not route-guided")
     torch.set_num_threads(1)
-    env = make_env(config, random_obstacles=obstacles, props=props)
+    env = make_env(config, random_obstacles=obstacles, props=props, test=True)
     follower = AStarAgent(env, knows_obstacles=agent == "astar") if agent != "policy" else None
     out_dir = Path(out) if out else default_out / f"eval-{difficulty}-seed{seed}"
     out_dir.mkdir(parents=True, exist_ok=True)

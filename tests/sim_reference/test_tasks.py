@@ -137,3 +137,24 @@ def test_easy_goals_on_structures(graph):
     mixed = TaskSampler(graph, easy_on_structures=0.5)
     share = np.mean([mixed.sample(rng, "easy").goal[2] >= 0.5 for _ in range(60)])
     assert 0.3 < share < 0.8
+
+
+def test_hard_jump_share(graph):
+    """A training emphasis: with share 1 every hard task's route takes a jump up; 0 (the test
+    phase) draws the same tasks as before the option existed; a share outside [0, 1] is refused."""
+    from npc_sdk.errors import NpcSdkError
+    from npc_sdk.runtime.contract import LINK_CODES
+
+    jumpy = TaskSampler(graph, routes=True, hard_jump_share=1.0)
+    rng = np.random.default_rng(3)
+    for _ in range(8):
+        t = jumpy.sample(rng, "hard")
+        assert LINK_CODES["jump_up"] in t.route.kinds
+    plain, same = TaskSampler(graph, routes=True), TaskSampler(graph, routes=True, hard_jump_share=0.0)
+    a = [plain.sample(np.random.default_rng(s), "hard") for s in range(5)]
+    b = [same.sample(np.random.default_rng(s), "hard") for s in range(5)]
+    assert [t.goal for t in a] == [t.goal for t in b]
+    natural = sum(LINK_CODES["jump_up"] in plain.sample(rng, "hard").route.kinds for _ in range(20))
+    assert natural < 20  # the playground's hard goals do not all take a jump
+    with pytest.raises(NpcSdkError, match=r"hard_jump_share 1\.5"):
+        TaskSampler(graph, hard_jump_share=1.5)

@@ -1,0 +1,27 @@
+# libnpc_runtime: C99, libc and libm only.
+#   make            builds $(O)/libnpc_runtime.so (O defaults to this folder)
+#   make sanitize   builds $(O)/libnpc_runtime_asan.so and the $(O)/conformance driver under ASan and UBSan
+# Engine integrators can also compile src/*.c into their own build (include/ holds the header).
+CC ?= cc
+CFLAGS ?= -O2
+O ?= .
+WARN = -std=c99 -Wall -Wextra -Werror -pedantic
+SAN = -O1 -g -fno-omit-frame-pointer -fsanitize=address,undefined -fno-sanitize-recover=undefined
+SRC = src/json.c src/check.c src/anim.c src/controller.c
+DEPS = $(SRC) $(wildcard src/*.h) include/npc_runtime.h
+
+$(O)/libnpc_runtime.so: $(DEPS)
+	$(CC) $(WARN) $(CFLAGS) -fPIC -shared -Iinclude -o $@ $(SRC) -lm
+
+$(O)/libnpc_runtime_asan.so: $(DEPS)
+	$(CC) $(WARN) $(SAN) -fPIC -shared -Iinclude -o $@ $(SRC) -lm
+
+$(O)/conformance: $(DEPS) tests/conformance.c
+	$(CC) $(WARN) $(SAN) -Iinclude -o $@ tests/conformance.c $(SRC) -lm
+
+sanitize: $(O)/libnpc_runtime_asan.so $(O)/conformance
+
+clean:
+	rm -f $(O)/libnpc_runtime.so $(O)/libnpc_runtime_asan.so $(O)/conformance
+
+.PHONY: sanitize clean

@@ -1,0 +1,73 @@
+"""libnpc_runtime, the native runtime core in C99 (libc and libm only): its sources ship here.
+
+:func:`build` compiles them with the Makefile beside this file; :func:`cdef` gives the public
+header's declarations in the form ``cffi`` reads, for Python hosts and the conformance tests that
+load the library in ABI mode. ``include/npc_runtime.h`` documents the API.
+"""
+
+from __future__ import annotations
+
+import os
+import re
+import shutil
+import subprocess
+from importlib import resources
+from pathlib import Path
+
+from npc_sdk.errors import NpcSdkError
+
+__all__ = ["HEADER", "LIBRARY", "build", "cdef", "source_dir"]
+
+LIBRARY = "libnpc_runtime.so"
+HEADER = "npc_runtime.h"
+
+
+def source_dir() -> Path:
+    """The folder with the Makefile, ``src/``, ``include/`` and ``tests/``."""
+    return Path(str(resources.files("npc_sdk.native")))
+
+
+def build(out_dir: str | Path, *, sanitize: bool = False, cc: str | None = None) -> Path:
+    """Compile the library into ``out_dir`` and return its path.
+
+    With ``sanitize``, also build ``libnpc_runtime_asan.so`` and the ``conformance`` driver under
+    AddressSanitizer and UndefinedBehaviorSanitizer (returned: the driver's path).
+
+    Raises:
+        NpcSdkError: no ``make`` or C compiler, or the build failed (its output in the message).
+    """
+    out = Path(out_dir).resolve()
+    out.mkdir(parents=True, exist_ok=True)
+    make = shutil.which("make")
+    if make is None:
+        raise NpcSdkError(
+            "building libnpc_runtime needs make and a C99 compiler (apt install build-essential)"
+        )
+    env = dict(os.environ)
+    if cc is not None:
+        env["CC"] = cc
+    target = str(out / ("conformance" if sanitize else LIBRARY))
+    args = [make, "-s", "-C", str(source_dir()), f"O={out}"]
+    args += ["sanitize"] if sanitize else [target]
+    result = subprocess.run(args, capture_output=True, text=True, env=env, check=False)
+    if result.returncode != 0:
+        raise NpcSdkError(f"building libnpc_runtime failed:\n{result.stdout}{result.stderr}")
+    return Path(target)
+
+
+def cdef() -> str:
+    """The declarations of ``include/npc_runtime.h`` for ``cffi.FFI.cdef``: its ``#define NPC_RT_*``
+    constants and prototypes, without the include guard and the C++ wrapper."""
+    text = (source_dir() / "include" / HEADER).read_text(encoding="utf-8")
+    text = re.sub(r"/\*.*?\*/", "", text, flags=re.S)
+    keep = []
+    for line in text.splitlines():
+        s = line.strip()
+        if s.startswith("#define NPC_RT_"):
+            name, value = s.split()[1:3]
+            keep.append(f"#define {name} {value.strip('()')}")  # cffi reads plain integers
+        elif s.startswith("#") or s in ('extern "C" {', "}") or not s:
+            continue
+        else:
+            keep.append(line)
+    return "\n".join(keep) + "\n"

@@ -74,6 +74,88 @@ const char *npc_controller_clip(const npc_controller *controller, int state);
 int npc_controller_event_count(const npc_controller *controller);
 const char *npc_controller_event_name(const npc_controller *controller, int event);
 
+/* ---- Observation (spec/observation.md, spec/route.md) and reward (spec/reward.md) ------------------
+ * Built from the contract's observation, frame_stack, animation_status and route entries; the layout of
+ * the linear frame is checked against observation.linear_fields. No call below allocates but
+ * npc_route_create. */
+
+#define NPC_RT_IMAGE_SIZE 30
+#define NPC_RT_NUM_CODES 9       /* object codes 0..8; a code's value is code / 8 */
+#define NPC_RT_NUM_LINK_KINDS 5  /* walk, step_up, jump_up, drop, gap_jump */
+#define NPC_RT_ROUTE_SIZE 16     /* the route fields after L_t */
+#define NPC_RT_MAX_LINEAR 64     /* room for one linear frame */
+#define NPC_RT_MAX_WAYPOINTS 100000
+
+typedef struct {
+    int frame_stack;      /* T */
+    int animation_status; /* L_t holds S_t = (g_t, h_t) */
+    int route;            /* the route fields follow L_t */
+    int linear_size;      /* F, floats in one linear frame */
+    double distance_scale, height_scale, reward_clip, alpha;
+    /* route-guided models (the contract's "route"): */
+    double lookahead, link_horizon, route_distance_scale, route_height_scale, remaining_scale;
+    double off_route_distance, off_route_height;
+} npc_observation_spec;
+
+/* The observation spec of the contract document (same input as npc_controller_create). */
+int npc_observation_spec_load(const char *contract_json, size_t length, npc_observation_spec *out, char *error,
+                              size_t error_size);
+
+typedef struct {
+    double x, y, z;                /* the feet */
+    double goal_x, goal_y, goal_z; /* the goal's base point */
+    double yaw, reward;            /* heading (rad); r_t of the previous decision */
+    int grounded, touch_wall, touch_goal;
+    int previous_command; /* a_{t-1}: 0..5, or -1 at the episode's start */
+} npc_linear_input;
+
+/* L_t without the route fields: linear_size - (route ? NPC_RT_ROUTE_SIZE : 0) floats into `out`. */
+int npc_linear_frame(const npc_observation_spec *spec, const npc_linear_input *input, float *out);
+/* I_t: 900 object codes (row-major 30 x 30, each 0..8) to their values. Nothing is written on error. */
+int npc_visual_frame(const int *codes, float *out);
+
+typedef struct npc_route npc_route; /* opaque: waypoints and link kinds, with their arc lengths */
+
+typedef struct {
+    int segment;         /* waypoint segment to segment + 1 holds the progress point */
+    double progress;     /* m along the route */
+    double target[3];    /* the lookahead target */
+    int next_kind;       /* the next link that is not a walk, within link_horizon (walk: none) */
+    double next_distance;
+    double next_end[3];  /* where that link lands */
+    double remaining;    /* m of route to the goal */
+    int off_route;
+} npc_route_features;
+
+typedef struct {
+    const npc_route *route;
+    int segment;
+    double progress;
+    int started;
+} npc_route_tracker;
+
+/* `count` >= 2 waypoints (x, y, z each) and one link kind per waypoint (kinds[0] unused; NULL: walks). */
+int npc_route_create(int count, const double *waypoints, const int *kinds, npc_route **out, char *error,
+                     size_t error_size);
+void npc_route_destroy(npc_route *route);
+double npc_route_length(const npc_route *route);
+void npc_route_tracker_reset(npc_route_tracker *tracker, const npc_route *route);
+/* Move the progress to the feet at (x, y, z) and give the features. */
+int npc_route_tracker_update(npc_route_tracker *tracker, const npc_observation_spec *spec, double x, double y,
+                             double z, npc_route_features *out);
+/* The NPC_RT_ROUTE_SIZE route fields of one frame, directions in the NPC's frame. */
+int npc_route_frame(const npc_observation_spec *spec, const npc_route_features *features, double x, double y,
+                    double z, double yaw, float *out);
+
+/* Eq. 2: R_t = max(min_{i<t} D_i - D_t, 0) - alpha + 100 T_g. */
+typedef struct {
+    double alpha, best;
+} npc_reward;
+int npc_reward_reset(npc_reward *reward, double alpha, double distance);
+int npc_reward_step(npc_reward *reward, double distance, int touched_goal, double *out);
+/* Whether the agent's cylinder (feet at agent, radius, height) overlaps the goal's (base at goal). */
+int npc_touches_goal(const double *agent, const double *goal, double radius, double height);
+
 #ifdef __cplusplus
 }
 #endif

@@ -18,12 +18,13 @@ import numpy as np
 
 from npc_sdk.anim_graph import AnimGraph
 from npc_sdk.errors import ContractError, InputError
-from npc_sdk.runtime.contract import IMAGE_SIZE, NUM_COMMANDS, OBJECT_CODES, linear_size
+from npc_sdk.runtime.contract import IMAGE_SIZE, OBJECT_CODES, linear_size
 from npc_sdk.runtime.controller import CharacterController, ControllerOutput, ControllerParams
 from npc_sdk.runtime.observation import BatchFrameStack, linear_frame, linear_frames, visual_frames
 from npc_sdk.runtime.policy import OnnxPolicy
 from npc_sdk.runtime.reward import ProgressReward, touches_goal
 from npc_sdk.runtime.route import Route, RouteFeatures, RouteTracker, route_frame
+from npc_sdk.runtime.sampling import CommandSampler
 
 __all__ = ["NpcGroup", "NpcOutput"]
 
@@ -82,7 +83,8 @@ class NpcGroup:
         params: controller parameters (default: those in the policy's metadata).
         graph: the animation graph (default: the shipped humanoid graph).
         greedy: take the most likely command; otherwise sample from ``probs`` with ``seed``.
-        seed: seed of the sampling generator.
+        seed: seed of the sampling generator (:class:`~npc_sdk.runtime.sampling.CommandSampler`, the
+            same commands as the C runtime's from the same seed), an integer in [0, 2**64).
     """
 
     def __init__(
@@ -99,7 +101,7 @@ class NpcGroup:
         self.params = params or ControllerParams.from_dict(c.json("controller_params"), file=str(policy.path))
         self.graph = graph
         self.greedy = greedy
-        self.rng = np.random.default_rng(seed)
+        self.sampler = CommandSampler(seed)
         self.interval = c.decision_interval
         self.alpha = float(c.json("observation")["alpha"])
         self._npcs: dict[int, _Npc] = {}
@@ -385,9 +387,7 @@ class NpcGroup:
         if self.greedy:
             commands = result["command"]
         else:
-            probs = result["probs"].astype(np.float64)
-            probs /= probs.sum(axis=1, keepdims=True)
-            commands = np.array([self.rng.choice(NUM_COMMANDS, p=p) for p in probs])
+            commands = [self.sampler.sample(p) for p in result["probs"].tolist()]
         for i, (npc, command) in enumerate(zip(npcs, np.asarray(commands).tolist(), strict=True)):
             npc.command = npc.previous = int(command)
             if self.policy.recurrent:

@@ -281,3 +281,22 @@ def test_reward_and_goal_touch_equal_python(native):
         a = tuple(rng.uniform([4, 4, -1.5], [6.5, 6.5, 2.5]).tolist())
         got = lib.npc_touches_goal(ffi.new("double[3]", a), ffi.new("double[3]", goal), 0.3, 1.8)
         assert bool(got) == touches_goal(a, goal, 0.3, 1.8)
+
+
+def test_sampling_equals_python(native):
+    """Seeded sampling draws the same commands in C as npc_sdk.runtime.sampling, and greedy takes the
+    first most likely command."""
+    from npc_sdk.runtime.sampling import CommandSampler
+
+    ffi, lib = native
+    rng = np.random.default_rng(4)
+    for seed in (0, 7, 2**63 + 5, 2**64 - 1):
+        s, py = ffi.new("npc_sampler *"), CommandSampler(seed)
+        lib.npc_sampler_seed(s, seed)
+        assert [lib.npc_sampler_next(s) for _ in range(5)] == [py.next_u64() for _ in range(5)]
+        for _ in range(300):
+            p = rng.dirichlet(np.full(6, 0.3)).astype(np.float32)
+            p[rng.integers(6)] = 0.0
+            assert lib.npc_sample_command(s, ffi.from_buffer("float[]", p), 6) == py.sample(p.tolist())
+    tie = np.array([0.1, 0.4, 0.1, 0.4, 0.0, 0.0], np.float32)
+    assert lib.npc_greedy_command(ffi.from_buffer("float[]", tie), 6) == int(np.argmax(tie)) == 1

@@ -18,6 +18,7 @@ from npc_sdk.runtime import contract
 from npc_sdk.runtime.contract import METADATA_KEYS, TensorNames
 from npc_sdk.runtime.group import NpcGroup
 from npc_sdk.runtime.policy import OnnxPolicy
+from npc_sdk.runtime.sampling import CommandSampler
 from npc_sdk.train.config import load_config
 from npc_sdk.train.trainer import build_model, load_checkpoint, train
 
@@ -248,7 +249,7 @@ def test_runtime_in_the_sim_gives_the_envs_commands_and_trajectory(runs, preset)
     run, path, _ = runs[preset]
     guided = preset == "guided"
     net = build_model(load_checkpoint(run)).eval()
-    rng = np.random.default_rng(7)
+    sampler = CommandSampler(7)
     task = Task("easy", (3.0, 5.0, 0.0), 0.3, (7.0, 6.0, 0.0), 4.5)
     env = NavEnv("playground", max_decisions=60, time_limit_factor=0, route=guided)
     obs, _ = env.reset(seed=0, options={"task": task})
@@ -256,8 +257,8 @@ def test_runtime_in_the_sim_gives_the_envs_commands_and_trajectory(runs, preset)
     while not done:
         with torch.no_grad():
             logits, _, _ = net(torch.from_numpy(obs["visual"])[None], torch.from_numpy(obs["linear"])[None])
-        probs = torch.softmax(logits, -1)[0].double().numpy()
-        command = int(rng.choice(6, p=probs / probs.sum()))
+        probs = torch.softmax(logits, -1)[0].numpy()
+        command = sampler.sample(probs.tolist())
         env_commands.append(command)
         obs, _, terminated, truncated, _ = env.step(command)
         done = terminated or truncated

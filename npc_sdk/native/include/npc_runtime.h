@@ -14,6 +14,7 @@
 #define NPC_RUNTIME_H
 
 #include <stddef.h>
+#include <stdint.h>
 
 #ifdef __cplusplus
 extern "C" {
@@ -155,6 +156,22 @@ int npc_reward_reset(npc_reward *reward, double alpha, double distance);
 int npc_reward_step(npc_reward *reward, double distance, int touched_goal, double *out);
 /* Whether the agent's cylinder (feet at agent, radius, height) overlaps the goal's (base at goal). */
 int npc_touches_goal(const double *agent, const double *goal, double radius, double height);
+
+/* ---- Command selection (spec/c_abi.md, "Sampling") ------------------------------------------------
+ * SplitMix64 words; u = (word >> 11) * 2^-53; the command is the first k whose running sum of the
+ * probabilities (as doubles, in order) exceeds u times their sum. The Python runtime's
+ * npc_sdk.runtime.sampling.CommandSampler gives the same commands from the same seed. */
+
+typedef struct {
+    uint64_t state;
+} npc_sampler;
+
+void npc_sampler_seed(npc_sampler *sampler, uint64_t seed);
+uint64_t npc_sampler_next(npc_sampler *sampler);
+/* A command drawn from `count` non-negative probabilities. */
+int npc_sample_command(npc_sampler *sampler, const float *probs, int count);
+/* The most likely command (the first of equal ones), as argmax. */
+int npc_greedy_command(const float *probs, int count);
 
 #ifdef __cplusplus
 }

@@ -1,13 +1,13 @@
 # libnpc_runtime: C99, libc and libm only.
 #   make            builds $(O)/libnpc_runtime.so (O defaults to this folder)
-#   make sanitize   builds $(O)/libnpc_runtime_asan.so and the $(O)/conformance driver under ASan and UBSan
+#   make sanitize   builds $(O)/libnpc_runtime_asan.so and the test drivers under ASan and UBSan
 # Engine integrators can also compile src/*.c into their own build (include/ holds the header).
 CC ?= cc
 CFLAGS ?= -O2
 O ?= .
 WARN = -std=c99 -Wall -Wextra -Werror -pedantic
 SAN = -O1 -g -fno-omit-frame-pointer -fsanitize=address,undefined -fno-sanitize-recover=undefined
-SRC = src/json.c src/check.c src/anim.c src/controller.c src/observation.c src/route.c src/sampling.c
+SRC = src/json.c src/check.c src/anim.c src/controller.c src/observation.c src/route.c src/sampling.c src/group.c
 DEPS = $(SRC) $(wildcard src/*.h) include/npc_runtime.h
 
 $(O)/libnpc_runtime.so: $(DEPS)
@@ -19,9 +19,12 @@ $(O)/libnpc_runtime_asan.so: $(DEPS)
 $(O)/conformance: $(DEPS) tests/conformance.c
 	$(CC) $(WARN) $(SAN) -Iinclude -o $@ tests/conformance.c $(SRC) -lm
 
-sanitize: $(O)/libnpc_runtime_asan.so $(O)/conformance
+$(O)/group_driver: $(DEPS) tests/group_driver.c
+	$(CC) $(WARN) $(SAN) -Iinclude -o $@ tests/group_driver.c $(SRC) -lm
+
+sanitize: $(O)/libnpc_runtime_asan.so $(O)/conformance $(O)/group_driver
 
 clean:
-	rm -f $(O)/libnpc_runtime.so $(O)/libnpc_runtime_asan.so $(O)/conformance
+	rm -f $(O)/libnpc_runtime.so $(O)/libnpc_runtime_asan.so $(O)/conformance $(O)/group_driver
 
 .PHONY: sanitize clean

@@ -56,18 +56,20 @@ def build(out_dir: str | Path, *, sanitize: bool = False, cc: str | None = None)
 
 
 def cdef() -> str:
-    """The declarations of ``include/npc_runtime.h`` for ``cffi.FFI.cdef``: its ``#define NPC_RT_*``
-    constants and prototypes, without the include guard and the C++ wrapper."""
-    text = (source_dir() / "include" / HEADER).read_text(encoding="utf-8")
-    text = re.sub(r"/\*.*?\*/", "", text, flags=re.S)
-    keep = []
-    for line in text.splitlines():
-        s = line.strip()
-        if s.startswith("#define NPC_RT_"):
-            name, value = s.split()[1:3]
-            keep.append(f"#define {name} {value.strip('()')}")  # cffi reads plain integers
-        elif s.startswith("#") or s in ('extern "C" {', "}") or not s:
-            continue
-        else:
-            keep.append(line)
-    return "\n".join(keep) + "\n"
+    """The declarations of ``include/npc_sdk.h`` and ``include/npc_runtime.h`` for ``cffi.FFI.cdef``:
+    their integer ``#define`` constants and prototypes, without include guards, includes and the
+    C++ wrapper."""
+    out = []
+    for name in ("npc_sdk.h", HEADER):
+        text = (source_dir() / "include" / name).read_text(encoding="utf-8")
+        text = re.sub(r"/\*.*?\*/", "", text, flags=re.S)
+        for line in text.splitlines():
+            s = line.strip()
+            define = re.fullmatch(r"#define\s+(\w+)\s+\(?(-?\d+)\)?", s)
+            if define:
+                out.append(f"#define {define[1]} {define[2]}")  # cffi reads plain integers
+            elif s.startswith("#") or s in ('extern "C" {', "}") or not s:
+                continue
+            else:
+                out.append(line)
+    return "\n".join(out) + "\n"

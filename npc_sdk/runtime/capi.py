@@ -22,7 +22,8 @@ from npc_sdk.runtime.contract import CONTRACT_VERSION, IMAGE_SIZE
 
 __all__ = ["HEADER", "build_capi"]
 
-HEADER = Path(__file__).resolve().parents[2] / "spec" / "c_abi" / "npc_sdk.h"
+HEADER = Path(__file__).resolve().parents[1] / "native" / "include" / "npc_sdk.h"
+"""The C ABI's header: it ships in the package (spec/c_abi/npc_sdk.h links to it)."""
 
 NPC_OK, NPC_ERR_ARGUMENT, NPC_ERR_RANGE, NPC_ERR_CONTRACT, NPC_ERR_IO, NPC_ERR_INTERNAL = range(6)
 

@@ -16,6 +16,8 @@
 #include <stddef.h>
 #include <stdint.h>
 
+#include "npc_sdk.h"
+
 #ifdef __cplusplus
 extern "C" {
 #endif
@@ -172,6 +174,19 @@ uint64_t npc_sampler_next(npc_sampler *sampler);
 int npc_sample_command(npc_sampler *sampler, const float *probs, int count);
 /* The most likely command (the first of equal ones), as argmax. */
 int npc_greedy_command(const float *probs, int count);
+
+/* ---- The group (spec/c_abi/npc_sdk.h) with the host's own inference ------------------------------
+ * npc_sdk.h's functions (npc_add, npc_update, npc_set_route, ...) run here on the native core. A group
+ * made by npc_group_create_hosted calls the host's `policy` once per decision frame with the stacked
+ * inputs of its n NPCs in row order: `visual` n x T x 30 x 30 and `linear` n x T*F floats (the model's
+ * two inputs, spec/onnx.md); it writes n x 6 command probabilities into `probs` and returns 0 (any
+ * other value fails the npc_update, which then changes nothing). Feed-forward policies only. */
+
+typedef int (*npc_policy_fn)(void *user, int32_t n, const float *visual, const float *linear, float *probs);
+
+/* A group from the contract document at `contract_path` (the X.npc.json beside an exported model). */
+int npc_group_create_hosted(const char *contract_path, npc_policy_fn policy, void *user, int32_t greedy,
+                            uint64_t seed, npc_group **out);
 
 #ifdef __cplusplus
 }

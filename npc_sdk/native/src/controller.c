@@ -4,34 +4,22 @@
 #include <stdlib.h>
 #include <string.h>
 
-#include "anim.h"
-#include "check.h"
-#include "json.h"
-#include "npc_runtime.h"
+#include "controller.h"
 
-#define NUM_COMMANDS 6
+#define NUM_COMMANDS CTL_NUM_COMMANDS
 #define ERROR_SIZE 512
 #define NPC_PI 3.14159265358979323846 /* math.pi */
 
 static const char *const PARAM_NAMES[] = {"tick", "walk_speed", "turn_rate", "gravity", "jump_height",
                                           "jump_forward_height", "jump_forward_speed", "step_height",
                                           "ground_snap", "body_radius", "body_height", "eye_height", NULL};
-enum { P_TICK, P_WALK, P_TURN, P_GRAVITY, P_JUMP_H, P_JUMPF_H, P_JUMPF_SPEED, P_STEP, P_SNAP, P_RADIUS,
-       P_HEIGHT, P_EYE, P_COUNT };
 
 static const char *const COMMAND_NAMES[NUM_COMMANDS] = {"forward", "backward", "turn_left", "turn_right", "jump",
                                                         "jump_forward"};
 
 struct npc_controller {
-    double params[P_COUNT];
-    double jump_speed, jump_forward_up_speed;
-    double actions[NUM_COMMANDS][4]; /* (fb, lr, ju, jf) of each command */
-    anim_graph graph;
-    anim_player player;
-    int jump_event; /* id of "jump_impulse", -1 when the graph has none */
-    double x, y, z, yaw, vx, vy, vz, yaw_rate, time, accumulator;
-    int grounded, accepted_command, ticks, event_count;
-    int events[NPC_RT_MAX_EVENTS];
+    ctl_model model;
+    ctl_state state;
     char error[ERROR_SIZE];
 };
 
@@ -85,6 +73,136 @@ static int load_commands(checker *c, const json_value *v, double actions[NUM_COM
     return 0;
 }
 
+int ctl_model_load(checker *c, const json_value *doc, ctl_model *m) {
+    memset(m, 0, sizeof *m);
+    if (!doc || doc->type != JSON_OBJECT) return check_fail(c, "$", "is not an object", "the contract document (X.npc.json)");
+    if (load_params(c, json_get(doc, "controller_params"), m->params)) return -1;
+    if (load_commands(c, json_get(doc, "commands"), m->actions)) return -1;
+    if (anim_graph_load(json_get(doc, "anim_graph"), "$.anim_graph", &m->graph, c->error, c->error_size)) return -1;
+    m->jump_speed = sqrt(2.0 * m->params[P_GRAVITY] * m->params[P_JUMP_H]);
+    m->jump_forward_up_speed = sqrt(2.0 * m->params[P_GRAVITY] * m->params[P_JUMPF_H]);
+    m->jump_event = anim_graph_event_id(&m->graph, "jump_impulse");
+    return 0;
+}
+
+void ctl_model_free(ctl_model *m) {
+    if (m) anim_graph_free(&m->graph);
+}
+
+void ctl_reset(ctl_state *s, const ctl_model *m, double x, double y, double z, double yaw) {
+    s->model = m;
+    s->x = x;
+    s->y = y;
+    s->z = z;
+    s->yaw = wrap(yaw);
+    s->vx = s->vy = s->vz = s->yaw_rate = 0.0;
+    s->grounded = 1;
+    s->accepted_command = NPC_RT_NO_COMMAND;
+    s->time = s->accumulator = 0.0;
+    s->ticks = s->event_count = 0;
+    anim_player_reset(&s->player, &m->graph);
+}
+
+void ctl_fill(const ctl_state *c, npc_controller_state *s) {
+    const anim_player *p = &c->player;
+    double w = anim_player_blend_weight(p);
+    int i;
+    s->time = c->time;
+    s->x = c->x;
+    s->y = c->y;
+    s->z = c->z;
+    s->yaw = c->yaw;
+    s->vx = c->vx;
+    s->vy = c->vy;
+    s->vz = c->vz;
+    s->yaw_rate = c->yaw_rate;
+    s->height = c->z;
+    s->anim_time = anim_player_normalized_time(p);
+    s->blend_weight = w;
+    s->grounded = c->grounded;
+    s->accepted_command = c->accepted_command;
+    s->anim_state = p->state;
+    s->previous_state = w < 1.0 ? p->previous : -1;
+    s->ticks = c->ticks;
+    s->event_count = c->event_count;
+    for (i = 0; i < NPC_RT_MAX_EVENTS; i++) s->events[i] = i < c->event_count ? c->events[i] : -1;
+}
+
+static void tick(ctl_state *c, int command, double support, double h) {
+    const ctl_model *m = c->model;
+    const double *p = m->params;
+    anim_player *pl = &c->player;
+    static const double zero[4] = {0.0, 0.0, 0.0, 0.0};
+    const double *a;
+    double fx, fy;
+    int jumped = 0, room = NPC_RT_MAX_EVENTS - c->event_count, fired;
+    if (m->graph.states[pl->state].interruptible) c->accepted_command = command;
+    fired = anim_player_update(pl, command, c->grounded, c->vz, h, c->events + (room > 0 ? c->event_count : 0),
+                               room > 0 ? room : 0, m->jump_event, &jumped);
+    c->event_count += fired;
+    a = c->accepted_command >= 0 ? m->actions[c->accepted_command] : zero;
+    fx = cos(c->yaw);
+    fy = sin(c->yaw);
+    if (jumped && c->grounded) {
+        /* the take-off event of the animation (Fig. 7): effects of ju/jf start here */
+        c->vz = a[2] * m->jump_speed + a[3] * m->jump_forward_up_speed;
+        c->vx = a[3] * p[P_JUMPF_SPEED] * fx;
+        c->vy = a[3] * p[P_JUMPF_SPEED] * fy;
+        c->grounded = c->vz <= 0.0;
+    }
+    if (c->grounded) {
+        /* Eq. 1, scaled by the animation state's locomotion */
+        double scale = m->graph.states[pl->state].locomotion;
+        double speed = a[0] * p[P_WALK] * scale;
+        c->vx = fx * speed;
+        c->vy = fy * speed;
+        c->yaw_rate = a[1] * p[P_TURN] * scale;
+    } else {
+        c->yaw_rate = 0.0;
+    }
+    c->yaw = wrap(c->yaw + c->yaw_rate * h);
+    c->x += c->vx * h;
+    c->y += c->vy * h;
+    if (c->grounded) {
+        if (support >= c->z - p[P_SNAP]) {
+            c->z = support;
+            c->vz = 0.0;
+        } else {
+            c->grounded = 0; /* walked off an edge */
+            c->vz = 0.0;
+        }
+    }
+    if (!c->grounded) {
+        double z = c->z + c->vz * h - 0.5 * p[P_GRAVITY] * h * h; /* exact under constant gravity */
+        double vz = c->vz - p[P_GRAVITY] * h;
+        if (z <= support && vz <= 0.0) {
+            c->z = support;
+            c->vz = 0.0;
+            c->grounded = 1;
+            c->vx = c->vy = 0.0;
+        } else {
+            c->z = z > support ? z : support;
+            c->vz = vz;
+        }
+    }
+    c->time += h;
+}
+
+void ctl_step(ctl_state *c, int command, double support, double dt) {
+    double h = c->model->params[P_TICK];
+    c->accumulator += dt;
+    c->ticks = c->event_count = 0;
+    while (c->accumulator >= h - 1e-12) {
+        c->accumulator -= h;
+        tick(c, command, support, h);
+        c->ticks++;
+    }
+    if (c->accumulator < 0.0) c->accumulator = 0.0;
+    if (c->z < support) c->z = support; /* a call too short for a tick still honours the floor */
+}
+
+/* ---- npc_controller: one character with its own contract ---- */
+
 int npc_controller_create(const char *text, size_t length, npc_controller **out, char *error, size_t error_size) {
     json_value doc;
     checker c;
@@ -105,30 +223,20 @@ int npc_controller_create(const char *text, size_t length, npc_controller **out,
         check_fail(&c, "$", "out of memory", NULL);
         return NPC_RT_ERR_INTERNAL;
     }
-    if (doc.type != JSON_OBJECT) {
-        check_fail(&c, "$", "is not an object", "the contract document (X.npc.json)");
-        goto fail;
+    if (ctl_model_load(&c, &doc, &ctl->model)) {
+        json_free(&doc);
+        free(ctl);
+        return NPC_RT_ERR_CONTRACT;
     }
-    if (load_params(&c, json_get(&doc, "controller_params"), ctl->params)) goto fail;
-    if (load_commands(&c, json_get(&doc, "commands"), ctl->actions)) goto fail;
-    if (anim_graph_load(json_get(&doc, "anim_graph"), "$.anim_graph", &ctl->graph, c.error, c.error_size)) goto fail;
     json_free(&doc);
-    ctl->jump_speed = sqrt(2.0 * ctl->params[P_GRAVITY] * ctl->params[P_JUMP_H]);
-    ctl->jump_forward_up_speed = sqrt(2.0 * ctl->params[P_GRAVITY] * ctl->params[P_JUMPF_H]);
-    ctl->jump_event = anim_graph_event_id(&ctl->graph, "jump_impulse");
-    anim_player_reset(&ctl->player, &ctl->graph);
-    npc_controller_reset(ctl, 0.0, 0.0, 0.0, 0.0, NULL);
+    ctl_reset(&ctl->state, &ctl->model, 0.0, 0.0, 0.0, 0.0);
     *out = ctl;
     return NPC_RT_OK;
-fail:
-    json_free(&doc);
-    free(ctl);
-    return NPC_RT_ERR_CONTRACT;
 }
 
 void npc_controller_destroy(npc_controller *ctl) {
     if (!ctl) return;
-    anim_graph_free(&ctl->graph);
+    ctl_model_free(&ctl->model);
     free(ctl);
 }
 
@@ -140,31 +248,8 @@ static int refuse(npc_controller *ctl, int code, const char *what) {
 }
 
 int npc_controller_state_get(const npc_controller *ctl, npc_controller_state *s) {
-    const anim_player *p;
-    double w;
-    int i;
     if (!ctl || !s) return NPC_RT_ERR_ARGUMENT;
-    p = &ctl->player;
-    s->time = ctl->time;
-    s->x = ctl->x;
-    s->y = ctl->y;
-    s->z = ctl->z;
-    s->yaw = ctl->yaw;
-    s->vx = ctl->vx;
-    s->vy = ctl->vy;
-    s->vz = ctl->vz;
-    s->yaw_rate = ctl->yaw_rate;
-    s->height = ctl->z;
-    s->anim_time = anim_player_normalized_time(p);
-    w = anim_player_blend_weight(p);
-    s->blend_weight = w;
-    s->grounded = ctl->grounded;
-    s->accepted_command = ctl->accepted_command;
-    s->anim_state = p->state;
-    s->previous_state = w < 1.0 ? p->previous : -1;
-    s->ticks = ctl->ticks;
-    s->event_count = ctl->event_count;
-    for (i = 0; i < NPC_RT_MAX_EVENTS; i++) s->events[i] = i < ctl->event_count ? ctl->events[i] : -1;
+    ctl_fill(&ctl->state, s);
     return NPC_RT_OK;
 }
 
@@ -172,16 +257,7 @@ int npc_controller_reset(npc_controller *ctl, double x, double y, double z, doub
     if (!ctl) return NPC_RT_ERR_ARGUMENT;
     if (!isfinite(x) || !isfinite(y) || !isfinite(z) || !isfinite(yaw))
         return refuse(ctl, NPC_RT_ERR_RANGE, "npc_controller_reset: the pose is not finite");
-    ctl->x = x;
-    ctl->y = y;
-    ctl->z = z;
-    ctl->yaw = wrap(yaw);
-    ctl->vx = ctl->vy = ctl->vz = ctl->yaw_rate = 0.0;
-    ctl->grounded = 1;
-    ctl->accepted_command = NPC_RT_NO_COMMAND;
-    ctl->time = ctl->accumulator = 0.0;
-    ctl->ticks = ctl->event_count = 0;
-    anim_player_reset(&ctl->player, &ctl->graph);
+    ctl_reset(&ctl->state, &ctl->model, x, y, z, yaw);
     ctl->error[0] = '\0';
     return s ? npc_controller_state_get(ctl, s) : NPC_RT_OK;
 }
@@ -192,74 +268,17 @@ int npc_controller_sync_planar(npc_controller *ctl, double x, double y, const do
         return refuse(ctl, NPC_RT_ERR_RANGE, "npc_controller_sync_planar: the position is not finite");
     if (velocity && (!isfinite(velocity[0]) || !isfinite(velocity[1])))
         return refuse(ctl, NPC_RT_ERR_RANGE, "npc_controller_sync_planar: the velocity is not finite");
-    ctl->x = x;
-    ctl->y = y;
+    ctl->state.x = x;
+    ctl->state.y = y;
     if (velocity) {
-        ctl->vx = velocity[0];
-        ctl->vy = velocity[1];
+        ctl->state.vx = velocity[0];
+        ctl->state.vy = velocity[1];
     }
     ctl->error[0] = '\0';
     return NPC_RT_OK;
 }
 
-static void tick(npc_controller *ctl, int command, double support, double h) {
-    const double *p = ctl->params;
-    anim_player *pl = &ctl->player;
-    const double *a;
-    double fx, fy, zero[4] = {0.0, 0.0, 0.0, 0.0};
-    int jumped = 0, room = NPC_RT_MAX_EVENTS - ctl->event_count, fired;
-    if (ctl->graph.states[pl->state].interruptible) ctl->accepted_command = command;
-    fired = anim_player_update(pl, command, ctl->grounded, ctl->vz, h, ctl->events + (room > 0 ? ctl->event_count : 0),
-                               room > 0 ? room : 0, ctl->jump_event, &jumped);
-    ctl->event_count += fired;
-    a = ctl->accepted_command >= 0 ? ctl->actions[ctl->accepted_command] : zero;
-    fx = cos(ctl->yaw);
-    fy = sin(ctl->yaw);
-    if (jumped && ctl->grounded) {
-        ctl->vz = a[2] * ctl->jump_speed + a[3] * ctl->jump_forward_up_speed;
-        ctl->vx = a[3] * p[P_JUMPF_SPEED] * fx;
-        ctl->vy = a[3] * p[P_JUMPF_SPEED] * fy;
-        ctl->grounded = ctl->vz <= 0.0;
-    }
-    if (ctl->grounded) {
-        double scale = ctl->graph.states[pl->state].locomotion;
-        double speed = a[0] * p[P_WALK] * scale;
-        ctl->vx = fx * speed;
-        ctl->vy = fy * speed;
-        ctl->yaw_rate = a[1] * p[P_TURN] * scale;
-    } else {
-        ctl->yaw_rate = 0.0;
-    }
-    ctl->yaw = wrap(ctl->yaw + ctl->yaw_rate * h);
-    ctl->x += ctl->vx * h;
-    ctl->y += ctl->vy * h;
-    if (ctl->grounded) {
-        if (support >= ctl->z - p[P_SNAP]) {
-            ctl->z = support;
-            ctl->vz = 0.0;
-        } else {
-            ctl->grounded = 0;
-            ctl->vz = 0.0;
-        }
-    }
-    if (!ctl->grounded) {
-        double z = ctl->z + ctl->vz * h - 0.5 * p[P_GRAVITY] * h * h;
-        double vz = ctl->vz - p[P_GRAVITY] * h;
-        if (z <= support && vz <= 0.0) {
-            ctl->z = support;
-            ctl->vz = 0.0;
-            ctl->grounded = 1;
-            ctl->vx = ctl->vy = 0.0;
-        } else {
-            ctl->z = z > support ? z : support;
-            ctl->vz = vz;
-        }
-    }
-    ctl->time += h;
-}
-
 int npc_controller_step(npc_controller *ctl, int command, double support, double dt, npc_controller_state *s) {
-    double h;
     if (!ctl) return NPC_RT_ERR_ARGUMENT;
     if (command < NPC_RT_NO_COMMAND || command >= NUM_COMMANDS)
         return refuse(ctl, NPC_RT_ERR_RANGE, "npc_controller_step: command out of range, expected -1..5");
@@ -267,35 +286,26 @@ int npc_controller_step(npc_controller *ctl, int command, double support, double
         return refuse(ctl, NPC_RT_ERR_RANGE, "npc_controller_step: support_height is not finite");
     if (!(isfinite(dt) && dt > 0.0 && dt <= 1.0))
         return refuse(ctl, NPC_RT_ERR_RANGE, "npc_controller_step: dt outside (0, 1] s");
-    h = ctl->params[P_TICK];
-    ctl->accumulator += dt;
-    ctl->ticks = ctl->event_count = 0;
-    while (ctl->accumulator >= h - 1e-12) {
-        ctl->accumulator -= h;
-        tick(ctl, command, support, h);
-        ctl->ticks++;
-    }
-    if (ctl->accumulator < 0.0) ctl->accumulator = 0.0;
-    if (ctl->z < support) ctl->z = support;
+    ctl_step(&ctl->state, command, support, dt);
     ctl->error[0] = '\0';
     return s ? npc_controller_state_get(ctl, s) : NPC_RT_OK;
 }
 
-int npc_controller_state_count(const npc_controller *ctl) { return ctl ? ctl->graph.state_count : 0; }
+int npc_controller_state_count(const npc_controller *ctl) { return ctl ? ctl->model.graph.state_count : 0; }
 
 const char *npc_controller_state_name(const npc_controller *ctl, int state) {
-    if (!ctl || state < 0 || state >= ctl->graph.state_count) return NULL;
-    return ctl->graph.states[state].name;
+    if (!ctl || state < 0 || state >= ctl->model.graph.state_count) return NULL;
+    return ctl->model.graph.states[state].name;
 }
 
 const char *npc_controller_clip(const npc_controller *ctl, int state) {
-    if (!ctl || state < 0 || state >= ctl->graph.state_count) return NULL;
-    return ctl->graph.states[state].clip;
+    if (!ctl || state < 0 || state >= ctl->model.graph.state_count) return NULL;
+    return ctl->model.graph.states[state].clip;
 }
 
-int npc_controller_event_count(const npc_controller *ctl) { return ctl ? ctl->graph.event_name_count : 0; }
+int npc_controller_event_count(const npc_controller *ctl) { return ctl ? ctl->model.graph.event_name_count : 0; }
 
 const char *npc_controller_event_name(const npc_controller *ctl, int event) {
-    if (!ctl || event < 0 || event >= ctl->graph.event_name_count) return NULL;
-    return ctl->graph.event_names[event];
+    if (!ctl || event < 0 || event >= ctl->model.graph.event_name_count) return NULL;
+    return ctl->model.graph.event_names[event];
 }

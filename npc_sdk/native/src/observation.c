@@ -5,6 +5,7 @@
 #include <string.h>
 
 #include "check.h"
+#include "observation.h"
 #include "json.h"
 #include "npc_runtime.h"
 
@@ -66,43 +67,35 @@ static int check_layout(checker *c, const json_value *fields, const npc_observat
     return 0;
 }
 
-int npc_observation_spec_load(const char *text, size_t length, npc_observation_spec *out, char *error,
-                              size_t error_size) {
+int obs_spec_load(checker *cp, const json_value *doc, npc_observation_spec *out) {
     static const char *const obs_required[] = {"linear_size", "distance_scale", "height_scale", "reward_clip",
                                                "alpha", "linear_fields", NULL};
     static const char *const obs_allowed[] = {"route", "image_size", "field_of_view", "max_range", NULL};
-    json_value doc;
-    checker c;
-    char local[256];
+    checker c = *cp; /* a copy of the caller's error buffer */
     npc_observation_spec s;
     const json_value *obs, *v;
     const char *version;
     double x;
     int major = -1, minor = -1;
-    if (!out || !text) return NPC_RT_ERR_ARGUMENT;
-    c.error = error ? error : local;
-    c.error_size = error ? error_size : sizeof local;
-    c.error[0] = '\0';
-    if (json_parse(text, length, &doc, c.error, c.error_size)) return NPC_RT_ERR_CONTRACT;
     memset(&s, 0, sizeof s);
-    if (doc.type != JSON_OBJECT) {
+    if (doc->type != JSON_OBJECT) {
         check_fail(&c, "$", "is not an object", "the contract document (X.npc.json)");
         goto fail;
     }
-    if (check_string(&c, json_get(&doc, "contract_version"), "$.contract_version", &version)) goto fail;
+    if (check_string(&c, json_get(doc, "contract_version"), "$.contract_version", &version)) goto fail;
     if (sscanf(version, "%d.%d", &major, &minor) != 2 || major != 1) {
         check_fail(&c, "$.contract_version", "is a major version this runtime does not read", "1.x.y");
         goto fail;
     }
-    obs = json_get(&doc, "observation");
+    obs = json_get(doc, "observation");
     if (check_object(&c, obs, "$.observation", obs_required, obs_allowed)) goto fail;
-    if (check_number(&c, json_get(&doc, "frame_stack"), "$.frame_stack", 1, 64, 0, &x)) goto fail;
+    if (check_number(&c, json_get(doc, "frame_stack"), "$.frame_stack", 1, 64, 0, &x)) goto fail;
     s.frame_stack = (int)x;
     if (x != (double)s.frame_stack) {
         check_fail(&c, "$.frame_stack", "is not a whole number", "an integer in [1, 64]");
         goto fail;
     }
-    if (check_bool(&c, json_get(&doc, "animation_status"), "$.animation_status", &s.animation_status)) goto fail;
+    if (check_bool(&c, json_get(doc, "animation_status"), "$.animation_status", &s.animation_status)) goto fail;
     s.route = 0;
     if ((v = json_get(obs, "route")) && check_bool(&c, v, "$.observation.route", &s.route)) goto fail;
     if (check_number(&c, json_get(obs, "linear_size"), "$.observation.linear_size", 1, NPC_RT_MAX_LINEAR, 0, &x))
@@ -117,7 +110,7 @@ int npc_observation_spec_load(const char *text, size_t length, npc_observation_s
         check_number(&c, json_get(obs, "alpha"), "$.observation.alpha", 0, INFINITY, 0, &s.alpha))
         goto fail;
     if (check_layout(&c, json_get(obs, "linear_fields"), &s)) goto fail;
-    v = json_get(&doc, "route");
+    v = json_get(doc, "route");
     if (s.route) {
         static const char *const kinds[] = {"walk", "step_up", "jump_up", "drop", "gap_jump"};
         double *dst[] = {&s.lookahead, &s.route_distance_scale, &s.route_height_scale, &s.remaining_scale,
@@ -152,12 +145,26 @@ int npc_observation_spec_load(const char *text, size_t length, npc_observation_s
         check_fail(&c, "$.route", "is given but observation.route is false", "no route entry");
         goto fail;
     }
-    json_free(&doc);
     *out = s;
-    return NPC_RT_OK;
+    return 0;
 fail:
+    return -1;
+}
+
+int npc_observation_spec_load(const char *text, size_t length, npc_observation_spec *out, char *error,
+                              size_t error_size) {
+    json_value doc;
+    checker c;
+    char local[256];
+    int rc;
+    if (!out || !text) return NPC_RT_ERR_ARGUMENT;
+    c.error = error ? error : local;
+    c.error_size = error ? error_size : sizeof local;
+    c.error[0] = '\0';
+    if (json_parse(text, length, &doc, c.error, c.error_size)) return NPC_RT_ERR_CONTRACT;
+    rc = obs_spec_load(&c, &doc, out);
     json_free(&doc);
-    return NPC_RT_ERR_CONTRACT;
+    return rc ? NPC_RT_ERR_CONTRACT : NPC_RT_OK;
 }
 
 int npc_linear_frame(const npc_observation_spec *spec, const npc_linear_input *in, float *f) {

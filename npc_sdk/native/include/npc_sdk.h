@@ -1,0 +1,86 @@
+/* npc-sdk C ABI: run exported npc-sdk policies (the two-level loop of NpcGroup) from C and C++ hosts.
+ *
+ * Plain C99. Every function returns an int error code (NPC_OK on success); npc_last_error() tells why
+ * the last call of this thread failed. Groups are opaque handles. Coordinates are metres, z is up,
+ * angles are radians (yaw around +z from +x). See spec/c_abi.md and spec/commands.md.
+ */
+#ifndef NPC_SDK_H
+#define NPC_SDK_H
+
+#include <stdint.h>
+
+#ifdef __cplusplus
+extern "C" {
+#endif
+
+#define NPC_OK 0
+#define NPC_ERR_ARGUMENT 1 /* a NULL pointer, an unknown handle or NPC id, a negative count */
+#define NPC_ERR_RANGE 2    /* a value out of range: NaN or infinite sensors, dt outside (0, 1], bad codes */
+#define NPC_ERR_CONTRACT 3 /* the model's contract does not match this runtime (version, tensors) */
+#define NPC_ERR_IO 4       /* a file that cannot be read */
+#define NPC_ERR_INTERNAL 5 /* anything else; npc_last_error() has the details */
+
+#define NPC_IMAGE_SIZE 30
+
+/* Kinds of the link that leads to a route waypoint (spec/route.md). */
+#define NPC_LINK_WALK 0
+#define NPC_LINK_STEP_UP 1
+#define NPC_LINK_JUMP_UP 2
+#define NPC_LINK_DROP 3
+#define NPC_LINK_GAP_JUMP 4
+
+typedef struct npc_group npc_group; /* opaque */
+
+/* What the host measured for one NPC this frame. */
+typedef struct {
+    double x, y, z;            /* feet position after the host's physics */
+    double support_height;     /* highest walkable top at or below feet + step_height */
+    int32_t touch_wall;        /* 1 if the body touched a wall since the last frame */
+    const uint8_t *visual;     /* NPC_IMAGE_SIZE * NPC_IMAGE_SIZE object codes, row-major; needed on
+                                  frames where npc_decision_due() says 1, else may be NULL */
+} npc_sensors;
+
+/* What one NPC does this frame. */
+typedef struct {
+    int32_t id;
+    int32_t command;           /* 0 forward .. 5 jump forward; -1 before the first decision */
+    int32_t decided;           /* 1 on the frame the policy chose the command */
+    double vx, vy, vz;         /* velocity (m/s) */
+    double yaw, yaw_rate;      /* heading (rad) and yaw rate (rad/s) */
+    double x, y, z;            /* the controller's pose after the frame */
+    int32_t grounded;          /* animation status g_t */
+    int32_t anim_state;        /* animation state id (index in the graph) */
+    double anim_time;          /* normalised clip time, [0, 1] */
+    int32_t accepted_command;  /* the command the controller executes */
+    int32_t reached_goal;      /* 1 when the body touches the goal */
+} npc_output;
+
+const char *npc_version(void);           /* npc-sdk version, e.g. "0.1.0" */
+const char *npc_contract_version(void);  /* contract version, e.g. "1.1.0" */
+const char *npc_last_error(void);        /* why the last failing call failed ("" if none) */
+
+int npc_group_create(const char *model_path, int32_t greedy, uint64_t seed, npc_group **out);
+int npc_group_destroy(npc_group *group);
+int npc_add(npc_group *group, double x, double y, double z, double yaw, double goal_x, double goal_y,
+            double goal_z, int32_t *id_out);
+int npc_remove(npc_group *group, int32_t id);
+int npc_decision_due(npc_group *group, int32_t *due_out);
+/* Advance all n NPCs (ids[i] with sensors[i]) by dt seconds; writes outputs[i] for ids[i]. n must be the
+   group's NPC count. */
+int npc_update(npc_group *group, double dt, int32_t n, const int32_t *ids, const npc_sensors *sensors,
+               npc_output *outputs);
+/* Route-guided policies (contract >= 1.1): give NPC id the route of n >= 2 waypoints (x, y, z triples,
+   start first, goal last) with the kind of link into each (kinds[0] is not used; NULL: every link
+   walks). Replaces its route; its progress is searched afresh at the next decision. An NPC added without
+   a route follows the straight line to its goal. NPC_ERR_CONTRACT when the policy is not route-guided;
+   a refused route leaves the old one. */
+int npc_set_route(npc_group *group, int32_t id, int32_t n, const double *waypoints, const int32_t *kinds);
+/* Where NPC id stands on its route at the last decision: 1 in *off_route_out when the host should plan a
+   new route from where the NPC stands, and the metres along the route in *progress_out. */
+int npc_route_status(npc_group *group, int32_t id, int32_t *off_route_out, double *progress_out);
+
+#ifdef __cplusplus
+}
+#endif
+
+#endif /* NPC_SDK_H */

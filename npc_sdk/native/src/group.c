@@ -1,0 +1,521 @@
+/* The group: npc_sdk.h's two-level loop for many NPCs (npc_sdk/runtime/group.py, NpcGroup), on the
+ * native core. Every input of a call is checked before any state moves, and a decision is built in
+ * scratch buffers and committed only once the policy has answered: a failed call changes nothing.
+ * After npc_group_create_hosted and npc_add, npc_update allocates nothing. */
+#include <math.h>
+#include <stdarg.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+
+#include "controller.h"
+#include "observation.h"
+
+#define MAX_COORDINATE 1e6 /* group.MAX_COORDINATE */
+#define PIXELS (NPC_RT_IMAGE_SIZE * NPC_RT_IMAGE_SIZE)
+#define ERROR_SIZE 512
+
+#if defined(__GNUC__) || defined(__clang__)
+#define THREAD_LOCAL __thread
+#else
+#define THREAD_LOCAL /* one message for all threads */
+#endif
+
+static THREAD_LOCAL char last_error[ERROR_SIZE];
+
+typedef struct {
+    int32_t id;
+    double goal[3];
+    ctl_state ctl;
+    npc_reward reward;
+    int command, previous, touch_wall, started;
+    double last_reward;
+    npc_route *route;
+    npc_route_tracker tracker;
+    npc_route_features features;
+    int has_features;
+    /* a decision in the making */
+    npc_reward next_reward;
+    double next_last_reward;
+    npc_route_tracker next_tracker;
+    npc_route_features next_features;
+} slot;
+
+struct npc_group {
+    ctl_model model;
+    npc_observation_spec spec;
+    double interval, clock;
+    npc_policy_fn policy;
+    void *user;
+    int greedy;
+    npc_sampler sampler;
+    slot *slots; /* row order */
+    int count, capacity;
+    int32_t next_id;
+    int *index_of; /* id -> row, -1 for none; next_id entries */
+    int id_capacity;
+    unsigned *stamp; /* per row: the call that last named it (duplicate ids) */
+    int *where;      /* per row: its index in the call's ids and sensors */
+    unsigned calls;
+    float *visual, *linear;           /* the frame stacks: rows x T x 900, rows x T x F */
+    float *next_visual, *next_linear; /* the decision's inputs, swapped in once it is committed */
+    float *probs;                     /* rows x 6 */
+};
+
+static int fail(int code, const char *fmt, ...) {
+    va_list ap;
+    va_start(ap, fmt);
+    vsnprintf(last_error, sizeof last_error, fmt, ap);
+    va_end(ap);
+    return code;
+}
+
+static int ok(void) {
+    last_error[0] = '\0';
+    return NPC_OK;
+}
+
+const char *npc_version(void) { return npc_runtime_version(); }
+const char *npc_contract_version(void) { return "1.1.0"; }
+const char *npc_last_error(void) { return last_error; }
+
+static char *read_file(const char *path, size_t *length) {
+    FILE *f = fopen(path, "rb");
+    char *buf = NULL;
+    long n;
+    if (!f) return NULL;
+    if (fseek(f, 0, SEEK_END) == 0 && (n = ftell(f)) >= 0 && fseek(f, 0, SEEK_SET) == 0) {
+        buf = malloc((size_t)n + 1);
+        if (buf && fread(buf, 1, (size_t)n, f) != (size_t)n) {
+            free(buf);
+            buf = NULL;
+        }
+        if (buf) {
+            buf[n] = '\0';
+            *length = (size_t)n;
+        }
+    }
+    fclose(f);
+    return buf;
+}
+
+static void group_free(npc_group *g) {
+    int i;
+    if (!g) return;
+    for (i = 0; i < g->count; i++) npc_route_destroy(g->slots[i].route);
+    ctl_model_free(&g->model);
+    free(g->slots);
+    free(g->index_of);
+    free(g->stamp);
+    free(g->where);
+    free(g->visual);
+    free(g->linear);
+    free(g->next_visual);
+    free(g->next_linear);
+    free(g->probs);
+    free(g);
+}
+
+int npc_group_create_hosted(const char *path, npc_policy_fn policy, void *user, int32_t greedy, uint64_t seed,
+                            npc_group **out) {
+    char message[ERROR_SIZE];
+    checker c;
+    json_value doc;
+    const json_value *model, *core, *interval;
+    size_t length = 0;
+    char *text;
+    npc_group *g;
+    if (!out) return fail(NPC_ERR_ARGUMENT, "npc_group_create_hosted: out is NULL");
+    *out = NULL;
+    if (!path || !policy) return fail(NPC_ERR_ARGUMENT, "npc_group_create_hosted: NULL %s", path ? "policy" : "contract_path");
+    if (!(text = read_file(path, &length))) return fail(NPC_ERR_IO, "%s: cannot be read", path);
+    c.error = message;
+    c.error_size = sizeof message;
+    message[0] = '\0';
+    if (json_parse(text, length, &doc, message, sizeof message)) {
+        free(text);
+        return fail(NPC_ERR_CONTRACT, "%s: %s", path, message);
+    }
+    free(text);
+    if (!(g = calloc(1, sizeof *g))) {
+        json_free(&doc);
+        return fail(NPC_ERR_INTERNAL, "npc_group_create_hosted: out of memory");
+    }
+    if (ctl_model_load(&c, &doc, &g->model) || obs_spec_load(&c, &doc, &g->spec)) goto contract;
+    interval = json_get(&doc, "decision_interval");
+    if (check_number(&c, interval, "$.decision_interval", 0.0, 10.0, 1, &g->interval)) goto contract;
+    model = json_get(&doc, "model");
+    core = model ? json_get(model, "core") : NULL;
+    if (!core || core->type != JSON_STRING) {
+        check_fail(&c, "$.model.core", "missing", "\"ff\"");
+        goto contract;
+    }
+    if (strcmp(core->string, "ff") != 0) {
+        check_fail(&c, "$.model.core", "is a recurrent policy: a hosted group runs feed-forward policies", "\"ff\"");
+        goto contract;
+    }
+    json_free(&doc);
+    g->policy = policy;
+    g->user = user;
+    g->greedy = greedy != 0;
+    npc_sampler_seed(&g->sampler, seed);
+    g->clock = g->interval; /* the first update decides at once */
+    *out = g;
+    return ok();
+contract:
+    json_free(&doc);
+    group_free(g);
+    return fail(NPC_ERR_CONTRACT, "%s: %s", path, message);
+}
+
+int npc_group_destroy(npc_group *g) {
+    if (!g) return fail(NPC_ERR_ARGUMENT, "npc_group_destroy: group is NULL");
+    group_free(g);
+    return ok();
+}
+
+static int finite3(double x, double y, double z) {
+    return isfinite(x) && isfinite(y) && isfinite(z) && fabs(x) <= MAX_COORDINATE && fabs(y) <= MAX_COORDINATE &&
+           fabs(z) <= MAX_COORDINATE;
+}
+
+static int grow(npc_group *g) {
+    int cap = g->capacity ? 2 * g->capacity : 8, t = g->spec.frame_stack, f = g->spec.linear_size;
+    slot *slots = realloc(g->slots, (size_t)cap * sizeof *slots);
+    unsigned *stamp;
+    float *v[4];
+    size_t sizes[4];
+    int k;
+    if (!slots) return -1;
+    g->slots = slots;
+    if (!(stamp = realloc(g->stamp, (size_t)cap * sizeof *stamp))) return -1;
+    memset(stamp + g->capacity, 0, (size_t)(cap - g->capacity) * sizeof *stamp);
+    g->stamp = stamp;
+    {
+        int *w = realloc(g->where, (size_t)cap * sizeof *w);
+        if (!w) return -1;
+        g->where = w;
+    }
+    sizes[0] = sizes[2] = (size_t)cap * (size_t)t * PIXELS;
+    sizes[1] = sizes[3] = (size_t)cap * (size_t)t * (size_t)f;
+    v[0] = g->visual;
+    v[1] = g->linear;
+    v[2] = g->next_visual;
+    v[3] = g->next_linear;
+    for (k = 0; k < 4; k++) {
+        float *p = realloc(v[k], sizes[k] * sizeof(float));
+        if (!p) return -1;
+        v[k] = p;
+        if (k == 0) g->visual = p;
+        if (k == 1) g->linear = p;
+        if (k == 2) g->next_visual = p;
+        if (k == 3) g->next_linear = p;
+    }
+    {
+        float *p = realloc(g->probs, (size_t)cap * 6 * sizeof(float));
+        if (!p) return -1;
+        g->probs = p;
+    }
+    g->capacity = cap;
+    return 0;
+}
+
+static double dist3(const double *a, const double *b) {
+    double dx = a[0] - b[0], dy = a[1] - b[1], dz = a[2] - b[2];
+    return sqrt(dx * dx + dy * dy + dz * dz);
+}
+
+/* Begin a slot's episode from checked values (group._start). */
+static int start(npc_group *g, slot *s, double x, double y, double z, double yaw, const double *goal) {
+    if (g->spec.route) {
+        double w[6];
+        npc_route *r;
+        w[0] = x;
+        w[1] = y;
+        w[2] = z;
+        memcpy(w + 3, goal, 3 * sizeof(double));
+        if (npc_route_create(2, w, NULL, &r, NULL, 0)) return -1;
+        npc_route_destroy(s->route);
+        s->route = r;
+        npc_route_tracker_reset(&s->tracker, r);
+        s->has_features = 0;
+    }
+    ctl_reset(&s->ctl, &g->model, x, y, z, yaw);
+    memcpy(s->goal, goal, 3 * sizeof(double));
+    {
+        double p[3];
+        p[0] = x;
+        p[1] = y;
+        p[2] = z;
+        npc_reward_reset(&s->reward, g->spec.alpha, dist3(p, goal));
+    }
+    s->command = s->previous = -1;
+    s->last_reward = 0.0;
+    s->touch_wall = s->started = 0;
+    return 0;
+}
+
+int npc_add(npc_group *g, double x, double y, double z, double yaw, double gx, double gy, double gz, int32_t *id_out) {
+    double goal[3];
+    slot *s;
+    if (!g || !id_out) return fail(NPC_ERR_ARGUMENT, "npc_add: NULL %s", g ? "id_out" : "group");
+    if (!finite3(x, y, z)) return fail(NPC_ERR_RANGE, "new NPC position is (%g, %g, %g), expected finite coordinates within 1e6 m", x, y, z);
+    if (!finite3(gx, gy, gz)) return fail(NPC_ERR_RANGE, "new NPC goal is (%g, %g, %g), expected finite coordinates within 1e6 m", gx, gy, gz);
+    if (!isfinite(yaw)) return fail(NPC_ERR_RANGE, "new NPC yaw is %g, expected a finite number", yaw);
+    if (g->next_id == INT32_MAX) return fail(NPC_ERR_RANGE, "npc_add: no NPC ids left");
+    if (g->count == g->capacity && grow(g)) return fail(NPC_ERR_INTERNAL, "npc_add: out of memory");
+    if (g->next_id >= g->id_capacity) {
+        int cap = g->id_capacity ? 2 * g->id_capacity : 16, k;
+        int *p = realloc(g->index_of, (size_t)cap * sizeof *p);
+        if (!p) return fail(NPC_ERR_INTERNAL, "npc_add: out of memory");
+        for (k = g->id_capacity; k < cap; k++) p[k] = -1;
+        g->index_of = p;
+        g->id_capacity = cap;
+    }
+    s = &g->slots[g->count];
+    memset(s, 0, sizeof *s);
+    goal[0] = gx;
+    goal[1] = gy;
+    goal[2] = gz;
+    if (start(g, s, x, y, z, yaw, goal)) return fail(NPC_ERR_INTERNAL, "npc_add: out of memory");
+    s->id = g->next_id++;
+    g->index_of[s->id] = g->count++;
+    *id_out = s->id;
+    return ok();
+}
+
+static slot *find(npc_group *g, int32_t id) {
+    if (id < 0 || id >= g->next_id || g->index_of[id] < 0) return NULL;
+    return &g->slots[g->index_of[id]];
+}
+
+int npc_remove(npc_group *g, int32_t id) {
+    slot *s;
+    int row, last;
+    size_t tv, tl;
+    if (!g) return fail(NPC_ERR_ARGUMENT, "npc_remove: group is NULL");
+    if (!(s = find(g, id))) return fail(NPC_ERR_ARGUMENT, "npc_remove: no NPC with id %d", (int)id);
+    row = g->index_of[id];
+    last = g->count - 1;
+    npc_route_destroy(s->route);
+    if (row != last) { /* keep the rows packed: the last NPC takes the freed row */
+        tv = (size_t)g->spec.frame_stack * PIXELS;
+        tl = (size_t)g->spec.frame_stack * (size_t)g->spec.linear_size;
+        g->slots[row] = g->slots[last];
+        memcpy(g->visual + (size_t)row * tv, g->visual + (size_t)last * tv, tv * sizeof(float));
+        memcpy(g->linear + (size_t)row * tl, g->linear + (size_t)last * tl, tl * sizeof(float));
+        g->index_of[g->slots[row].id] = row;
+        if (g->spec.route) g->slots[row].tracker.route = g->slots[row].route;
+    }
+    g->index_of[id] = -1;
+    g->count--;
+    return ok();
+}
+
+static int due(const npc_group *g) {
+    int i;
+    if (g->clock >= g->interval - 1e-9) return 1;
+    for (i = 0; i < g->count; i++)
+        if (!g->slots[i].started) return 1;
+    return 0;
+}
+
+int npc_decision_due(npc_group *g, int32_t *due_out) {
+    if (!g || !due_out) return fail(NPC_ERR_ARGUMENT, "npc_decision_due: NULL %s", g ? "due_out" : "group");
+    *due_out = due(g);
+    return ok();
+}
+
+static void copy_frames(float *dst, const float *src, int t, size_t size, int started) {
+    /* the newest frame is in dst's last slot already; the older ones come from src, or repeat it */
+    int k;
+    for (k = 0; k < t - 1; k++)
+        memcpy(dst + (size_t)k * size, started ? src + (size_t)(k + 1) * size : dst + (size_t)(t - 1) * size,
+               size * sizeof(float));
+}
+
+/* Build every NPC's decision inputs into next_visual/next_linear and the slots' next_* fields. */
+static int build(npc_group *g, const npc_sensors *sensors) {
+    const npc_observation_spec *sp = &g->spec;
+    int t = sp->frame_stack, f = sp->linear_size, paper = f - (sp->route ? NPC_RT_ROUTE_SIZE : 0), i, k;
+    size_t tv = (size_t)t * PIXELS, tl = (size_t)t * (size_t)f;
+    for (i = 0; i < g->count; i++) {
+        slot *s = &g->slots[i];
+        const npc_sensors *sn = &sensors[g->where[i]];
+        float *v = g->next_visual + (size_t)i * tv, *l = g->next_linear + (size_t)i * tl;
+        float *vnew = v + (size_t)(t - 1) * PIXELS, *lnew = l + (size_t)(t - 1) * (size_t)f;
+        double pos[3];
+        npc_linear_input in;
+        int hit;
+        pos[0] = sn->x;
+        pos[1] = sn->y;
+        pos[2] = s->ctl.z;
+        for (k = 0; k < PIXELS; k++) vnew[k] = (float)sn->visual[k] / (float)(NPC_RT_NUM_CODES - 1);
+        hit = npc_touches_goal(pos, s->goal, g->model.params[P_RADIUS], g->model.params[P_HEIGHT]);
+        s->next_reward = s->reward;
+        s->next_last_reward = s->last_reward;
+        if (s->started) npc_reward_step(&s->next_reward, dist3(pos, s->goal), hit, &s->next_last_reward);
+        in.x = pos[0];
+        in.y = pos[1];
+        in.z = pos[2];
+        in.goal_x = s->goal[0];
+        in.goal_y = s->goal[1];
+        in.goal_z = s->goal[2];
+        in.yaw = s->ctl.yaw;
+        in.reward = s->next_last_reward;
+        in.grounded = s->ctl.grounded;
+        in.touch_wall = s->touch_wall || sn->touch_wall;
+        in.touch_goal = hit;
+        in.previous_command = s->previous;
+        if (npc_linear_frame(sp, &in, lnew)) return -1;
+        if (sp->route) {
+            s->next_tracker = s->tracker;
+            if (npc_route_tracker_update(&s->next_tracker, sp, pos[0], pos[1], pos[2], &s->next_features) ||
+                npc_route_frame(sp, &s->next_features, pos[0], pos[1], pos[2], s->ctl.yaw, lnew + paper))
+                return -1;
+        }
+        copy_frames(v, g->visual + (size_t)i * tv, t, PIXELS, s->started);
+        copy_frames(l, g->linear + (size_t)i * tl, t, (size_t)f, s->started);
+    }
+    return 0;
+}
+
+int npc_update(npc_group *g, double dt, int32_t n, const int32_t *ids, const npc_sensors *sensors,
+               npc_output *outputs) {
+    int i, k, deciding;
+    unsigned call;
+    if (!g) return fail(NPC_ERR_ARGUMENT, "npc_update: group is NULL");
+    if (!(isfinite(dt) && dt > 0.0 && dt <= 1.0)) return fail(NPC_ERR_RANGE, "dt is %g, expected seconds in (0, 1]", dt);
+    if (n != g->count) return fail(NPC_ERR_ARGUMENT, "npc_update: n is %d, the group has %d NPCs", (int)n, g->count);
+    if (n > 0 && (!ids || !sensors || !outputs))
+        return fail(NPC_ERR_ARGUMENT, "npc_update: NULL %s", !ids ? "ids" : (!sensors ? "sensors" : "outputs"));
+    deciding = due(g);
+    if ((call = ++g->calls) == 0) { /* the stamps wrapped around: start them again */
+        memset(g->stamp, 0, (size_t)g->capacity * sizeof *g->stamp);
+        call = g->calls = 1;
+    }
+    /* Every input is checked before any state moves. */
+    for (k = 0; k < n; k++) {
+        const npc_sensors *sn = &sensors[k];
+        int row;
+        if (!find(g, ids[k])) return fail(NPC_ERR_ARGUMENT, "npc_update: no NPC with id %d", (int)ids[k]);
+        row = g->index_of[ids[k]];
+        if (g->stamp[row] == call) return fail(NPC_ERR_ARGUMENT, "npc_update: NPC %d is listed twice", (int)ids[k]);
+        g->stamp[row] = call;
+        g->where[row] = k;
+        if (!finite3(sn->x, sn->y, sn->z))
+            return fail(NPC_ERR_RANGE, "NPC %d position is (%g, %g, %g), expected finite coordinates within 1e6 m",
+                        (int)ids[k], sn->x, sn->y, sn->z);
+        if (!isfinite(sn->support_height) || fabs(sn->support_height) > MAX_COORDINATE)
+            return fail(NPC_ERR_RANGE, "NPC %d support_height is %g, expected a finite height within 1e6 m",
+                        (int)ids[k], sn->support_height);
+        if (sn->touch_wall != 0 && sn->touch_wall != 1)
+            return fail(NPC_ERR_RANGE, "NPC %d touch_wall is %d, expected 0 or 1", (int)ids[k], (int)sn->touch_wall);
+        if (deciding) {
+            int p;
+            if (!sn->visual)
+                return fail(NPC_ERR_ARGUMENT, "NPC %d: this update decides, so sensors need its visual image",
+                            (int)ids[k]);
+            for (p = 0; p < PIXELS; p++)
+                if (sn->visual[p] >= NPC_RT_NUM_CODES)
+                    return fail(NPC_ERR_RANGE, "NPC %d visual holds code %d at pixel %d, expected 0..%d",
+                                (int)ids[k], (int)sn->visual[p], p, NPC_RT_NUM_CODES - 1);
+        }
+    }
+    if (deciding && g->count) {
+        float *swap;
+        if (build(g, sensors)) return fail(NPC_ERR_INTERNAL, "npc_update: an observation could not be built");
+        if ((k = g->policy(g->user, g->count, g->next_visual, g->next_linear, g->probs)) != 0)
+            return fail(NPC_ERR_INTERNAL, "npc_update: the host's policy returned %d", k);
+        for (k = 0; k < 6 * g->count; k++)
+            if (!(g->probs[k] >= 0.0f) || !isfinite(g->probs[k]))
+                return fail(NPC_ERR_RANGE, "npc_update: the host's policy gave NPC row %d probability %g", k / 6,
+                            (double)g->probs[k]);
+        /* commit: from here on nothing fails */
+        swap = g->visual;
+        g->visual = g->next_visual;
+        g->next_visual = swap;
+        swap = g->linear;
+        g->linear = g->next_linear;
+        g->next_linear = swap;
+        for (i = 0; i < g->count; i++) {
+            slot *s = &g->slots[i];
+            const float *p = g->probs + 6 * i;
+            int command = g->greedy ? npc_greedy_command(p, 6) : npc_sample_command(&g->sampler, p, 6);
+            s->reward = s->next_reward;
+            s->last_reward = s->next_last_reward;
+            s->started = 1;
+            s->touch_wall = 0;
+            if (g->spec.route) {
+                s->tracker = s->next_tracker;
+                s->features = s->next_features;
+                s->has_features = 1;
+            }
+            s->command = s->previous = command;
+        }
+        g->clock = 0.0;
+    } else if (deciding) {
+        g->clock = 0.0;
+    } else {
+        for (i = 0; i < g->count; i++)
+            if (sensors[g->where[i]].touch_wall) g->slots[i].touch_wall = 1;
+    }
+    for (i = 0; i < g->count; i++) {
+        slot *s = &g->slots[i];
+        const npc_sensors *sn = &sensors[g->where[i]];
+        npc_output *o = &outputs[g->where[i]];
+        double pos[3];
+        s->ctl.x = sn->x; /* where the host's physics put the character */
+        s->ctl.y = sn->y;
+        ctl_step(&s->ctl, s->command, sn->support_height, dt);
+        pos[0] = s->ctl.x;
+        pos[1] = s->ctl.y;
+        pos[2] = s->ctl.z;
+        o->id = s->id;
+        o->command = s->command;
+        o->decided = deciding;
+        o->vx = s->ctl.vx;
+        o->vy = s->ctl.vy;
+        o->vz = s->ctl.vz;
+        o->yaw = s->ctl.yaw;
+        o->yaw_rate = s->ctl.yaw_rate;
+        o->x = s->ctl.x;
+        o->y = s->ctl.y;
+        o->z = s->ctl.z;
+        o->grounded = s->ctl.grounded;
+        o->anim_state = s->ctl.player.state;
+        o->anim_time = anim_player_normalized_time(&s->ctl.player);
+        o->accepted_command = s->ctl.accepted_command;
+        o->reached_goal = npc_touches_goal(pos, s->goal, g->model.params[P_RADIUS], g->model.params[P_HEIGHT]);
+    }
+    g->clock += dt;
+    return ok();
+}
+
+int npc_set_route(npc_group *g, int32_t id, int32_t n, const double *waypoints, const int32_t *kinds) {
+    char message[256];
+    npc_route *r;
+    slot *s;
+    int rc;
+    if (!g) return fail(NPC_ERR_ARGUMENT, "npc_set_route: group is NULL");
+    if (!(s = find(g, id))) return fail(NPC_ERR_ARGUMENT, "npc_set_route: no NPC with id %d", (int)id);
+    if (!g->spec.route) return fail(NPC_ERR_CONTRACT, "NPC %d: the policy is not route-guided; it takes no route", (int)id);
+    if (!waypoints) return fail(NPC_ERR_ARGUMENT, "npc_set_route: waypoints is NULL");
+    rc = npc_route_create(n, waypoints, (const int *)kinds, &r, message, sizeof message);
+    if (rc) return fail(rc == NPC_RT_ERR_RANGE ? NPC_ERR_RANGE : NPC_ERR_INTERNAL, "npc_set_route: %s", message);
+    npc_route_destroy(s->route);
+    s->route = r;
+    npc_route_tracker_reset(&s->tracker, r);
+    return ok();
+}
+
+int npc_route_status(npc_group *g, int32_t id, int32_t *off_route_out, double *progress_out) {
+    slot *s;
+    if (!g) return fail(NPC_ERR_ARGUMENT, "npc_route_status: group is NULL");
+    if (!off_route_out || !progress_out)
+        return fail(NPC_ERR_ARGUMENT, "npc_route_status: off_route_out and progress_out must not be NULL");
+    if (!(s = find(g, id))) return fail(NPC_ERR_ARGUMENT, "npc_route_status: no NPC with id %d", (int)id);
+    *off_route_out = s->has_features ? s->features.off_route : 0;
+    *progress_out = s->has_features ? s->features.progress : 0.0;
+    return ok();
+}

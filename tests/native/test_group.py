@@ -1,0 +1,285 @@
+"""libnpc_runtime's group (npc_sdk.h on the native core) with the host's inference, against the
+Python NpcGroup: whole episodes in the reference sim give the same commands and trajectories."""
+
+from __future__ import annotations
+
+import math
+
+import cffi
+import numpy as np
+import pytest
+
+from npc_sdk.native import build, cdef
+from npc_sdk.policies import policy_path
+from npc_sdk.runtime import NpcGroup, OnnxPolicy, Route
+from npc_sdk.runtime.contract import GOAL_HEIGHT, GOAL_RADIUS
+from npc_sdk.sim_reference.body import AgentBody
+from npc_sdk.sim_reference.env import NavEnv
+from npc_sdk.sim_reference.raycast import RaySensor
+
+
+@pytest.fixture(scope="module")
+def native(tmp_path_factory):
+    ffi = cffi.FFI()
+    ffi.cdef(cdef())
+    return ffi, ffi.dlopen(str(build(tmp_path_factory.mktemp("native"))))
+
+
+@pytest.fixture(scope="module")
+def policy():
+    return OnnxPolicy(policy_path())
+
+
+class Hosted:
+    """A native group whose policy callback runs the ONNX model through onnxruntime in Python."""
+
+    def __init__(self, native, policy, greedy=False, seed=0, contract=None):
+        self.ffi, self.lib = native
+        self.policy, self.calls, self.fail = policy, 0, 0
+        t, f = policy.contract.frame_stack, policy.contract.linear_size
+
+        @self.ffi.callback("npc_policy_fn")
+        def run(user, n, visual, linear, probs):
+            self.calls += 1
+            if self.fail:
+                return self.fail
+            v = np.frombuffer(self.ffi.buffer(visual, 4 * n * t * 900), np.float32).reshape(n, t, 30, 30)
+            lin = np.frombuffer(self.ffi.buffer(linear, 4 * n * t * f), np.float32).reshape(n, t * f)
+            out = self.policy.run(v, lin)["probs"].astype(np.float32)
+            self.ffi.memmove(probs, out.tobytes(), out.nbytes)
+            return 0
+
+        self._run = run  # keep the callback alive
+        path = str(contract or policy_path().with_name(policy_path().stem + ".npc.json")).encode()
+        out = self.ffi.new("npc_group **")
+        assert self.lib.npc_group_create_hosted(path, run, self.ffi.NULL, int(greedy), seed, out) == 0, (
+            self.error()
+        )
+        self.g = self.ffi.gc(out[0], self.lib.npc_group_destroy)
+
+    def error(self) -> str:
+        return self.ffi.string(self.lib.npc_last_error()).decode()
+
+    def add(self, p, yaw, goal):
+        out = self.ffi.new("int32_t *")
+        assert self.lib.npc_add(self.g, *p, yaw, *goal, out) == 0, self.error()
+        return out[0]
+
+    def set_route(self, npc, route: Route):
+        w = np.ascontiguousarray(route.waypoints, np.float64)
+        k = np.ascontiguousarray(route.kinds, np.int32)
+        rc = self.lib.npc_set_route(self.g, npc, len(w), self.ffi.from_buffer("double[]", w),
+                                    self.ffi.from_buffer("int32_t[]", k))  # fmt: skip
+        assert rc == 0, self.error()
+
+    def due(self) -> bool:
+        out = self.ffi.new("int32_t *")
+        assert self.lib.npc_decision_due(self.g, out) == 0
+        return bool(out[0])
+
+    def update(self, dt, sensors: dict[int, dict]):
+        ids = list(sensors)
+        n = len(ids)
+        cs = self.ffi.new("npc_sensors[]", max(n, 1))
+        keep = []
+        for k, i in enumerate(ids):
+            s = sensors[i]
+            cs[k].x, cs[k].y, cs[k].z = s["position"]
+            cs[k].support_height = s["support_height"]
+            cs[k].touch_wall = int(s.get("touch_wall", False))
+            if "visual" in s:
+                img = np.ascontiguousarray(s["visual"], np.uint8)
+                keep.append(img)
+                cs[k].visual = self.ffi.from_buffer("uint8_t[]", img)
+        outs = self.ffi.new("npc_output[]", max(n, 1))
+        self._outs = outs  # the structs below are views into it: it must outlive them
+        rc = self.lib.npc_update(self.g, dt, n, self.ffi.new("int32_t[]", ids), cs, outs)
+        return rc, {ids[k]: outs[k] for k in range(n)}
+
+
+def _episode(native, policy, seed: int, greedy: bool, frames: int = 600):
+    """Two NPCs of the city, each with its route, driven in the reference sim by the Python group;
+    the native group gets the same sensors every frame and must answer the same."""
+    env = NavEnv("city", route=True, route_props=3)
+    tasks = []
+    for k in range(2):
+        env.reset(seed=seed + k, options={"difficulty": "hard"})
+        tasks.append(env.task)
+    py = NpcGroup(policy, greedy=greedy, seed=seed)
+    c = Hosted(native, policy, greedy=greedy, seed=seed)
+    bodies, sensor, state = {}, RaySensor(env.world.heightfield), {}
+    for t in tasks:
+        i = py.add(t.spawn, t.yaw, t.goal, route=t.route)
+        assert c.add(t.spawn, t.yaw, t.goal) == i
+        c.set_route(i, t.route)
+        body = AgentBody(env.world)
+        body.reset(*t.spawn, t.yaw)
+        bodies[i] = body
+        state[i] = (*t.spawn, t.yaw, False)
+    commands = 0
+    for frame in range(frames):
+        due = py.decision_due()
+        assert c.due() == due, frame
+        sensors = {}
+        for i, t in zip(bodies, tasks, strict=True):
+            x, y, z, yaw, touched = state[i]
+            s = {
+                "position": (x, y, z),
+                "support_height": env.world.support_height(x, y, z, py.params.step_height),
+                "touch_wall": touched,
+            }
+            if due:
+                s["visual"] = sensor.cast(
+                    (x, y, z + py.params.eye_height), yaw, (*t.goal, GOAL_RADIUS, GOAL_HEIGHT)
+                )
+            sensors[i] = s
+        want = py.update(1 / 60, sensors)
+        rc, got = c.update(1 / 60, sensors)
+        assert rc == 0, c.error()
+        for i, o in want.items():
+            g = got[i]
+            assert (g.command, bool(g.decided), bool(g.reached_goal)) == (
+                o.command,
+                o.decided,
+                o.reached_goal,
+            ), frame
+            ctl = o.controller
+            assert [g.x, g.y, g.z, g.yaw, g.vx, g.vy, g.vz, g.yaw_rate, g.anim_time] == pytest.approx(
+                [ctl.x, ctl.y, ctl.z, ctl.yaw, ctl.vx, ctl.vy, ctl.vz, ctl.yaw_rate, ctl.anim_time], abs=1e-9
+            ), frame
+            assert (g.grounded, g.anim_state, g.accepted_command) == (
+                ctl.grounded,
+                ctl.anim_state,
+                ctl.accepted_command,
+            )
+            off, progress = c.ffi.new("int32_t *"), c.ffi.new("double *")
+            assert c.lib.npc_route_status(c.g, i, off, progress) == 0
+            assert (bool(off[0]), progress[0]) == pytest.approx(py.route_status(i), abs=1e-9)
+            commands += o.decided
+            body = bodies[i]
+            body.touched_wall = False
+            x, y, _ = body.physics_step(ctl.vx, ctl.vy, 1 / 60, ctl.z)
+            state[i] = (x, y, ctl.z, ctl.yaw, body.touched_wall)
+    return commands
+
+
+@pytest.mark.parametrize("greedy", [False, True])
+def test_episodes_equal_the_python_group(native, policy, greedy):
+    assert _episode(native, policy, seed=11, greedy=greedy) >= 2 * 50  # a decision every 0.1 s each
+
+
+def test_a_failed_update_changes_nothing(native, policy):
+    c = Hosted(native, policy, seed=3)
+    a = c.add((10.0, 10.0, 0.0), 0.0, (20.0, 10.0, 0.0))
+    img = np.ones((30, 30), np.uint8)
+    good = {a: {"position": (10.0, 10.0, 0.0), "support_height": 0.0, "visual": img}}
+    rc, first = c.update(1 / 60, good)
+    assert rc == 0 and first[a].decided
+    for _ in range(5):
+        c.update(1 / 60, {a: {"position": (10.0, 10.0, 0.0), "support_height": 0.0}})
+    twin = Hosted(native, policy, seed=3)
+    twin.add((10.0, 10.0, 0.0), 0.0, (20.0, 10.0, 0.0))
+    twin.update(1 / 60, good)
+    for _ in range(5):
+        twin.update(1 / 60, {0: {"position": (10.0, 10.0, 0.0), "support_height": 0.0}})
+    bad_image = img.copy()
+    bad_image[3, 4] = 9
+    quiet = {a: {"position": (10.0, 10.0, 0.0), "support_height": 0.0}}
+    refused = [
+        (0.0, good, c.lib.NPC_ERR_RANGE, "dt is 0, expected seconds in (0, 1]"),
+        (1 / 60, {a: {**good[a], "position": (math.nan, 0.0, 0.0)}}, c.lib.NPC_ERR_RANGE, "NPC 0 position"),
+        (
+            1 / 60,
+            {a: {**good[a], "support_height": 2e6}},
+            c.lib.NPC_ERR_RANGE,
+            "NPC 0 support_height is 2e+06",
+        ),
+        (1 / 60, {a: {**good[a], "visual": bad_image}}, c.lib.NPC_ERR_RANGE, "code 9 at pixel 94"),
+        (1 / 60, quiet, c.lib.NPC_ERR_ARGUMENT, "sensors need its visual image"),
+        (1 / 60, {}, c.lib.NPC_ERR_ARGUMENT, "n is 0, the group has 1 NPCs"),
+        (1 / 60, {7: good[a]}, c.lib.NPC_ERR_ARGUMENT, "no NPC with id 7"),
+    ]
+    for dt, sensors, code, message in refused:
+        rc, _ = c.update(dt, sensors)
+        assert rc == code and message in c.error(), (message, c.error())
+    c.fail = 17  # the host's policy fails: nothing moves either
+    rc, _ = c.update(1 / 60, good)
+    assert rc == c.lib.NPC_ERR_INTERNAL and "the host's policy returned 17" in c.error()
+    c.fail = 0
+    for k in range(30):
+        s = {"position": (10.0 + 0.01 * k, 10.0, 0.0), "support_height": 0.0}
+        if c.due():
+            s["visual"] = img
+        assert twin.due() == c.due()
+        rc1, o1 = c.update(1 / 60, {a: s})
+        rc2, o2 = twin.update(1 / 60, {0: s})
+        assert rc1 == rc2 == 0
+        assert (o1[a].command, o1[a].x, o1[a].yaw) == (o2[0].command, o2[0].x, o2[0].yaw)
+
+
+def test_membership_and_routes(native, policy):
+    c = Hosted(native, policy)
+    lib, ffi = c.lib, c.ffi
+    ids = [c.add((10.0 + k, 10.0, 0.0), 0.0, (30.0, 10.0, 0.0)) for k in range(3)]
+    assert ids == [0, 1, 2]
+    assert lib.npc_remove(c.g, 1) == 0
+    assert lib.npc_remove(c.g, 1) == lib.NPC_ERR_ARGUMENT and "no NPC with id 1" in c.error()
+    img = np.ones((30, 30), np.uint8)
+    rc, out = c.update(1 / 60, {i: {"position": (10.0 + i, 10.0, 0.0), "support_height": 0.0, "visual": img}
+                                for i in (0, 2)})  # fmt: skip
+    assert rc == 0 and set(out) == {0, 2} and all(o.id == i for i, o in out.items())
+    w = ffi.new("double[6]", [0, 0, 0, 1, 0, 0])
+    assert (
+        lib.npc_set_route(c.g, 2, 1, w, ffi.NULL) == lib.NPC_ERR_RANGE and "route of 1 waypoints" in c.error()
+    )
+    w[3] = math.inf
+    assert lib.npc_set_route(c.g, 2, 2, w, ffi.NULL) == lib.NPC_ERR_RANGE and "not finite" in c.error()
+    assert lib.npc_set_route(c.g, 9, 2, w, ffi.NULL) == lib.NPC_ERR_ARGUMENT
+    assert lib.npc_route_status(c.g, 0, ffi.NULL, ffi.new("double *")) == lib.NPC_ERR_ARGUMENT
+    out = ffi.new("int32_t *")
+    assert (
+        lib.npc_add(c.g, math.nan, 0, 0, 0, 1, 1, 1, out) == lib.NPC_ERR_RANGE
+        and "new NPC position" in c.error()
+    )
+    assert lib.npc_add(c.g, 0, 0, 0, 0, 1, 1, 1, out) == 0 and out[0] == 3  # ids are never reused
+
+
+def test_bad_contracts_are_refused(native, policy, tmp_path):
+    import json
+
+    ffi, lib = native
+    out = ffi.new("npc_group **")
+    cb = ffi.callback("npc_policy_fn", lambda *a: 0)
+    assert (
+        lib.npc_group_create_hosted(str(tmp_path / "none.json").encode(), cb, ffi.NULL, 0, 0, out)
+        == lib.NPC_ERR_IO
+    )
+    assert "cannot be read" in ffi.string(lib.npc_last_error()).decode() and out[0] == ffi.NULL
+    doc = json.loads(policy_path().with_name("guided.npc.json").read_text())
+    doc["model"]["core"] = "lstm"
+    bad = tmp_path / "lstm.npc.json"
+    bad.write_text(json.dumps(doc))
+    assert lib.npc_group_create_hosted(str(bad).encode(), cb, ffi.NULL, 0, 0, out) == lib.NPC_ERR_CONTRACT
+    assert "$.model.core: is a recurrent policy" in ffi.string(lib.npc_last_error()).decode()
+    bad.write_text("{")
+    assert lib.npc_group_create_hosted(str(bad).encode(), cb, ffi.NULL, 0, 0, out) == lib.NPC_ERR_CONTRACT
+    assert ffi.string(lib.npc_last_error()).decode().startswith(f"{bad}: JSON line 1 column 2")
+    assert (
+        lib.npc_group_create_hosted(str(bad).encode(), ffi.NULL, ffi.NULL, 0, 0, out) == lib.NPC_ERR_ARGUMENT
+    )
+
+
+def test_group_under_sanitizers(tmp_path):
+    """The group driver, built with ASan and UBSan, runs NPCs that join, take routes and leave, and
+    has its bad calls refused, with no report from either sanitizer."""
+    import subprocess
+
+    driver = build(tmp_path, sanitize=True).with_name("group_driver")
+    contract = policy_path().with_name("guided.npc.json")
+    run = subprocess.run([str(driver), str(contract), "300"], capture_output=True, text=True, check=False)
+    assert run.returncode == 0, run.stdout[-500:] + run.stderr
+    lines = run.stdout.splitlines()
+    assert len(lines) == 301 and lines[-1] == "refused 7"
+    commands = {int(c) for line in lines[:-1] for c in line.split()[1:5]}
+    assert len(commands) >= 3 and commands <= set(range(6))  # the policy's probabilities move them
+    assert run.stderr == ""

@@ -29,7 +29,7 @@ commands:
   plot RUN... -o fig.png    training success curves of runs on one figure (Fig. 9)
   export RUN -o p.onnx      a trained policy as a self-describing ONNX model
   export-fmu -o ctl.fmu     the character controller as an FMI 2.0 co-simulation FMU
-  build-capi -o DIR         the runtime as a C shared library (spec/c_abi/npc_sdk.h)
+  build-capi -o DIR         the runtime as a C shared library, native or --python (spec/c_abi/npc_sdk.h)
   reproduce ...             train and test Table I and the A* baseline, write docs/results.md
 
 Run `npc-sdk COMMAND --help` for the options of each. Contracts: spec/ in the source tree.
@@ -381,11 +381,18 @@ def build_parser() -> argparse.ArgumentParser:
     bc = sub.add_parser(
         "build-capi",
         help="build the C ABI shared library",
-        description="Build libnpc_sdk.so (cffi embedding mode, the system C compiler) with npc_sdk.h and "
-        "npc_sdk_env.sh into DIR. A native host links the library; before running it, source "
-        "npc_sdk_env.sh so the embedded Python finds its standard library and npc-sdk (spec/c_abi.md).",
+        description="Build libnpc_sdk.so with npc_sdk.h and npc_sdk_env.sh into DIR (spec/c_abi.md). By "
+        "default the library is the native core (C99, make and a C compiler; no Python in the host): "
+        "it runs the model in onnxruntime's C library, which npc_sdk_env.sh points NPC_ONNXRUNTIME at. "
+        "With --python it embeds CPython and runs the Python runtime (cffi embedding mode), which also "
+        "runs recurrent (LSTM) policies.",
     )
     bc.add_argument("-o", "--output", required=True, metavar="DIR", help="output directory")
+    bc.add_argument(
+        "--python",
+        action="store_true",
+        help="embed CPython and the Python runtime instead of the native core (needs cffi)",
+    )
     bc.set_defaults(func=_build_capi)
 
     fm = sub.add_parser(
@@ -656,7 +663,10 @@ def _export(args: argparse.Namespace) -> int:
 
 
 def _build_capi(args: argparse.Namespace) -> int:
-    from npc_sdk.runtime.capi import build_capi
+    if args.python:
+        from npc_sdk.runtime.capi import build_capi
+    else:
+        from npc_sdk.native import build_capi
 
     lib = build_capi(args.output)
     print(f"wrote {lib}, {lib.parent / 'npc_sdk.h'} and {lib.parent / 'npc_sdk_env.sh'}")

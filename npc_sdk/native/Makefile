@@ -7,7 +7,7 @@ CFLAGS ?= -O2
 O ?= .
 WARN = -std=c99 -Wall -Wextra -Werror -pedantic
 SAN = -O1 -g -fno-omit-frame-pointer -fsanitize=address,undefined -fno-sanitize-recover=undefined
-SRC = src/json.c src/check.c src/anim.c src/controller.c src/observation.c src/route.c src/sampling.c src/group.c
+SRC = src/json.c src/check.c src/anim.c src/controller.c src/observation.c src/route.c src/sampling.c src/group.c src/ort.c
 DEPS = $(SRC) $(wildcard src/*.h) include/npc_runtime.h
 
 $(O)/libnpc_runtime.so: $(DEPS)

@@ -16,7 +16,7 @@ from pathlib import Path
 
 from npc_sdk.errors import NpcSdkError
 
-__all__ = ["HEADER", "LIBRARY", "build", "cdef", "source_dir"]
+__all__ = ["HEADER", "LIBRARY", "build", "build_capi", "cdef", "onnxruntime_library", "source_dir"]
 
 LIBRARY = "libnpc_runtime.so"
 HEADER = "npc_runtime.h"
@@ -53,6 +53,48 @@ def build(out_dir: str | Path, *, sanitize: bool = False, cc: str | None = None)
     if result.returncode != 0:
         raise NpcSdkError(f"building libnpc_runtime failed:\n{result.stdout}{result.stderr}")
     return Path(target)
+
+
+def onnxruntime_library() -> Path | None:
+    """onnxruntime's C library inside its Python wheel (the backend ``npc_group_create`` loads), or
+    None when the onnxruntime package is not installed."""
+    try:
+        import onnxruntime
+    except ImportError:
+        return None
+    found = sorted(Path(onnxruntime.__file__).parent.joinpath("capi").glob("libonnxruntime.so*"))
+    return found[0] if found else None
+
+
+def build_capi(out_dir: str | Path) -> Path:
+    """``npc-sdk build-capi``: the C ABI on the native core. Writes ``libnpc_sdk.so`` (this library under
+    the C ABI's name, a drop-in for hosts linked with it), ``npc_sdk.h``, ``npc_runtime.h`` and
+    ``npc_sdk_env.sh`` (it points ``NPC_ONNXRUNTIME`` at onnxruntime's C library) into ``out_dir``."""
+    import shlex
+    import tempfile
+
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    with tempfile.TemporaryDirectory() as tmp:
+        lib = build(tmp)
+        dest = out / "libnpc_sdk.so"
+        tmp_dest = out / ".libnpc_sdk.so.tmp"
+        shutil.copy2(lib, tmp_dest)
+        tmp_dest.replace(dest)
+    for name in ("npc_sdk.h", HEADER):
+        shutil.copy2(source_dir() / "include" / name, out / name)
+    ort = onnxruntime_library()
+    lines = [
+        "# Source this before running a host linked with libnpc_sdk.so (the native core: no Python).",
+        "# npc_group_create runs the model in onnxruntime's C library, found through NPC_ONNXRUNTIME.",
+    ]
+    if ort is not None:
+        lines.append(f"export NPC_ONNXRUNTIME={shlex.quote(str(ort))}")
+    else:
+        lines.append("# onnxruntime is not installed here: set NPC_ONNXRUNTIME to its libonnxruntime.so")
+    lines.append(f'export LD_LIBRARY_PATH={shlex.quote(str(out.resolve()))}:"${{LD_LIBRARY_PATH:-}}"')
+    (out / "npc_sdk_env.sh").write_text("\n".join(lines) + "\n")
+    return dest
 
 
 def cdef() -> str:

@@ -4,6 +4,7 @@ Python NpcGroup: whole episodes in the reference sim give the same commands and 
 from __future__ import annotations
 
 import math
+from pathlib import Path
 
 import cffi
 import numpy as np
@@ -97,7 +98,24 @@ class Hosted:
         return rc, {ids[k]: outs[k] for k in range(n)}
 
 
-def _episode(native, policy, seed: int, greedy: bool, frames: int = 600):
+class OnOnnxruntime(Hosted):
+    """A native group on its onnxruntime backend: npc_group_create, as a C host calls it."""
+
+    def __init__(self, native, policy, greedy=False, seed=0, model=None):
+        import os
+
+        import onnxruntime
+
+        self.ffi, self.lib = native
+        lib = sorted(Path(onnxruntime.__file__).parent.joinpath("capi").glob("libonnxruntime.so*"))[0]
+        os.environ["NPC_ONNXRUNTIME"] = str(lib)
+        out = self.ffi.new("npc_group **")
+        rc = self.lib.npc_group_create(str(model or policy_path()).encode(), int(greedy), seed, out)
+        assert rc == 0, self.error()
+        self.g = self.ffi.gc(out[0], self.lib.npc_group_destroy)
+
+
+def _episode(native, policy, seed: int, greedy: bool, frames: int = 600, backend=None):
     """Two NPCs of the city, each with its route, driven in the reference sim by the Python group;
     the native group gets the same sensors every frame and must answer the same."""
     env = NavEnv("city", route=True, route_props=3)
@@ -106,7 +124,7 @@ def _episode(native, policy, seed: int, greedy: bool, frames: int = 600):
         env.reset(seed=seed + k, options={"difficulty": "hard"})
         tasks.append(env.task)
     py = NpcGroup(policy, greedy=greedy, seed=seed)
-    c = Hosted(native, policy, greedy=greedy, seed=seed)
+    c = (backend or Hosted)(native, policy, greedy=greedy, seed=seed)
     bodies, sensor, state = {}, RaySensor(env.world.heightfield), {}
     for t in tasks:
         i = py.add(t.spawn, t.yaw, t.goal, route=t.route)
@@ -166,6 +184,41 @@ def _episode(native, policy, seed: int, greedy: bool, frames: int = 600):
 @pytest.mark.parametrize("greedy", [False, True])
 def test_episodes_equal_the_python_group(native, policy, greedy):
     assert _episode(native, policy, seed=11, greedy=greedy) >= 2 * 50  # a decision every 0.1 s each
+
+
+@pytest.mark.parametrize("greedy", [False, True])
+def test_the_onnxruntime_backend_equals_the_python_group(native, policy, greedy):
+    """npc_group_create: the model runs in onnxruntime's C library, loaded by the core itself."""
+    assert _episode(native, policy, seed=5, greedy=greedy, backend=OnOnnxruntime) >= 2 * 50
+
+
+def test_onnxruntime_backend_errors(native, policy, tmp_path):
+    import os
+    import shutil
+
+    ffi, lib = native
+    out = ffi.new("npc_group **")
+    assert lib.npc_group_create(str(tmp_path / "none.onnx").encode(), 0, 0, out) == lib.NPC_ERR_IO
+    assert "none.onnx: cannot be read" in ffi.string(lib.npc_last_error()).decode()
+    broken = tmp_path / "broken.onnx"
+    broken.write_bytes(b"not a model")
+    shutil.copy(policy_path().with_name("guided.npc.json"), tmp_path / "broken.npc.json")
+    OnOnnxruntime(native, policy)  # sets NPC_ONNXRUNTIME
+    assert lib.npc_group_create(str(broken).encode(), 0, 0, out) == lib.NPC_ERR_IO  # a bad model file: IO
+    assert str(broken) in ffi.string(lib.npc_last_error()).decode() and out[0] == ffi.NULL
+    lonely = tmp_path / "lonely.onnx"
+    shutil.copy(policy_path(), lonely)  # no contract beside it
+    assert lib.npc_group_create(str(lonely).encode(), 0, 0, out) == lib.NPC_ERR_IO
+    assert "lonely.npc.json: cannot be read" in ffi.string(lib.npc_last_error()).decode()
+    old = os.environ["NPC_ONNXRUNTIME"]
+    os.environ["NPC_ONNXRUNTIME"] = str(tmp_path / "libnothing.so")
+    try:
+        assert lib.npc_group_create(str(policy_path()).encode(), 0, 0, out) == lib.NPC_ERR_INTERNAL
+        assert "set NPC_ONNXRUNTIME to its path" in ffi.string(lib.npc_last_error()).decode()
+    finally:
+        os.environ["NPC_ONNXRUNTIME"] = old
+    int8 = OnOnnxruntime(native, policy, model=policy_path(int8=True))  # the int8 model and its contract
+    assert int8.add((1.0, 1.0, 0.0), 0.0, (5.0, 1.0, 0.0)) == 0
 
 
 def test_a_failed_update_changes_nothing(native, policy):
@@ -230,7 +283,8 @@ def test_membership_and_routes(native, policy):
     assert rc == 0 and set(out) == {0, 2} and all(o.id == i for i, o in out.items())
     w = ffi.new("double[6]", [0, 0, 0, 1, 0, 0])
     assert (
-        lib.npc_set_route(c.g, 2, 1, w, ffi.NULL) == lib.NPC_ERR_RANGE and "route of 1 waypoints" in c.error()
+        lib.npc_set_route(c.g, 2, 1, w, ffi.NULL) == lib.NPC_ERR_ARGUMENT
+        and "n is 1 (expected >= 2)" in c.error()
     )
     w[3] = math.inf
     assert lib.npc_set_route(c.g, 2, 2, w, ffi.NULL) == lib.NPC_ERR_RANGE and "not finite" in c.error()

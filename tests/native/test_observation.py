@@ -255,7 +255,7 @@ def test_bad_routes_are_refused(native):
     lib = native[1]
     ok = [[0, 0, 0], [1, 0, 0], [2, 0, 0]]
     for pts, kinds, message in (
-        (ok[:1], [0], "route of 1 waypoints, expected 2..100000"),
+        (ok[:1], [0], "route of 1 waypoints, expected 2..1000000"),
         ([[0, 0, 0], [math.nan, 0, 0]], [0, 0], "route waypoint 1 is not finite"),
         ([[0, 0, 0], [2e6, 0, 0]], [0, 0], "route waypoint 1 lies beyond 1e6 m"),
         (ok, [0, 0, 5], "route link kind 2 is 5, expected a code 0..4"),

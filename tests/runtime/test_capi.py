@@ -86,30 +86,46 @@ def _python_reference(policy: Path, n: int, frames: int) -> list[str]:
     return lines
 
 
-@pytest.fixture(scope="module")
-def built(tmp_path_factory):
-    """The library and the example host, built once."""
-    root = tmp_path_factory.mktemp("capi-build")
+@pytest.fixture(scope="module", params=["native", "python"])
+def built(request, tmp_path_factory):
+    """The library (the native core, or the build that embeds Python) and the example host, built once."""
+    root = tmp_path_factory.mktemp(f"capi-build-{request.param}")
     capi = root / "capi with space"  # the env script quotes its paths
-    assert main(["build-capi", "-o", str(capi)]) == 0
+    args = ["build-capi", "-o", str(capi)] + (["--python"] if request.param == "python" else [])
+    assert main(args) == 0
     assert (capi / "libnpc_sdk.so").exists() and (capi / "npc_sdk.h").exists()
     host = root / "c_host"
     shutil.copytree(ROOT / "examples" / "c_host", host)
     (root / "capi").symlink_to(capi)  # make cannot take a path with a space
     subprocess.run(["make", "-s", f"CAPI={root / 'capi'}"], cwd=host, check=True, timeout=120)
-    return capi, host
+    return capi, host, request.param
 
 
-def _run_host(built, policy: Path, n: int, frames: int) -> subprocess.CompletedProcess:
-    capi, host = built
+def _run_host(built, policy: Path, n: int, frames: int, **env) -> subprocess.CompletedProcess:
+    capi, host, _ = built
     return subprocess.run(
         [str(host / "c_host"), str(policy), str(n), str(frames)],
         cwd=host,
-        env=_env(capi),
+        env={**_env(capi), **env},
         capture_output=True,
         text=True,
-        timeout=120,
+        timeout=300,
     )
+
+
+# What each build says of the same bad calls (the Python runtime's messages, or the native core's).
+MESSAGES = {
+    "python": {
+        "route": "bad route rejected: route waypoint 1 is (nan, 1.0, 0.0), expected finite numbers",
+        "guidance": "no route guidance: NPC 0: the policy",
+        "dt": "bad dt rejected: dt is -1.0, expected seconds in (0, 1]",
+    },
+    "native": {
+        "route": "bad route rejected: npc_set_route: route waypoint 1 is not finite",
+        "guidance": "no route guidance: NPC 0: the policy is not route-guided; it takes no route",
+        "dt": "bad dt rejected: dt is -1, expected seconds in (0, 1]",
+    },
+}
 
 
 def test_c_host_follows_routes_like_the_python_runtime(built, guided_path):
@@ -117,7 +133,7 @@ def test_c_host_follows_routes_like_the_python_runtime(built, guided_path):
     run = _run_host(built, guided_path, n, frames)
     assert run.returncode == 0, run.stderr
     assert "no route guidance" not in run.stderr
-    assert "bad route rejected: route waypoint 1 is (nan, 1.0, 0.0), expected finite numbers" in run.stderr
+    assert MESSAGES[built[2]]["route"] in run.stderr
     assert run.stdout.splitlines() == _python_reference(guided_path, n, frames)
     group_status = [line for line in run.stderr.splitlines() if line.startswith("route of NPC")]
     assert len(group_status) == n and all("off_route 0" in line for line in group_status)
@@ -128,14 +144,38 @@ def test_c_host_matches_the_python_runtime(built, policy_path):
     run = _run_host(built, policy_path, n, frames)
     assert run.returncode == 0, run.stderr
     assert "npc-sdk 0.1.0, contract 1.1.0" in run.stderr
-    assert "no route guidance: NPC 0: the policy" in run.stderr
-    assert "bad dt rejected: dt is -1.0, expected seconds in (0, 1]" in run.stderr
+    assert MESSAGES[built[2]]["guidance"] in run.stderr
+    assert MESSAGES[built[2]]["dt"] in run.stderr
     assert "NULL pointers, unknown ids and wrong sizes rejected" in run.stderr
     got = run.stdout.splitlines()
     assert len(got) == n * frames
     assert got == _python_reference(policy_path, n, frames)
     decided = {int(line.split(",")[0]) for line in got if line.split(",")[3] == "1"}
     assert decided == set(range(0, frames, 6))
+
+
+def test_native_host_runs_128_npcs_without_python(built):
+    """The shipped policy drives 128 NPCs through the native core and onnxruntime's C library; neither
+    the host nor the library links Python, and no Python library is loaded while it runs."""
+    from npc_sdk.policies import policy_path as shipped
+
+    capi, host, kind = built
+    if kind != "native":
+        return  # the other build embeds Python by design
+    for binary in (host / "c_host", capi / "libnpc_sdk.so"):
+        ldd = subprocess.run(["ldd", str(binary)], capture_output=True, text=True, check=True).stdout
+        assert "python" not in ldd.lower() and "libc.so" in ldd
+    run = _run_host(built, shipped(), 128, 30, LD_DEBUG="libs")
+    assert run.returncode == 0, run.stderr[-2000:]
+    assert len(run.stdout.splitlines()) == 128 * 30
+    loaded = [
+        Path(line.split("calling init:")[1].strip()).name
+        for line in run.stderr.splitlines()
+        if "calling init:" in line
+    ]
+    assert any(name.startswith("libonnxruntime") for name in loaded)
+    assert not any(name.startswith("libpython") for name in loaded), loaded
+    assert len({line.split(",")[2] for line in run.stdout.splitlines()}) >= 3  # the policy's commands vary
 
 
 def test_c_abi_errors_from_python(tmp_path, policy_path):

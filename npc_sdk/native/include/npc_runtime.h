@@ -87,7 +87,7 @@ const char *npc_controller_event_name(const npc_controller *controller, int even
 #define NPC_RT_NUM_LINK_KINDS 5  /* walk, step_up, jump_up, drop, gap_jump */
 #define NPC_RT_ROUTE_SIZE 16     /* the route fields after L_t */
 #define NPC_RT_MAX_LINEAR 64     /* room for one linear frame */
-#define NPC_RT_MAX_WAYPOINTS 100000
+#define NPC_RT_MAX_WAYPOINTS 1000000
 
 typedef struct {
     int frame_stack;      /* T */

@@ -2,13 +2,16 @@
  * native core. Every input of a call is checked before any state moves, and a decision is built in
  * scratch buffers and committed only once the policy has answered: a failed call changes nothing.
  * After npc_group_create_hosted and npc_add, npc_update allocates nothing. */
+#define _POSIX_C_SOURCE 200809L
 #include <math.h>
+#include <pthread.h>
 #include <stdarg.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
 
 #include "controller.h"
+#include "group.h"
 #include "observation.h"
 
 #define MAX_COORDINATE 1e6 /* group.MAX_COORDINATE */
@@ -22,6 +25,46 @@
 #endif
 
 static THREAD_LOCAL char last_error[ERROR_SIZE];
+
+/* The live groups: a call with a handle that is not one of them (NULL, destroyed, or never made) is
+ * refused instead of touching freed memory. */
+static pthread_mutex_t registry_lock = PTHREAD_MUTEX_INITIALIZER;
+static npc_group **registry;
+static size_t registry_count, registry_capacity;
+
+static int registry_add(npc_group *g) {
+    int rc = 0;
+    pthread_mutex_lock(&registry_lock);
+    if (registry_count == registry_capacity) {
+        size_t cap = registry_capacity ? 2 * registry_capacity : 16;
+        npc_group **p = realloc(registry, cap * sizeof *p);
+        if (p) {
+            registry = p;
+            registry_capacity = cap;
+        } else {
+            rc = -1;
+        }
+    }
+    if (rc == 0) registry[registry_count++] = g;
+    pthread_mutex_unlock(&registry_lock);
+    return rc;
+}
+
+/* 1 when `g` is live; with `drop`, it is also taken out of the registry. */
+static int registry_has(const npc_group *g, int drop) {
+    size_t k;
+    int found = 0;
+    pthread_mutex_lock(&registry_lock);
+    for (k = 0; k < registry_count; k++) {
+        if (registry[k] == g) {
+            found = 1;
+            if (drop) registry[k] = registry[--registry_count];
+            break;
+        }
+    }
+    pthread_mutex_unlock(&registry_lock);
+    return found;
+}
 
 typedef struct {
     int32_t id;
@@ -47,6 +90,7 @@ struct npc_group {
     double interval, clock;
     npc_policy_fn policy;
     void *user;
+    void (*release)(void *user);
     int greedy;
     npc_sampler sampler;
     slot *slots; /* row order */
@@ -62,13 +106,17 @@ struct npc_group {
     float *probs;                     /* rows x 6 */
 };
 
-static int fail(int code, const char *fmt, ...) {
+#define fail group_fail
+
+int group_fail(int code, const char *fmt, ...) {
     va_list ap;
     va_start(ap, fmt);
     vsnprintf(last_error, sizeof last_error, fmt, ap);
     va_end(ap);
     return code;
 }
+
+const npc_observation_spec *group_spec(const npc_group *g) { return &g->spec; }
 
 static int ok(void) {
     last_error[0] = '\0';
@@ -103,6 +151,7 @@ static void group_free(npc_group *g) {
     int i;
     if (!g) return;
     for (i = 0; i < g->count; i++) npc_route_destroy(g->slots[i].route);
+    if (g->release) g->release(g->user);
     ctl_model_free(&g->model);
     free(g->slots);
     free(g->index_of);
@@ -118,6 +167,11 @@ static void group_free(npc_group *g) {
 
 int npc_group_create_hosted(const char *path, npc_policy_fn policy, void *user, int32_t greedy, uint64_t seed,
                             npc_group **out) {
+    return group_create(path, policy, user, NULL, greedy, seed, out);
+}
+
+int group_create(const char *path, npc_policy_fn policy, void *user, void (*release)(void *), int32_t greedy,
+                 uint64_t seed, npc_group **out) {
     char message[ERROR_SIZE];
     checker c;
     json_value doc;
@@ -126,7 +180,6 @@ int npc_group_create_hosted(const char *path, npc_policy_fn policy, void *user, 
     char *text;
     npc_group *g;
     if (!out) return fail(NPC_ERR_ARGUMENT, "npc_group_create_hosted: out is NULL");
-    *out = NULL;
     if (!path || !policy) return fail(NPC_ERR_ARGUMENT, "npc_group_create_hosted: NULL %s", path ? "policy" : "contract_path");
     if (!(text = read_file(path, &length))) return fail(NPC_ERR_IO, "%s: cannot be read", path);
     c.error = message;
@@ -157,9 +210,14 @@ int npc_group_create_hosted(const char *path, npc_policy_fn policy, void *user, 
     json_free(&doc);
     g->policy = policy;
     g->user = user;
+    g->release = release;
     g->greedy = greedy != 0;
     npc_sampler_seed(&g->sampler, seed);
     g->clock = g->interval; /* the first update decides at once */
+    if (registry_add(g)) {
+        group_free(g);
+        return fail(NPC_ERR_INTERNAL, "npc_group_create: out of memory");
+    }
     *out = g;
     return ok();
 contract:
@@ -169,7 +227,8 @@ contract:
 }
 
 int npc_group_destroy(npc_group *g) {
-    if (!g) return fail(NPC_ERR_ARGUMENT, "npc_group_destroy: group is NULL");
+    if (!g || !registry_has(g, 1))
+        return fail(NPC_ERR_ARGUMENT, "npc_group_destroy: unknown group handle (NULL, destroyed, or not from npc_group_create)");
     group_free(g);
     return ok();
 }
@@ -258,7 +317,9 @@ static int start(npc_group *g, slot *s, double x, double y, double z, double yaw
 int npc_add(npc_group *g, double x, double y, double z, double yaw, double gx, double gy, double gz, int32_t *id_out) {
     double goal[3];
     slot *s;
-    if (!g || !id_out) return fail(NPC_ERR_ARGUMENT, "npc_add: NULL %s", g ? "id_out" : "group");
+    if (!g || !registry_has(g, 0))
+        return fail(NPC_ERR_ARGUMENT, "npc_add: unknown group handle (NULL, destroyed, or not from npc_group_create)");
+    if (!id_out) return fail(NPC_ERR_ARGUMENT, "npc_add: id_out is NULL");
     if (!finite3(x, y, z)) return fail(NPC_ERR_RANGE, "new NPC position is (%g, %g, %g), expected finite coordinates within 1e6 m", x, y, z);
     if (!finite3(gx, gy, gz)) return fail(NPC_ERR_RANGE, "new NPC goal is (%g, %g, %g), expected finite coordinates within 1e6 m", gx, gy, gz);
     if (!isfinite(yaw)) return fail(NPC_ERR_RANGE, "new NPC yaw is %g, expected a finite number", yaw);
@@ -293,7 +354,7 @@ int npc_remove(npc_group *g, int32_t id) {
     slot *s;
     int row, last;
     size_t tv, tl;
-    if (!g) return fail(NPC_ERR_ARGUMENT, "npc_remove: group is NULL");
+    if (!g || !registry_has(g, 0)) return fail(NPC_ERR_ARGUMENT, "npc_remove: unknown group handle (NULL, destroyed, or not from npc_group_create)");
     if (!(s = find(g, id))) return fail(NPC_ERR_ARGUMENT, "npc_remove: no NPC with id %d", (int)id);
     row = g->index_of[id];
     last = g->count - 1;
@@ -321,7 +382,9 @@ static int due(const npc_group *g) {
 }
 
 int npc_decision_due(npc_group *g, int32_t *due_out) {
-    if (!g || !due_out) return fail(NPC_ERR_ARGUMENT, "npc_decision_due: NULL %s", g ? "due_out" : "group");
+    if (!g || !registry_has(g, 0))
+        return fail(NPC_ERR_ARGUMENT, "npc_decision_due: unknown group handle (NULL, destroyed, or not from npc_group_create)");
+    if (!due_out) return fail(NPC_ERR_ARGUMENT, "npc_decision_due: due_out is NULL");
     *due_out = due(g);
     return ok();
 }
@@ -384,7 +447,7 @@ int npc_update(npc_group *g, double dt, int32_t n, const int32_t *ids, const npc
                npc_output *outputs) {
     int i, k, deciding;
     unsigned call;
-    if (!g) return fail(NPC_ERR_ARGUMENT, "npc_update: group is NULL");
+    if (!g || !registry_has(g, 0)) return fail(NPC_ERR_ARGUMENT, "npc_update: unknown group handle (NULL, destroyed, or not from npc_group_create)");
     if (!(isfinite(dt) && dt > 0.0 && dt <= 1.0)) return fail(NPC_ERR_RANGE, "dt is %g, expected seconds in (0, 1]", dt);
     if (n != g->count) return fail(NPC_ERR_ARGUMENT, "npc_update: n is %d, the group has %d NPCs", (int)n, g->count);
     if (n > 0 && (!ids || !sensors || !outputs))
@@ -497,10 +560,13 @@ int npc_set_route(npc_group *g, int32_t id, int32_t n, const double *waypoints, 
     npc_route *r;
     slot *s;
     int rc;
-    if (!g) return fail(NPC_ERR_ARGUMENT, "npc_set_route: group is NULL");
+    if (!g || !registry_has(g, 0)) return fail(NPC_ERR_ARGUMENT, "npc_set_route: unknown group handle (NULL, destroyed, or not from npc_group_create)");
     if (!(s = find(g, id))) return fail(NPC_ERR_ARGUMENT, "npc_set_route: no NPC with id %d", (int)id);
+    if (n < 2 || !waypoints)
+        return fail(NPC_ERR_ARGUMENT, "npc_set_route: n is %d (expected >= 2) or waypoints is NULL", (int)n);
+    if (n > NPC_RT_MAX_WAYPOINTS)
+        return fail(NPC_ERR_RANGE, "npc_set_route: n is %d, expected at most %d waypoints", (int)n, NPC_RT_MAX_WAYPOINTS);
     if (!g->spec.route) return fail(NPC_ERR_CONTRACT, "NPC %d: the policy is not route-guided; it takes no route", (int)id);
-    if (!waypoints) return fail(NPC_ERR_ARGUMENT, "npc_set_route: waypoints is NULL");
     rc = npc_route_create(n, waypoints, (const int *)kinds, &r, message, sizeof message);
     if (rc) return fail(rc == NPC_RT_ERR_RANGE ? NPC_ERR_RANGE : NPC_ERR_INTERNAL, "npc_set_route: %s", message);
     npc_route_destroy(s->route);
@@ -511,7 +577,7 @@ int npc_set_route(npc_group *g, int32_t id, int32_t n, const double *waypoints, 
 
 int npc_route_status(npc_group *g, int32_t id, int32_t *off_route_out, double *progress_out) {
     slot *s;
-    if (!g) return fail(NPC_ERR_ARGUMENT, "npc_route_status: group is NULL");
+    if (!g || !registry_has(g, 0)) return fail(NPC_ERR_ARGUMENT, "npc_route_status: unknown group handle (NULL, destroyed, or not from npc_group_create)");
     if (!off_route_out || !progress_out)
         return fail(NPC_ERR_ARGUMENT, "npc_route_status: off_route_out and progress_out must not be NULL");
     if (!(s = find(g, id))) return fail(NPC_ERR_ARGUMENT, "npc_route_status: no NPC with id %d", (int)id);

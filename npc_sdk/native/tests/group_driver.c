@@ -70,7 +70,7 @@ int main(int argc, char **argv) {
     refused += npc_update(g, 1.0 / 60, n + 1, ids, sensors, out) == NPC_ERR_ARGUMENT;
     refused += npc_update(NULL, 1.0 / 60, n, ids, sensors, out) == NPC_ERR_ARGUMENT;
     refused += npc_add(g, NAN, 0, 0, 0, 0, 0, 0, &ids[7]) == NPC_ERR_RANGE;
-    refused += npc_set_route(g, ids[0], 1, route, NULL) == NPC_ERR_RANGE;
+    refused += npc_set_route(g, ids[0], 1, route, NULL) == NPC_ERR_ARGUMENT;
     refused += npc_route_status(g, 999, &off, &progress) == NPC_ERR_ARGUMENT;
     refused += npc_remove(g, -1) == NPC_ERR_ARGUMENT;
     printf("refused %d\n", (int)refused);

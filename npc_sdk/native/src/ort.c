@@ -1,0 +1,258 @@
+/* The onnxruntime backend: libonnxruntime loaded at run time through its C API (OrtGetApiBase),
+ * so the core links nothing but libc and libm and a game without onnxruntime never loads it.
+ * Only the calls below are used; their places in the OrtApi table are those of onnxruntime's
+ * published header (append-only since API 1), and the table is requested at NPC_ORT_API_VERSION:
+ * an older library is refused by name. npc_group_create is npc_sdk.h's entry point on this backend. */
+#define _POSIX_C_SOURCE 200809L
+#include <dlfcn.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+
+#include "group.h"
+#include "npc_runtime.h"
+
+#define NPC_ORT_API_VERSION 13 /* onnxruntime 1.13 (2022) or newer */
+
+typedef struct OrtStatus OrtStatus;
+typedef void (*ort_fn)(void);
+typedef struct {
+    const void *(*GetApi)(uint32_t version);
+    const char *(*GetVersionString)(void);
+} ort_api_base;
+
+/* indices into the OrtApi table */
+enum {
+    GET_ERROR_MESSAGE = 2,
+    CREATE_ENV = 3,
+    CREATE_SESSION = 7,
+    RUN = 9,
+    CREATE_SESSION_OPTIONS = 10,
+    SET_INTRA_OP_THREADS = 24,
+    SET_INTER_OP_THREADS = 25,
+    SESSION_GET_INPUT_COUNT = 30,
+    SESSION_GET_OUTPUT_COUNT = 31,
+    SESSION_GET_INPUT_NAME = 36,
+    SESSION_GET_OUTPUT_NAME = 37,
+    CREATE_TENSOR_WITH_DATA = 49,
+    GET_TENSOR_MUTABLE_DATA = 51,
+    CREATE_CPU_MEMORY_INFO = 69,
+    ALLOCATOR_FREE = 76,
+    GET_DEFAULT_ALLOCATOR = 78,
+    RELEASE_ENV = 92,
+    RELEASE_STATUS = 93,
+    RELEASE_MEMORY_INFO = 94,
+    RELEASE_SESSION = 95,
+    RELEASE_VALUE = 96,
+    RELEASE_SESSION_OPTIONS = 100
+};
+
+typedef const char *(*get_error_message_fn)(const OrtStatus *);
+typedef OrtStatus *(*create_env_fn)(int level, const char *logid, void **out);
+typedef OrtStatus *(*create_session_fn)(const void *env, const char *path, const void *options, void **out);
+typedef OrtStatus *(*run_fn)(void *session, const void *run_options, const char *const *input_names,
+                             const void *const *inputs, size_t input_len, const char *const *output_names,
+                             size_t output_len, void **outputs);
+typedef OrtStatus *(*create_options_fn)(void **out);
+typedef OrtStatus *(*set_threads_fn)(void *options, int threads);
+typedef OrtStatus *(*count_fn)(const void *session, size_t *out);
+typedef OrtStatus *(*name_fn)(const void *session, size_t index, void *allocator, char **out);
+typedef OrtStatus *(*create_tensor_fn)(const void *info, void *data, size_t bytes, const int64_t *shape,
+                                       size_t shape_len, int type, void **out);
+typedef OrtStatus *(*mutable_data_fn)(void *value, void **out);
+typedef OrtStatus *(*cpu_memory_info_fn)(int allocator_type, int mem_type, void **out);
+typedef OrtStatus *(*allocator_free_fn)(void *allocator, void *p);
+typedef OrtStatus *(*default_allocator_fn)(void **out);
+typedef void (*release_fn)(void *);
+
+typedef struct {
+    void *library;
+    const ort_fn *api;
+    void *env, *options, *session, *memory;
+    int frames, linear_size;
+    char error[256];
+} ort_backend;
+
+#define CALL(b, index, type) ((type)(b)->api[index])
+
+static int status_error(ort_backend *b, OrtStatus *status, const char *what) {
+    if (!status) return 0;
+    snprintf(b->error, sizeof b->error, "%s: %s", what, CALL(b, GET_ERROR_MESSAGE, get_error_message_fn)(status));
+    CALL(b, RELEASE_STATUS, release_fn)(status);
+    return -1;
+}
+
+static void backend_free(ort_backend *b) {
+    if (!b) return;
+    if (b->api) {
+        if (b->memory) CALL(b, RELEASE_MEMORY_INFO, release_fn)(b->memory);
+        if (b->session) CALL(b, RELEASE_SESSION, release_fn)(b->session);
+        if (b->options) CALL(b, RELEASE_SESSION_OPTIONS, release_fn)(b->options);
+        if (b->env) CALL(b, RELEASE_ENV, release_fn)(b->env);
+    }
+    /* the library stays loaded: onnxruntime keeps process-wide state that dlclose would tear down */
+    free(b);
+}
+
+/* The library: NPC_ONNXRUNTIME names it, else the loader's search path. */
+static int load_library(ort_backend *b) {
+    const char *named = getenv("NPC_ONNXRUNTIME");
+    const char *tries[3];
+    int i, n = 0;
+    ort_api_base *(*get_base)(void);
+    void *sym;
+    const ort_api_base *base;
+    const void *api;
+    if (named && *named) tries[n++] = named;
+    else {
+        tries[n++] = "libonnxruntime.so";
+        tries[n++] = "libonnxruntime.so.1";
+    }
+    for (i = 0; i < n && !b->library; i++) b->library = dlopen(tries[i], RTLD_NOW | RTLD_LOCAL);
+    if (!b->library) {
+        snprintf(b->error, sizeof b->error, "onnxruntime's C library not found (%s); set NPC_ONNXRUNTIME to its path",
+                 named && *named ? named : "libonnxruntime.so");
+        return -1;
+    }
+    sym = dlsym(b->library, "OrtGetApiBase");
+    if (!sym) {
+        snprintf(b->error, sizeof b->error, "%s has no OrtGetApiBase: not onnxruntime's C library", tries[i - 1]);
+        return -1;
+    }
+    memcpy(&get_base, &sym, sizeof get_base); /* POSIX: a data pointer from dlsym is a function */
+    base = get_base();
+    api = base ? base->GetApi(NPC_ORT_API_VERSION) : NULL;
+    if (!api) {
+        snprintf(b->error, sizeof b->error, "onnxruntime %s is older than this runtime needs (C API %d, 1.13)",
+                 base ? base->GetVersionString() : "?", NPC_ORT_API_VERSION);
+        return -1;
+    }
+    b->api = (const ort_fn *)api;
+    return 0;
+}
+
+static int check_names(ort_backend *b, int inputs) {
+    static const char *const want_in[] = {"visual", "linear"};
+    void *allocator = NULL;
+    size_t count = 0, k;
+    int found = 0, failed = 0;
+    if (status_error(b, CALL(b, GET_DEFAULT_ALLOCATOR, default_allocator_fn)(&allocator), "onnxruntime") ||
+        status_error(b, CALL(b, inputs ? SESSION_GET_INPUT_COUNT : SESSION_GET_OUTPUT_COUNT, count_fn)(b->session, &count),
+                     "onnxruntime"))
+        return -1;
+    for (k = 0; k < count; k++) {
+        char *name = NULL;
+        if (status_error(b, CALL(b, inputs ? SESSION_GET_INPUT_NAME : SESSION_GET_OUTPUT_NAME, name_fn)(b->session, k,
+                                                                                                     allocator, &name),
+                         "onnxruntime"))
+            return -1;
+        if (inputs) {
+            if (k < 2 && strcmp(name, want_in[k]) == 0) found++;
+            else failed = 1;
+        } else if (strcmp(name, "probs") == 0) {
+            found = 1;
+        }
+        CALL(b, ALLOCATOR_FREE, allocator_free_fn)(allocator, name);
+    }
+    if (inputs && (failed || found != 2 || count != 2)) {
+        snprintf(b->error, sizeof b->error, "the model's inputs are not (visual, linear): not a feed-forward npc-sdk policy");
+        return 1;
+    }
+    if (!inputs && !found) {
+        snprintf(b->error, sizeof b->error, "the model has no output \"probs\"");
+        return 1;
+    }
+    return 0;
+}
+
+static int ort_policy(void *user, int32_t n, const float *visual, const float *linear, float *probs) {
+    ort_backend *b = user;
+    const char *in_names[2] = {"visual", "linear"}, *out_names[1] = {"probs"};
+    int64_t vshape[4], lshape[2];
+    void *inputs[2] = {NULL, NULL}, *outputs[1] = {NULL}, *data = NULL;
+    size_t nv = (size_t)n * (size_t)b->frames * 900, nl = (size_t)n * (size_t)b->frames * (size_t)b->linear_size;
+    int rc = -1;
+    vshape[0] = n;
+    vshape[1] = b->frames;
+    vshape[2] = vshape[3] = 30;
+    lshape[0] = n;
+    lshape[1] = (int64_t)b->frames * b->linear_size;
+    /* onnxruntime reads the inputs, it does not write them */
+    if (status_error(b, CALL(b, CREATE_TENSOR_WITH_DATA, create_tensor_fn)(b->memory, (void *)visual, nv * 4,
+                                                                          vshape, 4, 1, &inputs[0]), "onnxruntime") ||
+        status_error(b, CALL(b, CREATE_TENSOR_WITH_DATA, create_tensor_fn)(b->memory, (void *)linear, nl * 4,
+                                                                          lshape, 2, 1, &inputs[1]), "onnxruntime"))
+        goto done;
+    if (status_error(b, CALL(b, RUN, run_fn)(b->session, NULL, in_names, (const void *const *)inputs, 2, out_names, 1,
+                                            outputs), "onnxruntime run"))
+        goto done;
+    if (status_error(b, CALL(b, GET_TENSOR_MUTABLE_DATA, mutable_data_fn)(outputs[0], &data), "onnxruntime"))
+        goto done;
+    memcpy(probs, data, (size_t)n * 6 * sizeof(float));
+    rc = 0;
+done:
+    if (inputs[0]) CALL(b, RELEASE_VALUE, release_fn)(inputs[0]);
+    if (inputs[1]) CALL(b, RELEASE_VALUE, release_fn)(inputs[1]);
+    if (outputs[0]) CALL(b, RELEASE_VALUE, release_fn)(outputs[0]);
+    return rc;
+}
+
+static void ort_release(void *user) { backend_free(user); }
+
+int npc_group_create(const char *model_path, int32_t greedy, uint64_t seed, npc_group **out) {
+    npc_group *group = NULL; /* *out is written only on success: a failed call changes nothing */
+    ort_backend *b;
+    char *contract;
+    size_t len;
+    FILE *f;
+    int rc;
+    const npc_observation_spec *spec;
+    if (!out) return group_fail(NPC_ERR_ARGUMENT, "npc_group_create: out is NULL");
+    if (!model_path) return group_fail(NPC_ERR_ARGUMENT, "npc_group_create: model_path is NULL");
+    if (!(f = fopen(model_path, "rb"))) return group_fail(NPC_ERR_IO, "%s: cannot be read", model_path);
+    fclose(f);
+    len = strlen(model_path);
+    if (!(contract = malloc(len + 16))) return group_fail(NPC_ERR_INTERNAL, "npc_group_create: out of memory");
+    memcpy(contract, model_path, len + 1);
+    if (len > 5 && strcmp(contract + len - 5, ".onnx") == 0) contract[len - 5] = '\0';
+    strcat(contract, ".npc.json"); /* the contract export writes beside the model */
+    if (!(b = calloc(1, sizeof *b))) {
+        free(contract);
+        return group_fail(NPC_ERR_INTERNAL, "npc_group_create: out of memory");
+    }
+    rc = group_create(contract, ort_policy, b, ort_release, greedy, seed, &group);
+    free(contract);
+    if (rc != NPC_OK) {
+        backend_free(b);
+        return rc;
+    }
+    spec = group_spec(group);
+    b->frames = spec->frame_stack;
+    b->linear_size = spec->linear_size;
+    if (load_library(b)) goto internal;
+    if (status_error(b, CALL(b, CREATE_ENV, create_env_fn)(3, "npc-sdk", &b->env), "onnxruntime") ||
+        status_error(b, CALL(b, CREATE_SESSION_OPTIONS, create_options_fn)(&b->options), "onnxruntime") ||
+        status_error(b, CALL(b, SET_INTRA_OP_THREADS, set_threads_fn)(b->options, 1), "onnxruntime") ||
+        status_error(b, CALL(b, SET_INTER_OP_THREADS, set_threads_fn)(b->options, 1), "onnxruntime") ||
+        status_error(b, CALL(b, CREATE_CPU_MEMORY_INFO, cpu_memory_info_fn)(0, 0, &b->memory), "onnxruntime"))
+        goto internal;
+    if (status_error(b, CALL(b, CREATE_SESSION, create_session_fn)(b->env, model_path, b->options, &b->session),
+                     model_path)) {
+        rc = group_fail(NPC_ERR_IO, "%s", b->error); /* not a model onnxruntime can load */
+        goto fail;
+    }
+    if ((rc = check_names(b, 1)) != 0 || (rc = check_names(b, 0)) != 0) {
+        rc = group_fail(rc < 0 ? NPC_ERR_INTERNAL : NPC_ERR_CONTRACT, "%s: %s", model_path, b->error);
+        goto fail;
+    }
+    *out = group;
+    return group_fail(NPC_OK, "");
+internal:
+    rc = group_fail(NPC_ERR_INTERNAL, "%s", b->error);
+fail: {
+    char keep[512];
+    snprintf(keep, sizeof keep, "%s", npc_last_error());
+    npc_group_destroy(group); /* frees the backend too */
+    return group_fail(rc, "%s", keep);
+}
+}

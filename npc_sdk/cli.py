@@ -401,7 +401,13 @@ def build_parser() -> argparse.ArgumentParser:
         description="Build an FMI 2.0 co-simulation FMU of the level-2 character controller and its "
         "animation graph (pythonfmu). Inputs: command, ground_height; outputs: position, yaw, velocity, "
         "animation status and state; every controller parameter is an FMU parameter (spec/fmu.md). The "
-        "FMU runs in the host's Python 3 (standard library only).",
+        "FMU runs in the host's Python 3 (standard library only); with --native it is the native C core "
+        "(a Linux binary and its C sources; no Python), with the same variables.",
+    )
+    fm.add_argument(
+        "--native",
+        action="store_true",
+        help="build the FMU from the native C core (needs make, a C compiler and fmpy's FMI headers)",
     )
     fm.add_argument("-o", "--output", required=True, help="the .fmu file to write")
     fm.add_argument("--anim-graph", help="animation graph JSON (default: the shipped humanoid graph)")
@@ -674,7 +680,10 @@ def _build_capi(args: argparse.Namespace) -> int:
 
 
 def _export_fmu(args: argparse.Namespace) -> int:
-    from npc_sdk.export.fmu import build_fmu
+    if args.native:
+        from npc_sdk.export.fmu_native import build_native_fmu as build_fmu
+    else:
+        from npc_sdk.export.fmu import build_fmu
 
     out = build_fmu(args.output, args.anim_graph, dict(args.param))
     print(f"wrote {out} ({out.stat().st_size / 1024:.0f} KiB)")

@@ -22,6 +22,13 @@ $(O)/conformance: $(DEPS) tests/conformance.c
 $(O)/group_driver: $(DEPS) tests/group_driver.c
 	$(CC) $(WARN) $(SAN) -Iinclude -o $@ tests/group_driver.c $(SRC) -lm
 
+# The controller FMU's binary (npc-sdk export-fmu --native writes GEN/fmu_variables.h first).
+FMI_INCLUDE ?= .
+GEN ?= .
+FMU_SRC = fmu/npc_fmu.c src/json.c src/check.c src/anim.c src/controller.c
+$(O)/NpcControllerNative.so: $(FMU_SRC) $(wildcard src/*.h) $(GEN)/fmu_variables.h
+	$(CC) $(WARN) $(CFLAGS) -fPIC -shared -fvisibility=hidden -Iinclude -Isrc -I$(GEN) -I$(FMI_INCLUDE) -o $@ $(FMU_SRC) -lm
+
 sanitize: $(O)/libnpc_runtime_asan.so $(O)/conformance $(O)/group_driver
 
 clean:

@@ -17,6 +17,7 @@ from fmpy.validation import validate_fmu
 from npc_sdk.cli import main
 from npc_sdk.errors import NpcSdkError
 from npc_sdk.export.fmu import build_fmu
+from npc_sdk.export.fmu_native import MODEL_IDENTIFIER, build_native_fmu
 from npc_sdk.runtime.controller import CharacterController, ControllerParams
 
 OUTPUTS = (
@@ -35,9 +36,15 @@ OUTPUTS = (
 )
 
 
-@pytest.fixture(scope="module")
-def fmu(tmp_path_factory):
-    return str(build_fmu(tmp_path_factory.mktemp("fmu") / "controller.fmu"))
+@pytest.fixture(scope="module", params=["python", "native"])
+def fmu(request, tmp_path_factory):
+    """The pythonfmu FMU and the native core's (``export-fmu --native``): every test runs on both."""
+    build = build_native_fmu if request.param == "native" else build_fmu
+    return str(build(tmp_path_factory.mktemp(f"fmu-{request.param}") / "controller.fmu"))
+
+
+def _native(fmu) -> bool:
+    return read_model_description(fmu).coSimulation.modelIdentifier == MODEL_IDENTIFIER
 
 
 def test_validates_and_describes_every_variable(fmu):
@@ -54,7 +61,14 @@ def test_validates_and_describes_every_variable(fmu):
         assert v[f.name].causality == "parameter" and v[f.name].unit == f.metadata["unit"], f.name
         assert float(v[f.name].start) == pytest.approx(f.default)
     names = zipfile.ZipFile(fmu).namelist()
-    assert "resources/anim_graph.json" in names and "resources/_npc_sdk_fmu/runtime/controller.py" in names
+    if _native(fmu):
+        assert "resources/contract.json" in names and f"binaries/linux64/{MODEL_IDENTIFIER}.so" in names
+        assert "sources/npc_fmu.c" in names and "sources/fmu_variables.h" in names
+        assert not read_model_description(fmu).coSimulation.needsExecutionTool
+    else:
+        assert (
+            "resources/anim_graph.json" in names and "resources/_npc_sdk_fmu/runtime/controller.py" in names
+        )
 
 
 def _schedule_input(schedule):
@@ -289,6 +303,8 @@ def test_a_python_master_keeps_its_own_npc_sdk(fmu, tmp_path):
     import subprocess
     import sys
 
+    if _native(fmu):
+        return  # no Python inside: test_native_fmu_has_no_python covers it
     code = f"""
 import sys
 from fmpy import simulate_fmu
@@ -312,3 +328,57 @@ print(sorted(m for m in sys.modules if m.startswith("_npc_sdk_fmu"))[:1])
         names = z.namelist()
     assert any("_npc_sdk_fmu/runtime/controller.py" in n for n in names)
     assert not any("/npc_sdk/" in n for n in names)
+
+
+def test_native_fmu_has_no_python_and_equals_the_python_fmu(tmp_path):
+    """The native FMU's binary links no Python, and on the same input signals its outputs equal the
+    pythonfmu FMU's within 1e-9 (the same variables, value references and defaults)."""
+    import subprocess
+
+    native = build_native_fmu(tmp_path / "native.fmu", params={"jump_height": 0.7})
+    python = build_fmu(tmp_path / "python.fmu", params={"jump_height": 0.7})
+    unzipped = extract(str(native))
+    ldd = subprocess.run(
+        ["ldd", str(Path(unzipped) / "binaries" / "linux64" / f"{MODEL_IDENTIFIER}.so")],
+        capture_output=True,
+        text=True,
+        check=True,
+    ).stdout
+    assert "python" not in ldd.lower() and "libm.so" in ldd
+    schedule = SCHEDULES["ground-steps"] + [(3.2, 5, -1.5)]
+    runs = [
+        simulate_fmu(str(f), stop_time=4.0, step_size=0.05, output_interval=0.05,
+                     input=_schedule_input(schedule), output=list(OUTPUTS))
+        for f in (native, python)
+    ]  # fmt: skip
+    a, b = (np.array([[row[k] for k in OUTPUTS] for row in r], float) for r in runs)
+    assert a.shape == b.shape and np.abs(a - b).max() <= 1e-9
+    assert a[:, 2].max() > 0.4  # it jumped
+    md_native, md_python = read_model_description(str(native)), read_model_description(str(python))
+    assert [(v.name, v.valueReference, v.start) for v in md_native.modelVariables] == [
+        (v.name, v.valueReference, v.start) for v in md_python.modelVariables
+    ]
+
+
+def test_native_fmu_bad_parameters_fail_initialization(tmp_path, capfd):
+    native = str(build_native_fmu(tmp_path / "native.fmu"))
+    md = read_model_description(native)
+    vr = {v.name: v.valueReference for v in md.modelVariables}
+    slave = FMU2Slave(guid=md.guid, unzipDirectory=extract(native), modelIdentifier=MODEL_IDENTIFIER,
+                      instanceName="bad")  # fmt: skip
+    slave.instantiate(loggingOn=True)
+    slave.setupExperiment(startTime=0.0)
+    slave.enterInitializationMode()
+    slave.setReal([vr["gravity"]], [-1.0])
+    with pytest.raises(FMICallException, match="status 3"):  # fmi2Error
+        slave.exitInitializationMode()
+    assert "bad parameters: parameter gravity is -1, expected a finite number > 0" in capfd.readouterr().out
+    slave.setReal([vr["gravity"]], [9.81])
+    slave.exitInitializationMode()  # corrected: it goes on
+    with pytest.raises(FMICallException):
+        slave.setReal([vr["walk_speed"]], [2.0])  # fixed after initialization
+    with pytest.raises(FMICallException):
+        slave.setReal([vr["x"]], [1.0])  # an output
+    slave.doStep(currentCommunicationPoint=0.0, communicationStepSize=0.1)
+    slave.terminate()
+    slave.freeInstance()

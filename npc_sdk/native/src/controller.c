@@ -85,6 +85,25 @@ int ctl_model_load(checker *c, const json_value *doc, ctl_model *m) {
     return 0;
 }
 
+int ctl_model_set_params(ctl_model *m, const double *params, char *error, size_t error_size) {
+    int i;
+    for (i = 0; i < P_COUNT; i++) {
+        if (!isfinite(params[i]) || params[i] <= 0.0) {
+            snprintf(error, error_size, "parameter %s is %g, expected a finite number > 0", PARAM_NAMES[i], params[i]);
+            return -1;
+        }
+    }
+    if (params[P_EYE] > params[P_HEIGHT]) {
+        snprintf(error, error_size, "parameter eye_height is %g m, above the body height %g m", params[P_EYE],
+                 params[P_HEIGHT]);
+        return -1;
+    }
+    memcpy(m->params, params, sizeof m->params);
+    m->jump_speed = sqrt(2.0 * m->params[P_GRAVITY] * m->params[P_JUMP_H]);
+    m->jump_forward_up_speed = sqrt(2.0 * m->params[P_GRAVITY] * m->params[P_JUMPF_H]);
+    return 0;
+}
+
 void ctl_model_free(ctl_model *m) {
     if (m) anim_graph_free(&m->graph);
 }

@@ -33,6 +33,9 @@ typedef struct {
 /* controller_params, commands and anim_graph of a parsed contract document. */
 int ctl_model_load(checker *c, const json_value *doc, ctl_model *model);
 void ctl_model_free(ctl_model *model);
+/* New parameters (P_COUNT values, each finite and > 0, eye height <= body height): 0, or -1 with the
+ * reason in `error`. */
+int ctl_model_set_params(ctl_model *model, const double *params, char *error, size_t error_size);
 /* The checked calls: arguments were validated by the caller. */
 void ctl_reset(ctl_state *s, const ctl_model *model, double x, double y, double z, double yaw);
 void ctl_step(ctl_state *s, int command, double support, double dt);

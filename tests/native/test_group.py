@@ -337,3 +337,54 @@ def test_group_under_sanitizers(tmp_path):
     commands = {int(c) for line in lines[:-1] for c in line.split()[1:5]}
     assert len(commands) >= 3 and commands <= set(range(6))  # the policy's probabilities move them
     assert run.stderr == ""
+
+
+def test_groups_on_two_threads_share_nothing(native, policy):
+    """Two groups on the onnxruntime backend, each driven by its own thread, end exactly where the
+    same groups driven one after the other end (spec/c_abi.md, "Threads")."""
+    import threading
+
+    img = np.ones((30, 30), np.uint8)
+    img[:12] = 0
+
+    def drive(seed: int) -> list[tuple]:
+        c = OnOnnxruntime(native, policy, seed=seed)
+        ids = [c.add((10.0 + k, 10.0, 0.0), 0.5 * k, (25.0, 12.0, 0.0)) for k in range(4)]
+        pos = {i: (10.0 + i, 10.0, 0.0) for i in ids}
+        trace = []
+        for _ in range(120):
+            due = c.due()
+            rc, out = c.update(1 / 60, {i: {"position": pos[i], "support_height": 0.0,
+                                            **({"visual": img} if due else {})} for i in ids})  # fmt: skip
+            assert rc == 0, c.error()
+            pos = {i: (o.x, o.y, o.z) for i, o in out.items()}
+            trace.append(tuple((o.command, o.x, o.y, o.yaw) for o in out.values()))
+        return trace
+
+    alone = [drive(1), drive(2)]
+    together: dict[int, list] = {}
+    threads = [threading.Thread(target=lambda s=s: together.__setitem__(s, drive(s))) for s in (1, 2)]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join()
+    assert [together[1], together[2]] == alone
+    assert alone[0] != alone[1]  # different seeds, different walks
+
+
+def test_the_wheel_carries_every_native_source():
+    """pyproject's package data lists every file of npc_sdk/native, so an installed package can build
+    the library and the FMU."""
+    import fnmatch
+    import tomllib
+
+    from npc_sdk.native import source_dir
+
+    root = Path(__file__).resolve().parents[2]
+    patterns = tomllib.loads((root / "pyproject.toml").read_text())["tool"]["setuptools"]["package-data"][
+        "npc_sdk"
+    ]
+    for f in source_dir().rglob("*"):
+        if f.is_file() and "__pycache__" not in f.parts and f.suffix != ".py":
+            rel = f.relative_to(source_dir().parent).as_posix()
+            assert any(fnmatch.fnmatch(rel, p) for p in patterns), rel

@@ -266,10 +266,12 @@ def test_runtime_in_the_sim_gives_the_envs_commands_and_trajectory(runs, preset)
 
     # The same world, driven by the runtime: the host owns physics, support heights, touches, images.
     group = NpcGroup(OnnxPolicy(path), greedy=False, seed=7)
+    native = _NativeGroup(path, seed=7)  # the native core, on onnxruntime's C library, beside it
     body = AgentBody(env.world)
     body.reset(*task.spawn, task.yaw)
     sensor = RaySensor(env.world.heightfield)
     npc = group.add(task.spawn, task.yaw, task.goal, route=env.route)
+    assert native.add(task.spawn, task.yaw, task.goal, env.route if guided else None) == npc
     assert group.route_guided == guided
     x, y, z = task.spawn
     yaw, resolved, touched = task.yaw, None, False
@@ -289,6 +291,7 @@ def test_runtime_in_the_sim_gives_the_envs_commands_and_trajectory(runs, preset)
                 (x, y, z + group.params.eye_height), yaw, (*task.goal, GOAL_RADIUS, GOAL_HEIGHT)
             ).copy()
         o = group.update(1 / 60, {npc: s})[npc]
+        assert native.update(1 / 60, s) == (o.command, o.controller.x, o.controller.y, o.controller.z)
         if o.decided:
             rt_commands.append(o.command)
         c = o.controller
@@ -303,6 +306,57 @@ def test_runtime_in_the_sim_gives_the_envs_commands_and_trajectory(runs, preset)
     assert n >= len(env_commands)
     for a, b in zip(env_trajectory[:n], rt_trajectory[:n], strict=True):
         assert a == pytest.approx(b, abs=1e-9)
+
+
+class _NativeGroup:
+    """One NPC in a group of the native core (npc_group_create), for the sim test above."""
+
+    def __init__(self, model, seed):
+        import os
+        import tempfile
+
+        import cffi
+
+        from npc_sdk.native import build, cdef, onnxruntime_library
+
+        os.environ["NPC_ONNXRUNTIME"] = str(onnxruntime_library())
+        self.ffi = cffi.FFI()
+        self.ffi.cdef(cdef())
+        self._tmp = tempfile.TemporaryDirectory()
+        self.lib = self.ffi.dlopen(str(build(self._tmp.name)))
+        out = self.ffi.new("npc_group **")
+        assert self.lib.npc_group_create(str(model).encode(), 0, seed, out) == 0, self._error()
+        self.g = self.ffi.gc(out[0], self.lib.npc_group_destroy)
+        self.out = self.ffi.new("npc_output *")
+
+    def _error(self):
+        return self.ffi.string(self.lib.npc_last_error()).decode()
+
+    def add(self, p, yaw, goal, route):
+        idp = self.ffi.new("int32_t *")
+        assert self.lib.npc_add(self.g, *p, yaw, *goal, idp) == 0
+        if route is not None:
+            w = np.ascontiguousarray(route.waypoints, np.float64)
+            k = np.ascontiguousarray(route.kinds, np.int32)
+            rc = self.lib.npc_set_route(self.g, idp[0], len(w), self.ffi.from_buffer("double[]", w),
+                                        self.ffi.from_buffer("int32_t[]", k))  # fmt: skip
+            assert rc == 0, self._error()
+        self.id = idp[0]
+        return idp[0]
+
+    def update(self, dt, s):
+        sn = self.ffi.new("npc_sensors *")
+        sn.x, sn.y, sn.z = s["position"]
+        sn.support_height, sn.touch_wall = s["support_height"], int(s["touch_wall"])
+        image = None
+        if "visual" in s:
+            image = np.ascontiguousarray(s["visual"], np.uint8)
+            sn.visual = self.ffi.from_buffer("uint8_t[]", image)
+        assert self.lib.npc_update(self.g, dt, 1, self.ffi.new("int32_t *", self.id), sn, self.out) == 0, (
+            self._error()
+        )
+        o = self.out[0]
+        return o.command, o.x, o.y, o.z
 
 
 def test_export_command(runs, tmp_path, capsys):

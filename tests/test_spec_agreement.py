@@ -71,6 +71,8 @@ def test_controller_parameter_table():
     for name, f in code.items():
         assert _num(spec[name]["default"]) == pytest.approx(f.default, rel=1e-12), name
         assert spec[name]["unit"] == f.metadata["unit"], name
+        lo, hi = f.metadata["range"]
+        assert spec[name]["range"] == f"({lo:g}, {hi:g}]", name
 
 
 def test_linear_sensor_layout():

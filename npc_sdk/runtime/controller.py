@@ -29,74 +29,93 @@ JUMP_EVENT = "jump_impulse"
 """The animation event at which the controller applies the jump impulse."""
 
 
-def _p(default: float, unit: str, doc: str) -> float:
-    return field(default=default, metadata={"unit": unit, "doc": doc})
+def _p(default: float, unit: str, doc: str, lo: float, hi: float) -> float:
+    """A parameter: its default, unit, reason, and the range (lo, hi] it must lie in."""
+    return field(default=default, metadata={"unit": unit, "doc": doc, "range": (lo, hi)})
 
 
 @dataclass(frozen=True)
 class ControllerParams:
     """Parameters of the character controller, with defaults for a human-sized character.
 
-    Every field's unit and the reason for its default are in the field's metadata (and in
-    ``spec/commands.md``): ``dataclasses.fields(ControllerParams)[i].metadata``.
+    Every field's unit, the reason for its default and its range ``(lo, hi]`` (physical bounds: a
+    tick of 1e-9 s would hang, one of 5 s never runs, gravity of 1e308 overflows) are in the field's
+    metadata (and in ``spec/commands.md``): ``dataclasses.fields(ControllerParams)[i].metadata``.
     """
 
     tick: float = _p(
         1 / 60,
         "s",
         "Fixed integration tick. 60 Hz is the usual fixed-update rate of game physics.",
+        0.0001,
+        0.1,
     )
     walk_speed: float = _p(
         1.4,
         "m/s",
         "mu/Dt of Eq. 1: speed at fb = 1. 1.4 m/s is the average adult walking speed.",
+        0.0,
+        20.0,
     )
     turn_rate: float = _p(
         2.0,
         "rad/s",
         "Yaw rate at lr = 1 (about 115 deg/s): a 90 deg turn takes 0.8 s, the length of a typical "
         "turn-in-place clip.",
+        0.0,
+        50.0,
     )
-    gravity: float = _p(9.81, "m/s^2", "Standard gravity.")
+    gravity: float = _p(9.81, "m/s^2", "Standard gravity.", 0.0, 100.0)
     jump_height: float = _p(
         0.6,
         "m",
         "Apex of an upward jump (take-off speed sqrt(2 g h) = 3.43 m/s, 0.70 s of flight): an "
         "athletic standing jump, enough to climb risers that are too high to step.",
+        0.0,
+        10.0,
     )
     jump_forward_height: float = _p(
         0.45,
         "m",
         "Apex of a forward jump (take-off speed 2.97 m/s up, 0.61 s of flight).",
+        0.0,
+        10.0,
     )
     jump_forward_speed: float = _p(
         3.0,
         "m/s",
         "Horizontal speed of a forward jump: 3.0 m/s over 0.61 s carries 1.8 m, an adult's "
         "standing long jump.",
+        0.0,
+        30.0,
     )
     step_height: float = _p(
         0.3,
         "m",
         "Tallest riser climbed without a jump (Unity's CharacterController default step offset); "
         "hosts report the support height up to feet + step_height.",
+        0.0,
+        2.0,
     )
     ground_snap: float = _p(
         0.3,
         "m",
         "A grounded character follows the floor down by up to this much per tick (stairs, ramps); "
         "a larger drop makes it fall.",
+        0.0,
+        2.0,
     )
-    body_radius: float = _p(0.3, "m", "Body radius: shoulder half-width of an adult.")
-    body_height: float = _p(1.8, "m", "Body height: a tall adult, so doorways sized for people fit.")
-    eye_height: float = _p(1.6, "m", "Height of the eyes above the feet, where rays are cast from.")
+    body_radius: float = _p(0.3, "m", "Body radius: shoulder half-width of an adult.", 0.0, 5.0)
+    body_height: float = _p(1.8, "m", "Body height: a tall adult, so doorways sized for people fit.", 0.0, 10.0)
+    eye_height: float = _p(1.6, "m", "Height of the eyes above the feet, where rays are cast from.", 0.0, 10.0)
 
     def __post_init__(self) -> None:
         for f in fields(self):
             v = getattr(self, f.name)
-            if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) or v <= 0:
+            lo, hi = f.metadata["range"]
+            if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) or not lo < v <= hi:
                 raise ConfigError(
-                    f"is {v!r}", path=f"$.{f.name}", expected=f"a finite number > 0 ({f.metadata['unit']})"
+                    f"is {v!r}", path=f"$.{f.name}", expected=f"a number in ({lo:g}, {hi:g}] {f.metadata['unit']}"
                 )
         if self.eye_height > self.body_height:
             raise ConfigError(

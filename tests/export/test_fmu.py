@@ -372,7 +372,7 @@ def test_native_fmu_bad_parameters_fail_initialization(tmp_path, capfd):
     slave.setReal([vr["gravity"]], [-1.0])
     with pytest.raises(FMICallException, match="status 3"):  # fmi2Error
         slave.exitInitializationMode()
-    assert "bad parameters: parameter gravity is -1, expected a finite number > 0" in capfd.readouterr().out
+    assert "bad parameters: parameter gravity is -1, expected a number in (0, 100]" in capfd.readouterr().out
     slave.setReal([vr["gravity"]], [9.81])
     slave.exitInitializationMode()  # corrected: it goes on
     with pytest.raises(FMICallException):

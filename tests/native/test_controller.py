@@ -191,7 +191,14 @@ def _broken(path_and_value):
 @pytest.mark.parametrize(
     ("change", "message"),
     [
-        ((("controller_params", "tick"), 0.0), "$.controller_params.tick: is 0 (expected a number > 0)"),
+        (
+            (("controller_params", "tick"), 0.0),
+            "$.controller_params.tick: is 0 (expected a number in (0.0001, 0.1])",
+        ),
+        (
+            (("controller_params", "gravity"), 1e308),
+            "$.controller_params.gravity: is 1e+308 (expected a number in (0, 100])",
+        ),
         ((("controller_params", "gravity"), KeyError), "$.controller_params.gravity: missing"),
         ((("controller_params", "spin"), 1.0), "$.controller_params.spin: unknown key"),
         (
@@ -374,3 +381,25 @@ def test_under_sanitizers(tmp_path):
             len(o.events),
         ]
     assert run.stderr == ""
+
+
+def test_parameter_ranges_equal_python(native):
+    """The native core refuses exactly the parameter values ControllerParams refuses: each range's
+    upper end is taken, and just above it (or at its lower end) is refused."""
+    from dataclasses import fields
+
+    from npc_sdk.errors import ConfigError
+
+    for f in fields(ControllerParams):
+        lo, hi = f.metadata["range"]
+        top = 1.6 if f.name == "eye_height" else hi  # eye_height is also at most body_height (1.8)
+        for value, ok in ((top, True), (hi * 1.001, False), (lo, False)):
+            doc = _contract()
+            doc["controller_params"][f.name] = value
+            rc, _ = _create(native, doc)
+            try:
+                ControllerParams.from_dict(doc["controller_params"])
+                py_ok = True
+            except ConfigError:
+                py_ok = False
+            assert (rc == 0) == py_ok == ok, (f.name, value)

@@ -14,6 +14,10 @@ static const char *const PARAM_NAMES[] = {"tick", "walk_speed", "turn_rate", "gr
                                           "jump_forward_height", "jump_forward_speed", "step_height",
                                           "ground_snap", "body_radius", "body_height", "eye_height", NULL};
 
+/* Each parameter lies in (lo, hi]: ControllerParams' ranges (a test holds the two equal). */
+static const double PARAM_LO[P_COUNT] = {1e-4, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0};
+static const double PARAM_HI[P_COUNT] = {0.1, 20.0, 50.0, 100.0, 10.0, 10.0, 30.0, 2.0, 2.0, 5.0, 10.0, 10.0};
+
 static const char *const COMMAND_NAMES[NUM_COMMANDS] = {"forward", "backward", "turn_left", "turn_right", "jump",
                                                         "jump_forward"};
 
@@ -37,7 +41,7 @@ static int load_params(checker *c, const json_value *v, double *params) {
     if (check_object(c, v, "$.controller_params", PARAM_NAMES, NULL)) return -1;
     for (i = 0; i < P_COUNT; i++) {
         path_key(at, "$.controller_params", PARAM_NAMES[i]);
-        if (check_number(c, json_get(v, PARAM_NAMES[i]), at, 0.0, INFINITY, 1, &params[i])) return -1;
+        if (check_number(c, json_get(v, PARAM_NAMES[i]), at, PARAM_LO[i], PARAM_HI[i], 1, &params[i])) return -1;
     }
     if (params[P_EYE] > params[P_HEIGHT])
         return check_fail(c, "$.controller_params.eye_height", "is above the body height", "eye_height <= body_height");
@@ -88,8 +92,9 @@ int ctl_model_load(checker *c, const json_value *doc, ctl_model *m) {
 int ctl_model_set_params(ctl_model *m, const double *params, char *error, size_t error_size) {
     int i;
     for (i = 0; i < P_COUNT; i++) {
-        if (!isfinite(params[i]) || params[i] <= 0.0) {
-            snprintf(error, error_size, "parameter %s is %g, expected a finite number > 0", PARAM_NAMES[i], params[i]);
+        if (!isfinite(params[i]) || !(params[i] > PARAM_LO[i] && params[i] <= PARAM_HI[i])) {
+            snprintf(error, error_size, "parameter %s is %g, expected a number in (%g, %g]", PARAM_NAMES[i], params[i],
+                     PARAM_LO[i], PARAM_HI[i]);
             return -1;
         }
     }

@@ -37,6 +37,9 @@ ANY_STATE = "*"
 VZ_SIGNS = {"negative": -1, "zero": 0, "positive": 1}
 VZ_EPSILON = 1e-3
 """|vz| at or below this (m/s) counts as zero for the ``vz_sign`` condition."""
+MIN_EVENT_DURATION = 1e-3
+"""The shortest clip (s) a state with events may have: a tick fires the events of every cycle it passes,
+so a looping 1e-12 s state would fire 1e10 events a tick."""
 
 # Command names the conditions may test. Kept here (numpy-free, no runtime import) and checked
 # against npc_sdk.runtime.contract by tests, since anim_graph sits below runtime in the imports.
@@ -138,10 +141,17 @@ def _parse_state(c: FieldChecker, raw: Any, path: str) -> State:
         ep = f"{path}.events[{j}]"
         e = c.obj(ev, ep, required=("name", "time"), optional=())
         events.append(Event(c.string(e["name"], f"{ep}.name"), c.number(e["time"], f"{ep}.time", 0.0, 1.0)))
+    duration = c.number(d["duration"], f"{path}.duration", 0.0, lo_open=True)
+    if events and duration < MIN_EVENT_DURATION:
+        raise c.fail(
+            f"{path}.duration",
+            f"is {duration!r} s for a state with events",
+            f"at least {MIN_EVENT_DURATION} s (each tick fires every cycle it passes)",
+        )
     return State(
         name=c.string(d["name"], f"{path}.name"),
         clip=c.string(d["clip"], f"{path}.clip"),
-        duration=c.number(d["duration"], f"{path}.duration", 0.0, lo_open=True),
+        duration=duration,
         loop=c.boolean(d.get("loop", False), f"{path}.loop"),
         locomotion=c.number(d.get("locomotion", 1.0), f"{path}.locomotion", 0.0, 2.0),
         interruptible=c.boolean(d.get("interruptible", True), f"{path}.interruptible"),

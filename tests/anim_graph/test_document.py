@@ -131,6 +131,13 @@ def test_minimal_document_compiles(tmp_path):
             "$.states[1].events[0].time",
             "is -0.1",
         ),
+        (
+            lambda d: d["states"][1].update(
+                duration=1e-12, loop=True, events=[{"name": "step", "time": 0.5}]
+            ),
+            "$.states[1].duration",
+            "is 1e-12 s for a state with events",
+        ),
         (lambda d: d["states"][1].update(loop="yes"), "$.states[1].loop", "is the string 'yes'"),
         (lambda d: d["states"][1].update(locomotion=3), "$.states[1].locomotion", "is 3"),
         (lambda d: d["transitions"][0].update(blend=-1), "$.transitions[0].blend", "is -1"),

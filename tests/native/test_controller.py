@@ -239,10 +239,13 @@ def test_graph_rules_as_in_python(native):
     unreachable["states"].append({"name": "d", "clip": "D", "duration": 1.0})
     stuck = _busy_graph()
     stuck["transitions"] = [t for t in stuck["transitions"] if t["from"] != "*"]
+    blink = _busy_graph()
+    blink["states"][0]["duration"] = 1e-12  # a looping state with events: a tick would fire 1e10 of them
     for graph, path in (
         (locked, "transitions[4].conditions.command"),
         (unreachable, "states[3]"),
         (stuck, "states[2]"),
+        (blink, "states[0].duration"),
     ):
         with pytest.raises(AnimGraphError, match=path.replace("[", r"\[").replace("]", r"\]")):
             parse_graph(graph)

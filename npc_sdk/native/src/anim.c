@@ -112,6 +112,10 @@ static int load_state(checker *c, anim_graph *g, const json_value *raw, const ch
             s->event_count++;
             g->event_total++;
         }
+        if (s->event_count && s->duration < ANIM_MIN_EVENT_DURATION) {
+            path_key(fp, path, "duration");
+            return check_fail(c, fp, "too short for a state with events", "at least 0.001 s");
+        }
         if (s->loop && s->event_count > ANIM_MAX_LOOP_EVENTS)
             return check_fail(c, at, "a looping state with more than 64 events", "at most 64");
     }

@@ -10,6 +10,7 @@
 #define ANIM_TIME_EPSILON 1e-9 /* player.TIME_EPSILON */
 #define ANIM_VZ_EPSILON 1e-3   /* document.VZ_EPSILON */
 #define ANIM_MAX_LOOP_EVENTS 64 /* events of one looping state */
+#define ANIM_MIN_EVENT_DURATION 1e-3 /* document.MIN_EVENT_DURATION */
 
 typedef struct {
     int name; /* id in anim_graph.event_names */

@@ -106,16 +106,23 @@ class ControllerParams:
         2.0,
     )
     body_radius: float = _p(0.3, "m", "Body radius: shoulder half-width of an adult.", 0.0, 5.0)
-    body_height: float = _p(1.8, "m", "Body height: a tall adult, so doorways sized for people fit.", 0.0, 10.0)
-    eye_height: float = _p(1.6, "m", "Height of the eyes above the feet, where rays are cast from.", 0.0, 10.0)
+    body_height: float = _p(
+        1.8, "m", "Body height: a tall adult, so doorways sized for people fit.", 0.0, 10.0
+    )
+    eye_height: float = _p(
+        1.6, "m", "Height of the eyes above the feet, where rays are cast from.", 0.0, 10.0
+    )
 
     def __post_init__(self) -> None:
         for f in fields(self):
             v = getattr(self, f.name)
             lo, hi = f.metadata["range"]
-            if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) or not lo < v <= hi:
+            number = isinstance(v, (int, float)) and not isinstance(v, bool)
+            if not number or not math.isfinite(v) or not lo < v <= hi:
                 raise ConfigError(
-                    f"is {v!r}", path=f"$.{f.name}", expected=f"a number in ({lo:g}, {hi:g}] {f.metadata['unit']}"
+                    f"is {v!r}",
+                    path=f"$.{f.name}",
+                    expected=f"a number in ({lo:g}, {hi:g}] {f.metadata['unit']}",
                 )
         if self.eye_height > self.body_height:
             raise ConfigError(

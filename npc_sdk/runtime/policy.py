@@ -96,6 +96,7 @@ class OnnxPolicy:
             route_meta = json.loads(meta["route"]) if "route" in meta else None
         except json.JSONDecodeError as e:
             raise ContractError(f"{self.path}: metadata is not valid JSON ({e})") from None
+        frame_stack, interval = self._checked_numbers(meta, model)
         route = None
         if route_meta is not None:
             if not route_support:
@@ -112,10 +113,10 @@ class OnnxPolicy:
             route = RouteParams.from_dict(route_meta, file=str(self.path))
         self.contract = PolicyContract(
             version=version,
-            frame_stack=int(meta["frame_stack"]),
+            frame_stack=frame_stack,
             linear_size=int(observation["linear_size"]),
             animation_status=meta["animation_status"] == "true",
-            decision_interval=float(meta["decision_interval"]),
+            decision_interval=interval,
             recurrent=model["core"] == "lstm",
             lstm_layers=int(model.get("lstm_layers", 1)),
             lstm_size=int(model.get("lstm_size", 128)),
@@ -138,6 +139,61 @@ class OnnxPolicy:
                 f"{self.path}: tensors {names_in} -> {names_out}, expected {expected_in} -> {expected_out}"
             )
         self._outputs = list(names_out)
+        shapes = {i.name: i.shape for i in self.session.get_inputs()}
+        want = {
+            TensorNames.VISUAL: (frame_stack, IMAGE_SIZE, IMAGE_SIZE),
+            TensorNames.LINEAR: (frame_stack * self.contract.linear_size,),
+        }
+        for name, dims in want.items():
+            got = tuple(shapes[name][1:])
+            if any(isinstance(g, int) and g != w for g, w in zip(got, dims, strict=False)) or len(got) != len(
+                dims
+            ):
+                raise ContractError(
+                    f"{self.path}: input {name} has shape {shapes[name]}, but the metadata (frame_stack "
+                    f"{frame_stack}, linear_size {self.contract.linear_size}) asks for (N, "
+                    f"{', '.join(map(str, dims))})"
+                )
+
+    def _checked_numbers(self, meta: dict[str, str], model: object) -> tuple[int, float]:
+        """frame_stack and decision_interval from the metadata, and the controller parameters and
+        animation graph it carries, each checked: a bad one is a ContractError naming the field."""
+        from npc_sdk.anim_graph import parse_graph
+        from npc_sdk.errors import NpcSdkError
+        from npc_sdk.runtime.controller import ControllerParams
+
+        try:
+            frame_stack = int(meta["frame_stack"])
+        except ValueError:
+            frame_stack = 0
+        if not 1 <= frame_stack <= 64:
+            raise ContractError(
+                f"{self.path}: metadata frame_stack is {meta['frame_stack']!r}, expected 1..64"
+            )
+        try:
+            interval = float(meta["decision_interval"])
+        except ValueError:
+            interval = math.nan
+        if not (math.isfinite(interval) and 0 < interval <= 10):
+            raise ContractError(
+                f"{self.path}: metadata decision_interval is {meta['decision_interval']!r}, "
+                "expected seconds in (0, 10]"
+            )
+        if not isinstance(model, dict) or model.get("core") not in ("ff", "lstm"):
+            raise ContractError(
+                f"{self.path}: metadata model is {model!r}, expected an object with core ff or lstm"
+            )
+        for key, parse in (
+            ("controller_params", lambda d: ControllerParams.from_dict(d, file="controller_params")),
+            ("anim_graph", lambda d: parse_graph(d, file="anim_graph")),
+        ):
+            try:
+                parse(json.loads(meta[key]))
+            except json.JSONDecodeError as e:
+                raise ContractError(f"{self.path}: metadata {key}: not valid JSON ({e})") from None
+            except (NpcSdkError, TypeError) as e:  # the error names the field: "{key}: $.path: ..."
+                raise ContractError(f"{self.path}: metadata {e}") from None
+        return frame_stack, interval
 
     @property
     def recurrent(self) -> bool:

@@ -124,6 +124,32 @@ def test_policy_refuses_another_major_version(runs, tmp_path):
         OnnxPolicy(tmp_path / "junk.onnx")
 
 
+@pytest.mark.parametrize(
+    ("key", "value", "message"),
+    [
+        ("frame_stack", "3", r"input visual has shape \['N', 4, 30, 30\], but the metadata \(frame_stack 3"),
+        ("frame_stack", "four", r"metadata frame_stack is 'four', expected 1\.\.64"),
+        ("decision_interval", "0", r"metadata decision_interval is '0', expected seconds in \(0, 10\]"),
+        ("decision_interval", "nan", r"metadata decision_interval is 'nan'"),
+        ("controller_params", '{"gravity": 1e308}', r"metadata controller_params: \$\.gravity: is 1e\+308"),
+        ("anim_graph", '{"format": "x"}', r"metadata anim_graph: \$\.version: is missing"),
+        ("anim_graph", "[", r"metadata anim_graph: not valid JSON"),
+        ("model", '{"core": "gru"}', r"metadata model is \{'core': 'gru'\}"),
+    ],
+)
+def test_metadata_that_would_not_run_is_refused_at_load(runs, tmp_path, key, value, message):
+    """Documents that load can run: the frame stack matches the model's input shape, the decision
+    interval is a time, and the controller parameters and animation graph in the metadata parse."""
+    model = onnx.load(str(runs["base"][1]))
+    for p in model.metadata_props:
+        if p.key == key:
+            p.value = value
+    bad = tmp_path / "bad.onnx"
+    onnx.save(model, str(bad))
+    with pytest.raises(ContractError, match=message):
+        OnnxPolicy(bad)
+
+
 def test_a_route_guided_policy_carries_its_route_contract(runs, tmp_path):
     from npc_sdk.runtime.route import Route, RouteParams
 

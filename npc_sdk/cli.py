@@ -460,10 +460,15 @@ def _scene_generate(args: argparse.Namespace) -> int:
 
 def _scene_validate(args: argparse.Namespace) -> int:
     from npc_sdk.sim_reference.scene import load_scene
+    from npc_sdk.sim_reference.scene_io import check_scene_runs
 
     s = load_scene(args.file)
     size = f"{s.width:g} x {s.depth:g} x {s.height:g} m"
-    print(f"OK: {args.file}: scene {s.name!r}, {size}, {len(s.solids)} solids")
+    spawn_cells, nodes = check_scene_runs(s)
+    print(
+        f"OK: {args.file}: scene {s.name!r}, {size}, {len(s.solids)} solids, {nodes} walkable cells, "
+        f"{spawn_cells} open ground cells in {len(s.spawns)} spawn regions"
+    )
     return 0
 
 

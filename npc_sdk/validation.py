@@ -14,7 +14,7 @@ from typing import Any
 
 from npc_sdk.errors import DocumentError
 
-__all__ = ["FieldChecker", "describe", "read_json_document"]
+__all__ = ["MAX_JSON_DEPTH", "FieldChecker", "describe", "parse_json_text", "read_json_document"]
 
 
 def describe(value: Any) -> str:
@@ -104,14 +104,102 @@ class FieldChecker:
         return value
 
 
+MAX_JSON_DEPTH = 64
+"""Documents nest at most this deep (the scene, graph and config formats need 6)."""
+
+
+def _no_duplicates(pairs: list[tuple[str, Any]]) -> dict[str, Any]:
+    out: dict[str, Any] = {}
+    for key, value in pairs:
+        if key in out:
+            raise ValueError(f"duplicate key {key!r} in one object")
+        out[key] = value
+    return out
+
+
+def _finite_float(text: str) -> float:
+    value = float(text)
+    if not math.isfinite(value):
+        raise ValueError(f"{text} is beyond the range of a double")
+    return value
+
+
+def _no_constant(name: str) -> Any:
+    raise ValueError(f"{name} is not a JSON number (use a finite number)")
+
+
+def _depth(text: str) -> int:
+    """How deep the brackets of ``text`` nest, outside strings (before parsing: deep nesting would
+    exhaust the parser's recursion)."""
+    depth = deepest = 0
+    in_string = escaped = False
+    for ch in text:
+        if in_string:
+            if escaped:
+                escaped = False
+            elif ch == "\\":
+                escaped = True
+            elif ch == '"':
+                in_string = False
+        elif ch == '"':
+            in_string = True
+        elif ch in "[{":
+            depth += 1
+            deepest = max(deepest, depth)
+        elif ch in "]}":
+            depth -= 1
+    return deepest
+
+
+def _constant_at(text: str) -> str:
+    """Where the first NaN or Infinity outside strings is: " at line L, column C" ("" if none)."""
+    in_string = escaped = False
+    line, col = 1, 1
+    for i, ch in enumerate(text):
+        if in_string:
+            if escaped:
+                escaped = False
+            elif ch == "\\":
+                escaped = True
+            elif ch == '"':
+                in_string = False
+        elif ch == '"':
+            in_string = True
+        elif text.startswith(("NaN", "Infinity"), i):
+            return f" at line {line}, column {col}"
+        if ch == "\n":
+            line, col = line + 1, 1
+        else:
+            col += 1
+    return ""
+
+
+def parse_json_text(text: str) -> Any:
+    """Strict JSON: NaN and Infinity literals, duplicate keys, nesting deeper than MAX_JSON_DEPTH and
+    numbers too long to read are ``ValueError`` (json.JSONDecodeError for the grammar)."""
+    if _depth(text) > MAX_JSON_DEPTH:
+        raise ValueError(f"nests deeper than {MAX_JSON_DEPTH} levels")
+    return json.loads(
+        text, object_pairs_hook=_no_duplicates, parse_constant=_no_constant, parse_float=_finite_float
+    )
+
+
 def read_json_document(path: str | Path, error: type[DocumentError]) -> Any:
-    """The parsed JSON at ``path``; an unreadable file or bad JSON is ``error`` naming the file and line."""
+    """The parsed JSON at ``path``; an unreadable, undecodable or bad file is ``error`` naming the file
+    and, for the grammar, the line (strict JSON: :func:`parse_json_text`)."""
     p = Path(path)
     try:
-        text = p.read_text(encoding="utf-8")
+        data = p.read_bytes()
     except OSError as e:
         raise error(f"cannot be read: {e.strerror or e}", file=p) from e
     try:
-        return json.loads(text)
+        text = data.decode("utf-8")
+    except UnicodeDecodeError as e:
+        raise error(f"is not UTF-8 text (byte {e.start}): a JSON document was expected", file=p) from None
+    try:
+        return parse_json_text(text)
     except json.JSONDecodeError as e:
-        raise error(f"is not valid JSON: {e.msg} at line {e.lineno}, column {e.colno}", file=p) from e
+        raise error(f"is not valid JSON: {e.msg} at line {e.lineno}, column {e.colno}", file=p) from None
+    except ValueError as e:  # duplicate keys, NaN/Infinity, nesting, numbers too long to read
+        where = _constant_at(text) if "is not a JSON number" in str(e) else ""
+        raise error(f"is not valid JSON: {e}{where}", file=p) from None

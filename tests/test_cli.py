@@ -168,3 +168,67 @@ def test_bad_flag_values_are_refused_with_their_range(argv, message, capsys):
         main(argv)
     assert e.value.code == 2
     assert message in capsys.readouterr().err
+
+
+@pytest.mark.parametrize(
+    ("content", "message"),
+    [
+        (b"\xff\xfe\x00binary", "is not UTF-8 text (byte 0)"),
+        (b'{"format": NaN}', "NaN is not a JSON number"),
+        (b'{"format": 1, "format": 2}', "duplicate key 'format' in one object"),
+        (b"[" * 5000 + b"]" * 5000, "nests deeper than 64 levels"),
+        (b'{"version": ' + b"9" * 5000 + b"}", "Exceeds the limit (4300 digits)"),
+        (b'{"version": 1e999}', "1e999 is beyond the range of a double"),
+    ],
+)
+@pytest.mark.parametrize("command", ["scene", "anim"])
+def test_bad_documents_are_one_line_errors(tmp_path, capsys, command, content, message):
+    """Undecodable, non-strict or pathological JSON: a one-line error naming the file, no traceback."""
+    bad = tmp_path / "bad.json"
+    bad.write_bytes(content)
+    assert main([command, "validate", str(bad)]) == 1
+    err = capsys.readouterr().err
+    assert err.startswith(f"npc-sdk: error: {bad}: ") and message in err and "Traceback" not in err
+
+
+def test_scene_bounds_and_the_envs_own_checks(tmp_path, capsys):
+    """A scene too large to build is refused by its document; a spawn region with no open ground is
+    refused by `scene validate`, which runs the env's checks."""
+    from npc_sdk.sim_reference.scene import MAX_SIZE
+
+    doc = {
+        "format": "npc-sdk/scene",
+        "version": 1,
+        "metadata": {"name": "t", "size": [10000, 40], "height": 10},
+        "ground": {"z": 0},
+        "objects": [],
+    }
+    f = tmp_path / "big.json"
+    f.write_text(json.dumps(doc))
+    assert main(["scene", "validate", str(f)]) == 1
+    assert f"$.metadata.size[0]: is 10000 (expected a number in [1, {MAX_SIZE:g}])" in capsys.readouterr().err
+    doc["metadata"]["size"] = [40, 40]
+    doc["objects"] = [
+        {"type": "wall", "id": "block", "footprint": [[0, 0], [10, 0], [10, 10], [0, 10]], "top": 3.0}
+    ]
+    doc["spawns"] = [{"min": [1, 1], "max": [9, 9]}, {"min": [20, 20], "max": [30, 30]}]
+    f.write_text(json.dumps(doc))
+    assert main(["scene", "validate", str(f)]) == 1
+    err = capsys.readouterr().err
+    assert f"{f}: $.spawns[0]: holds no open ground" in err
+    doc["spawns"] = doc["spawns"][1:]
+    f.write_text(json.dumps(doc))
+    assert main(["scene", "validate", str(f)]) == 0
+    assert "open ground cells in 1 spawn regions" in capsys.readouterr().out
+
+
+def test_a_corrupt_config_on_resume_is_a_one_line_error(tmp_path, capsys):
+    run = tmp_path / "run"
+    run.mkdir()
+    (run / "config.json").write_bytes(b'{"preset": "base", "seed": 0,')
+    assert main(["train", "--out", str(run), "--resume"]) == 1
+    err = capsys.readouterr().err
+    assert (
+        err.startswith(f"npc-sdk: error: {run / 'config.json'}: $: is not valid JSON")
+        and "Traceback" not in err
+    )

@@ -310,6 +310,15 @@ def _segments_cross(a, b, c, d) -> bool:
     return o1 * o2 < 0 and o3 * o4 < 0
 
 
+MAX_SIZE = 1000.0
+"""A scene is at most this many metres wide and deep (a 0.5 m heightfield of 2,000 x 2,000 cells, about
+1 GB with its layers; the paper's map is 400 m)."""
+MAX_HEIGHT = 200.0
+"""...and at most this tall (m)."""
+MAX_SOLIDS = 50_000
+"""...and holds at most this many solids (the 400 m city holds 356)."""
+
+
 def parse_scene(document: Any, *, file: str | Path | None = None) -> Scene:
     """Validate a parsed scene document. Raises :class:`SceneError` naming the file and JSON path."""
     c = FieldChecker(SceneError, None if file is None else str(file))
@@ -325,9 +334,9 @@ def parse_scene(document: Any, *, file: str | Path | None = None) -> Scene:
     size = m["size"]
     if not isinstance(size, list) or len(size) != 2:
         raise c.fail("$.metadata.size", f"is {describe(size)}", "[width, depth] in metres")
-    width = c.number(size[0], "$.metadata.size[0]", 1.0, 10000.0)
-    depth = c.number(size[1], "$.metadata.size[1]", 1.0, 10000.0)
-    height = c.number(m["height"], "$.metadata.height", 1.0, 1000.0)
+    width = c.number(size[0], "$.metadata.size[0]", 1.0, MAX_SIZE)
+    depth = c.number(size[1], "$.metadata.size[1]", 1.0, MAX_SIZE)
+    height = c.number(m["height"], "$.metadata.height", 1.0, MAX_HEIGHT)
     seed = c.integer(m["seed"], "$.metadata.seed", 0, 2**63 - 1) if "seed" in m else None
     g = c.obj(d["ground"], "$.ground", ("z",))
     if c.number(g["z"], "$.ground.z") != 0.0:
@@ -339,6 +348,8 @@ def parse_scene(document: Any, *, file: str | Path | None = None) -> Scene:
     solids: list[Solid] = []
     for i, raw in enumerate(objects):
         solids.extend(p.solid(raw, f"$.objects[{i}]"))
+        if len(solids) > MAX_SOLIDS:
+            raise c.fail(f"$.objects[{i}]", f"makes more than {MAX_SOLIDS} solids", f"at most {MAX_SOLIDS}")
     spawns_raw = d.get("spawns", [{"min": [0, 0], "max": [width, depth]}])
     if not isinstance(spawns_raw, list) or not spawns_raw:
         raise c.fail("$.spawns", f"is {describe(spawns_raw)}", "a non-empty array of {min, max} regions")

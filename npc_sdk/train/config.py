@@ -19,7 +19,7 @@ from typing import Any
 from npc_sdk.errors import ConfigError
 from npc_sdk.io import atomic_write_text
 from npc_sdk.runtime.contract import DEFAULT_ALPHA, DEFAULT_MAX_RANGE, FRAME_STACK_FF, FRAME_STACK_LSTM
-from npc_sdk.validation import FieldChecker, describe
+from npc_sdk.validation import FieldChecker, describe, parse_json_text
 
 __all__ = [
     "EVAL_AGENTS",
@@ -343,9 +343,13 @@ def load_config(
         p = Path(path)
         c = FieldChecker(ConfigError, str(p))
         try:
-            text = p.read_text(encoding="utf-8")
+            text = p.read_bytes().decode("utf-8")
         except OSError as e:
             raise ConfigError(f"cannot be read: {e.strerror or e}", file=p) from e
+        except UnicodeDecodeError as e:
+            raise ConfigError(
+                f"is not UTF-8 text (byte {e.start}): a config file was expected", file=p
+            ) from None
         data = _parse(text, p)
         if isinstance(data, dict) and "preset" in data:
             raise c.fail("$.preset", "cannot be set in a config file", "the --preset option")
@@ -375,7 +379,9 @@ def _parse(text: str, path: Path) -> Any:
         if suffix in (".yaml", ".yml"):
             return _yaml_load(text)
         if suffix == ".json":
-            return json.loads(text)
+            return parse_json_text(text)
+    except RecursionError:
+        raise ConfigError("nests too deep to be a config", file=path) from None
     except (tomllib.TOMLDecodeError, json.JSONDecodeError, ValueError) as e:
         raise ConfigError(f"is not valid {suffix[1:].upper()}: {e}", file=path) from e
     except Exception as e:  # yaml.YAMLError, without importing yaml where it is not needed

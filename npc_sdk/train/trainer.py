@@ -40,6 +40,7 @@ from npc_sdk.train.config import TrainConfig, config_from_dict
 from npc_sdk.train.curriculum import STAGES, Curriculum
 from npc_sdk.train.envs import model_spec
 from npc_sdk.train.models import ModelSpec, NavNet
+from npc_sdk.validation import read_json_document
 
 __all__ = [
     "CHECKPOINT_FORMAT",
@@ -201,7 +202,9 @@ def train(
     if resume:
         if not (run / "config.json").exists():
             raise ConfigError("no run to resume here (config.json missing)", file=run, path="$")
-        saved = config_from_dict(json.loads((run / "config.json").read_text()), file=str(run / "config.json"))
+        saved = config_from_dict(
+            read_json_document(run / "config.json", ConfigError), file=str(run / "config.json")
+        )
         if config is not None and config.to_dict() != saved.to_dict():
             raise ConfigError(
                 "differs from the run being resumed",

@@ -32,10 +32,17 @@ def _minimal() -> dict:
 
 
 def _error(doc: dict, tmp_path: Path) -> AnimGraphError:
+    """The error for ``doc``, read from a file; a document with NaN or infinity, which a JSON file
+    cannot hold (its reader refuses the literals, test_cli), is checked as a parsed document."""
     f = tmp_path / "graph.json"
-    f.write_text(json.dumps(doc))
-    with pytest.raises(AnimGraphError) as info:
-        load_graph(f)
+    try:
+        f.write_text(json.dumps(doc, allow_nan=False))
+    except ValueError:
+        with pytest.raises(AnimGraphError) as info:
+            parse_graph(doc, file=f)
+    else:
+        with pytest.raises(AnimGraphError) as info:
+            load_graph(f)
     assert info.value.file == str(f)
     assert str(f) in str(info.value)
     return info.value

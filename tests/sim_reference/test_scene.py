@@ -46,10 +46,17 @@ def test_generator_is_seeded():
 
 
 def _bad(doc, tmp_path):
+    """The error for ``doc``, read from a file; a document with NaN or infinity, which a JSON file
+    cannot hold (its reader refuses the literals, test_cli), is checked as a parsed document."""
     f = tmp_path / "scene.json"
-    f.write_text(json.dumps(doc))
-    with pytest.raises(SceneError) as e:
-        load_scene(f)
+    try:
+        f.write_text(json.dumps(doc, allow_nan=False))
+    except ValueError:
+        with pytest.raises(SceneError) as e:
+            parse_scene(doc, file=f)
+    else:
+        with pytest.raises(SceneError) as e:
+            load_scene(f)
     assert e.value.file == str(f)
     return e.value
 

@@ -153,6 +153,8 @@ class NpcController(Fmi2Slave):
                 )
             )
         self._ctl: CharacterController | None = None
+        self._bad: str | None = None
+        """Why the parameters were refused at initialisation (None when they were not)."""
         self._time: float | None = None
         """Where the next step must start: the end of the last one (None before the first)."""
 
@@ -189,8 +191,14 @@ class NpcController(Fmi2Slave):
                 params, self._graph(), x=self.x0, y=self.y0, z=self.z0, yaw=self.yaw0
             )
         except NpcSdkError as e:
-            self.log(f"bad parameters: {e}", Fmi2Status.error)
-            raise
+            # pythonfmu turns any exception here into fmi2Fatal, which kills the instance: log the
+            # error instead and refuse every step with it (fmi2Discard), so the master can read why,
+            # correct the parameters and call fmi2Reset.
+            self._bad = f"bad parameters: {e}"
+            self.log(self._bad, Fmi2Status.error)
+            self._ctl = None
+            return
+        self._bad = None
         self._publish(self._ctl.reset(self.x0, self.y0, self.z0, self.yaw0))
 
     def _publish(self, o) -> None:
@@ -208,7 +216,7 @@ class NpcController(Fmi2Slave):
         leave the instance unusable; refusing the step lets the host correct the input and retry.
         """
         if self._ctl is None:
-            self.log("do_step before initialization", Fmi2Status.error)
+            self.log(self._bad or "do_step before initialization", Fmi2Status.error)
             return False
         t, h = float(current_time), float(step_size)
         if not (math.isfinite(t) and math.isfinite(h) and h > 0):

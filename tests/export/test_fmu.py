@@ -360,6 +360,29 @@ def test_native_fmu_has_no_python_and_equals_the_python_fmu(tmp_path):
     ]
 
 
+def test_python_fmu_bad_parameters_refuse_every_step(tmp_path, capfd):
+    """pythonfmu makes an exception at initialisation fatal; the Python FMU logs the bad parameter
+    instead and refuses each step with it (fmi2Discard), so the instance stays usable."""
+    f = str(build_fmu(tmp_path / "python.fmu"))
+    md = read_model_description(f)
+    vr = {v.name: v.valueReference for v in md.modelVariables}
+    ident = md.coSimulation.modelIdentifier
+    slave = FMU2Slave(guid=md.guid, unzipDirectory=extract(f), modelIdentifier=ident, instanceName="bad")
+    slave.instantiate(loggingOn=True)
+    slave.setupExperiment(startTime=0.0)
+    slave.enterInitializationMode()
+    slave.setReal([vr["gravity"]], [-1.0])
+    slave.exitInitializationMode()  # not fatal
+    assert "$.gravity: is -1.0 (expected a number in (0, 100] m/s^2)" in capfd.readouterr().out
+    for t in (0.0, 0.0):  # every step is refused with the reason, and the instance stays usable
+        with pytest.raises(FMICallException, match="status 2"):  # fmi2Discard
+            slave.doStep(currentCommunicationPoint=t, communicationStepSize=0.1)
+        out = capfd.readouterr().out
+        assert "bad parameters:" in out and "$.gravity: is -1.0" in out
+    slave.terminate()
+    slave.freeInstance()
+
+
 def test_native_fmu_bad_parameters_fail_initialization(tmp_path, capfd):
     native = str(build_native_fmu(tmp_path / "native.fmu"))
     md = read_model_description(native)

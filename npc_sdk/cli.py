@@ -695,6 +695,23 @@ def _export_fmu(args: argparse.Namespace) -> int:
     return 0
 
 
+_EXTRAS = {
+    "torch": "train",
+    "onnx": "train",
+    "onnxscript": "train",
+    "gymnasium": "train",
+    "pymunk": "train",
+    "numba": "train",
+    "matplotlib": "train",
+    "tqdm": "train",
+    "yaml": "train",
+    "pythonfmu": "fmu",
+    "fmpy": "fmu",
+    "cffi": "capi",
+}
+"""The pyproject extra that brings each package a command may need (the runtime needs none of them)."""
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
@@ -705,6 +722,18 @@ def main(argv: Sequence[str] | None = None) -> int:
         return int(args.func(args))
     except NpcSdkError as e:
         print(f"npc-sdk: error: {e}", file=sys.stderr)
+        return 1
+    except OSError as e:  # an output path that is read-only, a file where a folder goes, a full disk...
+        where = e.filename if e.filename is not None else "a file"
+        print(f"npc-sdk: error: {where}: cannot be written or read: {e.strerror or e}", file=sys.stderr)
+        return 1
+    except ModuleNotFoundError as e:  # a base install (pip install npc-sdk) running a training-side command
+        extra = _EXTRAS.get((e.name or "").split(".")[0], "all")
+        print(
+            f"npc-sdk: error: {args.command} needs {e.name}, which is not installed: "
+            f"pip install 'npc-sdk[{extra}]'",
+            file=sys.stderr,
+        )
         return 1
 
 

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import errno
 import os
 from collections.abc import Callable
 from pathlib import Path
@@ -15,6 +16,8 @@ def atomic_write(path: str | Path, write: Callable[[Path], object]) -> Path:
     A reader never sees a half-written file, and a crash leaves the previous version intact.
     """
     out = Path(path)
+    if out.is_dir():
+        raise IsADirectoryError(errno.EISDIR, "is a folder: give a file name", str(out))
     out.parent.mkdir(parents=True, exist_ok=True)
     tmp = out.with_name(f".{out.stem}.tmp{os.getpid()}{out.suffix}")
     try:

@@ -28,9 +28,15 @@ def pyplot() -> Any:
     return plt
 
 
+PICTURE_SUFFIXES = (".png", ".svg", ".pdf", ".jpg", ".jpeg")
+
+
 def _save(fig: Any, path: str | Path) -> Path:
     """Write a figure atomically: to a temporary name, then rename."""
-    return atomic_write(path, lambda tmp: fig.savefig(tmp, dpi=110))
+    out = Path(path)
+    if not out.is_dir() and out.suffix.lower() not in PICTURE_SUFFIXES:
+        raise NpcSdkError(f"{out}: a picture's file name ends in one of {', '.join(PICTURE_SUFFIXES)}")
+    return atomic_write(out, lambda tmp: fig.savefig(tmp, dpi=110))
 
 
 def plot_timeline(timeline: Timeline, path: str | Path, title: str = "npc-sdk anim simulate") -> Path:

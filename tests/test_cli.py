@@ -232,3 +232,34 @@ def test_a_corrupt_config_on_resume_is_a_one_line_error(tmp_path, capsys):
         err.startswith(f"npc-sdk: error: {run / 'config.json'}: $: is not valid JSON")
         and "Traceback" not in err
     )
+
+
+def test_output_paths_that_cannot_be_written_are_one_line_errors(tmp_path, capsys):
+    """A file where a folder goes, a folder given for a picture: one line naming the path."""
+    a_file = tmp_path / "taken"
+    a_file.write_text("x")
+    cases = [
+        ["scene", "generate", "--size", "80", "-o", str(a_file / "city.json")],
+        ["scene", "render", "playground", "-o", str(tmp_path)],
+        ["anim", "simulate", "--commands", "forward", "--plot", str(tmp_path)],
+    ]
+    for argv in cases:
+        assert main(argv) == 1, argv
+        err = capsys.readouterr().err
+        assert err.startswith("npc-sdk: error: ") and "cannot be written or read" in err, (argv, err)
+        assert err.count("\n") == 1 and "Traceback" not in err
+
+
+def test_a_base_install_names_the_extra(tmp_path):
+    """Without the training extra (torch blocked here), eval says what to install instead of a traceback."""
+    code = (
+        "import sys; sys.modules['torch'] = None\n"
+        "from npc_sdk.cli import main\n"
+        f"sys.exit(main(['eval', {str(tmp_path)!r}]))\n"
+    )
+    run = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert run.returncode == 1, run.stderr
+    assert (
+        run.stderr.strip()
+        == "npc-sdk: error: eval needs torch, which is not installed: pip install 'npc-sdk[train]'"
+    )

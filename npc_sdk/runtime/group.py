@@ -26,7 +26,7 @@ from npc_sdk.runtime.reward import ProgressReward, touches_goal
 from npc_sdk.runtime.route import Route, RouteFeatures, RouteTracker, route_frame
 from npc_sdk.runtime.sampling import CommandSampler
 
-__all__ = ["NpcGroup", "NpcOutput"]
+__all__ = ["NpcGroup", "NpcOutput", "NpcSensors"]
 
 MAX_COORDINATE = 1e6
 """Positions, goals and support heights beyond this many metres are refused (float32 observations and
@@ -54,6 +54,35 @@ class _Npc:
     tracker: RouteTracker | None = field(default=None, repr=False)
     """Progress along the NPC's route (route-guided policies)."""
     route_features: RouteFeatures | None = field(default=None, repr=False)
+
+
+@dataclass(frozen=True)
+class NpcSensors:
+    """What the host measured for one NPC this frame: the typed twin of the sensors dict that
+    :meth:`NpcGroup.update` also takes (the same fields and rules)."""
+
+    position: tuple[float, float, float]
+    """The feet, after the host's physics (m)."""
+    support_height: float
+    """The highest walkable top at or below feet + step_height (m)."""
+    touch_wall: bool = False
+    """The body touched a wall since the last frame."""
+    velocity: tuple[float, float] | None = None
+    """The planar velocity the host's collisions left, when they changed it (m/s)."""
+    visual: np.ndarray | None = field(default=None, repr=False)
+    """On decision frames (:meth:`NpcGroup.decision_due`): 30 x 30 integer object codes."""
+
+    def as_dict(self) -> dict[str, object]:
+        d: dict[str, object] = {
+            "position": self.position,
+            "support_height": self.support_height,
+            "touch_wall": self.touch_wall,
+        }
+        if self.velocity is not None:
+            d["velocity"] = self.velocity
+        if self.visual is not None:
+            d["visual"] = self.visual
+        return d
 
 
 @dataclass(frozen=True)
@@ -237,7 +266,8 @@ class NpcGroup:
     def update(self, dt: float, sensors: Mapping[int, Mapping[str, object]]) -> dict[int, NpcOutput]:
         """Advance every NPC by ``dt`` seconds.
 
-        ``sensors[id]`` holds ``position`` (feet, after the host's physics), ``support_height``,
+        ``sensors[id]`` is an :class:`NpcSensors`, or a mapping with the same fields: ``position`` (feet,
+        after the host's physics), ``support_height``,
         ``touch_wall`` (bool, optional: a wall touched since the last frame), ``velocity`` (optional:
         the planar velocity the host's collisions left, when they changed it), and on decision frames
         (:meth:`decision_due`) ``visual`` (30 x 30 integer object codes).
@@ -408,8 +438,10 @@ def _episode(who: str, position: object, yaw: object, goal: object, route: objec
 def _check_sensors(npc_id: int, s: object, deciding: bool):
     """One NPC's sensors, checked: position, planar velocity or None, support height, touch_wall and,
     on a decision frame, the image of object codes (else None)."""
+    if isinstance(s, NpcSensors):
+        s = s.as_dict()
     if not isinstance(s, Mapping):
-        raise InputError(f"NPC {npc_id} sensors are {type(s).__name__}, expected a mapping")
+        raise InputError(f"NPC {npc_id} sensors are {type(s).__name__}, expected an NpcSensors or a mapping")
     p = _vec3(s.get("position"), f"NPC {npc_id} position")
     v = s.get("velocity")
     if v is not None:

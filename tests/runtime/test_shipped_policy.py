@@ -52,3 +52,26 @@ def test_a_group_from_the_default_policy_follows_a_route():
     assert len(commands) == 20
     assert pos[0] > 5.5  # it walked along its route, towards the goal
     assert not group.route_status(npc)[0]
+
+
+def test_typed_sensors_equal_the_dict():
+    """NpcSensors, the typed record beside the dict: two groups fed the same frames, one with
+    records and one with dicts, decide and move the same; a wrong type is refused by name."""
+    from npc_sdk.errors import InputError
+    from npc_sdk.runtime import NpcSensors
+
+    a, b = NpcGroup.from_default_policy(seed=4), NpcGroup.from_default_policy(seed=4)
+    for g in (a, b):
+        g.add((5.0, 5.0, 0.0), 0.0, (15.0, 5.0, 0.0), route=Route([(5, 5, 0), (15, 5, 0)]))
+    img = np.ones((30, 30), np.uint8)
+    img[:15] = 0
+    pos = (5.0, 5.0, 0.0)
+    for k in range(24):
+        due = a.decision_due()
+        record = NpcSensors(pos, 0.0, touch_wall=k == 3, velocity=None, visual=img if due else None)
+        oa = a.update(1 / 60, {0: record})[0]
+        ob = b.update(1 / 60, {0: record.as_dict()})[0]
+        assert (oa.command, oa.controller) == (ob.command, ob.controller)
+        pos = (oa.controller.x, oa.controller.y, oa.controller.z)
+    with pytest.raises(InputError, match="NPC 0 sensors are list, expected an NpcSensors or a mapping"):
+        a.update(1 / 60, {0: [pos, 0.0]})

@@ -173,7 +173,7 @@ def write_policy_readme(path: Path, rows: list[dict], results: dict, source: str
         f"{config['curriculum']['hard_threshold']:.0%} (stage `{summary.get('stage', '?')}`); "
         f"{summary.get('seconds', 0) / 60:.0f} min in all, imitation included.",
         "",
-        "Exported with `npc-sdk export RUN -o npc_sdk/policies/guided.onnx --int8` (onnx.checker and torch "
+        "Exported with `npc-sdk export RUN -o npc_sdk/policies/guided.onnx` and `npc-sdk export RUN -o npc_sdk/policies/guided.int8.onnx --int8` (onnx.checker and torch "
         "parity checked).",
         "",
         "## Test figures",

@@ -93,7 +93,10 @@ def main() -> int:
     rng = np.random.default_rng(0)
     with tempfile.TemporaryDirectory() as tmp:
         run = Path(args.run) if args.run else _train_tiny(Path(tmp))
-        report = export_policy(run, Path(tmp) / "base.onnx", int8=True)
+        report = export_policy(run, Path(tmp) / "base.onnx")
+        int8 = export_policy(run, Path(tmp) / "base.int8.onnx", int8=True)
+        report.int8_path, report.int8_agreement = int8.int8_path, int8.int8_agreement
+        report.int8_decisive_agreement = int8.int8_decisive_agreement
         policy = OnnxPolicy(report.path, threads=1)
         net = build_model(load_checkpoint(run)).eval()
         rows = []

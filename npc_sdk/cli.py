@@ -369,13 +369,20 @@ def build_parser() -> argparse.ArgumentParser:
         description="Export a policy to ONNX (spec/onnx.md): inputs visual and linear (and h_in, c_in for "
         "LSTM policies); outputs logits, probs, value, command and action_vector (and h_out, c_out). "
         "The metadata carries the whole contract. The export is checked with onnx.checker and against "
-        "torch at batch 1 and 3 (and 20 recurrent steps). --int8 also writes a statically quantized model "
-        "(QDQ, calibrated on observations from the policy's scene) and reports its size, speed and "
-        "greedy-command agreement.",
+        "torch at batch 1 and 3 (and 20 recurrent steps). The opset is the lowest the graph converts to "
+        "(at most 17), with the IR version that goes with it, so older runtimes load it (onnxruntime "
+        "1.17, Unity Sentis at 15); --opset N asks for one. With --int8 the OUTPUT is a statically "
+        "quantized model (QDQ, calibrated on observations from the policy's scene): it reports its size, "
+        "speed and greedy-command agreement against the float model, which it does not keep.",
     )
     ex.add_argument("source", metavar="RUN_OR_CHECKPOINT", help="a run directory or a checkpoint file")
     ex.add_argument("-o", "--output", required=True, help="the .onnx file to write")
-    ex.add_argument("--int8", action="store_true", help="also write OUTPUT.int8.onnx (static int8, QDQ)")
+    ex.add_argument("--int8", action="store_true", help="write the int8 model (static, QDQ) to OUTPUT")
+    ex.add_argument(
+        "--opset",
+        type=_bounded_int(7, 18),
+        help="the ONNX opset to write, [7, 18] (default: the lowest the graph needs, at most 17)",
+    )
     ex.set_defaults(func=_export)
 
     bc = sub.add_parser(
@@ -651,14 +658,16 @@ def _play(args: argparse.Namespace) -> int:
 def _export(args: argparse.Namespace) -> int:
     from npc_sdk.export.onnx import export_policy
 
-    r = export_policy(args.source, args.output, int8=args.int8)
+    r = export_policy(args.source, args.output, int8=args.int8, opset=args.opset)
+    kind = "the float model it was made from" if r.int8_path else f"wrote {r.path}"
     print(
-        f"wrote {r.path} ({r.bytes / 2**20:.1f} MiB); onnx.checker passed; torch parity: max |diff| "
-        f"{r.max_abs_diff:.2g}"
+        f"{kind} ({r.bytes / 2**20:.1f} MiB, opset {r.opset}, IR {r.ir_version}); onnx.checker passed; "
+        f"torch parity: max |diff| {r.max_abs_diff:.2g}"
     )
     if r.int8_path:
         print(
-            f"wrote {r.int8_path} ({r.int8_bytes / 2**20:.1f} MiB, {r.bytes / r.int8_bytes:.1f}x smaller); "
+            f"wrote {r.int8_path} (int8, {r.int8_bytes / 2**20:.1f} MiB, "
+            f"{r.bytes / r.int8_bytes:.1f}x smaller); "
             f"greedy-command agreement {r.int8_agreement:.3f} on held-out scene observations "
             f"({r.int8_decisive_agreement:.3f} where the float model's top two logits differ by >= 0.5; "
             f"mean logit error {r.int8_mean_logit_error:.3f}); "

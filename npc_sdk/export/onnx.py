@@ -145,7 +145,11 @@ class ExportReport:
     bytes: int
     max_abs_diff: float
     """Largest difference between torch and onnxruntime over the parity checks."""
+    opset: int = 0
+    """The ONNX opset written (with the lowest IR version it needs, ``ir_version``)."""
+    ir_version: int = 0
     int8_path: str | None = None
+    """With ``int8``: the quantized model (the output); ``bytes`` is then the float model's size."""
     int8_bytes: int | None = None
     int8_agreement: float | None = None
     """Share of held-out scene observations where the int8 model's greedy command equals the float model's."""
@@ -160,10 +164,75 @@ class ExportReport:
 DECISIVE_MARGIN = 0.5
 
 
+MAX_DEFAULT_OPSET = 17
+"""The default opset is the lowest the graph converts to, and at most this (Unity Sentis reads 15;
+onnxruntime 1.17, refusing IR 10, reads the IR version that goes with it)."""
+
+
+def _lower_opset(model: onnx.ModelProto, opset: int | None) -> onnx.ModelProto:
+    """``model`` at ``opset`` (None: the lowest it converts to, at most MAX_DEFAULT_OPSET), with the
+    lowest IR version that opset needs."""
+    from onnx import helper, version_converter
+
+    top = min(MAX_DEFAULT_OPSET, ONNX_OPSET) if opset is None else opset
+    if not 7 <= top <= ONNX_OPSET:
+        raise NpcSdkError(f"--opset {top}: expected an opset in [7, {ONNX_OPSET}]")
+    best, lowest = None, None
+    for target in range(top, 6, -1):
+        try:
+            converted = version_converter.convert_version(model, target) if target != ONNX_OPSET else model
+        except Exception:  # onnx raises bare RuntimeErrors for "no adapter": the graph needs a newer opset
+            break
+        best, lowest = converted, target
+        if opset is not None:
+            break
+    if best is None:
+        raise NpcSdkError(
+            f"--opset {top}: the policy's graph needs a newer opset (its operators have no adapter)"
+        )
+    if opset is not None and lowest != opset:
+        raise NpcSdkError(f"--opset {opset}: the policy's graph cannot be written at that opset")
+    out = onnx.ModelProto()
+    out.CopyFrom(best)
+    out.ir_version = helper.find_min_ir_version_for(list(out.opset_import))
+    return out
+
+
 def export_policy(
-    source: str | Path, output: str | Path, *, int8: bool = False, seed: int = 0
+    source: str | Path,
+    output: str | Path,
+    *,
+    int8: bool = False,
+    seed: int = 0,
+    opset: int | None = None,
 ) -> ExportReport:
-    """Export the checkpoint (or run directory) ``source`` to ``output`` and verify it against torch."""
+    """Export the checkpoint (or run directory) ``source`` to ``output`` and verify it against torch.
+
+    ``opset``: the ONNX opset to write (None: the lowest the graph converts to, at most 17), with the
+    IR version that goes with it. ``int8``: ``output`` is the statically quantized model (calibrated
+    on observations from the policy's scene); the float model it was made from is checked against
+    torch and compared with it, but not kept.
+    """
+    import tempfile
+
+    if int8:
+        out = Path(output)
+        if out.suffix != ".onnx":
+            raise NpcSdkError(f"{out}: the output must end in .onnx")
+        with tempfile.TemporaryDirectory(prefix="npc-sdk-export-") as tmp:
+            report = export_policy(source, Path(tmp) / out.name, seed=seed, opset=opset)
+            ckpt = load_checkpoint(source)
+            net = build_model(ckpt).eval()
+            _quantize(report, ckpt, net, Path(report.path), seed, out)
+        meta = contract_metadata(ckpt)
+        quantized = onnx.load(str(out))
+        del quantized.metadata_props[:]  # exactly the float model's contract, nothing the quantizer added
+        for key, value in meta.items():
+            quantized.metadata_props.add(key=key, value=value)
+        atomic_write(out, lambda tmp: onnx.save(quantized, str(tmp)))
+        write_contract_json(meta, contract_json_path(out))
+        report.path = str(out)
+        return report
     ckpt = load_checkpoint(source)
     net = build_model(ckpt).eval()
     graph = PolicyGraph(net).eval()
@@ -188,7 +257,7 @@ def export_policy(
             opset_version=ONNX_OPSET,
             verbose=False,
         )
-    model = program.model_proto
+    model = _lower_opset(program.model_proto, opset)
     meta = contract_metadata(ckpt)
     for key, value in meta.items():
         model.metadata_props.add(key=key, value=value)
@@ -198,15 +267,8 @@ def export_policy(
     diff = verify_parity(net, out, seed=seed)
     report = ExportReport(str(out), out.stat().st_size, diff)
     write_contract_json(meta, contract_json_path(out))
-    if int8:
-        _quantize(report, ckpt, net, out, seed)
-        q = Path(report.int8_path or "")
-        quantized = onnx.load(str(q))
-        del quantized.metadata_props[:]  # exactly the float model's contract, nothing the quantizer added
-        for key, value in meta.items():
-            quantized.metadata_props.add(key=key, value=value)
-        atomic_write(q, lambda tmp: onnx.save(quantized, str(tmp)))
-        write_contract_json(meta, contract_json_path(q))
+    report.opset = int(next(o.version for o in model.opset_import if o.domain in ("", "ai.onnx")))
+    report.ir_version = int(model.ir_version)
     return report
 
 
@@ -288,7 +350,9 @@ def _observations(ckpt: dict[str, Any], count: int, seed: int) -> dict[str, np.n
     return {"visual": np.stack(visual), "linear": np.stack(linear)}
 
 
-def _quantize(report: ExportReport, ckpt: dict[str, Any], net: NavNet, path: Path, seed: int) -> None:
+def _quantize(
+    report: ExportReport, ckpt: dict[str, Any], net: NavNet, path: Path, seed: int, q: Path
+) -> None:
     """Static int8 (QDQ) quantization calibrated on observations from the policy's scene.
 
     Agreement and speed are measured on other observations than the calibration ones.
@@ -314,7 +378,6 @@ def _quantize(report: ExportReport, ckpt: dict[str, Any], net: NavNet, path: Pat
         def get_next(self):
             return next(self.batches, None)
 
-    q = path.with_name(path.stem + ".int8.onnx")
     atomic_write(
         q,
         lambda tmp: quantize_static(

@@ -40,7 +40,14 @@ def runs(tmp_path_factory):
             },
         )
         train(config, root / preset, progress=False)
-        report = export_policy(root / preset, root / f"{preset}.onnx", int8=preset == "base")
+        report = export_policy(root / preset, root / f"{preset}.onnx")
+        if preset == "base":  # the int8 model at its own name: --int8 writes it to OUTPUT
+            int8 = export_policy(root / preset, root / f"{preset}.int8.onnx", int8=True)
+            report.int8_path, report.int8_bytes, report.int8_agreement = (
+                int8.int8_path,
+                int8.int8_bytes,
+                int8.int8_agreement,
+            )
         out[preset] = (root / preset, root / f"{preset}.onnx", report)
     return out
 
@@ -514,3 +521,35 @@ def test_the_contract_also_sits_beside_the_model_and_int8_carries_the_same(runs)
         Path(report.int8_path).with_name(Path(report.int8_path).stem + ".npc.json").read_text()
     )
     assert int8_side == side
+
+
+def test_opset_ir_version_and_int8_output(runs, tmp_path, capsys):
+    """The default export is the lowest opset the graph needs (at most 17) with its IR version, so
+    older runtimes load it; --opset 15 gives the same outputs; --int8 -o X.onnx writes the int8 model
+    to X.onnx."""
+    run, path, report = runs["base"]
+    model = onnx.load(str(path))
+    opset = next(o.version for o in model.opset_import if o.domain in ("", "ai.onnx"))
+    assert (
+        opset <= 17
+        and model.ir_version <= 9
+        and (report.opset, report.ir_version) == (opset, model.ir_version)
+    )
+    assert model.ir_version == onnx.helper.find_min_ir_version_for(list(model.opset_import))
+    out15 = tmp_path / "p15.onnx"
+    assert main(["export", str(run), "-o", str(out15), "--opset", "15"]) == 0
+    assert "opset 15, IR 8" in capsys.readouterr().out
+    rng = np.random.default_rng(0)
+    v = (rng.integers(0, 9, (3, 4, 30, 30)) / 8).astype(np.float32)
+    lin = rng.uniform(-1, 1, (3, 4 * 19)).astype(np.float32)
+    a, b = OnnxPolicy(path).run(v, lin), OnnxPolicy(out15).run(v, lin)
+    assert all(np.allclose(a[k], b[k], atol=1e-6) for k in a)
+    with pytest.raises(SystemExit) as exit_:  # refused by argparse with its range
+        main(["export", str(run), "-o", str(tmp_path / "p.onnx"), "--opset", "5"])
+    assert exit_.value.code == 2 and "5 is outside [7, 18]" in capsys.readouterr().err
+    q = tmp_path / "q.onnx"
+    assert main(["export", str(run), "-o", str(q), "--int8"]) == 0
+    text = capsys.readouterr().out
+    assert f"wrote {q} (int8" in text and "the float model it was made from" in text
+    assert any(n.op_type == "QuantizeLinear" for n in onnx.load(str(q)).graph.node)
+    assert q.with_name("q.npc.json").exists() and not (tmp_path / "q.int8.onnx").exists()

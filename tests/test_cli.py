@@ -263,3 +263,24 @@ def test_a_base_install_names_the_extra(tmp_path):
         run.stderr.strip()
         == "npc-sdk: error: eval needs torch, which is not installed: pip install 'npc-sdk[train]'"
     )
+
+
+def test_the_help_lists_every_subcommand():
+    """The epilog of `npc-sdk --help` names every subcommand (and every scene and anim one)."""
+    from npc_sdk.cli import EPILOG, build_parser
+
+    def choices(parser) -> list[str]:
+        sub = next(a for a in parser._actions if isinstance(a, argparse._SubParsersAction))
+        return list(sub.choices)
+
+    parser = build_parser()
+    listed = [line.split()[0] for line in EPILOG.splitlines() if line.startswith("  ")]
+    nested = {f"{line.split()[0]} {line.split()[1]}" for line in EPILOG.splitlines() if line.startswith("  ")}
+    for name in choices(parser):
+        sub = next(a for a in parser._actions if isinstance(a, argparse._SubParsersAction)).choices[name]
+        inner = [a for a in sub._actions if isinstance(a, argparse._SubParsersAction)]
+        if inner:
+            for child in inner[0].choices:
+                assert f"{name} {child}" in nested, f"{name} {child}"
+        else:
+            assert name in listed, name

@@ -1,1 +1,2 @@
-"""Exporters: torch policies to ONNX (planned) and the character controller to an FMI 2.0 FMU."""
+"""Exporters: trained policies to ONNX, and the character controller to an FMI 2.0 FMU (pythonfmu, or the
+native C core)."""

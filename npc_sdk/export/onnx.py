@@ -10,6 +10,7 @@ controller parameters, animation graph, and a training summary.
 from __future__ import annotations
 
 import json
+import logging
 import time
 import warnings
 from dataclasses import dataclass
@@ -245,6 +246,9 @@ def export_policy(
     shapes: dict[str, Any] = {"visual": {0: n}, "linear": {0: n}}
     if net.recurrent:
         shapes.update({"h_in": {1: n}, "c_in": {1: n}})
+    # The exporter's registry logs a warning for each torchvision operator it cannot find: the
+    # policies use none of them.
+    logging.getLogger("torch.onnx._internal.exporter._registration").setLevel(logging.ERROR)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")  # the exporter's deprecation chatter about its own internals
         program = torch.onnx.export(

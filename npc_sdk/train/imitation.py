@@ -16,7 +16,7 @@ A game that ships a NavMesh has a teacher for its NPCs: the A* baseline
 With ``mirror`` (the default), each fitting batch shows half its samples mirrored (:func:`mirror`): the
 same state in the world reflected left to right, with turn left and turn right swapped. The task is
 symmetric, so this doubles the data for free and keeps the network from preferring one side. Fitted
-on session 4's labelled states for 8 epochs, it held the cross-entropy on unseen DAgger states at
+on the labelled states of a 640-episode pretraining for 8 epochs, it held the cross-entropy on unseen DAgger states at
 0.99 where the plain fit overfitted to 1.31 (alone: 50 % of 60 hard tasks against 43 %, within the
 noise of 60 tasks; docs/benchmarks.md).
 
@@ -144,7 +144,7 @@ class Demonstrations:
             self.returns[start + k] = out[t]
 
     def histogram(self) -> list[int]:
-        return np.bincount(np.array(self.commands, np.int64), minlength=6).tolist()
+        return np.bincount(np.array(self.commands, np.int64), minlength=NUM_COMMANDS).tolist()
 
     def save(self, folder: Path) -> None:
         """Write the labelled states as ``.npy`` files (each to a temporary name, then renamed)."""

@@ -16,9 +16,9 @@ A game that ships a NavMesh has a teacher for its NPCs: the A* baseline
 With ``mirror`` (the default), each fitting batch shows half its samples mirrored (:func:`mirror`): the
 same state in the world reflected left to right, with turn left and turn right swapped. The task is
 symmetric, so this doubles the data for free and keeps the network from preferring one side. Fitted
-on the labelled states of a 640-episode pretraining for 8 epochs, it held the cross-entropy on unseen DAgger states at
-0.99 where the plain fit overfitted to 1.31 (alone: 50 % of 60 hard tasks against 43 %, within the
-noise of 60 tasks; docs/benchmarks.md).
+on the labelled states of a 640-episode pretraining for 8 epochs, it held the cross-entropy on unseen
+DAgger states at 0.99 where the plain fit overfitted to 1.31 (alone: 50 % of 60 hard tasks against
+43 %, within the noise of 60 tasks; docs/benchmarks.md).
 
 A3C then starts from these weights. With ``replay_coef``, every A3C update also fits a batch of the
 labelled states again, so the policy gradient refines the imitation instead of forgetting it. (Asking

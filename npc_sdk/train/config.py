@@ -302,6 +302,44 @@ _FRACTIONS = {
 }
 
 
+_MAX = {
+    # Upper bounds that keep a run within a machine (memory, time): envs_per_worker 100000 or
+    # hidden 2**31 - 1 passed before and then exhausted memory.
+    "seed": 2**31 - 1,
+    "workers": 256,
+    "envs_per_worker": 64,
+    "frame_stack": 16,
+    "ticks_per_decision": 600,
+    "max_decisions": 100_000,
+    "random_obstacles": 64,
+    "route_props": 16,
+    "hidden": 4096,
+    "lstm_layers": 8,
+    "lstm_size": 4096,
+    "n_steps": 10_000,
+    "torch_threads": 64,
+    "window": 100_000,
+    "max_episodes": 10_000_000,
+    "checkpoint_every": 1_000_000,
+    "hard_episodes": 100_000,
+    "easy_episodes": 100_000,
+    "epochs": 1000,
+    "dagger_rounds": 100,
+    "dagger_episodes": 100_000,
+    "dagger_epochs": 1000,
+    "replay_batch": 4096,
+    "max_range": 1000.0,
+    "hard_max_distance": 1000.0,
+    "hard_max_path": 5000.0,
+    "easy_radius": 1000.0,
+    "time_limit_factor": 1000.0,
+    "alpha": 100.0,
+    "lr": 1.0,
+}
+"""The largest value of each bounded field (a field not listed: 2**31 - 1 for integers, any finite
+number for reals)."""
+
+
 def _apply(obj: Any, data: Any, path: str, c: FieldChecker) -> None:
     names = [f.name for f in fields(obj)]
     d = c.obj(data, path, required=(), optional=tuple(names))
@@ -315,10 +353,12 @@ def _apply(obj: Any, data: Any, path: str, c: FieldChecker) -> None:
             setattr(obj, key, c.boolean(value, p))
         elif isinstance(current, int):
             lo = 1 if key in _POSITIVE else 0
-            setattr(obj, key, c.integer(value, p, lo, 2**31 - 1))
+            setattr(obj, key, c.integer(value, p, lo, int(_MAX.get(key, 2**31 - 1))))
         elif isinstance(current, float):
             if key in _FRACTIONS:
                 setattr(obj, key, c.number(value, p, 0.0, 1.0))
+            elif key in _MAX:
+                setattr(obj, key, c.number(value, p, 0.0, float(_MAX[key]), lo_open=key in _POSITIVE))
             else:
                 setattr(obj, key, c.number(value, p, 0.0, lo_open=key in _POSITIVE))
         else:

@@ -117,3 +117,34 @@ def test_yaml_reads_exponents_as_numbers(tmp_path):
     f.write_text('a3c:\n  lr: "3e-4"\n')  # quoted, it is a string, and an error
     with pytest.raises(ConfigError, match=r"\$\.a3c\.lr"):
         load_config(f)
+
+
+@pytest.mark.parametrize(
+    ("override", "message"),
+    [
+        (
+            {"a3c": {"envs_per_worker": 100000}},
+            r"\$\.a3c\.envs_per_worker: is the number 100000 \(expected an integer in \[1, 64\]\)",
+        ),
+        (
+            {"model": {"hidden": 2147483647}},
+            r"\$\.model\.hidden: is the number 2147483647 \(expected an integer in \[1, 4096\]\)",
+        ),
+        ({"env": {"max_range": 1e9}}, r"\$\.env\.max_range: is 1e\+09 \(expected a number > 0 and <= 1000\)"),
+    ],
+)
+def test_config_values_a_machine_cannot_hold_are_refused(override, message):
+    from npc_sdk.errors import ConfigError
+    from npc_sdk.train.config import load_config
+
+    with pytest.raises(ConfigError, match=message):
+        load_config(None, "base", override)
+
+
+def test_the_shipped_policys_config_loads():
+    from importlib import resources
+
+    from npc_sdk.train.config import load_config
+
+    path = resources.files("npc_sdk.policies").joinpath("guided-train.json")
+    assert load_config(str(path), "guided").env.route

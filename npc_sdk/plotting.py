@@ -101,12 +101,16 @@ def plot_success_curves(
     path: str | Path,
     *,
     window: int = 100,
-    title: str = "Success rate, moving average of the last 100 episodes",
+    title: str = "Success rate, moving average",
     stage_marks: dict[str, dict[str, int]] | None = None,
 ) -> Path:
-    """Moving-average success per episode for one or several runs (Figs. 9 and 10)."""
+    """Moving-average success per episode for one or several runs (Figs. 9 and 10). The axis says
+    the window actually used: at most the longest curve's length. The legend sits outside the axes, so
+    it never covers a curve's tail."""
     plt = pyplot()
-    fig, ax = plt.subplots(figsize=(9, 5))
+    fig, ax = plt.subplots(figsize=(10, 5))
+    longest = max((len(v) for v in curves.values()), default=0)
+    window = max(1, min(window, longest))
     for k, (label, successes) in enumerate(curves.items()):
         ma = moving_average(successes, window)
         (line,) = ax.plot(range(1, len(ma) + 1), ma, label=label, lw=1.5)
@@ -119,7 +123,7 @@ def plot_success_curves(
     ax.set_ylim(0, 1.05)
     ax.grid(alpha=0.3)
     ax.set_title(title)
-    ax.legend(loc="lower right", fontsize=8)
+    ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize=8, borderaxespad=0.0)
     fig.tight_layout()
     out = _save(fig, path)
     plt.close(fig)

@@ -42,6 +42,7 @@ demo: $(STAMP)
 	$(VENV)/bin/npc-sdk eval $(DEMO_OUT)/run --episodes 30 --difficulty easy --render 2 --out $(DEMO_OUT)/eval
 	$(VENV)/bin/npc-sdk eval --agent astar --episodes 30 --difficulty easy --out $(DEMO_OUT)/eval_astar
 	$(VENV)/bin/npc-sdk plot $(DEMO_OUT)/run -o $(DEMO_OUT)/training_success.png
+	$(VENV)/bin/npc-sdk plot $(DEMO_OUT)/eval $(DEMO_OUT)/eval_astar -o $(DEMO_OUT)/test_success.png
 	$(VENV)/bin/npc-sdk export $(DEMO_OUT)/run -o $(DEMO_OUT)/policy.onnx
 	$(VENV)/bin/npc-sdk scene render city -o $(DEMO_OUT)/city.png
 	$(VENV)/bin/npc-sdk scene render city --episode greedy --difficulty hard --seed 3 \

@@ -324,11 +324,13 @@ def build_parser() -> argparse.ArgumentParser:
 
     pl = sub.add_parser(
         "plot",
-        help="plot training success curves (Fig. 9)",
-        description="Training success per episode, moving average of the last --window episodes, for one or "
-        "several runs on one figure; dashed lines mark curriculum stage changes.",
+        help="plot training success curves (Fig. 9) and test curves (Fig. 10)",
+        description="Success per episode, moving average of the last --window episodes, for one or several "
+        "runs on one figure; dashed lines mark curriculum stage changes. An npc-sdk eval result (its "
+        "eval.json or folder) is drawn as its test curve, so a policy and the A* baseline on the same "
+        "episodes share a figure.",
     )
-    pl.add_argument("runs", nargs="+", metavar="RUN", help="run directories")
+    pl.add_argument("runs", nargs="+", metavar="RUN", help="run directories, or eval.json files or folders")
     pl.add_argument("-o", "--output", required=True, help="PNG file to write")
     pl.add_argument(
         "--window", type=_bounded_int(1, 10**5), default=100, help="moving-average window (default 100)"

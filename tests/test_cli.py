@@ -284,3 +284,19 @@ def test_the_help_lists_every_subcommand():
                 assert f"{name} {child}" in nested, f"{name} {child}"
         else:
             assert name in listed, name
+
+
+def test_plot_puts_test_curves_on_one_figure(tmp_path, capsys):
+    """`npc-sdk plot` takes eval results too: the policy and A* on the same episodes, one figure."""
+    for name, agent, wins in (("p", "policy", [1, 0, 1, 1]), ("a", "astar", [1, 1, 1, 1])):
+        (tmp_path / name).mkdir()
+        result = {"agent": agent, "preset": "base", "difficulty": "easy", "success_rate": sum(wins) / 4}
+        (tmp_path / name / "eval.json").write_text(json.dumps({**result, "successes": wins}))
+    out = tmp_path / "tests.png"
+    assert main(["plot", str(tmp_path / "p"), str(tmp_path / "a" / "eval.json"), "-o", str(out)]) == 0
+    assert out.read_bytes()[:4] == b"\x89PNG"
+    (tmp_path / "bad.json").write_text("{}")
+    (tmp_path / "b").mkdir()
+    (tmp_path / "b" / "eval.json").write_text("{}")
+    assert main(["plot", str(tmp_path / "b"), "-o", str(out)]) == 1
+    assert "not an npc-sdk eval result" in capsys.readouterr().err

@@ -301,7 +301,8 @@ def write_contract_json(meta: dict[str, str], path: Path) -> Path:
 def verify_parity(
     net: NavNet, path: str | Path, *, seed: int = 0, steps: int = 20, tol: float = 1e-5
 ) -> float:
-    """Compare onnxruntime with torch at batch 1 and 3 (20 recurrent steps for LSTM); raise past ``tol``."""
+    """Compare onnxruntime with torch at batch 1 and 3 (20 recurrent steps for LSTM); raise past ``tol``,
+    a difference relative to each output's magnitude (absolute where it is below 1)."""
     import onnxruntime as ort
 
     sess = ort.InferenceSession(str(path), providers=["CPUExecutionProvider"])
@@ -328,8 +329,8 @@ def verify_parity(
                         raise NpcSdkError(
                             f"{path}: ONNX output {name.name} differs from torch at batch {batch}"
                         )
-                else:
-                    worst = max(worst, float(np.abs(r - g).max()))
+                else:  # relative to the output's magnitude, absolute below 1 (float32 carries 7 digits)
+                    worst = max(worst, float((np.abs(r - g) / np.maximum(np.abs(r), 1.0)).max()))
             if state is not None:
                 state = (ref[5], ref[6])
     if worst > tol:

@@ -168,10 +168,17 @@ def write_policy_readme(path: Path, rows: list[dict], results: dict, source: str
         f"{config['pretrain']['dagger_episodes']} episodes (A* plays {config['pretrain']['dagger_beta']:.0%} of "
         f"the commands), {pre.get('samples', '?')} labelled states, {pre.get('seconds', 0) / 60:.0f} min;",
         f"- then A3C on the curriculum (lr {config['a3c']['lr']:g}, the labelled states replayed in every "
-        f"update, {config['env']['route_props']} props on every route): {summary.get('episodes', '?')} "
-        f"episodes until the hard stage's moving average reached "
-        f"{config['curriculum']['hard_threshold']:.0%} (stage `{summary.get('stage', '?')}`); "
-        f"{summary.get('seconds', 0) / 60:.0f} min in all, imitation included.",
+        f"update, {config['env']['route_props']} props on every route and "
+        f"{config['env']['random_obstacles']} random boxes beside it, "
+        f"{config['curriculum'].get('hard_jump_share', 0):.0%} of the hard tasks up jumping stairs or a "
+        f"ledge): {summary.get('episodes', '?')} episodes, "
+        + (
+            f"until the hard stage's moving average reached {config['curriculum']['hard_threshold']:.0%}"
+            if summary.get("stage") == "done"
+            else f"stopped by `--max-minutes` at a hard-stage moving average of {summary.get('success_rate', 0):.0%} "
+            f"(the {config['curriculum']['hard_threshold']:.0%} stop was not reached)"
+        )
+        + f"; {summary.get('seconds', 0) / 60:.0f} min in all, imitation included.",
         "",
         "Exported with `npc-sdk export RUN -o npc_sdk/policies/guided.onnx` and `npc-sdk export RUN -o npc_sdk/policies/guided.int8.onnx --int8` (onnx.checker and torch "
         "parity checked).",

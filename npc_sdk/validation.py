@@ -128,33 +128,9 @@ def _no_constant(name: str) -> Any:
     raise ValueError(f"{name} is not a JSON number (use a finite number)")
 
 
-def _depth(text: str) -> int:
-    """How deep the brackets of ``text`` nest, outside strings (before parsing: deep nesting would
-    exhaust the parser's recursion)."""
-    depth = deepest = 0
+def _outside_strings(text: str):
+    """The (index, character) pairs of ``text`` that lie outside JSON string literals."""
     in_string = escaped = False
-    for ch in text:
-        if in_string:
-            if escaped:
-                escaped = False
-            elif ch == "\\":
-                escaped = True
-            elif ch == '"':
-                in_string = False
-        elif ch == '"':
-            in_string = True
-        elif ch in "[{":
-            depth += 1
-            deepest = max(deepest, depth)
-        elif ch in "]}":
-            depth -= 1
-    return deepest
-
-
-def _constant_at(text: str) -> str:
-    """Where the first NaN or Infinity outside strings is: " at line L, column C" ("" if none)."""
-    in_string = escaped = False
-    line, col = 1, 1
     for i, ch in enumerate(text):
         if in_string:
             if escaped:
@@ -165,12 +141,29 @@ def _constant_at(text: str) -> str:
                 in_string = False
         elif ch == '"':
             in_string = True
-        elif text.startswith(("NaN", "Infinity"), i):
-            return f" at line {line}, column {col}"
-        if ch == "\n":
-            line, col = line + 1, 1
         else:
-            col += 1
+            yield i, ch
+
+
+def _depth(text: str) -> int:
+    """How deep the brackets of ``text`` nest, outside strings (before parsing: deep nesting would
+    exhaust the parser's recursion)."""
+    depth = deepest = 0
+    for _, ch in _outside_strings(text):
+        if ch in "[{":
+            depth += 1
+            deepest = max(deepest, depth)
+        elif ch in "]}":
+            depth -= 1
+    return deepest
+
+
+def _constant_at(text: str) -> str:
+    """Where the first NaN or Infinity outside strings is: " at line L, column C" ("" if none)."""
+    for i, _ in _outside_strings(text):
+        if text.startswith(("NaN", "Infinity"), i):
+            line = text.count("\n", 0, i) + 1
+            return f" at line {line}, column {i - (text.rfind(chr(10), 0, i) + 1) + 1}"
     return ""
 
 

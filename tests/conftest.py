@@ -29,3 +29,25 @@ def default_document() -> dict:
     from npc_sdk.anim_graph import default_graph
 
     return copy.deepcopy(json.loads(json.dumps(default_graph().document)))
+
+
+@pytest.fixture
+def document_error(tmp_path):
+    """``document_error(doc, load, parse, error)``: the ``error`` that ``doc`` raises when read from a
+    file with ``load``; a document holding NaN or infinity, which a JSON file cannot (its reader refuses
+    the literals), goes to ``parse`` as a parsed document instead. The error names the file."""
+
+    def check(doc: dict, load, parse, error: type[Exception]):
+        f = tmp_path / "document.json"
+        try:
+            f.write_text(json.dumps(doc, allow_nan=False))
+        except ValueError:
+            with pytest.raises(error) as info:
+                parse(doc, file=f)
+        else:
+            with pytest.raises(error) as info:
+                load(f)
+        assert info.value.file == str(f)
+        return info.value
+
+    return check

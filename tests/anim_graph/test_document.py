@@ -31,23 +31,6 @@ def _minimal() -> dict:
     }
 
 
-def _error(doc: dict, tmp_path: Path) -> AnimGraphError:
-    """The error for ``doc``, read from a file; a document with NaN or infinity, which a JSON file
-    cannot hold (its reader refuses the literals, test_cli), is checked as a parsed document."""
-    f = tmp_path / "graph.json"
-    try:
-        f.write_text(json.dumps(doc, allow_nan=False))
-    except ValueError:
-        with pytest.raises(AnimGraphError) as info:
-            parse_graph(doc, file=f)
-    else:
-        with pytest.raises(AnimGraphError) as info:
-            load_graph(f)
-    assert info.value.file == str(f)
-    assert str(f) in str(info.value)
-    return info.value
-
-
 def test_default_graph_is_valid_and_matches_schema():
     g = default_graph()
     jsonschema.validate(g.document, SCHEMA)
@@ -179,26 +162,27 @@ def test_minimal_document_compiles(tmp_path):
         (lambda d: d.update(version=True), "$.version", "is a boolean"),
     ],
 )
-def test_bad_documents_name_the_field(tmp_path, mutate, path, fragment):
+def test_bad_documents_name_the_field(document_error, mutate, path, fragment):
     doc = _minimal()
     mutate(doc)
-    err = _error(doc, tmp_path)
+    err = document_error(doc, load_graph, parse_graph, AnimGraphError)
+    assert str(err.file) in str(err)
     assert err.path == path, str(err)
     assert fragment in str(err), str(err)
 
 
-def test_locked_state_needs_an_exit(tmp_path):
+def test_locked_state_needs_an_exit(document_error):
     doc = _minimal()
     doc["states"].append({"name": "stuck", "clip": "S", "duration": 0.5, "interruptible": False})
     doc["transitions"].append({"from": "*", "to": "stuck", "conditions": {"command": ["jump"]}})
-    err = _error(doc, tmp_path)
+    err = document_error(doc, load_graph, parse_graph, AnimGraphError)
     assert err.path == "$.states[2]"
     assert "no transition out" in str(err)
     doc["transitions"].append({"from": "stuck", "to": "idle", "conditions": {"finished": True}})
     assert len(parse_graph(doc).states) == 3
 
 
-def test_command_transition_from_locked_state_is_rejected(tmp_path):
+def test_command_transition_from_locked_state_is_rejected(document_error):
     doc = _minimal()
     doc["states"].append({"name": "stuck", "clip": "S", "duration": 0.5, "interruptible": False})
     doc["transitions"] += [
@@ -206,7 +190,7 @@ def test_command_transition_from_locked_state_is_rejected(tmp_path):
         {"from": "stuck", "to": "walk", "conditions": {"command": ["forward"]}},
         {"from": "stuck", "to": "idle", "conditions": {"finished": True}},
     ]
-    err = _error(doc, tmp_path)
+    err = document_error(doc, load_graph, parse_graph, AnimGraphError)
     assert err.path == "$.transitions[3].conditions.command"
     assert "not interruptible" in str(err)
 

@@ -45,20 +45,8 @@ def test_generator_is_seeded():
     assert s.width == 200 and s.height == 30
 
 
-def _bad(doc, tmp_path):
-    """The error for ``doc``, read from a file; a document with NaN or infinity, which a JSON file
-    cannot hold (its reader refuses the literals, test_cli), is checked as a parsed document."""
-    f = tmp_path / "scene.json"
-    try:
-        f.write_text(json.dumps(doc, allow_nan=False))
-    except ValueError:
-        with pytest.raises(SceneError) as e:
-            parse_scene(doc, file=f)
-    else:
-        with pytest.raises(SceneError) as e:
-            load_scene(f)
-    assert e.value.file == str(f)
-    return e.value
+def _bad(doc, document_error):
+    return document_error(doc, load_scene, parse_scene, SceneError)
 
 
 @pytest.mark.parametrize(
@@ -124,10 +112,10 @@ def _bad(doc, tmp_path):
         (lambda d: d.update(format="other"), "$.format", "is the string 'other'"),
     ],
 )
-def test_bad_scenes(tmp_path, mutate, path, fragment):
+def test_bad_scenes(document_error, mutate, path, fragment):
     doc = copy.deepcopy(playground_document())
     mutate(doc)
-    err = _bad(doc, tmp_path)
+    err = _bad(doc, document_error)
     assert err.path == path, str(err)
     assert fragment in str(err), str(err)
 

@@ -29,8 +29,8 @@ format: $(STAMP)
 # the package sends 6 NPCs to hard goals across the city through the runtime, 3 props on each route
 # (demo-out/play.png, one zoomed panel per NPC). Then a short training run of the paper's base preset
 # (progress bar), its test phase next to the A* baseline on the same episodes, the training curve, its
-# ONNX export; the city with a scripted episode; the two-level controller's jump timeline. About 4
-# minutes on 2 cores once .venv exists. The full trainings:
+# ONNX export; the city with a scripted episode; the two-level controller's jump timeline. About 2.5
+# minutes on 2 cores once .venv exists (2 min 24 s measured). The full trainings:
 #   .venv/bin/npc-sdk train --preset guided --out runs/guided   (the shipped policy's recipe)
 #   .venv/bin/npc-sdk train --preset base --out runs/base       (the paper's; resumable with --resume)
 DEMO_EPISODES ?= 300

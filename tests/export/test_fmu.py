@@ -299,12 +299,16 @@ def test_time_may_not_run_backwards_or_jump_and_the_default_experiment(fmu, capf
 
 
 def test_a_python_master_keeps_its_own_npc_sdk(fmu, tmp_path):
-    """Loading the FMU in a Python master leaves the installed npc_sdk in sys.modules, before and after."""
+    """Loading the FMU in a Python master leaves the installed npc_sdk in sys.modules, before and after.
+
+    The pythonfmu FMU's master ends with ``os._exit``: pythonfmu 0.7's binary can abort a Python
+    master at interpreter exit, after all its work ("corrupted double-linked list", depending on the
+    memory layout; spec/fmu.md). The native FMU's master exits normally, and must exit cleanly."""
     import subprocess
     import sys
 
-    if _native(fmu):
-        return  # no Python inside: test_native_fmu_has_no_python covers it
+    native = _native(fmu)
+    ending = "" if native else "sys.stdout.flush()\nimport os\nos._exit(0)\n"
     code = f"""
 import sys
 from fmpy import simulate_fmu
@@ -316,7 +320,7 @@ import npc_sdk
 from npc_sdk.runtime.policy import OnnxPolicy
 print(npc_sdk.__file__)
 print(sorted(m for m in sys.modules if m.startswith("_npc_sdk_fmu"))[:1])
-"""
+{ending}"""
     run = subprocess.run(
         [sys.executable, "-c", code], capture_output=True, text=True, timeout=120, cwd=tmp_path
     )
@@ -324,9 +328,11 @@ print(sorted(m for m in sys.modules if m.startswith("_npc_sdk_fmu"))[:1])
     installed = Path(__file__).resolve().parents[2] / "npc_sdk" / "__init__.py"
     lines = run.stdout.strip().splitlines()
     assert Path(lines[-2]).resolve() == installed  # the installed package, not the FMU's copy
+    assert lines[-1] == ("[]" if native else "['_npc_sdk_fmu']")  # the native FMU brings no Python modules
     with zipfile.ZipFile(fmu) as z:
         names = z.namelist()
-    assert any("_npc_sdk_fmu/runtime/controller.py" in n for n in names)
+    if not native:
+        assert any("_npc_sdk_fmu/runtime/controller.py" in n for n in names)
     assert not any("/npc_sdk/" in n for n in names)
 
 

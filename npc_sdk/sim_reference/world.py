@@ -395,11 +395,6 @@ class World:
                 best = o.top
         return best
 
-    def surface_tops(self, x: float, y: float) -> list[float]:
-        """Every walkable height at (x, y): the ground and each span top, bottom-up."""
-        ix, iy = self.heightfield.cell_of(x, y)
-        return [0.0] + [t for _, t, _ in self.heightfield.spans(ix, iy)]
-
 
 def _sloped_cells(scene: Scene, hf: Heightfield) -> dict[int, tuple[tuple[Solid, float], ...]]:
     """The cells under each ramp and stairs, with the solid and its surface at the cell's centre."""

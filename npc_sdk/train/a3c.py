@@ -200,11 +200,6 @@ class Worker:
         self.state = self.local.initial_state(k)
         self.ep_return, self.ep_len = [0.0] * k, [0] * k
 
-    @property
-    def env(self):
-        """The first env (the only one unless ``envs_per_worker`` > 1)."""
-        return self.envs[0]
-
     def _next_difficulty(self, stage: str) -> str:
         """The next episode's difficulty: the stage's, or in the hard stage an easy review episode."""
         if stage == "hard" and self.review > 0 and self.rng.random() < self.review:

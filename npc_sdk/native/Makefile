@@ -17,7 +17,7 @@ $(O)/libnpc_runtime_asan.so: $(DEPS)
 	$(CC) $(WARN) $(SAN) -fPIC -shared -Iinclude -o $@ $(SRC) -lm
 
 $(O)/conformance: $(DEPS) tests/conformance.c
-	$(CC) $(WARN) $(SAN) -Iinclude -o $@ tests/conformance.c $(SRC) -lm
+	$(CC) $(WARN) $(SAN) -Iinclude -Isrc -o $@ tests/conformance.c $(SRC) -lm
 
 $(O)/group_driver: $(DEPS) tests/group_driver.c
 	$(CC) $(WARN) $(SAN) -Iinclude -o $@ tests/group_driver.c $(SRC) -lm

@@ -40,24 +40,6 @@ static void say(npc_fmu *f, fmi2Status status, const char *category, const char 
     f->cb.logger(f->cb.componentEnvironment, f->name, status, category, "%s", message);
 }
 
-static char *read_all(const char *path) {
-    FILE *fp = fopen(path, "rb");
-    char *buf = NULL;
-    long n;
-    if (!fp) return NULL;
-    if (fseek(fp, 0, SEEK_END) == 0 && (n = ftell(fp)) >= 0 && fseek(fp, 0, SEEK_SET) == 0 &&
-        (buf = malloc((size_t)n + 1)) != NULL) {
-        if (fread(buf, 1, (size_t)n, fp) != (size_t)n) {
-            free(buf);
-            buf = NULL;
-        } else {
-            buf[n] = '\0';
-        }
-    }
-    fclose(fp);
-    return buf;
-}
-
 /* "file:///a%20b/resources" (or file:/..., file://localhost/...) to "/a b/resources/contract.json" */
 static int contract_path(const char *uri, char *out, size_t size) {
     const char *p = uri;
@@ -109,7 +91,7 @@ fmi2Component fmi2Instantiate(fmi2String name, fmi2Type type, fmi2String guid, f
         say(f, fmi2Error, "logStatusError", "GUID %s is not this FMU's %s", guid ? guid : "(null)", NPC_FMU_GUID);
         goto fail;
     }
-    if (contract_path(resources, path, sizeof path) || !(text = read_all(path))) {
+    if (contract_path(resources, path, sizeof path) || !(text = json_read_file(path, NULL))) {
         say(f, fmi2Error, "logStatusError", "cannot read %s", resources ? path : "(no resource location)");
         goto fail;
     }

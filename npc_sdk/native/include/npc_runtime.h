@@ -88,6 +88,7 @@ const char *npc_controller_event_name(const npc_controller *controller, int even
 #define NPC_RT_ROUTE_SIZE 16     /* the route fields after L_t */
 #define NPC_RT_MAX_LINEAR 64     /* room for one linear frame */
 #define NPC_RT_MAX_WAYPOINTS 1000000
+#define NPC_RT_MAX_COORDINATE 1e6 /* positions, goals, heights and waypoints lie within this (m) */
 
 typedef struct {
     int frame_stack;      /* T */

@@ -14,7 +14,6 @@
 #include "group.h"
 #include "observation.h"
 
-#define MAX_COORDINATE 1e6 /* group.MAX_COORDINATE */
 #define PIXELS (NPC_RT_IMAGE_SIZE * NPC_RT_IMAGE_SIZE)
 #define ERROR_SIZE 512
 
@@ -127,26 +126,6 @@ const char *npc_version(void) { return npc_runtime_version(); }
 const char *npc_contract_version(void) { return "1.1.0"; }
 const char *npc_last_error(void) { return last_error; }
 
-static char *read_file(const char *path, size_t *length) {
-    FILE *f = fopen(path, "rb");
-    char *buf = NULL;
-    long n;
-    if (!f) return NULL;
-    if (fseek(f, 0, SEEK_END) == 0 && (n = ftell(f)) >= 0 && fseek(f, 0, SEEK_SET) == 0) {
-        buf = malloc((size_t)n + 1);
-        if (buf && fread(buf, 1, (size_t)n, f) != (size_t)n) {
-            free(buf);
-            buf = NULL;
-        }
-        if (buf) {
-            buf[n] = '\0';
-            *length = (size_t)n;
-        }
-    }
-    fclose(f);
-    return buf;
-}
-
 static void group_free(npc_group *g) {
     int i;
     if (!g) return;
@@ -181,7 +160,7 @@ int group_create(const char *path, npc_policy_fn policy, void *user, void (*rele
     npc_group *g;
     if (!out) return fail(NPC_ERR_ARGUMENT, "npc_group_create_hosted: out is NULL");
     if (!path || !policy) return fail(NPC_ERR_ARGUMENT, "npc_group_create_hosted: NULL %s", path ? "policy" : "contract_path");
-    if (!(text = read_file(path, &length))) return fail(NPC_ERR_IO, "%s: cannot be read", path);
+    if (!(text = json_read_file(path, &length))) return fail(NPC_ERR_IO, "%s: cannot be read", path);
     c.error = message;
     c.error_size = sizeof message;
     message[0] = '\0';
@@ -234,8 +213,8 @@ int npc_group_destroy(npc_group *g) {
 }
 
 static int finite3(double x, double y, double z) {
-    return isfinite(x) && isfinite(y) && isfinite(z) && fabs(x) <= MAX_COORDINATE && fabs(y) <= MAX_COORDINATE &&
-           fabs(z) <= MAX_COORDINATE;
+    return isfinite(x) && isfinite(y) && isfinite(z) && fabs(x) <= NPC_RT_MAX_COORDINATE && fabs(y) <= NPC_RT_MAX_COORDINATE &&
+           fabs(z) <= NPC_RT_MAX_COORDINATE;
 }
 
 static int grow(npc_group *g) {
@@ -469,7 +448,7 @@ int npc_update(npc_group *g, double dt, int32_t n, const int32_t *ids, const npc
         if (!finite3(sn->x, sn->y, sn->z))
             return fail(NPC_ERR_RANGE, "NPC %d position is (%g, %g, %g), expected finite coordinates within 1e6 m",
                         (int)ids[k], sn->x, sn->y, sn->z);
-        if (!isfinite(sn->support_height) || fabs(sn->support_height) > MAX_COORDINATE)
+        if (!isfinite(sn->support_height) || fabs(sn->support_height) > NPC_RT_MAX_COORDINATE)
             return fail(NPC_ERR_RANGE, "NPC %d support_height is %g, expected a finite height within 1e6 m",
                         (int)ids[k], sn->support_height);
         if (sn->touch_wall != 0 && sn->touch_wall != 1)

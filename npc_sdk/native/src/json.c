@@ -349,3 +349,22 @@ const char *json_type_name(json_type t) {
     }
     return "?";
 }
+
+char *json_read_file(const char *path, size_t *length) {
+    FILE *f = fopen(path, "rb");
+    char *buf = NULL;
+    long n;
+    if (!f) return NULL;
+    if (fseek(f, 0, SEEK_END) == 0 && (n = ftell(f)) >= 0 && fseek(f, 0, SEEK_SET) == 0 &&
+        (buf = malloc((size_t)n + 1)) != NULL) {
+        if (fread(buf, 1, (size_t)n, f) != (size_t)n) {
+            free(buf);
+            buf = NULL;
+        } else {
+            buf[n] = '\0';
+            if (length) *length = (size_t)n;
+        }
+    }
+    fclose(f);
+    return buf;
+}

@@ -22,6 +22,9 @@ typedef struct json_value {
  * message naming the line and column in `error` (of `error_size` bytes). */
 int json_parse(const char *text, size_t length, json_value *out, char *error, size_t error_size);
 void json_free(json_value *value);
+/* The whole file at `path` in a new NUL-terminated buffer (free it), its size in *length when not
+ * NULL; NULL when it cannot be read. */
+char *json_read_file(const char *path, size_t *length);
 
 /* The member `key` of an object, or NULL (also when `object` is not an object). */
 const json_value *json_get(const json_value *object, const char *key);

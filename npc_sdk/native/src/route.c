@@ -10,7 +10,6 @@ enum { WALK, STEP_UP, JUMP_UP, DROP, GAP_JUMP };
 #define BEHIND 5.0        /* route._BEHIND */
 #define AHEAD 15.0        /* route._AHEAD */
 #define HEIGHT_SLACK 0.3  /* route._HEIGHT_SLACK */
-#define MAX_COORDINATE 1e6
 
 struct npc_route {
     int count;        /* M waypoints, M - 1 segments */
@@ -48,7 +47,7 @@ int npc_route_create(int count, const double *w, const int *kinds, npc_route **o
             snprintf(error, error_size, "route waypoint %d is not finite", i / 3);
             return NPC_RT_ERR_RANGE;
         }
-        if (fabs(w[i]) > MAX_COORDINATE) {
+        if (fabs(w[i]) > NPC_RT_MAX_COORDINATE) {
             snprintf(error, error_size, "route waypoint %d lies beyond 1e6 m", i / 3);
             return NPC_RT_ERR_RANGE;
         }

@@ -9,27 +9,8 @@
 #include <stdlib.h>
 #include <string.h>
 
+#include "json.h"
 #include "npc_runtime.h"
-
-static char *read_file(const char *path, size_t *length) {
-    FILE *f = fopen(path, "rb");
-    char *buf;
-    long n;
-    if (!f) return NULL;
-    if (fseek(f, 0, SEEK_END) || (n = ftell(f)) < 0 || fseek(f, 0, SEEK_SET)) {
-        fclose(f);
-        return NULL;
-    }
-    buf = malloc((size_t)n + 1);
-    if (buf && fread(buf, 1, (size_t)n, f) != (size_t)n) {
-        free(buf);
-        buf = NULL;
-    }
-    fclose(f);
-    if (buf) buf[n] = '\0';
-    *length = (size_t)n;
-    return buf;
-}
 
 static void print_state(const npc_controller_state *s) {
     printf("%.17g %.17g %.17g %.17g %.17g %.17g %.17g %.17g %.17g %d %d %d %.17g %.17g %d %d\n", s->time, s->x, s->y,
@@ -49,7 +30,7 @@ int main(int argc, char **argv) {
         fprintf(stderr, "usage: conformance CONTRACT.json SCRIPT\n");
         return 2;
     }
-    if (!(text = read_file(argv[1], &length))) {
+    if (!(text = json_read_file(argv[1], &length))) {
         fprintf(stderr, "%s: cannot read\n", argv[1]);
         return 2;
     }

@@ -267,6 +267,13 @@ def build_parser() -> argparse.ArgumentParser:
         help="props placed on each episode's route, unknown to the route (default: 3 for a route-guided "
         "policy, else 0)",
     )
+    e.add_argument(
+        "--replan",
+        action=argparse.BooleanOptionalAction,
+        default=None,
+        help="on off_route, plan a new route from where the NPC stands, as a host does (default: the "
+        "run's env.route_replan, on for the guided preset; needs a route-guided policy)",
+    )
     e.add_argument("--greedy", action="store_true", help="take the most likely command instead of sampling")
     e.add_argument(
         "--render",
@@ -554,6 +561,7 @@ def _eval(args: argparse.Namespace) -> int:
         obstacles=args.obstacles,
         props=args.props,
         max_decisions=args.max_decisions,
+        replan=args.replan,
         greedy=args.greedy,
         render=args.render,
         out=args.out,
@@ -567,6 +575,7 @@ def _eval(args: argparse.Namespace) -> int:
         f"success {r.success_rate:.3f} [95 % CI {lo:.3f}, {hi:.3f}], "
         f"mean length {r.mean_length:.1f} decisions, path walked {r.mean_path_length:.1f} m "
         f"(shortest {r.mean_shortest_path:.1f} m), SPL {r.spl:.3f}"
+        + (f", {sum(r.replans) / r.episodes:.1f} new routes per episode" if r.replan else "")
     )
     print(f"wrote {r.output_dir}/eval.json and test_success.png")
     return 0

@@ -142,13 +142,14 @@ class NavEnv(gym.Env):
       (default 0: the share of hard tasks drawn among goals whose path takes a jump up, for training),
       ``time_limit_factor`` (default 3), ``path_distance`` (default False: also report the walkable
       graph's distance to the goal, below), ``route`` (default False: route-guided observation),
-      ``route_props`` (default 0: props on the route, needs ``route``), ``params``
+      ``route_props`` (default 0: props on the route, needs ``route``), ``route_replan`` (default
+      False: on ``off_route``, plan a new route from where the agent stands, as a host does), ``params``
       (``ControllerParams``), ``graph`` (``AnimGraph``), ``cache`` (use the on-disk heightfield cache).
 
     ``info`` holds ``success``, ``distance`` (m to the goal), ``path_length`` (m walked),
     ``shortest_path`` (m, for SPL), ``difficulty``, ``decisions``, ``animation_state``,
     ``obstacles`` (boxes in the way: random obstacles and props); with ``route``, also ``props`` (how
-    many of them are props) and ``off_route``; with
+    many of them are props), ``off_route`` and ``replans`` (new routes planned this episode); with
     ``path_distance``, also ``path_distance``: the cost (m, jumps with their penalty) of the cheapest
     walkable path from the agent to the goal, from a distance field searched at reset (its last value
     while the agent is in the air or off the field). The trainer's potential-based shaping uses it;
@@ -182,6 +183,7 @@ class NavEnv(gym.Env):
         path_distance: bool = False,
         route: bool = False,
         route_props: int = 0,
+        route_replan: bool = False,
         params: ControllerParams | None = None,
         graph: AnimGraph | None = None,
         render_mode: str | None = None,
@@ -211,7 +213,11 @@ class NavEnv(gym.Env):
             routes=route,
             props=route_props,
         )
+        if route_replan and not route:
+            raise InputError("route_replan needs route=True: it plans the episode's route again")
         self.route_guided = route
+        self.route_replan = route_replan
+        self.replans = 0
         self.route_params = RouteParams()
         self.route: Route | None = None
         self.tracker: RouteTracker | None = None
@@ -314,6 +320,7 @@ class NavEnv(gym.Env):
         if self.route_guided:
             self.route = self.task.route or plan_route(self.walk_graph, self.task.spawn, self.task.goal)
             self.tracker = RouteTracker(self.route, self.route_params)
+        self.replans = 0
         self.reward_fn.reset(self._distance())
         self.decisions = 0
         self.decision_limit = self._decision_limit(self.task)
@@ -356,7 +363,18 @@ class NavEnv(gym.Env):
         self._sense(body.touched_wall, touched, command, reward)
         self.stack.push(self._visual, self._linear)
         truncated = not touched and self.decisions >= self.decision_limit
+        if self.route_replan and not touched and c.grounded and self.route_features.off_route:
+            self._plan_again()
         return self.stack.observation(), float(reward), touched, truncated, self._info(touched)
+
+    def _plan_again(self) -> None:
+        """What a host does on ``off_route``: a new route from where the feet are, on the static scene
+        (it still does not know the props). The next observation follows it."""
+        assert self.task is not None and self.tracker is not None
+        c = self.body.controller
+        self.route = plan_route(self.walk_graph, (c.x, c.y, c.z), self.task.goal)
+        self.tracker.reset(self.route)
+        self.replans += 1
 
     def _decision_limit(self, task: Task) -> int:
         """``max_decisions``, or fewer: ``time_limit_factor`` x the time the shortest path takes at walking
@@ -391,7 +409,11 @@ class NavEnv(gym.Env):
             "animation_state": self.body.controller.player.state_name,
             "obstacles": len(self.task.obstacles),
             **(
-                {"props": self.task.props, "off_route": bool(self.route_features.off_route)}
+                {
+                    "props": self.task.props,
+                    "off_route": bool(self.route_features.off_route),
+                    "replans": self.replans,
+                }
                 if self.route_features is not None
                 else {}
             ),

@@ -68,6 +68,9 @@ class EnvConfig:
     route_props: int = 0
     """Props placed per training episode on the route's ground cells, which the route does not know
     (needs ``route``)."""
+    route_replan: bool = False
+    """On ``off_route``, the env plans a new route from where the character stands, as a host answers
+    the flag (needs ``route``; the route still does not know the props)."""
 
 
 @dataclass
@@ -239,7 +242,7 @@ PRESETS: dict[str, TrainConfig] = {
     # curriculum's usual 90 %. The shipped policy's exact config is npc_sdk/policies/guided-train.json.
     "guided": _preset(
         "guided",
-        env={"route": True, "route_props": 3, "random_obstacles": 4},
+        env={"route": True, "route_props": 3, "random_obstacles": 4, "route_replan": True},
         a3c={"lr": 3e-5},
         curriculum={
             "easy_review": 0.1,

@@ -11,10 +11,15 @@ __all__ = ["make_env", "model_spec"]
 
 
 def make_env(
-    config: TrainConfig, *, random_obstacles: int | None = None, props: int | None = None, test: bool = False
+    config: TrainConfig,
+    *,
+    random_obstacles: int | None = None,
+    props: int | None = None,
+    replan: bool | None = None,
+    test: bool = False,
 ) -> NavEnv:
-    """A NavEnv as the config describes (``random_obstacles`` and ``props`` override the config, for
-    the test phase; ``test``: the test phase's task distribution, no training emphasis)."""
+    """A NavEnv as the config describes (``random_obstacles``, ``props`` and ``replan`` override the
+    config, for the test phase; ``test``: the test phase's task distribution, no training emphasis)."""
     e = config.env
     return NavEnv(
         e.scene,
@@ -35,6 +40,7 @@ def make_env(
         path_distance=config.a3c.path_shaping > 0,
         route=e.route,
         route_props=e.route_props if props is None else props,
+        route_replan=e.route_replan if replan is None else replan,
     )
 
 

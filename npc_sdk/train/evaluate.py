@@ -93,6 +93,10 @@ class EvalReport:
     """Props in each episode."""
     max_decisions: int = 0
     """The episode's decision cap (each episode also ends at its time limit, spec/reward.md)."""
+    replan: bool = False
+    """The env planned a new route on ``off_route``, as a host does."""
+    replans: list[int] = field(default_factory=list)
+    """New routes planned in each episode (with ``replan``)."""
 
     def to_dict(self) -> dict[str, Any]:
         return asdict(self)
@@ -109,6 +113,7 @@ def evaluate(
     obstacles: int = 8,
     props: int | None = None,
     max_decisions: int | None = None,
+    replan: bool | None = None,
     greedy: bool = False,
     render: int = 0,
     out: str | Path | None = None,
@@ -119,7 +124,9 @@ def evaluate(
     ``scene`` overrides the scene the policy trained on (the A* baseline's default is the city).
     ``props`` defaults to the route-guided policies' 3 (``env.route_props`` of their config) and to 0
     otherwise. ``max_decisions`` caps an episode (default: the run's, 500; for ``trip`` tasks
-    ``TRIP_MAX_DECISIONS``, so that the time limit in proportion to the path decides).
+    ``TRIP_MAX_DECISIONS``, so that the time limit in proportion to the path decides). ``replan``:
+    on ``off_route`` the env plans a new route from where the character stands, as a host does
+    (default: the run's ``env.route_replan``; off for the A* baselines, which plan for themselves).
     """
     if agent not in AGENTS:
         raise NpcSdkError(f"agent {agent!r}: expected one of {', '.join(AGENTS)}")
@@ -153,13 +160,17 @@ def evaluate(
         config.env.route = True  # the props stand on the route, so the baseline's episodes have one
     if props and not config.env.route:
         raise NpcSdkError(f"{checkpoint}: props stand on a route; this policy is not route-guided")
+    if replan is None:
+        replan = config.env.route_replan if agent == "policy" else False
+    if replan and not config.env.route:
+        raise NpcSdkError(f"{checkpoint or agent}: replanning needs a route; this policy is not route-guided")
     torch.set_num_threads(1)
-    env = make_env(config, random_obstacles=obstacles, props=props, test=True)
+    env = make_env(config, random_obstacles=obstacles, props=props, replan=replan, test=True)
     follower = AStarAgent(env, knows_obstacles=agent == "astar") if agent != "policy" else None
     out_dir = Path(out) if out else default_out / f"eval-{difficulty}-seed{seed}"
     out_dir.mkdir(parents=True, exist_ok=True)
     successes, lengths, distances, walked, shortest_paths, spl_terms, records = [], [], [], [], [], [], []
-    placed, placed_props = [], []
+    placed, placed_props, replans = [], [], []
     bar = None
     if progress:
         from tqdm import tqdm
@@ -191,6 +202,7 @@ def evaluate(
         successes.append(s)
         placed.append(len(env.task.obstacles))
         placed_props.append(env.task.props)
+        replans.append(env.replans)
         lengths.append(int(info["decisions"]))
         distances.append(round(float(info["distance"]), 6))
         walked.append(round(float(info["path_length"]), 6))
@@ -245,6 +257,8 @@ def evaluate(
         placed_obstacles=placed,
         placed_props=placed_props,
         max_decisions=env.max_decisions,
+        replan=bool(replan),
+        replans=replans,
     )
     atomic_write_text(out_dir / "eval.json", json.dumps(report.to_dict(), indent=2) + "\n")
     from npc_sdk.plotting import plot_success_curves

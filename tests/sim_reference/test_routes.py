@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import numpy as np
@@ -9,7 +10,7 @@ import pytest
 
 from npc_sdk.errors import InputError
 from npc_sdk.runtime.contract import LINK_CODES, linear_offsets, linear_size
-from npc_sdk.runtime.route import RouteTracker, route_frame
+from npc_sdk.runtime.route import Route, RouteTracker, route_frame
 from npc_sdk.sim_reference.astar_agent import AStarAgent
 from npc_sdk.sim_reference.env import NavEnv
 from npc_sdk.sim_reference.routes import link_kinds, place_props, plan_route, route_nodes
@@ -78,6 +79,40 @@ def test_env_gives_route_guided_frames_and_the_route_ignores_the_props(env):
     assert obs["linear"][-linear_size(True, True) + off] == 0.0
     with pytest.raises(InputError, match="route_props needs route=True"):
         NavEnv("playground", route_props=2)
+
+
+def test_on_off_route_the_env_plans_again_from_where_the_agent_stands_as_a_host_does():
+    replanning = NavEnv("playground", difficulty="hard", route=True, route_props=3, route_replan=True)
+    _, info = replanning.reset(seed=3)
+    assert info["replans"] == 0
+    task = replanning.task
+    # A stale route 6 m beside the real one (more than OFF_ROUTE_DISTANCE, 3 m): off the route at once.
+    beside = Route(task.route.waypoints + np.array([0.0, 6.0, 0.0]), task.route.kinds)
+    stale = dataclasses.replace(task, route=beside)
+    _, info = replanning.reset(options={"task": stale})
+    assert info["off_route"] and replanning.route is beside
+    obs, _, _, _, info = replanning.step(3)  # turn right: still off, and grounded
+    c = replanning.body.controller
+    assert info["off_route"] and info["replans"] == 1 and replanning.replans == 1
+    new = replanning.route
+    assert new is not beside
+    planned = plan_route(replanning.walk_graph, (c.x, c.y, c.z), task.goal)
+    assert new.waypoints.tolist() == planned.waypoints.tolist()
+    assert replanning.tracker.route is new
+    # The next observation follows the new route: the runtime's route_frame on it, and on it again.
+    obs, _, _, _, info = replanning.step(3)
+    assert not info["off_route"] and info["replans"] == 1
+    tracker = RouteTracker(new, replanning.route_params)
+    expected = route_frame(tracker.update((c.x, c.y, c.z)), (c.x, c.y, c.z), c.yaw, replanning.route_params)
+    np.testing.assert_array_equal(obs["linear"][-linear_size(True, True) :][linear_size(True) :], expected)
+    # Without route_replan the stale route stays, off or not.
+    keeping = NavEnv("playground", difficulty="hard", route=True, route_props=3)
+    keeping.reset(options={"task": stale})
+    for _ in range(3):
+        _, _, _, _, info = keeping.step(3)
+    assert info["off_route"] and info["replans"] == 0 and keeping.route is beside
+    with pytest.raises(InputError, match="route_replan needs route=True"):
+        NavEnv("playground", route_replan=True)
 
 
 def test_a_star_that_knows_the_props_beats_the_stale_route():

@@ -54,10 +54,7 @@ demo: $(STAMP)
 # Every benchmark, JSON to bench/results/. The training benchmark is resumable: each `make bench` trains
 # for at most BENCH_TRAIN_MINUTES more (0 to skip), then reports where the run stands. The runtime
 # benchmark uses that run's policy once it has one (its figures do not depend on the weights).
-# The imitation diagnostic (what the base network reaches by imitating A*) takes ~25 minutes on one core:
-# BENCH_IMITATION=0 skips it.
 BENCH_TRAIN_MINUTES ?= 30
-BENCH_IMITATION ?= 1
 # LIMITS_CKPT=RUN/checkpoints/pretrained.pt also runs bench/imitation_limits.py on that network.
 LIMITS_CKPT ?=
 TRAIN_RUN := bench/results/train_to_success/run
@@ -67,9 +64,9 @@ bench: $(STAMP)
 		$(PY) bench/train_to_success.py --minutes $(BENCH_TRAIN_MINUTES) --run $(TRAIN_RUN); fi
 	@if [ -f $(TRAIN_RUN)/checkpoints/latest.pt ]; then \
 		$(PY) bench/runtime_latency.py --run $(TRAIN_RUN); else $(PY) bench/runtime_latency.py; fi
-	@if [ "$(BENCH_IMITATION)" != "0" ]; then $(PY) bench/imitation_ceiling.py; fi
+	$(PY) bench/native.py --seconds 4
 	@if [ -n "$(LIMITS_CKPT)" ]; then $(PY) bench/imitation_limits.py $(LIMITS_CKPT); fi
-	$(PY) bench/summary.py
+	$(PY) bench/summary.py --write docs/benchmarks.md
 
 clean:
 	rm -rf $(VENV) $(DEMO_OUT) .pytest_cache .ruff_cache

@@ -1,7 +1,8 @@
 """What holds a trained network back on hard tasks: randomness, time, and what A* says where it fails.
 
-A diagnostic for the training benchmark (docs/benchmarks.md, "Session 5"). For one checkpoint it plays
-``--episodes`` hard tasks of its run's scene without obstacles (seeds 70,000+), sampling:
+A diagnostic for the training benchmark (docs/benchmarks.md, "What we learned about training", item
+9). For one checkpoint it plays ``--episodes`` hard tasks of its run's scene without obstacles (seeds
+70,000+), sampling:
 
 - ``temperatures``: success at each sampling temperature (logits divided by T) at the run's limits;
 - ``limit``: one pass at temperature 1 without the time limit (``time_limit_factor`` 0, ``--max``

@@ -1,12 +1,15 @@
 """One table of every benchmark's latest figures, from bench/results/*.json (written by `make bench`).
 
-Prints Markdown (the summary table of docs/benchmarks.md) and writes bench/results/summary.json.
+Prints Markdown (the summary table of docs/benchmarks.md) and writes bench/results/summary.json. With
+``--write docs/benchmarks.md`` it also fills that page's summary, simulation and runtime tables
+(between their ``<!-- name -->`` markers), so the page and the JSON cannot disagree.
 
-    .venv/bin/python bench/summary.py
+    .venv/bin/python bench/summary.py [--write docs/benchmarks.md]
 """
 
 from __future__ import annotations
 
+import argparse
 import json
 import sys
 from pathlib import Path
@@ -60,43 +63,18 @@ def rows() -> list[tuple[str, str, str, str]]:
                 cmd,
             )
         )  # fmt: skip
-    ic = _load("imitation_ceiling.json")
-    if ic:
-        last = ic["rounds"][-1]
-        out.append(
-            (
-                f"imitation of A* (diagnostic): hard success after {last['round']} DAgger rounds, sampling / greedy",
-                f"{last['sampled']['success']:.1%} / {last['greedy']['success']:.1%}",
-                "(A3C's ceiling to beat)",
-                "bench/imitation_ceiling.py",
-            )
-        )
-    il = _load("imitation_limits.json")
-    if il:
-        temps = " / ".join(f"{v:.1%}" for v in il["temperatures"].values())
-        at = il["limit"]["success_at"]
-        out.append(
-            (
-                f"imitation (diagnostic): hard success at temperature {' / '.join(il['temperatures'])}; "
-                f"without time limit at 500 / {max(at, key=int)} decisions",
-                f"{temps}; {at.get('500', float('nan')):.1%} / {at[max(at, key=int)]:.1%}",
-                "(what holds it back)",
-                "bench/imitation_limits.py CKPT",
-            )
-        )
-        an = il.get("anatomy")
-        if an:
-            kinds, view = an["failure_kinds"], an["climb_start_in_view_mean"]
-            out.append(
-                (
-                    "imitation (diagnostic): failures that never climbed / climbed part way / reached the "
-                    "goal's level; A*'s climb start in view, successes / failures",
-                    f"{kinds.get('never_climbed', 0)} / {kinds.get('partial', 0)} / "
-                    f"{kinds.get('reached_goal_level', 0)}; {view['success']:.0%} / {view['failure']:.0%}",
-                    "(where it fails)",
-                    "bench/imitation_limits.py CKPT",
-                )
-            )
+    nat = _load("native.json")
+    if nat:
+        b, cmd = nat["budget"], "bench/native.py --seconds 4"
+        by_n = {r["npcs"]: r for r in nat["rows"]}
+        r128 = by_n.get(128)
+        if r128:
+            out += [
+                ("native core: level-2 frame per NPC, 128 NPCs", f"{r128['native_level2_us_per_npc']:.3f} µs",
+                 f"<= {b['level2_us_per_npc']} µs", cmd),
+                ("native core: decision overhead over session.run, 128 NPCs", f"{r128['decision_overhead_pct']:+.1f} %",
+                 f"<= {b['decision_overhead_pct_batch128']} %", cmd),
+            ]  # fmt: skip
     tr = _load("train_to_success/train_to_success.json")
     if tr:
         cmd = "bench/train_to_success.py --minutes M (resumable)"
@@ -110,7 +88,98 @@ def rows() -> list[tuple[str, str, str, str]]:
     return out
 
 
+def _when(m: dict) -> str:
+    load = m.get("load_average")
+    return (
+        f"{m.get('date', 'date not recorded')}, load average {load}"
+        if load is not None
+        else m.get("date", "")
+    )
+
+
+def sim_block() -> str | None:
+    """The reference simulation's table, from sim_throughput.json."""
+    sim = _load("sim_throughput.json")
+    if not sim:
+        return None
+    b, m = sim["budget"], sim["machine"]
+    guided = sim.get("env_decisions_per_s_guided")
+    rows = [
+        ("env decisions/s, one env, all sensors, steady state (6 ticks of 1/60 s each)",
+         f"{sim['env_decisions_per_s']:,.0f}", f">= {b['decisions_per_s']:,}"),
+        ("env decisions/s with easy-task resets included", f"{sim['env_decisions_per_s_easy_with_resets']:,.0f}", ""),
+        ("route-guided env decisions/s (3 props, random commands)", "" if guided is None else f"{guided:,.0f}", ""),
+        ("30 x 30 ray-cast image, random street poses, goal in view", f"{sim['us_per_image']:.1f} µs",
+         f"<= {b['us_per_image']} µs"),
+        ("layered heightfield in memory", f"{sim['world_heightfield_mb']:.1f} MB", f"<= {b['world_mb']} MB"),
+        ("heightfield build from the scene (warm numba cache)", f"{sim['world_build_s']:.3f} s", f"<= {b['world_build_s']} s"),
+        ("heightfield load from the on-disk cache (memory-mapped)", f"{sim['world_load_from_cache_s']:.4f} s", ""),
+        ("pymunk faces of the scene", f"{sim['world_faces']:,}", ""),
+    ]  # fmt: skip
+    lines = [
+        f"`{m.get('command', '.venv/bin/python bench/sim_throughput.py')}`, scene `{sim['scene']}`, "
+        f"{_when(m)} (`bench/results/sim_throughput.json`):",
+        "",
+        "| figure | measured | budget |",
+        "|---|---|---|",
+        *(f"| {a} | {v} | {c} |" for a, v, c in rows),
+    ]
+    return "\n".join(lines)
+
+
+def runtime_block() -> str | None:
+    """The runtime's table, from runtime_latency.json."""
+    rt = _load("runtime_latency.json")
+    if not rt:
+        return None
+    m = rt["machine"]
+    lines = [
+        f"`{m.get('command', '.venv/bin/python bench/runtime_latency.py')}`, model: {rt['model']}, {_when(m)} "
+        "(`bench/results/runtime_latency.json`). µs per NPC:",
+        "",
+        "| NPCs | raw `session.run` | `OnnxPolicy.run` | decision frame | frame, no decision | host frame "
+        "| decision overhead | vs host frame | decisions/s | torch eager |",
+        "|---|---|---|---|---|---|---|---|---|---|",
+    ]
+    for r in rt["batches"]:
+        lines.append(
+            f"| {r['npcs']} | {r['raw_session_run_us_per_npc']:.0f} | {r['onnxpolicy_run_us_per_npc']:.0f} "
+            f"| {r['npcgroup_decision_frame_us_per_npc']:.0f} | {r['npcgroup_frame_without_decision_us_per_npc']:.1f} "
+            f"| {r['host_raw_frame_us_per_npc']:.0f} | {r['npcgroup_decision_overhead_pct']:+.1f} % "
+            f"| {r['npcgroup_overhead_vs_host_raw_pct']:+.1f} % | {r['decisions_per_s']:,.0f} "
+            f"| {r['torch_eager_us_per_npc']:.0f} |"
+        )
+    i8, b = rt["int8"], rt["budget"]
+    agree = i8.get("greedy_agreement_held_out_256", i8.get("greedy_agreement_random_256"))
+    lines += [
+        "",
+        f"int8 on the same model: {i8['speedup_batch128']:.2f}x faster at batch 128, greedy agreement "
+        f"{agree:.3f} (budgets: {b['int8_speedup']}x, {b['int8_agreement']}). Other budgets: overhead at "
+        f"most {b['overhead_pct_batch128']} % over raw `session.run` at batch 128, at least "
+        f"{b['decisions_per_s']:,} decisions/s per core, a single NPC's decision within {b['one_npc_ms']} ms.",
+    ]
+    return "\n".join(lines)
+
+
+def write_blocks(doc: Path, blocks: dict[str, str]) -> None:
+    """Replace what stands between ``<!-- name -->`` and ``<!-- /name -->`` in ``doc`` by each block."""
+    text = doc.read_text()
+    for name, block in blocks.items():
+        head, tail = f"<!-- {name} -->", f"<!-- /{name} -->"
+        if head not in text or tail not in text:
+            raise SystemExit(f"{doc}: markers {head} ... {tail} not found")
+        before, rest = text.split(head, 1)
+        _, after = rest.split(tail, 1)
+        text = f"{before}{head}\n{block}\n{tail}{after}"
+    tmp = doc.with_name(doc.name + ".tmp")
+    tmp.write_text(text)
+    tmp.replace(doc)
+
+
 def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--write", metavar="DOC", help="also fill the marked tables of DOC (docs/benchmarks.md)")
+    args = ap.parse_args()
     table = rows()
     if not table:
         print("no results yet: run `make bench`", file=sys.stderr)
@@ -125,6 +194,10 @@ def main() -> int:
         + "\n"
     )
     print(text)
+    if args.write:
+        blocks = {"summary": text, "sim": sim_block(), "runtime": runtime_block()}
+        write_blocks(Path(args.write), {k: v for k, v in blocks.items() if v is not None})
+        print(f"wrote the tables of {args.write}")
     return 0
 
 

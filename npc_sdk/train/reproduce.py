@@ -1,4 +1,4 @@
-"""``npc-sdk reproduce``: Table I trained, tested and compared, resumable across sessions.
+"""``npc-sdk reproduce``: Table I trained, tested and compared, resumable.
 
 For each seed, then each configuration (Base, VAR1, VAR2, VAR3), the run in ``OUT/PRESET-seedS``:
 
@@ -9,7 +9,7 @@ The A* baseline plays the same test episodes once, first (``OUT/astar/test``). T
 (``docs/results.md`` by default, figures beside it) is written from whatever exists, finished or not: a
 table with test success and its 95 % Wilson interval, SPL, episodes to 50 % and 90 %, wall-clock; Fig.
 9-, 10- and 11-style figures; and the paper's claims set against the measurements with Fisher's exact
-test. ``max_minutes`` bounds one invocation, so a reproduction can span several sessions.
+test. ``max_minutes`` bounds one invocation, so a reproduction can run in slices.
 """
 
 from __future__ import annotations

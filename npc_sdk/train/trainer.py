@@ -194,7 +194,7 @@ def train(
 
     Args:
         config: the run's config; with ``resume`` it must be None or equal the saved one.
-        max_seconds: stop (and checkpoint) after this much wall-clock, e.g. to fit a session.
+        max_seconds: stop (and checkpoint) after this much wall-clock, e.g. to fit a time slot.
     """
     run = Path(run_dir)
     ckpt_dir = run / "checkpoints"

@@ -1,0 +1,52 @@
+"""README, docs/ and spec/ read as a reference: no development log in them (history lives in git)."""
+
+from __future__ import annotations
+
+import re
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parent.parent
+PAGES = [ROOT / "README.md", *sorted((ROOT / "docs").glob("*.md")), *sorted((ROOT / "spec").rglob("*.md"))]
+DEVELOPMENT_WORDING = re.compile(
+    r"\bsession \d|\b(?:this|last|next|previous) session\b|runs/exp/|reported blocked|\buntracked\b"
+    r"|\bpartly built\b|\|\s*planned\s*\|",
+    re.IGNORECASE,
+)
+
+
+@pytest.mark.parametrize("page", PAGES, ids=lambda p: str(p.relative_to(ROOT)))
+def test_pages_carry_no_development_log(page):
+    hits = [
+        f"{page.relative_to(ROOT)}:{n}: {line.strip()}"
+        for n, line in enumerate(page.read_text(encoding="utf-8").splitlines(), 1)
+        if DEVELOPMENT_WORDING.search(line)
+    ]
+    assert hits == []
+
+
+def test_the_pattern_catches_what_it_is_for():
+    for text in ("### Session 6: what", "measured this session", "in runs/exp/pre3", "| x | planned |"):
+        assert DEVELOPMENT_WORDING.search(text), text
+    for text in ("raw `session.run` per NPC", "a route planned on the scene", "one session of play"):
+        assert not DEVELOPMENT_WORDING.search(text), text
+
+
+def test_the_benchmark_tables_are_the_results_json():
+    """docs/benchmarks.md's marked tables are what bench/summary.py writes from bench/results/."""
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location("bench_summary", ROOT / "bench" / "summary.py")
+    summary = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(summary)
+    page = (ROOT / "docs" / "benchmarks.md").read_text(encoding="utf-8")
+    for name, block in (("sim", summary.sim_block()), ("runtime", summary.runtime_block())):
+        inside = page.split(f"<!-- {name} -->", 1)[1].split(f"<!-- /{name} -->", 1)[0]
+        assert inside.strip() == block.strip(), (
+            f"run .venv/bin/python bench/summary.py --write docs/benchmarks.md ({name})"
+        )
+    table = ["| figure | measured | budget | command |", "|---|---|---|---|"]
+    table += [f"| {a} | {b} | {c} | `{d}` |" for a, b, c, d in summary.rows()]
+    inside = page.split("<!-- summary -->", 1)[1].split("<!-- /summary -->", 1)[0]
+    assert inside.strip() == "\n".join(table)

@@ -53,9 +53,9 @@ def main() -> int:
     from npc_sdk.io import atomic_write_text
     from npc_sdk.runtime.contract import COMMANDS, OBJECT_CODES
     from npc_sdk.sim_reference.astar_agent import AStarAgent
+    from npc_sdk.train.checkpoint import build_model, load_checkpoint
     from npc_sdk.train.config import config_from_dict
     from npc_sdk.train.envs import make_env
-    from npc_sdk.train.trainer import build_model, load_checkpoint
 
     torch.set_num_threads(1)
     ckpt = load_checkpoint(args.checkpoint)

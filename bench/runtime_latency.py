@@ -87,7 +87,7 @@ def main() -> int:
     from npc_sdk.io import atomic_write_text
     from npc_sdk.runtime.group import NpcGroup
     from npc_sdk.runtime.policy import OnnxPolicy
-    from npc_sdk.train.trainer import build_model, load_checkpoint
+    from npc_sdk.train.checkpoint import build_model, load_checkpoint
 
     torch.set_num_threads(1)
     rng = np.random.default_rng(0)

@@ -13,8 +13,12 @@ from collections.abc import Sequence
 
 from npc_sdk import __version__
 from npc_sdk.errors import NpcSdkError
+from npc_sdk.task_params import DIFFICULTIES
 from npc_sdk.train.config import EVAL_AGENTS as AGENTS
-from npc_sdk.train.config import PRESETS, TABLE_I_PRESETS
+from npc_sdk.train.config import PRESETS, TABLE_I_PRESETS, CurriculumConfig
+
+_PAPER_EPISODES = CurriculumConfig().max_episodes
+"""The paper's episode budget per run (the curriculum's default ``max_episodes``)."""
 
 EPILOG = """\
 commands:
@@ -248,7 +252,7 @@ def build_parser() -> argparse.ArgumentParser:
     e.add_argument("--seed", type=_bounded_int(0, 2**31 - 1), default=0, help="test seed (default 0)")
     e.add_argument(
         "--difficulty",
-        choices=("easy", "hard", "trip"),
+        choices=DIFFICULTIES,
         default="hard",
         help="task difficulty (default hard); trip: an open-world trip, a goal 100-350 m away, with a time "
         "limit in proportion to its path",
@@ -288,17 +292,21 @@ def build_parser() -> argparse.ArgumentParser:
 
     rp = sub.add_parser(
         "reproduce",
-        help="train, test and compare Table I (Base, VAR1, VAR2, VAR3) and the A* baseline",
+        help=f"train, test and compare Table I (presets {', '.join(TABLE_I_PRESETS)}) and the A* baseline",
         description="For each seed, then each configuration of Table I: train on the default scene to the "
         "curriculum's end (resuming from the run's checkpoint; finished runs are skipped), then run the test "
         "phase on hard tasks with random obstacles. The A* baseline plays the same test episodes. Writes "
         "--report (docs/results.md) with a table (test success with 95 % CI, SPL, episodes to 50 % and "
         "90 %, wall-clock), Fig. 9-11-style figures in a folder beside it, and the paper's claims set "
-        "against the measurements. A full reproduction (4 x 6,000 episodes per seed) takes hours on 2 "
-        "cores: bound each invocation with --max-minutes and run the same command again to continue.",
+        f"against the measurements. A full reproduction ({len(TABLE_I_PRESETS)} x {_PAPER_EPISODES:,} "
+        "episodes per seed) takes hours on 2 cores: bound each invocation with --max-minutes and run the "
+        "same command again to continue.",
     )
     rp.add_argument(
-        "--episodes", type=_bounded_int(1, 10**7), default=6000, help="episode budget per run (default 6000)"
+        "--episodes",
+        type=_bounded_int(1, 10**7),
+        default=_PAPER_EPISODES,
+        help=f"episode budget per run (default {_PAPER_EPISODES}, the presets' curriculum.max_episodes)",
     )
     rp.add_argument(
         "--seeds", type=_bounded_int(1, 100), default=3, help="seeds per configuration (default 3)"
@@ -364,7 +372,7 @@ def build_parser() -> argparse.ArgumentParser:
         default=60.0,
         help="longest play (s), (0, 3600]",
     )
-    pa.add_argument("--difficulty", choices=("easy", "hard", "trip"), default="hard", help="their tasks")
+    pa.add_argument("--difficulty", choices=DIFFICULTIES, default="hard", help="their tasks")
     pa.add_argument("--props", type=_bounded_int(0, 20), default=3, help="props on each route")
     pa.add_argument(
         "--seed", type=_bounded_int(0, 2**32 - 1), default=0, help="seed of the tasks and sampling"

@@ -18,8 +18,11 @@ sys.meta_path.insert(0, Block())
 """
 
 
-def _run(code: str) -> subprocess.CompletedProcess:
-    return subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+def _printed(code: str) -> str:
+    """What ``code`` prints, run in a fresh interpreter (which must succeed)."""
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert out.returncode == 0, out.stderr
+    return out.stdout.strip()
 
 
 def test_runtime_imports_without_training_stack():
@@ -31,9 +34,7 @@ def test_runtime_imports_without_training_stack():
         "c = npc_sdk.runtime.CharacterController(); c.step(4, 0.0, 0.5)\n"
         f"print(sorted(m for m in sys.modules if m.split('.')[0] in {HEAVY!r}))\n"
     )
-    out = _run(code)
-    assert out.returncode == 0, out.stderr
-    assert out.stdout.strip() == "[]"
+    assert _printed(code) == "[]"
 
 
 def test_runtime_loads_none_of_them_even_when_installed():
@@ -41,6 +42,24 @@ def test_runtime_loads_none_of_them_even_when_installed():
         "import sys, npc_sdk.runtime, npc_sdk.anim_graph, npc_sdk.cli\n"
         f"print(sorted(m for m in sys.modules if m.split('.')[0] in {HEAVY!r}))\n"
     )
-    out = _run(code)
-    assert out.returncode == 0, out.stderr
-    assert out.stdout.strip() == "[]"
+    assert _printed(code) == "[]"
+
+
+def test_checkpoints_and_the_a3c_worker_import_without_the_trainer_or_the_teacher():
+    """Export and evaluation read checkpoints without the multiprocessing trainer; the A3C worker
+    (and its replay of the demonstrations) without the A* teacher."""
+    code = (
+        "import sys, npc_sdk.train.checkpoint, npc_sdk.train.a3c, npc_sdk.train.demos\n"
+        "print(sorted(m for m in ('npc_sdk.train.trainer', 'npc_sdk.train.imitation', "
+        "'npc_sdk.sim_reference.astar_agent', 'npc_sdk.sim_reference') if m in sys.modules))\n"
+    )
+    assert _printed(code) == "[]"
+
+
+def test_the_config_and_the_task_defaults_import_without_the_simulation():
+    code = BLOCKER.replace("'onnx')", "'onnx', 'numpy')") + (
+        "import npc_sdk.task_params, npc_sdk.train.config\n"
+        "from npc_sdk.train.config import PRESETS, TABLE_I_PRESETS\n"
+        "print(TABLE_I_PRESETS, npc_sdk.task_params.TASK_DEFAULTS.easy_radius)\n"
+    )
+    assert _printed(code) == "('base', 'var1', 'var2', 'var3') 4.5"

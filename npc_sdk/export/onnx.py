@@ -29,9 +29,9 @@ from npc_sdk.runtime import contract
 from npc_sdk.runtime.contract import ACTION_VECTORS, ONNX_OPSET, TensorNames
 from npc_sdk.runtime.controller import ControllerParams
 from npc_sdk.runtime.route import RouteParams
+from npc_sdk.train.checkpoint import build_model, load_checkpoint
 from npc_sdk.train.config import config_from_dict
 from npc_sdk.train.models import NavNet
-from npc_sdk.train.trainer import build_model, load_checkpoint
 
 __all__ = ["ExportReport", "PolicyGraph", "contract_metadata", "export_policy", "torch_reference"]
 

@@ -33,6 +33,7 @@ from npc_sdk.sim_reference.routes import plan_route
 from npc_sdk.sim_reference.scene import Scene, load_scene
 from npc_sdk.sim_reference.tasks import DIFFICULTIES, Task, TaskSampler
 from npc_sdk.sim_reference.world import World
+from npc_sdk.task_params import TASK_DEFAULTS
 
 __all__ = ["DEFAULT_TICKS_PER_DECISION", "NavEnv"]
 
@@ -174,11 +175,11 @@ class NavEnv(gym.Env):
         ticks_per_decision: int = DEFAULT_TICKS_PER_DECISION,
         max_decisions: int = DEFAULT_MAX_DECISIONS,
         max_range: float = DEFAULT_MAX_RANGE,
-        easy_radius: float = 4.5,
-        hard_max_distance: float = 30.0,
-        hard_max_path: float = 45.0,
-        easy_on_structures: float = 0.5,
-        hard_jump_share: float = 0.0,
+        easy_radius: float = TASK_DEFAULTS.easy_radius,
+        hard_max_distance: float = TASK_DEFAULTS.hard_max_distance,
+        hard_max_path: float = TASK_DEFAULTS.hard_max_path,
+        easy_on_structures: float = TASK_DEFAULTS.easy_on_structures,
+        hard_jump_share: float = TASK_DEFAULTS.hard_jump_share,
         time_limit_factor: float = 3.0,
         path_distance: bool = False,
         route: bool = False,

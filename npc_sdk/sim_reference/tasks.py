@@ -31,10 +31,10 @@ from npc_sdk.runtime.route import Route
 from npc_sdk.sim_reference.navgraph import WalkGraph
 from npc_sdk.sim_reference.routes import place_props, plan_route, route_nodes
 from npc_sdk.sim_reference.world import Obstacle
+from npc_sdk.task_params import DIFFICULTIES, TASK_DEFAULTS
 
 __all__ = ["DIFFICULTIES", "Task", "TaskSampler"]
 
-DIFFICULTIES = ("easy", "hard", "trip")
 JUMP_UP = LINK_CODES["jump_up"]
 TRIP_DISTANCE = (100.0, 350.0)
 """Straight-line distance (m) of a ``trip`` goal from its spawn: open-world trips across a city."""
@@ -78,15 +78,15 @@ class TaskSampler:
     def __init__(
         self,
         graph: WalkGraph,
-        easy_radius: float = 4.5,
-        hard_max_distance: float = 30.0,
+        easy_radius: float = TASK_DEFAULTS.easy_radius,
+        hard_max_distance: float = TASK_DEFAULTS.hard_max_distance,
         obstacles: int = 0,
-        hard_max_path: float = 45.0,
-        easy_on_structures: float = 0.5,
+        hard_max_path: float = TASK_DEFAULTS.hard_max_path,
+        easy_on_structures: float = TASK_DEFAULTS.easy_on_structures,
         min_distance: float = 1.5,
         routes: bool = False,
         props: int = 0,
-        hard_jump_share: float = 0.0,
+        hard_jump_share: float = TASK_DEFAULTS.hard_jump_share,
     ) -> None:
         if not 0.0 <= hard_jump_share <= 1.0:
             raise NpcSdkError(f"hard_jump_share {hard_jump_share}: expected a share in [0, 1]")

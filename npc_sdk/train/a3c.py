@@ -21,10 +21,20 @@ import torch.nn.functional as F
 from torch import nn
 
 from npc_sdk.errors import NpcSdkError
-from npc_sdk.train.imitation import decode_visual
-from npc_sdk.train.models import NavNet
+from npc_sdk.train.demos import decode_visual
+from npc_sdk.train.models import NavNet, select_commands
 
-__all__ = ["SharedAdam", "SharedRMSprop", "Worker", "WorkerArgs", "a3c_loss", "make_optimizer", "worker_main"]
+__all__ = [
+    "Rollout",
+    "SharedAdam",
+    "SharedRMSprop",
+    "Worker",
+    "WorkerArgs",
+    "a3c_loss",
+    "make_optimizer",
+    "replay_loss",
+    "worker_main",
+]
 
 
 class SharedAdam(torch.optim.Adam):
@@ -115,6 +125,103 @@ def a3c_loss(
     loss = policy_loss + value_coef * value_loss - entropy_coef * entropy.mean()
     stats = {"policy_loss": policy_loss, "value_loss": value_loss, "entropy": entropy.mean(), "loss": loss}
     return loss, {k: float(v.detach()) for k, v in stats.items()}
+
+
+class Rollout:
+    """The storage of one update: up to ``n_steps`` decisions of each of a worker's ``k`` envs.
+
+    Per env and step it keeps the observation, the command, the (scaled) reward, whether the episode
+    ended there and the bootstrap value V(s_{t+1}) (nonzero only where a truncated episode ended). At
+    the end of the rollout :meth:`bootstrap` gives each env's unfinished rollout the value of its next
+    state, and :meth:`close` marks every rollout's last step done, so that laid end to end
+    (:meth:`flat`) no return runs from one env's rollout into the next.
+    """
+
+    def __init__(self, k: int) -> None:
+        self.k = k
+        self.visual: list[list[torch.Tensor]] = [[] for _ in range(k)]
+        self.linear: list[list[torch.Tensor]] = [[] for _ in range(k)]
+        self.actions: list[list[int]] = [[] for _ in range(k)]
+        self.rewards: list[list[float]] = [[] for _ in range(k)]
+        self.dones: list[list[bool]] = [[] for _ in range(k)]
+        self.boots: list[list[float]] = [[] for _ in range(k)]
+
+    def add(
+        self,
+        i: int,
+        visual: torch.Tensor,
+        linear: torch.Tensor,
+        action: int,
+        reward: float,
+        done: bool,
+        boot: float,
+    ) -> None:
+        self.visual[i].append(visual)
+        self.linear[i].append(linear)
+        self.actions[i].append(action)
+        self.rewards[i].append(reward)
+        self.dones[i].append(done)
+        self.boots[i].append(boot)
+
+    @property
+    def played(self) -> int:
+        return sum(len(x) for x in self.actions)
+
+    def unfinished(self) -> list[int]:
+        """The envs whose rollout did not end with its episode."""
+        return [i for i in range(self.k) if not self.dones[i][-1]]
+
+    def bootstrap(self, i: int, value: float) -> None:
+        self.boots[i][-1] = value
+
+    def close(self) -> None:
+        for i in range(self.k):
+            self.dones[i][-1] = True
+
+    def env(self, i: int) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+        """Env ``i``'s visual and linear observations and dones, as tensors."""
+        return torch.stack(self.visual[i]), torch.stack(self.linear[i]), torch.tensor(self.dones[i])
+
+    def flat(self, images: bool = True) -> dict[str, torch.Tensor]:
+        """Every field with the envs' rollouts laid end to end (the observations only with ``images``:
+        a recurrent core reads them env by env, :meth:`env`)."""
+
+        def cat(xs):
+            return [x for per_env in xs for x in per_env]
+
+        observations = {"visual": torch.stack(cat(self.visual)), "linear": torch.stack(cat(self.linear))}
+        return {
+            **(observations if images else {}),
+            "actions": torch.tensor(cat(self.actions)),
+            "rewards": torch.tensor(cat(self.rewards), dtype=torch.float32),
+            "dones": torch.tensor(cat(self.dones)),
+            "boots": torch.tensor(cat(self.boots), dtype=torch.float32),
+        }
+
+
+def replay_loss(
+    net: NavNet, replay: dict[str, np.ndarray], rng: np.random.Generator, batch: int
+) -> torch.Tensor:
+    """Cross-entropy of ``net`` on ``batch`` labelled states of the pretraining drawn with ``rng``
+    (``pretrain.replay_coef``: the policy gradient refines the imitation instead of forgetting it)."""
+    idx = np.sort(rng.integers(len(replay["commands"]), size=batch))
+    visual = torch.from_numpy(decode_visual(replay["visual"][idx]))
+    linear = torch.from_numpy(np.ascontiguousarray(replay["linear"][idx]))
+    logits, _, _ = net(visual, linear, net.initial_state(len(idx)))
+    return F.cross_entropy(logits, torch.from_numpy(replay["commands"][idx]))
+
+
+def _episode_report(info: dict[str, Any], ret: float, length: int) -> dict[str, Any]:
+    """What the main process records of a finished episode."""
+    return {
+        "difficulty": info["difficulty"],
+        "success": bool(info["success"]),
+        "return": ret,
+        "length": length,
+        "final_distance": info["distance"],
+        "path_length": info["path_length"],
+        "shortest_path": info["shortest_path"],
+    }
 
 
 @dataclass
@@ -232,25 +339,38 @@ class Worker:
         Returns the episodes finished (their reports), the loss statistics, and the decisions played.
         Stops the rollout early, without an update if nothing was played, once the stage is "done".
         """
-        a, local = self.a, self.local
-        k = len(self.envs)
-        local.load_state_dict(self.shared.state_dict())
+        self.local.load_state_dict(self.shared.state_dict())
         state = self.state
         state0 = None if state is None else (state[0].detach().clone(), state[1].detach().clone())
-        vis, lin, actions, rewards, dones, boots = ([[] for _ in range(k)] for _ in range(6))
-        episodes: list[dict[str, Any]] = []
+        rollout, episodes, state = self._play(state)
+        self.state = state
+        if rollout.played == 0:
+            return episodes, None, 0
+        unfinished = rollout.unfinished()
+        if unfinished:  # bootstrap each rollout that did not end with its episode from its next state
+            _, _, _, values, _ = self._act_batch(state)
+            for i in unfinished:
+                rollout.bootstrap(i, float(values[i]))
+        rollout.close()
+        loss, stats = self._loss(rollout, state0)
+        if not math.isfinite(stats["loss"]):
+            raise FloatingPointError(f"loss is {stats['loss']} ({stats})")
+        self._apply(loss)
+        return episodes, stats, rollout.played
+
+    def _play(self, state):
+        """Up to ``n_steps`` decisions in every env: the rollout, the finished episodes' reports, and
+        the recurrent state after it."""
+        a, local = self.a, self.local
+        rollout, episodes = Rollout(len(self.envs)), []
         stopped = False
         for _ in range(a.n_steps):
             v, li, logits, _, state = self._act_batch(state)
-            probs = F.softmax(logits, -1)
-            chosen = torch.multinomial(probs, 1, generator=self.gen)[:, 0].tolist()
+            chosen = select_commands(logits, False, self.gen).tolist()
             for i, env in enumerate(self.envs):
                 action = int(chosen[i])
                 obs, reward, terminated, truncated, info = env.step(action)
-                vis[i].append(v[i])
-                lin[i].append(li[i])
-                actions[i].append(action)
-                rewards[i].append((reward + self._shaping(i, info, terminated)) * a.reward_scale)
+                shaped = (reward + self._shaping(i, info, terminated)) * a.reward_scale
                 self.ep_return[i] += reward
                 self.ep_len[i] += 1
                 boot = 0.0
@@ -258,20 +378,9 @@ class Worker:
                     with torch.no_grad():
                         s_i = None if state is None else (state[0][:, i : i + 1], state[1][:, i : i + 1])
                         boot = float(local(*_obs_tensors(obs), s_i)[1])
-                dones[i].append(terminated or truncated)
-                boots[i].append(boot)
+                rollout.add(i, v[i], li[i], action, shaped, terminated or truncated, boot)
                 if terminated or truncated:
-                    episodes.append(
-                        {
-                            "difficulty": info["difficulty"],
-                            "success": bool(info["success"]),
-                            "return": self.ep_return[i],
-                            "length": self.ep_len[i],
-                            "final_distance": info["distance"],
-                            "path_length": info["path_length"],
-                            "shortest_path": info["shortest_path"],
-                        }
-                    )
+                    episodes.append(_episode_report(info, self.ep_return[i], self.ep_len[i]))
                     self.ep_return[i], self.ep_len[i] = 0.0, 0
                     stage = self.difficulty()
                     if stage == "done":
@@ -286,68 +395,52 @@ class Worker:
                 self.obs[i] = obs
             if stopped:
                 break
-        self.state = state
-        played = sum(len(x) for x in actions)
-        if played == 0:
-            return episodes, None, 0
-        # Bootstrap each rollout that did not end with its episode from the value of its next state.
-        if not all(d[-1] for d in dones):
-            _, _, _, values, _ = self._act_batch(state)
-            for i in range(k):
-                if not dones[i][-1]:
-                    boots[i][-1] = float(values[i])
-        # One loss over the k rollouts laid end to end: each rollout's last step is marked done, with
-        # its bootstrap value, so returns never run from one rollout into the next.
-        for i in range(k):
-            dones[i][-1] = True
-        flat = lambda xs: [x for per_env in xs for x in per_env]  # noqa: E731
+        return rollout, episodes, state
+
+    def _loss(self, rollout: Rollout, state0) -> tuple[torch.Tensor, dict[str, float]]:
+        """The A3C loss over the rollout (each env's rollout from its starting state), plus the replay
+        term when there is one."""
+        a, local = self.a, self.local
+        flat = rollout.flat(images=not local.recurrent)
         if local.recurrent:
-            parts = [
-                local.forward_sequence(
-                    torch.stack(vis[i]),
-                    torch.stack(lin[i]),
-                    (state0[0][:, i : i + 1].contiguous(), state0[1][:, i : i + 1].contiguous()),
-                    torch.tensor(dones[i]),
-                )
-                for i in range(k)
-            ]
+            parts = []
+            for i in range(rollout.k):
+                visual, linear, dones = rollout.env(i)
+                start = (state0[0][:, i : i + 1].contiguous(), state0[1][:, i : i + 1].contiguous())
+                parts.append(local.forward_sequence(visual, linear, start, dones))
             logits = torch.cat([p[0] for p in parts])
             values = torch.cat([p[1] for p in parts])
         else:
-            logits, values = local.forward_sequence(
-                torch.stack(flat(vis)), torch.stack(flat(lin)), None, torch.tensor(flat(dones))
-            )
+            logits, values = local.forward_sequence(flat["visual"], flat["linear"], None, flat["dones"])
         loss, stats = a3c_loss(
             logits,
             values,
-            torch.tensor(flat(actions)),
-            torch.tensor(flat(rewards), dtype=torch.float32),
-            torch.tensor(flat(dones)),
-            torch.tensor(flat(boots), dtype=torch.float32),
+            flat["actions"],
+            flat["rewards"],
+            flat["dones"],
+            flat["boots"],
             a.gamma,
             a.gae_lambda,
             a.entropy_coef,
             a.value_coef,
         )
         if self.replay is not None and self.replay_coef > 0:
-            idx = np.sort(self.rng.integers(len(self.replay["commands"]), size=self.replay_batch))
-            rv = torch.from_numpy(decode_visual(self.replay["visual"][idx]))
-            rl = torch.from_numpy(np.ascontiguousarray(self.replay["linear"][idx]))
-            replay_logits, _, _ = local(rv, rl, local.initial_state(len(idx)))
-            replay_loss = F.cross_entropy(replay_logits, torch.from_numpy(self.replay["commands"][idx]))
-            loss = loss + self.replay_coef * replay_loss
-            stats["replay"] = float(replay_loss.detach())
+            extra = replay_loss(local, self.replay, self.rng, self.replay_batch)
+            loss = loss + self.replay_coef * extra
+            stats["replay"] = float(extra.detach())
             stats["loss"] = float(loss.detach())
-        if not math.isfinite(stats["loss"]):
-            raise FloatingPointError(f"loss is {stats['loss']} ({stats})")
+        return loss, stats
+
+    def _apply(self, loss: torch.Tensor) -> None:
+        """Backward through the local network, clip, and step the shared parameters with its gradient."""
+        local = self.local
         self.optimizer.zero_grad()
         local.zero_grad()
         loss.backward()
-        nn.utils.clip_grad_norm_(local.parameters(), a.max_grad_norm)
+        nn.utils.clip_grad_norm_(local.parameters(), self.a.max_grad_norm)
         for lp, sp in zip(local.parameters(), self.shared.parameters(), strict=True):
             sp._grad = lp.grad  # Hogwild: this worker's gradient, applied to the shared parameters
         self.optimizer.step()
-        return episodes, stats, played
 
 
 def _run_worker(args: WorkerArgs, shared: NavNet, optimizer, stage, stop, queue, decisions, replay) -> None:

@@ -19,6 +19,7 @@ from typing import Any
 from npc_sdk.errors import ConfigError
 from npc_sdk.io import atomic_write_text
 from npc_sdk.runtime.contract import DEFAULT_ALPHA, DEFAULT_MAX_RANGE, FRAME_STACK_FF, FRAME_STACK_LSTM
+from npc_sdk.task_params import TASK_DEFAULTS
 from npc_sdk.validation import FieldChecker, describe, parse_json_text
 
 __all__ = [
@@ -56,9 +57,9 @@ class EnvConfig:
     """Per-decision penalty of Eq. 2."""
     max_range: float = DEFAULT_MAX_RANGE
     """Range (m) of the visual sensor's rays."""
-    hard_max_distance: float = 30.0
+    hard_max_distance: float = TASK_DEFAULTS.hard_max_distance
     """Hard goals lie within this straight-line distance (m) of the spawn."""
-    hard_max_path: float = 45.0
+    hard_max_path: float = TASK_DEFAULTS.hard_max_path
     """...and within this walking distance (m) along the walkable graph."""
     random_obstacles: int = 0
     """Obstacle boxes placed at random per training episode (the test phase uses its own)."""
@@ -137,17 +138,17 @@ class A3CConfig:
 class CurriculumConfig:
     """The two-step curriculum of section III-F."""
 
-    easy_radius: float = 4.5
+    easy_radius: float = TASK_DEFAULTS.easy_radius
     """Easy goals lie within this distance (m)."""
     easy_threshold: float = 0.5
     """Move to hard tasks when the moving-average success reaches this."""
     hard_threshold: float = 0.9
     """Stop when the moving-average success on hard tasks reaches this."""
-    easy_on_structures: float = 0.5
+    easy_on_structures: float = TASK_DEFAULTS.easy_on_structures
     """Share of easy goals that stand on a structure (roof, ramp, stairs, platform), the spawn on open
     ground within ``easy_radius``: the paper places its targets "in one of the buildings". Without
     them no easy task asked for a climb, and hard-stage agents stopped at the wall below the goal."""
-    hard_jump_share: float = 0.0
+    hard_jump_share: float = TASK_DEFAULTS.hard_jump_share
     """Share of hard training tasks drawn among goals whose path takes a jump up (jumping stairs, a
     ledge); 0 keeps the natural share (~7 % of the city's hard tasks). The test phase never uses it."""
     easy_review: float = 0.2
@@ -262,8 +263,9 @@ PRESETS: dict[str, TrainConfig] = {
         },
     ),
 }
-TABLE_I_PRESETS = ("base", "var1", "var2", "var3")
-"""The paper's configurations (the reproduction); the other presets are the product's."""
+TABLE_I_PRESETS = tuple(name for name, preset in PRESETS.items() if not preset.env.route)
+"""The paper's configurations, Table I (the reproduction): the presets without a route; the route-guided
+ones are the product's."""
 EVAL_AGENTS = ("policy", "astar", "astar-stale")
 """Who plays a test phase (``npc_sdk.train.evaluate``): a trained policy, A* that knows every obstacle
 and prop, or the same follower on the stale route."""

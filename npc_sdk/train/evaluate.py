@@ -25,14 +25,14 @@ from typing import Any
 
 import numpy as np
 import torch
-import torch.nn.functional as F
 
 from npc_sdk.errors import NpcSdkError
 from npc_sdk.io import atomic_write_text
 from npc_sdk.sim_reference.astar_agent import AStarAgent
+from npc_sdk.train.checkpoint import build_model, load_checkpoint
 from npc_sdk.train.config import EVAL_AGENTS, TrainConfig, config_from_dict
 from npc_sdk.train.envs import make_env
-from npc_sdk.train.trainer import build_model, load_checkpoint
+from npc_sdk.train.models import select_commands
 
 __all__ = ["AGENTS", "EVAL_SEED_BASE", "EvalReport", "evaluate", "wilson_interval"]
 
@@ -192,10 +192,7 @@ def evaluate(
                     logits, _, state = model(
                         torch.from_numpy(obs["visual"])[None], torch.from_numpy(obs["linear"])[None], state
                     )
-                if greedy:
-                    action = int(logits.argmax(-1))
-                else:
-                    action = int(torch.multinomial(F.softmax(logits, -1)[0], 1, generator=gen))
+                action = int(select_commands(logits, greedy, gen)[0])
             obs, _, terminated, truncated, info = env.step(action)
             done = terminated or truncated
         s = int(info["success"])

@@ -33,9 +33,7 @@ phase, disjoint from the workers' and from the test phase's.
 
 from __future__ import annotations
 
-import math
 import time
-from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -44,37 +42,12 @@ import torch
 import torch.nn.functional as F
 
 from npc_sdk.errors import NpcSdkError
-from npc_sdk.io import atomic_write
 from npc_sdk.runtime.contract import COMMANDS, NUM_COMMANDS, linear_offsets, linear_size
-from npc_sdk.runtime.observation import CODE_VALUES, visual_frames
 from npc_sdk.sim_reference.astar_agent import AStarAgent
-from npc_sdk.train.models import NavNet
+from npc_sdk.train.demos import Demonstrations, decode_visual
+from npc_sdk.train.models import NavNet, select_commands
 
-__all__ = [
-    "Demonstrations",
-    "choose",
-    "collect_expert",
-    "decode_visual",
-    "encode_visual",
-    "fit",
-    "load_replay",
-    "mirror",
-    "play",
-    "pretrain",
-]
-
-
-def encode_visual(values: np.ndarray) -> np.ndarray:
-    """Stacked visual frames (float32 code values) back to their uint8 object codes: a quarter of the
-    memory, for keeping many labelled states."""
-    return np.rint(values * (len(CODE_VALUES) - 1)).astype(np.uint8)
-
-
-def decode_visual(codes: np.ndarray) -> np.ndarray:
-    """uint8 object codes of stacked frames (any leading shape) to the float32 values the network
-    sees, by the runtime's own conversion (:func:`~npc_sdk.runtime.observation.visual_frames`)."""
-    codes = np.asarray(codes)
-    return visual_frames(codes.reshape(-1, *codes.shape[-2:])).reshape(codes.shape)
+__all__ = ["choose", "collect_expert", "fit", "mirror", "play", "pretrain"]
 
 
 _TURNS = tuple(next(c.code for c in COMMANDS if c.name == name) for name in ("turn_left", "turn_right"))
@@ -112,65 +85,6 @@ def mirror(
     swap = np.arange(NUM_COMMANDS)
     swap[left], swap[right] = right, left
     return np.ascontiguousarray(visual[..., ::-1]), frames.reshape(linear.shape), swap[commands]
-
-
-@dataclass
-class Demonstrations:
-    """Labelled states: images as uint8 codes (a quarter of the memory), linear frames, commands,
-    and the value targets (NaN where unknown)."""
-
-    visual: list[np.ndarray] = field(default_factory=list)
-    linear: list[np.ndarray] = field(default_factory=list)
-    commands: list[int] = field(default_factory=list)
-    returns: list[float] = field(default_factory=list)
-
-    def __len__(self) -> int:
-        return len(self.commands)
-
-    def add(self, obs: dict[str, np.ndarray], command: int) -> None:
-        self.visual.append(encode_visual(obs["visual"]))
-        self.linear.append(obs["linear"].copy())
-        self.commands.append(int(command))
-        self.returns.append(math.nan)
-
-    def set_returns(self, start: int, rewards: list[float], steps: list[int], gamma: float) -> None:
-        """Discounted returns of one episode for its samples from ``start`` on (``steps[k]`` is the
-        decision sample ``start + k`` was taken at; ``rewards`` has one reward per decision)."""
-        g, out = 0.0, [0.0] * len(rewards)
-        for t in reversed(range(len(rewards))):
-            g = rewards[t] + gamma * g
-            out[t] = g
-        for k, t in enumerate(steps):
-            self.returns[start + k] = out[t]
-
-    def histogram(self) -> list[int]:
-        return np.bincount(np.array(self.commands, np.int64), minlength=NUM_COMMANDS).tolist()
-
-    def save(self, folder: Path) -> None:
-        """Write the labelled states as ``.npy`` files (each to a temporary name, then renamed)."""
-        folder.mkdir(parents=True, exist_ok=True)
-        arrays = {
-            "visual": np.stack(self.visual),
-            "linear": np.stack(self.linear),
-            "commands": np.array(self.commands, np.int64),
-        }
-        for name, array in arrays.items():
-            atomic_write(folder / f"{name}.npy", lambda tmp, a=array: np.save(tmp, a))
-
-
-def load_replay(folder: Path) -> dict[str, np.ndarray]:
-    """The labelled states :meth:`Demonstrations.save` wrote, memory-mapped (read-only, so forked
-    workers share the pages)."""
-    out = {}
-    for name in ("visual", "linear", "commands"):
-        path = folder / f"{name}.npy"
-        try:
-            out[name] = np.load(path, mmap_mode="r")
-        except (OSError, ValueError) as e:
-            raise NpcSdkError(f"{path}: the pretraining's labelled states cannot be read ({e})") from e
-    if not len(out["visual"]) == len(out["linear"]) == len(out["commands"]) > 0:
-        raise NpcSdkError(f"{folder}: visual, linear and commands differ in length (a partial write?)")
-    return out
 
 
 def collect_expert(
@@ -212,9 +126,7 @@ def choose(net: NavNet, obs: dict[str, np.ndarray], greedy: bool, generator: tor
     """The network's command for one observation: its most likely one, or one sampled."""
     with torch.no_grad():
         logits, _, _ = net(torch.from_numpy(obs["visual"])[None], torch.from_numpy(obs["linear"])[None])
-    if greedy:
-        return int(logits[0].argmax())
-    return int(torch.multinomial(torch.softmax(logits[0], -1), 1, generator=generator))
+    return int(select_commands(logits, greedy, generator)[0])
 
 
 def play(

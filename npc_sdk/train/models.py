@@ -21,7 +21,7 @@ from torch import nn
 
 from npc_sdk.runtime.contract import IMAGE_SIZE, NUM_COMMANDS
 
-__all__ = ["ModelSpec", "NavNet"]
+__all__ = ["FeedForwardCore", "ModelSpec", "NavNet", "RecurrentCore", "build_core", "select_commands"]
 
 State = tuple[torch.Tensor, torch.Tensor]
 
@@ -89,6 +89,80 @@ def _native_lstm() -> Iterator[None]:
         torch.backends.mkldnn.enabled = before
 
 
+class FeedForwardCore(nn.Sequential):
+    """The ``ff`` core (Fig. 3): two dense ReLU layers of ``hidden`` units; no state."""
+
+    recurrent = False
+
+    def __init__(self, features: int, hidden: int) -> None:
+        super().__init__(nn.Linear(features, hidden), nn.ReLU(), nn.Linear(hidden, hidden), nn.ReLU())
+        self.width = hidden
+
+    @property
+    def input_weight(self) -> torch.Tensor:
+        return self[0].weight
+
+    def initial_state(self, batch: int) -> None:
+        return None
+
+    def step(self, x: torch.Tensor, state: None) -> tuple[torch.Tensor, None]:
+        """One decision of a batch: ``x`` [N, features]."""
+        return self(x), None
+
+    def sequence(self, x: torch.Tensor, state: None, dones: torch.Tensor) -> torch.Tensor:
+        """A rollout of one agent, ``x`` [L, features]: each step on its own."""
+        return self(x)
+
+
+class RecurrentCore(nn.LSTM):
+    """The ``lstm`` core (Fig. 4): ``layers`` stacked LSTM layers of ``size`` units whose state ``(h, c)``
+    ([layers, N, size] each) is an explicit input and output. Runs on torch's native kernels."""
+
+    recurrent = True
+
+    def __init__(self, features: int, size: int, layers: int) -> None:
+        super().__init__(features, size, num_layers=layers)
+        self.width = size
+
+    @property
+    def input_weight(self) -> torch.Tensor:
+        return self.weight_ih_l0
+
+    def initial_state(self, batch: int) -> State:
+        shape = (self.num_layers, batch, self.hidden_size)
+        return torch.zeros(shape), torch.zeros(shape)
+
+    def step(self, x: torch.Tensor, state: State | None) -> tuple[torch.Tensor, State]:
+        """One decision of a batch: ``x`` [N, features]; a missing ``state`` starts from zeros."""
+        if state is None:
+            state = self.initial_state(x.shape[0])
+        with _native_lstm():
+            out, state = self(x.unsqueeze(0), state)
+        return out.squeeze(0), state
+
+    def sequence(self, x: torch.Tensor, state: State | None, dones: torch.Tensor) -> torch.Tensor:
+        """A rollout of one agent, ``x`` [L, features], from ``state``; the state resets after the steps
+        marked in ``dones``. One LSTM call per stretch between episode ends (not one per step: the
+        input projection then runs as one matrix product, and backward is one sequence)."""
+        ends = [int(t) + 1 for t in torch.nonzero(dones[:-1]).flatten()]
+        outs, start = [], 0
+        with _native_lstm():
+            for stop in [*ends, x.shape[0]]:
+                out, state = self(x[start:stop].unsqueeze(1), state)
+                outs.append(out[:, 0])
+                state, start = self.initial_state(1), stop
+        return torch.cat(outs)
+
+
+def build_core(spec: ModelSpec, features: int) -> FeedForwardCore | RecurrentCore:
+    """The core ``spec.core`` names, reading ``features`` inputs."""
+    if spec.core == "ff":
+        return FeedForwardCore(features, spec.hidden)
+    if spec.core == "lstm":
+        return RecurrentCore(features, spec.lstm_size, spec.lstm_layers)
+    raise ValueError(f"core {spec.core!r}: expected 'ff' or 'lstm'")
+
+
 class NavNet(nn.Module):
     """The policy and value network.
 
@@ -103,18 +177,10 @@ class NavNet(nn.Module):
         self.spec = spec
         self.visual = VisualEncoder(spec.frames)
         self.linear = LinearEncoder(spec.frames * spec.linear_size)
-        features = self.visual.out_features + self.linear.out_features
-        if spec.core == "ff":
-            self.core = nn.Sequential(
-                nn.Linear(features, spec.hidden), nn.ReLU(), nn.Linear(spec.hidden, spec.hidden), nn.ReLU()
-            )
-            width = spec.hidden
-        else:
-            self.core = nn.LSTM(features, spec.lstm_size, num_layers=spec.lstm_layers)
-            width = spec.lstm_size
+        self.core = build_core(spec, self.visual.out_features + self.linear.out_features)
         self._balance_branches()
-        self.policy = nn.Linear(width, NUM_COMMANDS)
-        self.value = nn.Linear(width, 1)
+        self.policy = nn.Linear(self.core.width, NUM_COMMANDS)
+        self.value = nn.Linear(self.core.width, 1)
         # Small initial logits: a near-uniform policy, so early episodes explore every command.
         nn.init.orthogonal_(self.policy.weight, gain=0.01)
         nn.init.zeros_(self.policy.bias)
@@ -133,20 +199,17 @@ class NavNet(nn.Module):
         only the starting weights change.
         """
         nv, nl = self.visual.out_features, self.linear.out_features
-        w = self.core[0].weight if isinstance(self.core, nn.Sequential) else self.core.weight_ih_l0
+        w = self.core.input_weight
         with torch.no_grad():
             w[:, :nv].uniform_(-(nv**-0.5), nv**-0.5)
             w[:, nv:].uniform_(-(nl**-0.5), nl**-0.5)
 
     @property
     def recurrent(self) -> bool:
-        return self.spec.core == "lstm"
+        return self.core.recurrent
 
     def initial_state(self, batch: int) -> State | None:
-        if not self.recurrent:
-            return None
-        shape = (self.spec.lstm_layers, batch, self.spec.lstm_size)
-        return torch.zeros(shape), torch.zeros(shape)
+        return self.core.initial_state(batch)
 
     def features(self, visual: torch.Tensor, linear: torch.Tensor) -> torch.Tensor:
         return torch.cat([self.visual(visual), self.linear(linear)], dim=-1)
@@ -154,15 +217,7 @@ class NavNet(nn.Module):
     def forward(
         self, visual: torch.Tensor, linear: torch.Tensor, state: State | None = None
     ) -> tuple[torch.Tensor, torch.Tensor, State | None]:
-        x = self.features(visual, linear)
-        if self.recurrent:
-            if state is None:
-                state = self.initial_state(x.shape[0])
-            with _native_lstm():
-                out, state = self.core(x.unsqueeze(0), state)
-            x = out.squeeze(0)
-        else:
-            x = self.core(x)
+        x, state = self.core.step(self.features(visual, linear), state)
         return self.policy(x), self.value(x).squeeze(-1), state
 
     def forward_sequence(
@@ -172,18 +227,13 @@ class NavNet(nn.Module):
 
         The LSTM state resets after the steps marked in ``dones``.
         """
-        x = self.features(visual, linear)
-        if not self.recurrent:
-            x = self.core(x)
-            return self.policy(x), self.value(x).squeeze(-1)
-        # One LSTM call per stretch between episode ends (not one per step: the input projection of
-        # 10,846 features then runs as one matrix product, and backward is one sequence).
-        ends = [int(t) + 1 for t in torch.nonzero(dones[:-1]).flatten()]
-        outs, start = [], 0
-        with _native_lstm():
-            for stop in [*ends, x.shape[0]]:
-                out, state = self.core(x[start:stop].unsqueeze(1), state)
-                outs.append(out[:, 0])
-                state, start = self.initial_state(1), stop
-        h = torch.cat(outs)
+        h = self.core.sequence(self.features(visual, linear), state, dones)
         return self.policy(h), self.value(h).squeeze(-1)
+
+
+def select_commands(logits: torch.Tensor, greedy: bool, generator: torch.Generator | None) -> torch.Tensor:
+    """One command per row of ``logits`` [N, 6]: the most likely, or one drawn from their softmax with
+    ``generator``. The worker, the evaluation and the imitation all choose through it."""
+    if greedy:
+        return logits.argmax(-1)
+    return torch.multinomial(torch.softmax(logits, -1), 1, generator=generator)[:, 0]

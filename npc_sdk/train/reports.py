@@ -26,7 +26,7 @@ def _stage_marks(run: Path) -> dict[str, int]:
         f = run / name
         if f.exists():
             return {k: int(v) for k, v in json.loads(f.read_text()).get("stage_started", {}).items()}
-    from npc_sdk.train.trainer import load_checkpoint
+    from npc_sdk.train.checkpoint import load_checkpoint
 
     try:
         return {k: int(v) for k, v in load_checkpoint(run)["curriculum"]["stage_started"].items()}

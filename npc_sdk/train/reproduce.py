@@ -24,11 +24,13 @@ from typing import Any
 
 from npc_sdk.errors import NpcSdkError
 from npc_sdk.io import atomic_write_text
-from npc_sdk.train.config import PRESETS, TABLE_I_PRESETS, load_config
+from npc_sdk.train.config import PRESETS, TABLE_I_PRESETS, CurriculumConfig, load_config
 
 __all__ = ["TABLE_I", "RunState", "fisher_exact", "reproduce", "run_states", "write_report"]
 
 TABLE_I = TABLE_I_PRESETS
+PAPER_EPISODES = CurriculumConfig().max_episodes
+"""The paper's episode budget per run."""
 KEPT_SECTION = "## Guided navigation"
 """A report's section that :func:`write_report` keeps (``bench/guided_results.py`` writes it)."""
 LABELS = {"base": "Base", "var1": "VAR1", "var2": "VAR2", "var3": "VAR3", "astar": "A* baseline"}
@@ -82,7 +84,7 @@ def _state(out: Path, preset: str, seed: int, threshold: float) -> RunState:
             st.to_90 = int(started["done"])
     elif (path / "checkpoints" / "latest.pt").exists():
         # Training now, or killed before it wrote its summary: the checkpoint says how far it got.
-        from npc_sdk.train.trainer import load_checkpoint
+        from npc_sdk.train.checkpoint import load_checkpoint
 
         st.status = "partial"
         ckpt = load_checkpoint(path)
@@ -103,7 +105,7 @@ def run_states(out: str | Path, seeds: int, presets: tuple[str, ...] = TABLE_I) 
 def reproduce(
     out: str | Path = "runs/repro",
     *,
-    episodes: int = 6000,
+    episodes: int = PAPER_EPISODES,
     seeds: int = 3,
     presets: tuple[str, ...] = TABLE_I,
     config: str | Path | None = None,
@@ -222,7 +224,7 @@ def write_report(
     *,
     seeds: int,
     presets: tuple[str, ...] = TABLE_I,
-    planned_episodes: int = 6000,
+    planned_episodes: int = PAPER_EPISODES,
 ) -> Path:
     """Write the results page (and its figures, in a folder beside it) from the runs in ``out``."""
     from npc_sdk.plotting import plot_success_curves

@@ -11,7 +11,11 @@ Run directory::
     RUN/summary.json          written at the end: episodes, stage reached, success, wall-clock
     RUN/tb/                   TensorBoard events, when tensorboard is installed
 
-Checkpoints hold only tensors and plain data, so ``torch.load(weights_only=True)`` reads them.
+:func:`train` reads top to bottom: the config is checked (:func:`_resolve_config`), the shared model
+is built or restored (:class:`_Run`), the imitation runs when configured, the workers start
+(:class:`_Workers`), a monitor takes their reports until the curriculum ends or the run is stopped
+(:class:`_Monitor`), then the workers are shut down and the summary written. Checkpoints and their
+format are :mod:`npc_sdk.train.checkpoint`'s.
 """
 
 from __future__ import annotations
@@ -33,18 +37,26 @@ import numpy as np
 import torch
 
 from npc_sdk.errors import ConfigError, NpcSdkError
-from npc_sdk.io import atomic_write, atomic_write_text
+from npc_sdk.io import atomic_write_text
 from npc_sdk.sim_reference.scene import load_scene
 from npc_sdk.train.a3c import WorkerArgs, load_shared_optimizer_state, make_optimizer, worker_main
+from npc_sdk.train.checkpoint import (
+    CHECKPOINT_FORMAT,
+    build_model,
+    load_checkpoint,
+    make_checkpoint,
+    save_checkpoint,
+)
 from npc_sdk.train.config import TrainConfig, config_from_dict
 from npc_sdk.train.curriculum import STAGES, Curriculum
 from npc_sdk.train.envs import model_spec
-from npc_sdk.train.models import ModelSpec, NavNet
+from npc_sdk.train.models import NavNet
 from npc_sdk.validation import read_json_document
 
 __all__ = [
     "CHECKPOINT_FORMAT",
     "METRICS_COLUMNS",
+    "TrainResult",
     "TrainingError",
     "build_model",
     "load_checkpoint",
@@ -52,7 +64,6 @@ __all__ = [
     "train",
 ]
 
-CHECKPOINT_FORMAT = "npc-sdk/checkpoint"
 LOSS_COLUMNS = ("policy_loss", "value_loss", "entropy", "loss")
 METRICS_COLUMNS = (
     "episode",
@@ -66,41 +77,12 @@ METRICS_COLUMNS = (
     "shortest_path",
     "time",
 )
+LOSS_WINDOW = 50
+"""Updates averaged into one row of losses.csv."""
 
 
 class TrainingError(NpcSdkError):
     """A training run failed (a worker died, a loss went non-finite)."""
-
-
-def _atomic_torch_save(obj: Any, path: Path) -> None:
-    atomic_write(path, lambda tmp: torch.save(obj, tmp))
-
-
-def load_checkpoint(path: str | Path) -> dict[str, Any]:
-    """Read a checkpoint file, or the latest checkpoint of a run directory, with weights_only=True."""
-    p = Path(path)
-    if p.is_dir():
-        p = p / "checkpoints" / "latest.pt"
-    try:
-        ckpt = torch.load(p, weights_only=True, map_location="cpu")
-    except FileNotFoundError as e:
-        raise NpcSdkError(f"{p}: no checkpoint there (train first, or pass a run directory)") from e
-    except Exception as e:
-        raise NpcSdkError(f"{p}: not a readable npc-sdk checkpoint ({e})") from e
-    if not isinstance(ckpt, dict) or ckpt.get("format") != CHECKPOINT_FORMAT:
-        raise NpcSdkError(f"{p}: not an npc-sdk checkpoint (format {_format_of(ckpt)!r})")
-    ckpt["path"] = str(p)
-    return ckpt
-
-
-def _format_of(obj: Any) -> Any:
-    return obj.get("format") if isinstance(obj, dict) else None
-
-
-def build_model(ckpt: dict[str, Any]) -> NavNet:
-    model = NavNet(ModelSpec(**ckpt["model_spec"]))
-    model.load_state_dict(ckpt["model"])
-    return model
 
 
 def restore(
@@ -196,9 +178,39 @@ def train(
         config: the run's config; with ``resume`` it must be None or equal the saved one.
         max_seconds: stop (and checkpoint) after this much wall-clock, e.g. to fit a time slot.
     """
-    run = Path(run_dir)
-    ckpt_dir = run / "checkpoints"
-    latest = ckpt_dir / "latest.pt"
+    run_dir = Path(run_dir)
+    config = _resolve_config(config, run_dir, resume)
+    run_dir.mkdir(parents=True, exist_ok=True)
+    (run_dir / "checkpoints").mkdir(exist_ok=True)
+    config.save(run_dir / "config.json")
+    run = _Run(config, run_dir, resume)
+    if run.ckpt is None and config.pretrain.enabled:
+        run.pretrain(progress)
+    replay = None
+    if config.pretrain.replay_coef > 0:
+        from npc_sdk.train.demos import load_replay
+
+        replay = load_replay(run_dir / "demos")  # memory-mapped: the forked workers share its pages
+    metrics = _Metrics(run_dir / "metrics.csv", keep_until=run.curriculum.episodes if resume else None)
+    workers = _Workers(run, replay)
+    monitor = _Monitor(run, workers, metrics, progress, replay is not None)
+    try:
+        monitor.watch(max_seconds)
+    finally:
+        workers.shut_down()
+        monitor.close()
+    if monitor.error is not None:
+        run.save(workers.decisions.value, monitor.elapsed())
+        raise TrainingError(
+            f"{run_dir}: {monitor.error}\nThe last checkpoint is kept; fix the cause and run with --resume."
+        )
+    run.save(workers.decisions.value, monitor.elapsed(), final=run.curriculum.done)
+    return _summarise(run, workers, monitor)
+
+
+def _resolve_config(config: TrainConfig | None, run: Path, resume: bool) -> TrainConfig:
+    """The run's config (the saved one when resuming), checked before anything is written."""
+    latest = run / "checkpoints" / "latest.pt"
     if resume:
         if not (run / "config.json").exists():
             raise ConfigError("no run to resume here (config.json missing)", file=run, path="$")
@@ -220,7 +232,6 @@ def train(
             raise ConfigError(
                 "already holds a run", file=run, path="$", expected="--resume, or another --out"
             )
-    assert config is not None
     load_scene(config.env.scene)  # a bad scene fails here, once, before any worker starts
     if config.pretrain.enabled and config.model.core != "ff":
         raise ConfigError(
@@ -234,238 +245,263 @@ def train(
             path="$.pretrain.replay_coef",
             expected="pretrain.hard_episodes or easy_episodes > 0, or replay_coef 0",
         )
-    run.mkdir(parents=True, exist_ok=True)
-    ckpt_dir.mkdir(exist_ok=True)
-    config.save(run / "config.json")
+    return config
 
-    spec = model_spec(config)
-    torch.manual_seed(config.seed)
-    shared = NavNet(spec)
-    shared.share_memory()
-    optimizer = make_optimizer(config.a3c.optimizer, shared, config.a3c.lr)
-    curriculum = Curriculum(config.curriculum)
-    generation, elapsed0, decisions0 = 0, 0.0, 0
-    ckpt = None
-    if resume and not latest.exists():
-        print(
-            f"{run}: no checkpoint yet (the run stopped before its first one, written after the "
-            "pretraining or the first 100 episodes): starting over",
-            file=sys.stderr,
-        )
-    if resume and latest.exists():
-        ckpt = load_checkpoint(latest)
-        restore(ckpt, shared, optimizer, curriculum)
-        generation = int(ckpt["generation"]) + 1
-        elapsed0 = float(ckpt["elapsed"])
-        decisions0 = int(ckpt["decisions"])
-    pretrained = ckpt.get("pretrain") if ckpt is not None else None
-    if ckpt is None and config.pretrain.enabled:
-        keep = run / "demos" if config.pretrain.replay_coef > 0 else None
-        pretrained = _pretrain(config, shared, progress, keep)
-        elapsed0 = pretrained["seconds"]
-        state = _checkpoint(shared, optimizer, spec, config, curriculum, 0, generation, elapsed0, pretrained)
-        _atomic_torch_save(state, ckpt_dir / "pretrained.pt")  # the imitation alone, to eval or export
-        _atomic_torch_save(state, latest)  # killed from here on, --resume starts A3C from these weights
-    metrics = _Metrics(run / "metrics.csv", keep_until=curriculum.episodes if resume else None)
-    tb = _tensorboard(run)
 
-    replay = None
-    if config.pretrain.replay_coef > 0:
-        from npc_sdk.train.imitation import load_replay
+class _Run:
+    """The shared model, its optimizer and the curriculum: built afresh, or restored from the run's
+    latest checkpoint; and how to checkpoint them."""
 
-        replay = load_replay(run / "demos")  # memory-mapped: the forked workers share its pages
-    ctx = mp.get_context("fork")
-    stage = ctx.Value("i", STAGES.index(curriculum.stage))
-    stop = ctx.Event()
-    q = ctx.Queue()
-    decisions = ctx.Value("q", decisions0)
-    n_workers = config.resolved_workers()
-    seeds = np.random.SeedSequence([config.seed, generation]).generate_state(n_workers)
-    procs = []
-    for rank in range(n_workers):
-        args = WorkerArgs(rank, int(seeds[rank]), config.to_dict(), spec.to_dict())
-        p = ctx.Process(
-            target=worker_main,
-            args=(args, shared, optimizer, stage, stop, q, decisions, replay),
-            name=f"npc-sdk-worker-{rank}",
-            daemon=True,
-        )
-        p.start()
-        procs.append(p)
-
-    def save(final: bool = False) -> None:
-        elapsed = elapsed0 + time.perf_counter() - t0
-        state = _checkpoint(
-            shared, optimizer, spec, config, curriculum, int(decisions.value), generation, elapsed, pretrained
-        )
-        state["final"] = final
-        _atomic_torch_save(state, latest)
-
-    bar = None
-    if progress:
-        from tqdm import tqdm
-
-        bar = tqdm(
-            total=config.curriculum.max_episodes,
-            initial=curriculum.episodes,
-            unit="ep",
-            desc=f"train {config.preset}",
-            dynamic_ncols=True,
-        )
-    t0 = time.perf_counter()
-    last_dec, last_t = decisions.value, t0
-    rate = 0.0
-    interrupted = False
-    signalled = False
-    error = None
-    last_losses: dict[str, float] = {}
-    loss_sums: list[dict[str, float]] = []
-    losses_path = run / "losses.csv"
-    loss_columns = LOSS_COLUMNS + (("replay",) if replay is not None else ())
-    _cut_losses(losses_path, loss_columns, curriculum.episodes if ckpt is not None else None)
-    losses_file = losses_path.open("a")
-    last_check = t0
-    # Ctrl-C and SIGTERM both stop cleanly with a checkpoint. A shell starts background jobs with
-    # SIGINT ignored, so the handler is installed here rather than trusted to be Python's default.
-    handlers = _install_stop_handlers()
-    try:
-        while not curriculum.done:
-            if max_seconds is not None and time.perf_counter() - t0 > max_seconds:
-                interrupted = True
-                break
-            if time.perf_counter() - last_check > 0.5:
-                last_check = time.perf_counter()
-                dead = [p for p in procs if not p.is_alive()]
-                if dead:
-                    error = _dead_worker_report(q, dead[0])
-                    break
-            try:
-                kind, rank, payload = q.get(timeout=0.5)
-            except queue_mod.Empty:
-                continue
-            if kind == "error":
-                error = f"worker {rank} failed:\n{payload}"
-                break
-            if kind == "update":
-                last_losses = payload
-                loss_sums.append(payload)
-                if len(loss_sums) >= 50:
-                    means = {k: sum(d[k] for d in loss_sums) / len(loss_sums) for k in loss_columns}
-                    losses_file.write(
-                        f"{int(decisions.value)},{curriculum.episodes},"
-                        + ",".join(f"{means[k]:.6g}" for k in loss_columns)
-                        + "\n"
-                    )
-                    losses_file.flush()
-                    loss_sums = []
-                if tb is not None:
-                    for k, v in payload.items():
-                        tb.add_scalar(f"loss/{k}", v, int(decisions.value))
-                continue
-            new_stage = curriculum.record(payload["difficulty"], payload["success"])
-            now = time.perf_counter()
-            if now - last_t >= 2.0:
-                rate = (decisions.value - last_dec) / (now - last_t)
-                last_dec, last_t = decisions.value, now
-            metrics.write(
-                {
-                    "episode": curriculum.episodes,
-                    "worker": rank,
-                    "stage": payload["difficulty"],
-                    "success": int(payload["success"]),
-                    "return": f"{payload['return']:.4f}",
-                    "length": payload["length"],
-                    "final_distance": f"{payload['final_distance']:.3f}",
-                    "path_length": f"{payload['path_length']:.3f}",
-                    "shortest_path": f"{payload['shortest_path']:.3f}",
-                    "time": f"{elapsed0 + now - t0:.2f}",
-                }
+    def __init__(self, config: TrainConfig, run_dir: Path, resume: bool) -> None:
+        self.config, self.dir = config, run_dir
+        self.latest = run_dir / "checkpoints" / "latest.pt"
+        torch.manual_seed(config.seed)
+        self.shared = NavNet(model_spec(config))
+        self.shared.share_memory()
+        self.optimizer = make_optimizer(config.a3c.optimizer, self.shared, config.a3c.lr)
+        self.curriculum = Curriculum(config.curriculum)
+        self.generation, self.elapsed0, self.decisions0 = 0, 0.0, 0
+        self.ckpt: dict[str, Any] | None = None
+        if resume and not self.latest.exists():
+            print(
+                f"{run_dir}: no checkpoint yet (the run stopped before its first one, written after the "
+                "pretraining or the first 100 episodes): starting over",
+                file=sys.stderr,
             )
-            if tb is not None:
-                tb.add_scalar("episode/success_ma", curriculum.success_rate, curriculum.episodes)
-                tb.add_scalar("episode/return", payload["return"], curriculum.episodes)
-            if new_stage is not None:
-                stage.value = STAGES.index(new_stage)
-            if bar is not None:
-                bar.update(1)
-                bar.set_postfix(
-                    stage=curriculum.stage,
-                    success=f"{curriculum.success_rate:.2f}",
-                    dec_s=f"{rate:.0f}",
-                    refresh=False,
-                )
-            if curriculum.episodes % config.checkpoint_every == 0:
-                save()
-    except KeyboardInterrupt:
-        interrupted = signalled = True
-    finally:
-        _restore_handlers(handlers)
-        stop.set()
+        if resume and self.latest.exists():
+            self.ckpt = load_checkpoint(self.latest)
+            restore(self.ckpt, self.shared, self.optimizer, self.curriculum)
+            self.generation = int(self.ckpt["generation"]) + 1
+            self.elapsed0 = float(self.ckpt["elapsed"])
+            self.decisions0 = int(self.ckpt["decisions"])
+        self.pretrained: dict[str, Any] | None = self.ckpt.get("pretrain") if self.ckpt is not None else None
+
+    def pretrain(self, progress: bool) -> None:
+        """The imitation, then a checkpoint of it (``pretrained.pt``, and ``latest.pt``: a run killed
+        from here on resumes A3C from these weights)."""
+        keep = self.dir / "demos" if self.config.pretrain.replay_coef > 0 else None
+        self.pretrained = _pretrain(self.config, self.shared, progress, keep)
+        self.elapsed0 = self.pretrained["seconds"]
+        state = self._state(0, self.elapsed0)
+        save_checkpoint(state, self.dir / "checkpoints" / "pretrained.pt")  # the imitation alone
+        save_checkpoint(state, self.latest)
+
+    def _state(self, decisions: int, elapsed: float, final: bool = False) -> dict[str, Any]:
+        return make_checkpoint(
+            self.shared,
+            self.optimizer,
+            self.config,
+            self.curriculum,
+            decisions=decisions,
+            generation=self.generation,
+            elapsed=elapsed,
+            pretrained=self.pretrained,
+            final=final,
+        )
+
+    def save(self, decisions: int, elapsed: float, final: bool = False) -> None:
+        save_checkpoint(self._state(int(decisions), elapsed, final), self.latest)
+
+
+class _Workers:
+    """The worker processes (forked), and what they share with the main process: the stage, the stop
+    event, the report queue and the decision counter."""
+
+    def __init__(self, run: _Run, replay: dict[str, np.ndarray] | None) -> None:
+        config = run.config
+        ctx = mp.get_context("fork")
+        self.stage = ctx.Value("i", STAGES.index(run.curriculum.stage))
+        self.stop = ctx.Event()
+        self.queue = ctx.Queue()
+        self.decisions = ctx.Value("q", run.decisions0)
+        self.count = config.resolved_workers()
+        seeds = np.random.SeedSequence([config.seed, run.generation]).generate_state(self.count)
+        self.procs = []
+        shared = (run.shared, run.optimizer, self.stage, self.stop, self.queue, self.decisions, replay)
+        for rank in range(self.count):
+            args = WorkerArgs(rank, int(seeds[rank]), config.to_dict(), run.shared.spec.to_dict())
+            name = f"npc-sdk-worker-{rank}"
+            p = ctx.Process(target=worker_main, args=(args, *shared), name=name, daemon=True)
+            p.start()
+            self.procs.append(p)
+
+    def dead(self) -> str | None:
+        """Why a worker died, if one has: its own error report if it sent one, else its exit code."""
+        dead = [p for p in self.procs if not p.is_alive()]
+        return _dead_worker_report(self.queue, dead[0]) if dead else None
+
+    def shut_down(self) -> None:
+        """Tell the workers to stop and wait for them (15 s, then terminate)."""
+        self.stop.set()
         deadline = time.perf_counter() + 15.0
-        while any(p.is_alive() for p in procs) and time.perf_counter() < deadline:
+        while any(p.is_alive() for p in self.procs) and time.perf_counter() < deadline:
             while True:  # a worker cannot exit while its queued reports are unread: drain them
                 try:
-                    q.get_nowait()
+                    self.queue.get_nowait()
                 except queue_mod.Empty:
                     break
-            for p in procs:
+            for p in self.procs:
                 p.join(timeout=0.1)
-        for p in procs:
+        for p in self.procs:
             if p.is_alive():
                 p.terminate()
                 p.join(timeout=5)
-        if bar is not None:
-            bar.close()
-        metrics.close()
-        losses_file.close()
-        if tb is not None:
-            tb.close()
-    if error is not None:
-        save()
-        raise TrainingError(
-            f"{run}: {error}\nThe last checkpoint is kept; fix the cause and run with --resume."
+
+
+class _Monitor:
+    """The main process's loop: takes the workers' reports until the curriculum ends, the time is up,
+    a worker fails or the run is stopped; writes metrics, losses, TensorBoard, the progress bar and
+    the periodic checkpoints."""
+
+    def __init__(self, run: _Run, workers: _Workers, metrics: _Metrics, progress: bool, replay: bool) -> None:
+        self.run, self.workers, self.metrics = run, workers, metrics
+        config = run.config
+        self.tb = _tensorboard(run.dir)
+        self.bar = None
+        if progress:
+            from tqdm import tqdm
+
+            self.bar = tqdm(
+                total=config.curriculum.max_episodes,
+                initial=run.curriculum.episodes,
+                unit="ep",
+                desc=f"train {config.preset}",
+                dynamic_ncols=True,
+            )
+        self.t0 = time.perf_counter()
+        self.last_dec, self.last_t, self.rate = workers.decisions.value, self.t0, 0.0
+        self.interrupted = self.signalled = False
+        self.error: str | None = None
+        self.last_losses: dict[str, float] = {}
+        self.loss_sums: list[dict[str, float]] = []
+        self.loss_columns = LOSS_COLUMNS + (("replay",) if replay else ())
+        losses = run.dir / "losses.csv"
+        _cut_losses(losses, self.loss_columns, run.curriculum.episodes if run.ckpt is not None else None)
+        self.losses_file = losses.open("a")
+
+    def elapsed(self) -> float:
+        """Seconds of training in the run so far, earlier sittings included."""
+        return self.run.elapsed0 + time.perf_counter() - self.t0
+
+    def watch(self, max_seconds: float | None) -> None:
+        """Take reports until the run ends; the outcome is left in ``interrupted``, ``signalled`` and
+        ``error``."""
+        # Ctrl-C and SIGTERM both stop cleanly with a checkpoint. A shell starts background jobs with
+        # SIGINT ignored, so the handler is installed here rather than trusted to be Python's default.
+        handlers = _install_stop_handlers()
+        curriculum, workers = self.run.curriculum, self.workers
+        last_check = self.t0
+        try:
+            while not curriculum.done:
+                if max_seconds is not None and time.perf_counter() - self.t0 > max_seconds:
+                    self.interrupted = True
+                    break
+                if time.perf_counter() - last_check > 0.5:
+                    last_check = time.perf_counter()
+                    self.error = workers.dead()
+                    if self.error is not None:
+                        break
+                try:
+                    kind, rank, payload = workers.queue.get(timeout=0.5)
+                except queue_mod.Empty:
+                    continue
+                if kind == "error":
+                    self.error = f"worker {rank} failed:\n{payload}"
+                    break
+                if kind == "update":
+                    self._update(payload)
+                else:
+                    self._episode(rank, payload)
+        except KeyboardInterrupt:
+            self.interrupted = self.signalled = True
+        finally:
+            _restore_handlers(handlers)
+
+    def _update(self, losses: dict[str, float]) -> None:
+        decisions = int(self.workers.decisions.value)
+        self.last_losses = losses
+        self.loss_sums.append(losses)
+        if len(self.loss_sums) >= LOSS_WINDOW:
+            means = {k: sum(d[k] for d in self.loss_sums) / len(self.loss_sums) for k in self.loss_columns}
+            self.losses_file.write(
+                f"{decisions},{self.run.curriculum.episodes},"
+                + ",".join(f"{means[k]:.6g}" for k in self.loss_columns)
+                + "\n"
+            )
+            self.losses_file.flush()
+            self.loss_sums = []
+        if self.tb is not None:
+            for k, v in losses.items():
+                self.tb.add_scalar(f"loss/{k}", v, decisions)
+
+    def _episode(self, rank: int, e: dict[str, Any]) -> None:
+        curriculum, workers = self.run.curriculum, self.workers
+        new_stage = curriculum.record(e["difficulty"], e["success"])
+        now = time.perf_counter()
+        if now - self.last_t >= 2.0:
+            self.rate = (workers.decisions.value - self.last_dec) / (now - self.last_t)
+            self.last_dec, self.last_t = workers.decisions.value, now
+        self.metrics.write(
+            {
+                "episode": curriculum.episodes,
+                "worker": rank,
+                "stage": e["difficulty"],
+                "success": int(e["success"]),
+                "return": f"{e['return']:.4f}",
+                "length": e["length"],
+                "final_distance": f"{e['final_distance']:.3f}",
+                "path_length": f"{e['path_length']:.3f}",
+                "shortest_path": f"{e['shortest_path']:.3f}",
+                "time": f"{self.run.elapsed0 + now - self.t0:.2f}",
+            }
         )
-    save(final=curriculum.done)
-    seconds = elapsed0 + time.perf_counter() - t0
-    result = TrainResult(
-        run, curriculum.episodes, curriculum.stage, curriculum.success_rate, seconds, interrupted, signalled
-    )
+        if self.tb is not None:
+            self.tb.add_scalar("episode/success_ma", curriculum.success_rate, curriculum.episodes)
+            self.tb.add_scalar("episode/return", e["return"], curriculum.episodes)
+        if new_stage is not None:
+            workers.stage.value = STAGES.index(new_stage)
+        if self.bar is not None:
+            self.bar.update(1)
+            self.bar.set_postfix(
+                stage=curriculum.stage,
+                success=f"{curriculum.success_rate:.2f}",
+                dec_s=f"{self.rate:.0f}",
+                refresh=False,
+            )
+        if curriculum.episodes % self.run.config.checkpoint_every == 0:
+            self.run.save(workers.decisions.value, self.elapsed())
+
+    def close(self) -> None:
+        if self.bar is not None:
+            self.bar.close()
+        self.metrics.close()
+        self.losses_file.close()
+        if self.tb is not None:
+            self.tb.close()
+
+
+def _summarise(run: _Run, workers: _Workers, monitor: _Monitor) -> TrainResult:
+    """Write ``summary.json`` and return the run's result."""
+    c = run.curriculum
+    seconds = monitor.elapsed()
     summary = {
-        "preset": config.preset,
-        "episodes": curriculum.episodes,
-        "stage": curriculum.stage,
-        "stage_started": curriculum.stage_started,
-        "success_rate": curriculum.success_rate,
-        "decisions": int(decisions.value),
+        "preset": run.config.preset,
+        "episodes": c.episodes,
+        "stage": c.stage,
+        "stage_started": c.stage_started,
+        "success_rate": c.success_rate,
+        "decisions": int(workers.decisions.value),
         "seconds": round(seconds, 1),
-        "interrupted": interrupted,
-        "workers": n_workers,
-        "last_losses": last_losses,
+        "interrupted": monitor.interrupted,
+        "workers": workers.count,
+        "last_losses": monitor.last_losses,
     }
-    if pretrained is not None:
-        summary["pretrain"] = pretrained
-    atomic_write_text(run / "summary.json", json.dumps(summary, indent=2) + "\n")
-    return result
-
-
-def _checkpoint(shared, optimizer, spec, config, curriculum, decisions, generation, elapsed, pretrained):
-    state = {
-        "format": CHECKPOINT_FORMAT,
-        "version": 1,
-        "model": {k: v.detach().clone() for k, v in shared.state_dict().items()},
-        "optimizer": optimizer.state_dict(),
-        "model_spec": spec.to_dict(),
-        "config": config.to_dict(),
-        "curriculum": curriculum.state_dict(),
-        "episodes": curriculum.episodes,
-        "decisions": decisions,
-        "generation": generation,
-        "elapsed": elapsed,
-        "final": False,
-    }
-    if pretrained is not None:
-        state["pretrain"] = pretrained
-    return state
+    if run.pretrained is not None:
+        summary["pretrain"] = run.pretrained
+    atomic_write_text(run.dir / "summary.json", json.dumps(summary, indent=2) + "\n")
+    return TrainResult(
+        run.dir, c.episodes, c.stage, c.success_rate, seconds, monitor.interrupted, monitor.signalled
+    )
 
 
 def _pretrain(config: TrainConfig, shared: NavNet, progress: bool, keep: Path | None) -> dict[str, Any]:

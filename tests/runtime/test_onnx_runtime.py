@@ -19,8 +19,9 @@ from npc_sdk.runtime.contract import METADATA_KEYS, TensorNames
 from npc_sdk.runtime.group import NpcGroup
 from npc_sdk.runtime.policy import OnnxPolicy
 from npc_sdk.runtime.sampling import CommandSampler
+from npc_sdk.train.checkpoint import build_model, load_checkpoint
 from npc_sdk.train.config import load_config
-from npc_sdk.train.trainer import build_model, load_checkpoint, train
+from npc_sdk.train.trainer import train
 
 
 @pytest.fixture(scope="module")

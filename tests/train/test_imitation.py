@@ -9,11 +9,13 @@ import numpy as np
 import pytest
 import torch
 
+from npc_sdk.train.checkpoint import load_checkpoint
 from npc_sdk.train.config import load_config
+from npc_sdk.train.demos import Demonstrations
 from npc_sdk.train.envs import model_spec
-from npc_sdk.train.imitation import Demonstrations, pretrain
+from npc_sdk.train.imitation import pretrain
 from npc_sdk.train.models import NavNet
-from npc_sdk.train.trainer import load_checkpoint, train
+from npc_sdk.train.trainer import train
 
 
 def test_returns_are_discounted_from_each_labelled_decision():
@@ -87,7 +89,7 @@ def test_a_run_pretrains_once_and_resumes_from_the_pretrained_weights(tmp_path, 
     assert load_checkpoint(run)["pretrain"] == report
     assert (run / "losses.csv").read_text().splitlines()[0].endswith(",loss,replay")
     # The labelled states stay on disk for the replay term: as many as the pretraining gathered.
-    from npc_sdk.train.imitation import load_replay
+    from npc_sdk.train.demos import load_replay
 
     replay = load_replay(run / "demos")
     assert len(replay["commands"]) == report["samples"] and replay["visual"].dtype == np.uint8

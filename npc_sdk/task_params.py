@@ -1,0 +1,36 @@
+"""The task distribution's defaults (paper section III-F), written once.
+
+:class:`~npc_sdk.sim_reference.tasks.TaskSampler`, :class:`~npc_sdk.sim_reference.env.NavEnv` and the
+training config (``env`` and ``curriculum`` sections) all take their defaults from :data:`TASK_DEFAULTS`.
+Standard library only, so the config and the CLI read it without the simulation's packages.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+__all__ = ["DIFFICULTIES", "TASK_DEFAULTS", "TaskParams"]
+
+DIFFICULTIES = ("easy", "hard", "trip")
+"""Task difficulties: the curriculum's two, and ``trip`` (an open-world trip, a test condition)."""
+
+
+@dataclass(frozen=True)
+class TaskParams:
+    """Where the curriculum's goals are drawn."""
+
+    easy_radius: float = 4.5
+    """Easy goals lie within this straight-line distance (m) of the spawn (the paper's 4.5 ud)."""
+    hard_max_distance: float = 30.0
+    """Hard goals lie within this straight-line distance (m) of the spawn..."""
+    hard_max_path: float = 45.0
+    """...and within this walking distance (m, jumps with their penalty) along the walkable graph."""
+    easy_on_structures: float = 0.5
+    """Share of easy goals standing on a structure (roof, ramp, stairs, platform), the spawn on open
+    ground near it: the paper places its targets "in one of the buildings"."""
+    hard_jump_share: float = 0.0
+    """Share of hard tasks drawn among goals whose path takes a jump up (a training emphasis; 0 keeps
+    the natural share, about 7 % of the city's hard tasks)."""
+
+
+TASK_DEFAULTS = TaskParams()

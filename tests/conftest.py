@@ -51,3 +51,69 @@ def document_error(tmp_path):
         return info.value
 
     return check
+
+
+_NO_PRETRAINING = {"hard_episodes": 0, "easy_episodes": 0, "dagger_rounds": 0, "replay_coef": 0.0}
+
+
+def _tiny_config(preset: str = "base", **overrides):
+    """The tests' tiny training config: ``preset`` on the playground, 4 episodes of at most 30
+    decisions, one worker, no pretraining. Each keyword overrides a section's fields (a dict, merged)
+    or a top-level field (``checkpoint_every=8``)."""
+    from npc_sdk.train.config import load_config
+
+    values: dict = {
+        "env": {"scene": "playground", "max_decisions": 30},
+        "curriculum": {"max_episodes": 4, "window": 4},
+        "a3c": {"workers": 1, "n_steps": 10},
+        "pretrain": dict(_NO_PRETRAINING),
+    }
+    for key, value in overrides.items():
+        values[key] = {**values.get(key, {}), **value} if isinstance(value, dict) else value
+    return load_config(None, preset, values)
+
+
+@pytest.fixture(scope="session")
+def tiny_config():
+    """``tiny_config(preset="base", **overrides)``: the tests' tiny training config (see _tiny_config)."""
+    return _tiny_config
+
+
+@pytest.fixture(scope="session")
+def tiny_run(tmp_path_factory):
+    """``tiny_run(preset="base")``: the run directory of the tiny config of ``preset``, trained once
+    per test session and shared. Tests read it and write elsewhere."""
+    from npc_sdk.train.trainer import train
+
+    runs: dict[str, Path] = {}
+
+    def get(preset: str = "base") -> Path:
+        if preset not in runs:
+            run = tmp_path_factory.mktemp(f"tiny-{preset}") / "run"
+            train(_tiny_config(preset), run, progress=False)
+            runs[preset] = run
+        return runs[preset]
+
+    return get
+
+
+@pytest.fixture(scope="session")
+def tiny_exports(tiny_run, tmp_path_factory):
+    """``{preset: (run, model.onnx, ExportReport)}`` for base, var2 and guided: each tiny run exported
+    once per session (base also as int8, at its own name, its paths in base's report)."""
+    from npc_sdk.export.onnx import export_policy
+
+    root = tmp_path_factory.mktemp("tiny-onnx")
+    out = {}
+    for preset in ("base", "var2", "guided"):
+        run = tiny_run(preset)
+        report = export_policy(run, root / f"{preset}.onnx")
+        if preset == "base":  # the int8 model at its own name: --int8 writes it to OUTPUT
+            int8 = export_policy(run, root / f"{preset}.int8.onnx", int8=True)
+            report.int8_path, report.int8_bytes, report.int8_agreement = (
+                int8.int8_path,
+                int8.int8_bytes,
+                int8.int8_agreement,
+            )
+        out[preset] = (run, root / f"{preset}.onnx", report)
+    return out

@@ -17,34 +17,14 @@ from npc_sdk.runtime.policy import OnnxPolicy
 ROOT = Path(__file__).resolve().parents[2]
 
 
-def _tiny_policy(root: Path, preset: str) -> Path:
-    from npc_sdk.export.onnx import export_policy
-    from npc_sdk.train.config import load_config
-    from npc_sdk.train.trainer import train
-
-    no_pretraining = {"hard_episodes": 0, "easy_episodes": 0, "dagger_rounds": 0, "replay_coef": 0.0}
-    config = load_config(
-        None,
-        preset,
-        {
-            "env": {"scene": "playground", "max_decisions": 20},
-            "curriculum": {"max_episodes": 2},
-            "a3c": {"workers": 1},
-            **({"pretrain": no_pretraining} if preset == "guided" else {}),
-        },
-    )
-    train(config, root / preset, progress=False)
-    return Path(export_policy(root / preset, root / f"{preset}.onnx").path)
+@pytest.fixture(scope="module")
+def policy_path(tiny_exports):
+    return tiny_exports["base"][1]
 
 
 @pytest.fixture(scope="module")
-def policy_path(tmp_path_factory):
-    return _tiny_policy(tmp_path_factory.mktemp("capi-policy"), "base")
-
-
-@pytest.fixture(scope="module")
-def guided_path(tmp_path_factory):
-    return _tiny_policy(tmp_path_factory.mktemp("capi-guided"), "guided")
+def guided_path(tiny_exports):
+    return tiny_exports["guided"][1]
 
 
 def _env(capi: Path) -> dict[str, str]:

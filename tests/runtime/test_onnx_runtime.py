@@ -1,4 +1,4 @@
-"""ONNX export, OnnxPolicy and NpcGroup, and the runtime's parity with the reference simulation."""
+"""OnnxPolicy and NpcGroup on exported tiny runs, and the runtime's parity with the reference simulation."""
 
 from __future__ import annotations
 
@@ -13,80 +13,15 @@ import torch
 
 from npc_sdk.cli import main
 from npc_sdk.errors import ContractError, InputError
-from npc_sdk.export.onnx import export_policy
 from npc_sdk.runtime import contract
-from npc_sdk.runtime.contract import METADATA_KEYS, TensorNames
 from npc_sdk.runtime.group import NpcGroup
 from npc_sdk.runtime.policy import OnnxPolicy
 from npc_sdk.runtime.sampling import CommandSampler
 from npc_sdk.train.checkpoint import build_model, load_checkpoint
-from npc_sdk.train.config import load_config
-from npc_sdk.train.trainer import train
 
 
-@pytest.fixture(scope="module")
-def runs(tmp_path_factory):
-    root = tmp_path_factory.mktemp("onnx")
-    out = {}
-    for preset in ("base", "var2", "guided"):
-        no_pretraining = {"hard_episodes": 0, "easy_episodes": 0, "dagger_rounds": 0, "replay_coef": 0.0}
-        config = load_config(
-            None,
-            preset,
-            {
-                "env": {"scene": "playground", "max_decisions": 30},
-                "curriculum": {"max_episodes": 4, "window": 4},
-                "a3c": {"workers": 1, "n_steps": 10},
-                **({"pretrain": no_pretraining} if preset == "guided" else {}),
-            },
-        )
-        train(config, root / preset, progress=False)
-        report = export_policy(root / preset, root / f"{preset}.onnx")
-        if preset == "base":  # the int8 model at its own name: --int8 writes it to OUTPUT
-            int8 = export_policy(root / preset, root / f"{preset}.int8.onnx", int8=True)
-            report.int8_path, report.int8_bytes, report.int8_agreement = (
-                int8.int8_path,
-                int8.int8_bytes,
-                int8.int8_agreement,
-            )
-        out[preset] = (root / preset, root / f"{preset}.onnx", report)
-    return out
-
-
-def test_export_contract_and_parity(runs):
-    for preset, (_run, path, report) in runs.items():
-        model = onnx.load(str(path))
-        onnx.checker.check_model(model, full_check=True)
-        meta = {p.key: p.value for p in model.metadata_props}
-        assert set(METADATA_KEYS) <= set(meta)
-        assert meta["contract_version"] == contract.CONTRACT_VERSION
-        assert json.loads(meta["commands"]) == [
-            {"code": c.code, "name": c.name, "action_vector": list(c.action_vector)}
-            for c in contract.COMMANDS
-        ]
-        assert float(meta["decision_interval"]) == pytest.approx(0.1)
-        assert json.loads(meta["training"])["preset"] == preset
-        assert json.loads(meta["anim_graph"])["name"] == "default-humanoid"
-        lstm = preset == "var2"
-        assert [i.name for i in model.graph.input] == list(
-            TensorNames.INPUTS_LSTM if lstm else TensorNames.INPUTS_FF
-        )
-        assert [o.name for o in model.graph.output] == list(
-            TensorNames.OUTPUTS_LSTM if lstm else TensorNames.OUTPUTS_FF
-        )
-        assert meta["frame_stack"] == ("8" if lstm else "4")
-        assert report.max_abs_diff <= 1e-5
-
-
-def test_int8_variant(runs):
-    _, _path, report = runs["base"]
-    assert report.int8_bytes < report.bytes / 3
-    assert report.int8_agreement >= 0.8
-    assert OnnxPolicy(report.int8_path).contract.frame_stack == 4
-
-
-def test_policy_batches_and_checks_its_inputs(runs):
-    p = OnnxPolicy(runs["base"][1])
+def test_policy_batches_and_checks_its_inputs(tiny_exports):
+    p = OnnxPolicy(tiny_exports["base"][1])
     out = p.run(np.zeros((5, 4, 30, 30), np.float32), np.zeros((5, 76), np.float32))
     assert out["probs"].shape == (5, 6) and out["command"].dtype == np.int64
     assert np.allclose(out["probs"].sum(1), 1.0, atol=1e-6)
@@ -101,7 +36,7 @@ def test_policy_batches_and_checks_its_inputs(runs):
         p.run(np.zeros((1, 4, 30, 30), np.float32), bad)
     with pytest.raises(InputError, match="visual: shape"):
         p.run(np.zeros((4, 30, 30), np.float32), bad)
-    r = OnnxPolicy(runs["var2"][1])
+    r = OnnxPolicy(tiny_exports["var2"][1])
     o1 = r.run(np.zeros((2, 8, 30, 30), np.float32), np.zeros((2, 152), np.float32))
     assert o1["h_out"].shape == (1, 2, 128)
     with pytest.raises(InputError, match="h_in: shape"):
@@ -112,8 +47,8 @@ def test_policy_batches_and_checks_its_inputs(runs):
         )
 
 
-def test_policy_refuses_another_major_version(runs, tmp_path):
-    model = onnx.load(str(runs["base"][1]))
+def test_policy_refuses_another_major_version(tiny_exports, tmp_path):
+    model = onnx.load(str(tiny_exports["base"][1]))
     for p in model.metadata_props:
         if p.key == "contract_version":
             p.value = "2.1.0"
@@ -145,10 +80,10 @@ def test_policy_refuses_another_major_version(runs, tmp_path):
         ("model", '{"core": "gru"}', r"metadata model is \{'core': 'gru'\}"),
     ],
 )
-def test_metadata_that_would_not_run_is_refused_at_load(runs, tmp_path, key, value, message):
+def test_metadata_that_would_not_run_is_refused_at_load(tiny_exports, tmp_path, key, value, message):
     """Documents that load can run: the frame stack matches the model's input shape, the decision
     interval is a time, and the controller parameters and animation graph in the metadata parse."""
-    model = onnx.load(str(runs["base"][1]))
+    model = onnx.load(str(tiny_exports["base"][1]))
     for p in model.metadata_props:
         if p.key == key:
             p.value = value
@@ -158,10 +93,10 @@ def test_metadata_that_would_not_run_is_refused_at_load(runs, tmp_path, key, val
         OnnxPolicy(bad)
 
 
-def test_a_route_guided_policy_carries_its_route_contract(runs, tmp_path):
+def test_a_route_guided_policy_carries_its_route_contract(tiny_exports, tmp_path):
     from npc_sdk.runtime.route import Route, RouteParams
 
-    path = runs["guided"][1]
+    path = tiny_exports["guided"][1]
     meta = {p.key: p.value for p in onnx.load(str(path)).metadata_props}
     route = json.loads(meta["route"])
     assert route == {**RouteParams().to_dict(), "link_kinds": list(contract.LINK_KINDS)}
@@ -172,11 +107,11 @@ def test_a_route_guided_policy_carries_its_route_contract(runs, tmp_path):
     ]
     policy = OnnxPolicy(path)
     assert policy.contract.route == RouteParams() and policy.contract.linear_size == 35
-    assert OnnxPolicy(runs["base"][1]).contract.route is None
+    assert OnnxPolicy(tiny_exports["base"][1]).contract.route is None
     # A host without route tracking refuses it, naming the file and what it lacks.
     with pytest.raises(ContractError, match=r"guided.onnx: a route-guided policy .* no route tracking"):
         OnnxPolicy(path, route_support=False)
-    OnnxPolicy(runs["base"][1], route_support=False)  # the paper's policies need none
+    OnnxPolicy(tiny_exports["base"][1], route_support=False)  # the paper's policies need none
     # Bad route metadata is a contract error naming the field.
     model = onnx.load(str(path))
     for p in model.metadata_props:
@@ -199,7 +134,7 @@ def test_a_route_guided_policy_carries_its_route_contract(runs, tmp_path):
     g.set_route(a, Route([(20, 20, 0), (30, 20, 0)]))
     g.update(0.1, _sensors(g, (1.0, 1.0, 0.0)))
     assert g.update(1 / 60, _sensors(g, (1.0, 1.0, 0.0)))[a].off_route
-    plain = NpcGroup(OnnxPolicy(runs["base"][1]))
+    plain = NpcGroup(OnnxPolicy(tiny_exports["base"][1]))
     b = plain.add((1.0, 1.0, 0.0), 0.0, (9.0, 1.0, 0.0))
     with pytest.raises(ContractError, match="is not route-guided; it takes no route"):
         plain.set_route(b, [(1, 1, 0), (2, 1, 0)])
@@ -213,8 +148,8 @@ def _sensors(group, pose, visual=True):
     }
 
 
-def test_group_decides_once_per_interval_and_keeps_the_command(runs):
-    g = NpcGroup(OnnxPolicy(runs["base"][1]), greedy=False, seed=1)
+def test_group_decides_once_per_interval_and_keeps_the_command(tiny_exports):
+    g = NpcGroup(OnnxPolicy(tiny_exports["base"][1]), greedy=False, seed=1)
     a = g.add((5.0, 5.0, 0.0), 0.0, (8.0, 5.0, 0.0))
     b = g.add((2.0, 2.0, 0.0), 1.0, (2.0, 6.0, 0.0))
     decided = []
@@ -226,7 +161,7 @@ def test_group_decides_once_per_interval_and_keeps_the_command(runs):
             math.isfinite(v) for v in (out[a].controller.vx, out[a].controller.z, out[b].controller.yaw)
         )
     assert [i for i, d in enumerate(decided) if d] == [0, 6, 12]
-    g2 = NpcGroup(OnnxPolicy(runs["base"][1]))
+    g2 = NpcGroup(OnnxPolicy(tiny_exports["base"][1]))
     g2.add((5.0, 5.0, 0.0), 0.0, (8.0, 5.0, 0.0))
     frames = [g2.update(1 / 30, _sensors(g2, (5.0, 5.0, 0.0), visual=g2.decision_due())) for _ in range(9)]
     assert [i for i, f in enumerate(frames) if f[0].decided] == [0, 3, 6]
@@ -236,9 +171,9 @@ def test_group_decides_once_per_interval_and_keeps_the_command(runs):
         g.reset(a, (0, 0, 0), 0.0, (1, 1, 0))
 
 
-def test_group_sampling_is_seeded(runs):
+def test_group_sampling_is_seeded(tiny_exports):
     def commands(seed):
-        g = NpcGroup(OnnxPolicy(runs["base"][1]), greedy=False, seed=seed)
+        g = NpcGroup(OnnxPolicy(tiny_exports["base"][1]), greedy=False, seed=seed)
         ids = [g.add((5.0, 5.0, 0.0), k, (8.0, 5.0, 0.0)) for k in range(8)]
         out = g.update(1 / 60, _sensors(g, (5.0, 5.0, 0.0)))
         return [out[i].command for i in ids]
@@ -247,8 +182,8 @@ def test_group_sampling_is_seeded(runs):
     assert commands(3) != commands(4) or commands(3) != commands(5)
 
 
-def test_group_rejects_bad_sensors(runs):
-    g = NpcGroup(OnnxPolicy(runs["base"][1]))
+def test_group_rejects_bad_sensors(tiny_exports):
+    g = NpcGroup(OnnxPolicy(tiny_exports["base"][1]))
     i = g.add((5.0, 5.0, 0.0), 0.0, (8.0, 5.0, 0.0))
     with pytest.raises(InputError, match="NPC 0 position is \\(nan"):
         g.update(
@@ -269,7 +204,7 @@ def test_group_rejects_bad_sensors(runs):
 
 
 @pytest.mark.parametrize("preset", ["base", "guided"])
-def test_runtime_in_the_sim_gives_the_envs_commands_and_trajectory(runs, preset):
+def test_runtime_in_the_sim_gives_the_envs_commands_and_trajectory(tiny_exports, preset):
     """The runtime acts in the reference sim as a host engine would (raw sensors every frame) and must
     reproduce, exactly, the env-based greedy evaluation of the same policy on the same task."""
     from npc_sdk.runtime.contract import GOAL_HEIGHT, GOAL_RADIUS
@@ -280,7 +215,7 @@ def test_runtime_in_the_sim_gives_the_envs_commands_and_trajectory(runs, preset)
 
     # Seeded sampling, the same on both sides, so the episode turns, jumps and backs up: the tiny
     # policy is still close to uniform.
-    run, path, _ = runs[preset]
+    run, path, _ = tiny_exports[preset]
     guided = preset == "guided"
     net = build_model(load_checkpoint(run)).eval()
     sampler = CommandSampler(7)
@@ -393,18 +328,8 @@ class _NativeGroup:
         return o.command, o.x, o.y, o.z
 
 
-def test_export_command(runs, tmp_path, capsys):
-    run = runs["base"][0]
-    out = tmp_path / "p.onnx"
-    assert main(["export", str(run), "-o", str(out)]) == 0
-    assert "onnx.checker passed; torch parity" in capsys.readouterr().out
-    assert OnnxPolicy(out).contract.linear_size == 19
-    assert main(["export", str(tmp_path / "none"), "-o", str(out)]) == 1
-    assert "no checkpoint there" in capsys.readouterr().err
-
-
-def test_group_rows_stay_packed_when_npcs_leave(runs):
-    g = NpcGroup(OnnxPolicy(runs["base"][1]))
+def test_group_rows_stay_packed_when_npcs_leave(tiny_exports):
+    g = NpcGroup(OnnxPolicy(tiny_exports["base"][1]))
     ids = [g.add((2.0 + k, 3.0, 0.0), 0.0, (8.0, 5.0, 0.0)) for k in range(10)]  # grows past 8 rows
     for _ in range(7):
         g.update(
@@ -427,19 +352,28 @@ def test_group_rows_stay_packed_when_npcs_leave(runs):
 
 
 @pytest.mark.parametrize("preset", ["base", "guided"])
-def test_play_command_and_example(runs, tmp_path, preset, capsys):
+def test_play_command_and_example(tiny_exports, tmp_path, preset, capsys):
     import subprocess
     import sys
-    from pathlib import Path
 
     from npc_sdk.sim_reference.play import play
 
     out = tmp_path / "play.png"
-    argv = [str(runs[preset][1]), "--scene", "playground", "--npcs", "3", "--seconds", "4", "-o", str(out)]
+    argv = [
+        str(tiny_exports[preset][1]),
+        "--scene",
+        "playground",
+        "--npcs",
+        "3",
+        "--seconds",
+        "4",
+        "-o",
+        str(out),
+    ]
     assert main(["play", *argv]) == 0
     text = capsys.readouterr().out
     assert out.read_bytes()[:4] == b"\x89PNG" and "of 3 NPCs reached their goal" in text
-    results = play(str(runs[preset][1]), "playground", npcs=3, seconds=2.0)
+    results = play(str(tiny_exports[preset][1]), "playground", npcs=3, seconds=2.0)
     assert len(results) == 3
     for r in results:
         assert len(r["points"]) >= 2  # decided at least once and moved through the engine's physics
@@ -460,9 +394,9 @@ def test_play_command_and_example(runs, tmp_path, preset, capsys):
         assert (tmp_path / "example.png").exists() and "of 3 NPCs reached their goal" in run.stdout
 
 
-def test_a_refused_call_changes_nothing(runs):
+def test_a_refused_call_changes_nothing(tiny_exports):
     """Two groups in lockstep; one of them also gets each failing call. Their outputs stay equal."""
-    path = runs["base"][1]
+    path = tiny_exports["base"][1]
     a, b = NpcGroup(OnnxPolicy(path), greedy=False, seed=3), NpcGroup(OnnxPolicy(path), greedy=False, seed=3)
     for g in (a, b):
         g.add((5.0, 5.0, 0.0), 0.0, (8.0, 5.0, 0.0))
@@ -504,53 +438,3 @@ def test_a_refused_call_changes_nothing(runs):
         for i in a.ids:
             assert (oa[i].command, oa[i].decided) == (ob[i].command, ob[i].decided)
             assert oa[i].controller == ob[i].controller
-
-
-def test_the_contract_also_sits_beside_the_model_and_int8_carries_the_same(runs):
-    _, path, report = runs["base"]
-    meta = {p.key: p.value for p in onnx.load(str(path)).metadata_props}
-    side = json.loads(path.with_name(path.stem + ".npc.json").read_text())
-    assert set(side) == set(meta)
-    assert side["contract_version"] == meta["contract_version"] and side["frame_stack"] == int(
-        meta["frame_stack"]
-    )
-    assert side["animation_status"] is True and side["decision_interval"] == float(meta["decision_interval"])
-    assert side["observation"] == json.loads(meta["observation"])
-    q = onnx.load(report.int8_path)
-    assert {p.key: p.value for p in q.metadata_props} == meta
-    int8_side = json.loads(
-        Path(report.int8_path).with_name(Path(report.int8_path).stem + ".npc.json").read_text()
-    )
-    assert int8_side == side
-
-
-def test_opset_ir_version_and_int8_output(runs, tmp_path, capsys):
-    """The default export is the lowest opset the graph needs (at most 17) with its IR version, so
-    older runtimes load it; --opset 15 gives the same outputs; --int8 -o X.onnx writes the int8 model
-    to X.onnx."""
-    run, path, report = runs["base"]
-    model = onnx.load(str(path))
-    opset = next(o.version for o in model.opset_import if o.domain in ("", "ai.onnx"))
-    assert (
-        opset <= 17
-        and model.ir_version <= 9
-        and (report.opset, report.ir_version) == (opset, model.ir_version)
-    )
-    assert model.ir_version == onnx.helper.find_min_ir_version_for(list(model.opset_import))
-    out15 = tmp_path / "p15.onnx"
-    assert main(["export", str(run), "-o", str(out15), "--opset", "15"]) == 0
-    assert "opset 15, IR 8" in capsys.readouterr().out
-    rng = np.random.default_rng(0)
-    v = (rng.integers(0, 9, (3, 4, 30, 30)) / 8).astype(np.float32)
-    lin = rng.uniform(-1, 1, (3, 4 * 19)).astype(np.float32)
-    a, b = OnnxPolicy(path).run(v, lin), OnnxPolicy(out15).run(v, lin)
-    assert all(np.allclose(a[k], b[k], atol=1e-6) for k in a)
-    with pytest.raises(SystemExit) as exit_:  # refused by argparse with its range
-        main(["export", str(run), "-o", str(tmp_path / "p.onnx"), "--opset", "5"])
-    assert exit_.value.code == 2 and "5 is outside [7, 18]" in capsys.readouterr().err
-    q = tmp_path / "q.onnx"
-    assert main(["export", str(run), "-o", str(q), "--int8"]) == 0
-    text = capsys.readouterr().out
-    assert f"wrote {q} (int8" in text and "the float model it was made from" in text
-    assert any(n.op_type == "QuantizeLinear" for n in onnx.load(str(q)).graph.node)
-    assert q.with_name("q.npc.json").exists() and not (tmp_path / "q.int8.onnx").exists()

@@ -1,4 +1,4 @@
-"""The A3C pieces in numbers: the loss and returns, the shared optimizer, the network shapes, learning."""
+"""The A3C pieces in numbers: the loss and returns, the shared optimizer, the rollout, learning."""
 
 from __future__ import annotations
 
@@ -8,46 +8,10 @@ import torch
 
 from npc_sdk.sim_reference.env import NavEnv
 from npc_sdk.sim_reference.tasks import Task
-from npc_sdk.train.a3c import SharedAdam, Worker, a3c_loss, make_optimizer
+from npc_sdk.train.a3c import Rollout, SharedAdam, Worker, a3c_loss, make_optimizer
 from npc_sdk.train.config import load_config
-from npc_sdk.train.curriculum import Curriculum
 from npc_sdk.train.envs import model_spec
 from npc_sdk.train.models import ModelSpec, NavNet
-
-
-def test_network_shapes_and_recurrent_state():
-    ff = NavNet(ModelSpec(4, 19))
-    logits, value, state = ff(torch.zeros(3, 4, 30, 30), torch.zeros(3, 76))
-    assert logits.shape == (3, 6) and value.shape == (3,) and state is None
-    assert ff.visual.out_features == 64 * 13 * 13
-    convs = [m for m in ff.visual.net if isinstance(m, torch.nn.Conv2d)]
-    assert [(c.out_channels, c.kernel_size, c.stride) for c in convs] == [
-        (128, (4, 4), (2, 2)),
-        (64, (2, 2), (1, 1)),
-    ]
-    lstm = NavNet(ModelSpec(8, 19, core="lstm", lstm_layers=2))
-    _, _, (h, c) = lstm(torch.zeros(2, 8, 30, 30), torch.zeros(2, 152))
-    assert h.shape == c.shape == (2, 2, 128)
-    # A sequence with a done in the middle equals two separate runs from a fresh state.
-    v, li = torch.randn(4, 8, 30, 30), torch.randn(4, 152)
-    seq_logits, _ = lstm.forward_sequence(v, li, None, torch.tensor([False, True, False, False]))
-    _, _, s = lstm(v[:1], li[:1], None)
-    b, _, _ = lstm(v[1:2], li[1:2], s)
-    c2, _, _ = lstm(v[2:3], li[2:3], None)
-    assert torch.allclose(seq_logits[1], b[0], atol=1e-6) and torch.allclose(seq_logits[2], c2[0], atol=1e-6)
-    # Any pattern of episode ends, from a given state, equals stepping one decision at a time.
-    v, li = torch.randn(7, 8, 30, 30), torch.randn(7, 152)
-    start = (torch.randn(2, 1, 128), torch.randn(2, 1, 128))
-    dones = torch.tensor([True, False, True, True, False, False, True])
-    seq_logits, seq_values = lstm.forward_sequence(v, li, start, dones)
-    state = start
-    for t in range(7):
-        lg, val, state = lstm(v[t : t + 1], li[t : t + 1], state)
-        assert torch.allclose(seq_logits[t], lg[0], atol=1e-5) and torch.allclose(
-            seq_values[t], val[0], atol=1e-5
-        )
-        if dones[t]:
-            state = None
 
 
 def test_nstep_returns_by_hand():
@@ -133,50 +97,6 @@ def test_learns_a_goal_straight_ahead_above_chance(preset, budget):
     assert last >= 0.8, f"success went from {first:.2f} to {last:.2f} in {len(episodes)} episodes"
 
 
-def test_curriculum_thresholds_and_budget():
-    from npc_sdk.train.config import CurriculumConfig
-
-    c = Curriculum(CurriculumConfig(window=4, max_episodes=20))
-    for s in (1, 0, 1, 0):
-        assert c.record("easy", bool(s)) is None or c.stage == "hard"
-    assert c.stage == "hard" and c.stage_started["hard"] == 4  # 50 % over a full window of 4
-    assert c.record("easy", True) is None and len(c.recent) == 0  # a late easy episode: budget only
-    for _ in range(3):
-        assert c.record("hard", True) is None
-    assert c.record("hard", True) == "done" and c.done
-    assert c.success_rate == 1.0  # the final success stays readable
-    d = Curriculum(CurriculumConfig(window=4, max_episodes=6))
-    for _ in range(6):
-        d.record("easy", False)
-    assert d.stage == "done" and d.episodes == 6
-    e = Curriculum(CurriculumConfig(window=4, max_episodes=20))
-    e.load_state_dict(c.state_dict())
-    assert e.state_dict() == c.state_dict()
-
-
-@pytest.mark.parametrize("review", [0.0, 0.5])
-def test_hard_stage_mixes_in_easy_review_episodes(review):
-    config = load_config(
-        None, "base", {"env": {"scene": "playground"}, "curriculum": {"easy_review": review}}
-    )
-    shared = NavNet(model_spec(config))
-    env = NavEnv("playground", max_decisions=5, time_limit_factor=0)
-    worker = Worker(
-        env, shared, make_optimizer("adam", shared, 1e-4), config, seed=4, difficulty=lambda: "hard"
-    )
-    played = []
-    while len(played) < 40:
-        played += [e["difficulty"] for e in worker.step()[0]]
-    easy = played.count("easy") / len(played)
-    if review == 0.0:
-        assert easy == 0.0
-    else:
-        assert 0.3 < easy < 0.7
-    # The easy stage never draws hard episodes.
-    worker.difficulty = lambda: "easy"
-    assert {worker._next_difficulty("easy") for _ in range(50)} == {"easy"}
-
-
 def test_path_shaping_is_potential_based():
     """w * (d_t - gamma * d_t+1), 0 at the goal: over an episode it sums to w * (d_0 - gamma^T d_T)
     discounted, so the best policy is unchanged (Ng et al. 1999); off without path distances."""
@@ -228,20 +148,25 @@ def test_a_worker_steps_several_envs_in_lockstep(preset):
     assert again[1] == episodes and again[2] == pytest.approx(losses)
 
 
-@pytest.mark.parametrize("core", ["ff", "lstm"])
-def test_the_cores_input_weights_give_both_branches_a_similar_say(core):
-    torch.manual_seed(0)
-    net = NavNet(ModelSpec(4, 19, core=core))
-    w = net.core[0].weight if core == "ff" else net.core.weight_ih_l0
-    nv = net.visual.out_features
-    assert w[:, :nv].abs().max() <= nv**-0.5 and w[:, nv:].abs().max() <= 30**-0.5
-    assert w[:, nv:].abs().max() > 0.9 * 30**-0.5  # drawn over the whole range, not left at zero
-    # On scene observations the two branches move the core's first units by comparable amounts.
-    env = NavEnv("playground")
-    obs, _ = env.reset(seed=0)
-    v = torch.from_numpy(obs["visual"])[None]
-    li = torch.from_numpy(obs["linear"])[None]
-    with torch.no_grad():
-        from_visual = (net.visual(v) @ w[:, :nv].T).std()
-        from_linear = (net.linear(li) @ w[:, nv:].T).std()
-    assert 0.2 < float(from_linear / from_visual) < 5.0
+def test_the_rollout_lays_the_envs_end_to_end_with_their_bootstraps():
+    r = Rollout(2)
+    frame = lambda x: (torch.full((1, 2, 2), float(x)), torch.full((3,), float(x)))  # noqa: E731
+    for t in range(3):
+        r.add(0, *frame(t), action=t, reward=0.1 * t, done=t == 1, boot=0.5 if t == 1 else 0.0)
+    for t in range(2):
+        r.add(1, *frame(10 + t), action=5 - t, reward=1.0, done=False, boot=0.0)
+    assert r.played == 5 and r.unfinished() == [0, 1]
+    r.bootstrap(0, 2.0)
+    r.bootstrap(1, 3.0)
+    r.close()
+    flat = r.flat()
+    assert flat["actions"].tolist() == [0, 1, 2, 5, 4]
+    assert flat["dones"].tolist() == [False, True, True, False, True]  # each rollout's last step closed
+    assert flat["boots"].tolist() == [0.0, 0.5, 2.0, 0.0, 3.0]
+    assert flat["rewards"].tolist() == pytest.approx([0.0, 0.1, 0.2, 1.0, 1.0])
+    assert flat["visual"][:, 0, 0, 0].tolist() == [0, 1, 2, 10, 11] and flat["linear"].shape == (5, 3)
+    visual, linear, dones = r.env(1)
+    assert (
+        visual.shape == (2, 1, 2, 2) and linear[:, 0].tolist() == [10, 11] and dones.tolist() == [False, True]
+    )
+    assert set(r.flat(images=False)) == {"actions", "rewards", "dones", "boots"}

@@ -8,25 +8,12 @@ import pytest
 
 from npc_sdk.cli import main
 from npc_sdk.errors import NpcSdkError
-from npc_sdk.train.config import load_config
 from npc_sdk.train.evaluate import evaluate, wilson_interval
-from npc_sdk.train.trainer import train
 
 
 @pytest.fixture(scope="module")
-def run(tmp_path_factory):
-    out = tmp_path_factory.mktemp("runs") / "tiny"
-    config = load_config(
-        None,
-        "base",
-        {
-            "env": {"scene": "playground", "max_decisions": 40},
-            "curriculum": {"max_episodes": 12, "window": 4},
-            "a3c": {"workers": 2},
-        },
-    )
-    train(config, out, progress=False)
-    return out
+def run(tiny_run):
+    return tiny_run("base")
 
 
 def test_wilson_interval_numbers():

@@ -9,8 +9,8 @@ import numpy as np
 import pytest
 import torch
 
+from npc_sdk.errors import ConfigError, NpcSdkError
 from npc_sdk.train.checkpoint import load_checkpoint
-from npc_sdk.train.config import load_config
 from npc_sdk.train.demos import Demonstrations
 from npc_sdk.train.envs import model_spec
 from npc_sdk.train.imitation import pretrain
@@ -30,22 +30,31 @@ def test_returns_are_discounted_from_each_labelled_decision():
     assert d.visual[0].dtype == np.uint8
 
 
-def config(**pre):
-    values = {"hard_episodes": 2, "easy_episodes": 6, "epochs": 3, "dagger_rounds": 1, "dagger_episodes": 2}
-    return load_config(
-        None,
-        "base",
-        {
-            "env": {"scene": "playground", "max_decisions": 40},
-            "a3c": {"workers": 2},
-            "curriculum": {"max_episodes": 8, "window": 4},
-            "pretrain": {**values, **pre},
-            "checkpoint_every": 4,
-        },
-    )
+@pytest.fixture
+def config(tiny_config):
+    """``config(**pretrain)``: the tiny config with a small pretraining, 2 workers, 8 episodes."""
+
+    def make(**pre):
+        values = {
+            "hard_episodes": 2,
+            "easy_episodes": 6,
+            "epochs": 3,
+            "dagger_rounds": 1,
+            "dagger_episodes": 2,
+        }
+        return tiny_config(
+            "base",
+            env={"max_decisions": 40},
+            a3c={"workers": 2, "n_steps": 20},
+            curriculum={"max_episodes": 8},
+            pretrain={"dagger_beta": 0.3, **values, **pre},
+            checkpoint_every=4,
+        )
+
+    return make
 
 
-def test_pretraining_fits_the_teacher_and_is_seeded():
+def test_pretraining_fits_the_teacher_and_is_seeded(config):
     torch.set_num_threads(1)
     c = config()
 
@@ -67,7 +76,7 @@ def test_pretraining_fits_the_teacher_and_is_seeded():
     assert [f["loss"] for f in report2["fits"]] == [f["loss"] for f in fits]
 
 
-def test_a_run_pretrains_once_and_resumes_from_the_pretrained_weights(tmp_path, monkeypatch):
+def test_a_run_pretrains_once_and_resumes_from_the_pretrained_weights(config, tmp_path, monkeypatch):
     run = tmp_path / "run"
     first = train(config(replay_coef=0.5), run, progress=False, max_seconds=0.0)  # stops as A3C starts
     assert first.interrupted and first.episodes < 8
@@ -94,19 +103,19 @@ def test_a_run_pretrains_once_and_resumes_from_the_pretrained_weights(tmp_path, 
     replay = load_replay(run / "demos")
     assert len(replay["commands"]) == report["samples"] and replay["visual"].dtype == np.uint8
     (run / "demos" / "linear.npy").write_bytes(b"broken")
-    with pytest.raises(Exception, match=r"linear\.npy: the pretraining's labelled states cannot be read"):
+    with pytest.raises(NpcSdkError, match=r"linear\.npy: the pretraining's labelled states cannot be read"):
         train(None, run, resume=True, progress=False)
 
 
-def test_replay_without_a_pretraining_is_a_config_error(tmp_path):
+def test_replay_without_a_pretraining_is_a_config_error(config, tiny_config, tmp_path):
     c = config(hard_episodes=0, easy_episodes=0, replay_coef=1.0)
     with pytest.raises(
-        Exception, match=r"\$\.pretrain\.replay_coef: needs the labelled states of a pretraining"
+        ConfigError, match=r"\$\.pretrain\.replay_coef: needs the labelled states of a pretraining"
     ):
         train(c, tmp_path / "run", progress=False)
     assert not (tmp_path / "run" / "checkpoints").exists()
-    lstm = load_config(None, "var2", {"env": {"scene": "playground"}, "pretrain": {"hard_episodes": 1}})
-    with pytest.raises(Exception, match=r"\$\.pretrain: fits single decisions, not sequences"):
+    lstm = tiny_config("var2", pretrain={"hard_episodes": 1})
+    with pytest.raises(ConfigError, match=r"\$\.pretrain: fits single decisions, not sequences"):
         train(lstm, tmp_path / "lstm", progress=False)
 
 

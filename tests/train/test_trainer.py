@@ -12,25 +12,28 @@ import threading
 import pytest
 import torch
 
+from npc_sdk.errors import ConfigError
 from npc_sdk.train.a3c import make_optimizer
-from npc_sdk.train.config import load_config
 from npc_sdk.train.curriculum import Curriculum
 from npc_sdk.train.envs import model_spec
 from npc_sdk.train.models import NavNet
 from npc_sdk.train.trainer import TrainingError, load_checkpoint, restore, train
 
 
-def tiny(episodes=24, **a3c):
-    return load_config(
-        None,
-        "base",
-        {
-            "env": {"scene": "playground", "max_decisions": 40},
-            "curriculum": {"max_episodes": episodes, "window": 8},
-            "a3c": {"workers": 2, **a3c},
-            "checkpoint_every": 8,
-        },
-    )
+@pytest.fixture
+def tiny(tiny_config):
+    """``tiny(episodes=24, **a3c)``: the tests' tiny config with 2 workers and short windows."""
+
+    def make(episodes=24, **a3c):
+        return tiny_config(
+            "base",
+            env={"max_decisions": 40},
+            curriculum={"max_episodes": episodes, "window": 8},
+            a3c={"workers": 2, "n_steps": 20, **a3c},
+            checkpoint_every=8,
+        )
+
+    return make
 
 
 def rows(run):
@@ -38,7 +41,7 @@ def rows(run):
         return list(csv.DictReader(f))
 
 
-def test_smoke_train_writes_the_run_directory(tmp_path):
+def test_smoke_train_writes_the_run_directory(tiny, tmp_path):
     run = tmp_path / "run"
     result = train(tiny(), run, progress=False)
     assert result.episodes == 24 and result.stage == "done" and not result.interrupted
@@ -53,11 +56,11 @@ def test_smoke_train_writes_the_run_directory(tmp_path):
     ckpt = load_checkpoint(run)  # weights_only=True
     assert ckpt["episodes"] == 24 and ckpt["final"] and ckpt["config"]["preset"] == "base"
     assert json.loads((run / "config.json").read_text()) == tiny().to_dict()
-    with pytest.raises(Exception, match="already holds a run"):
+    with pytest.raises(ConfigError, match="already holds a run"):
         train(tiny(), run, progress=False)
 
 
-def test_checkpoint_restores_the_same_state(tmp_path):
+def test_checkpoint_restores_the_same_state(tiny, tmp_path):
     run = tmp_path / "run"
     train(tiny(16), run, progress=False)
     ckpt = load_checkpoint(run)
@@ -77,7 +80,7 @@ def test_checkpoint_restores_the_same_state(tmp_path):
     assert float(ckpt["optimizer"]["state"][0]["step"]) > 0
 
 
-def test_resume_continues_the_budget(tmp_path):
+def test_resume_continues_the_budget(tiny, tmp_path):
     run = tmp_path / "run"
     # 200 episodes of up to 40 decisions take well over the 3 s the first run is given.
     first = train(tiny(200), run, progress=False, max_seconds=3.0)
@@ -89,15 +92,15 @@ def test_resume_continues_the_budget(tmp_path):
     assert again.episodes == 200 and again.stage == "done"
     eps = [int(r["episode"]) for r in rows(run)]
     assert eps == list(range(1, 201)), "no episode lost or counted twice across the resume"
-    assert load_checkpoint(run)["generation"] == 1 and saved <= 200
+    assert load_checkpoint(run)["generation"] == 1 and saved == first.episodes
     losses = (run / "losses.csv").read_text().splitlines()
     assert losses[0].startswith("decisions,episodes,")
     assert all(int(r.split(",")[1]) <= 200 for r in losses[1:])  # cut back to the checkpoint
-    with pytest.raises(Exception, match="differs from the run being resumed"):
+    with pytest.raises(ConfigError, match="differs from the run being resumed"):
         train(tiny(400), run, resume=True, progress=False)
 
 
-def test_a_killed_worker_stops_the_run_with_a_clear_error(tmp_path):
+def test_a_killed_worker_stops_the_run_with_a_clear_error(tiny, tmp_path):
     run = tmp_path / "run"
 
     def kill_one():
@@ -112,10 +115,11 @@ def test_a_killed_worker_stops_the_run_with_a_clear_error(tmp_path):
             train(tiny(10_000), run, progress=False, max_seconds=60)
     finally:
         timer.cancel()
-    assert load_checkpoint(run)["episodes"] >= 0  # the checkpoint is kept for --resume
+    # The checkpoint is kept for --resume, with every episode the run recorded.
+    assert load_checkpoint(run)["episodes"] == len(rows(run))
 
 
-def test_ctrl_c_stops_cleanly_and_saves(tmp_path):
+def test_ctrl_c_stops_cleanly_and_saves(tiny, tmp_path):
     run = tmp_path / "run"
     timer = threading.Timer(4.0, lambda: os.kill(os.getpid(), signal.SIGINT))
     timer.start()
@@ -128,7 +132,7 @@ def test_ctrl_c_stops_cleanly_and_saves(tmp_path):
     assert len(rows(run)) == result.episodes
 
 
-def test_a_failing_worker_reports_its_traceback(tmp_path, monkeypatch):
+def test_a_failing_worker_reports_its_traceback(tiny, tmp_path, monkeypatch):
     from npc_sdk.train import a3c
 
     def boom(self):
@@ -139,7 +143,7 @@ def test_a_failing_worker_reports_its_traceback(tmp_path, monkeypatch):
         train(tiny(10_000), tmp_path / "run", progress=False, max_seconds=60)
 
 
-def test_a_bad_scene_fails_before_any_worker_starts(tmp_path):
+def test_a_bad_scene_fails_before_any_worker_starts(tiny, tmp_path):
     from npc_sdk.errors import SceneError
 
     config = tiny()
@@ -149,16 +153,8 @@ def test_a_bad_scene_fails_before_any_worker_starts(tmp_path):
     assert not (tmp_path / "run").exists()
 
 
-def test_lstm_preset_trains_and_carries_its_state(tmp_path):
-    config = load_config(
-        None,
-        "var3",
-        {
-            "env": {"scene": "playground", "max_decisions": 30},
-            "curriculum": {"max_episodes": 6, "window": 4},
-            "a3c": {"workers": 1, "n_steps": 8},
-        },
-    )
+def test_lstm_preset_trains_and_carries_its_state(tiny_config, tmp_path):
+    config = tiny_config("var3", curriculum={"max_episodes": 6}, a3c={"n_steps": 8})
     result = train(config, tmp_path / "run", progress=False)
     assert result.episodes == 6
     ckpt = load_checkpoint(tmp_path / "run")
@@ -213,7 +209,7 @@ def test_a_max_minutes_stop_exits_0_and_resumes(tmp_path, capsys):
     assert load_checkpoint(run)["episodes"] >= first
 
 
-def test_resuming_a_run_killed_before_its_first_checkpoint_says_it_starts_over(tmp_path, capsys):
+def test_resuming_a_run_killed_before_its_first_checkpoint_says_it_starts_over(tiny, tmp_path, capsys):
     run = tmp_path / "run"
     train(tiny(4), run, progress=False)
     (run / "checkpoints" / "latest.pt").unlink()  # as if killed before the first checkpoint

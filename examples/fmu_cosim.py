@@ -81,17 +81,31 @@ def cosimulate(
     return records
 
 
-def plot(records: list[dict], out: str | Path) -> Path:
+def plot(records: list[dict], out: str | Path, scene: str = "playground") -> Path:
     from npc_sdk.plotting import _save, pyplot
+    from npc_sdk.sim_reference.render import draw_map
+    from npc_sdk.sim_reference.scene import load_scene
+    from npc_sdk.sim_reference.world import World
 
     plt = pyplot()
-    fig, (top, side, anim) = plt.subplots(3, 1, figsize=(10, 9), gridspec_kw={"height_ratios": [2, 2, 1]})
-    xs = [r["x"] for r in records]
-    top.plot(xs, [r["y"] for r in records], color="tab:red")
-    top.set_title("Controller FMU co-simulated with the playground terrain (fmpy master loop)")
+    fig, (top, side, anim) = plt.subplots(3, 1, figsize=(10, 11), gridspec_kw={"height_ratios": [3, 2, 1]})
+    terrain = load_scene(scene)
+    draw_map(fig, top, terrain, World.from_scene(terrain).heightfield)  # the terrain under the path
+    xs, ys = [r["x"] for r in records], [r["y"] for r in records]
+    top.plot(xs, ys, color="tab:red", lw=2, label="trajectory (x, y outputs)")
+    top.plot(xs[0], ys[0], "o", color="white", mec="black", label="start")
+    top.plot(xs[-1], ys[-1], "s", color="white", mec="black", label="end")
+    pad = 4.0
+    half = max(max(xs) - min(xs), max(ys) - min(ys)) / 2 + pad
+    cx, cy = (max(xs) + min(xs)) / 2, (max(ys) + min(ys)) / 2
+    x0 = min(max(cx - half, 0.0), max(terrain.width - 2 * half, 0.0))  # inside the scene
+    y0 = min(max(cy - half / 2, 0.0), max(terrain.depth - half, 0.0))
+    top.set_xlim(x0, x0 + 2 * half)
+    top.set_ylim(y0, y0 + half)
+    top.set_title(f"Controller FMU co-simulated with the {scene} terrain (fmpy master loop)")
     top.set_xlabel("x (m)")
     top.set_ylabel("y (m)")
-    top.set_aspect("equal", adjustable="datalim")
+    top.legend(loc="upper left", fontsize=8)
     ts = [r["t"] for r in records]
     side.plot(
         ts,
@@ -136,7 +150,7 @@ def main(argv: list[str] | None = None) -> int:
 
             fmu = str(build_fmu(Path(tmp) / "controller.fmu"))
         records = cosimulate(fmu, args.scene)
-    path = plot(records, args.output)
+    path = plot(records, args.output, args.scene)
     peak = max(r["z"] for r in records)
     print(
         f"co-simulated {records[-1]['t']:.1f} s: highest z {peak:.2f} m, final position "

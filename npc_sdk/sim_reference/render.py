@@ -57,9 +57,9 @@ def _top_surface(hf: Heightfield) -> tuple[np.ndarray, np.ndarray]:
     return top, code
 
 
-def _draw_map(fig, ax, scene: Scene, hf: Heightfield, colorbar: bool = True):
-    """Heights as colours (a power scale, so low roofs and steps stay visible) and outlines of walls,
-    ramps and stairs."""
+def draw_map(fig, ax, scene: Scene, hf: Heightfield, colorbar: bool = True):
+    """Draw the scene on ``ax``: heights as colours (a power scale, so low roofs and steps stay
+    visible) and outlines of walls, ramps and stairs; with ``colorbar``, its bar beside ``ax``."""
     from matplotlib.colors import PowerNorm
 
     from npc_sdk.runtime.contract import OBJECT_CODE_BY_NAME as C
@@ -136,7 +136,7 @@ def render_scene(
     """
     plt = pyplot()
     fig, ax = plt.subplots(figsize=(10, 8))
-    _draw_map(fig, ax, scene, hf)
+    draw_map(fig, ax, scene, hf)
     for tr in trajectories:
         _draw_trajectory(plt, ax, tr)
     if view is not None:
@@ -177,7 +177,7 @@ def render_trips(
     fig, axes = plt.subplots(rows, cols, figsize=(4.6 * cols + 2.2, 4.4 * rows), squeeze=False)
     for k, tr in enumerate(trips):
         ax = axes[k // cols][k % cols]
-        _draw_map(fig, ax, scene, hf, colorbar=False)
+        draw_map(fig, ax, scene, hf, colorbar=False)
         name = tr.get("name", f"NPC {k}")
         _draw_trajectory(plt, ax, tr, label=name)
         x0, y0, x1, y1 = fit_view([{**tr, "points": [*tr["points"], *(tr.get("route") or [])]}], pad)

@@ -207,7 +207,10 @@ def build_parser() -> argparse.ArgumentParser:
     t.add_argument(
         "--config", help="YAML, TOML or JSON file overriding preset fields (strict: unknown keys fail)"
     )
-    t.add_argument("--scene", help="scene file or bundled name (default: the preset's, the city)")
+    t.add_argument(
+        "--scene",
+        help="scene file, bundled name (city, playground) or city:SEED (a generated city) (default: the preset's, the city)",
+    )
     t.add_argument("--workers", type=_bounded_int(1, 256), help="worker processes (default: one per core)")
     t.add_argument("--episodes", type=_bounded_int(1, 10**7), help="episode budget (default: the preset's)")
     t.add_argument("--seed", type=_bounded_int(0, 2**31 - 1), help="run seed (default 0)")
@@ -247,7 +250,10 @@ def build_parser() -> argparse.ArgumentParser:
         help="who plays: the policy (default), astar (A* that knows every obstacle and prop) or "
         "astar-stale (the same follower on the route as baked, blind to the props)",
     )
-    e.add_argument("--scene", help="scene file or bundled name (default: the run's; the city for astar)")
+    e.add_argument(
+        "--scene",
+        help="scene file, bundled name (city, playground) or city:SEED (a generated city) (default: the run's; the city for astar)",
+    )
     e.add_argument("--episodes", type=_bounded_int(1, 10**5), default=100, help="test episodes (default 100)")
     e.add_argument("--seed", type=_bounded_int(0, 2**31 - 1), default=0, help="test seed (default 0)")
     e.add_argument(
@@ -318,7 +324,10 @@ def build_parser() -> argparse.ArgumentParser:
         help="comma-separated configurations to run (default all of Table I)",
     )
     rp.add_argument("--config", help="YAML, TOML or JSON file overriding every preset alike")
-    rp.add_argument("--scene", help="scene file or bundled name (default: the city)")
+    rp.add_argument(
+        "--scene",
+        help="scene file, bundled name (city, playground) or city:SEED (a generated city) (default: the city)",
+    )
     rp.add_argument(
         "--workers", type=_bounded_int(1, 256), help="worker processes per run (default: one per core)"
     )
@@ -364,7 +373,11 @@ def build_parser() -> argparse.ArgumentParser:
         formatter_class=argparse.ArgumentDefaultsHelpFormatter,
     )
     pa.add_argument("policy", nargs="?", help="an exported policy (default: the shipped route-guided one)")
-    pa.add_argument("--scene", default="city", help="scene file or bundled name")
+    pa.add_argument(
+        "--scene",
+        default="city",
+        help="scene file, bundled name (city, playground) or city:SEED (a generated city)",
+    )
     pa.add_argument("--npcs", type=_bounded_int(1, 64), default=6, help="NPCs to send")
     pa.add_argument(
         "--seconds",

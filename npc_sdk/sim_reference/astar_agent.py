@@ -86,6 +86,7 @@ class AStarAgent:
     def reset(self) -> bool:
         """Plan for the env's current task; False when the goal is unreachable from the start."""
         self._to_goal = None
+        self.graph = self.env.walk_graph  # a scene family's env changes scene between episodes
         if self.field:
             env, g = self.env, self.graph
             c = env.body.controller

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import json
 import math
+import re
 from collections.abc import Mapping
 from dataclasses import dataclass
 from importlib import resources
@@ -359,9 +360,21 @@ def parse_scene(document: Any, *, file: str | Path | None = None) -> Scene:
     return Scene(name, width, depth, height, seed, tuple(solids), spawns, document, c.file)
 
 
+GENERATED_CITY = re.compile(r"city:(\d{1,9})")
+"""``city:SEED``: the default-sized city that ``npc-sdk scene generate --seed SEED`` writes."""
+
+
 def load_scene(path: str | Path) -> Scene:
-    """Read and validate the scene at ``path``, or a bundled scene by name (``city``, ``playground``)."""
-    p = bundled_scene_path(str(path)) if str(path) in BUNDLED else Path(path)
+    """Read and validate the scene at ``path``; or a bundled scene by name (``city``, ``playground``);
+    or ``city:SEED``, the 400 x 400 x 35 m city the generator makes from SEED (the bundled ``city`` is
+    ``city:7``), built in memory so that a config names a family of cities without their files."""
+    name = str(path)
+    generated = GENERATED_CITY.fullmatch(name)
+    if generated:
+        from npc_sdk.sim_reference.generator import city_document
+
+        return parse_scene(city_document(seed=int(generated.group(1))), file=name)
+    p = bundled_scene_path(name) if name in BUNDLED else Path(path)
     return parse_scene(read_json_document(p, SceneError), file=p)
 
 

@@ -72,6 +72,10 @@ class EnvConfig:
     route_replan: bool = False
     """On ``off_route``, the env plans a new route from where the character stands, as a host answers
     the flag (needs ``route``; the route still does not know the props)."""
+    scenes: list[str] = field(default_factory=list)
+    """More scenes to train on besides ``scene`` (files, bundled names, or ``city:SEED`` for a generated
+    city): each training episode is played in one of them all, drawn at random. The test phase uses
+    ``scene`` (or ``npc-sdk eval --scene``)."""
 
 
 @dataclass
@@ -345,6 +349,10 @@ _MAX = {
 number for reals)."""
 
 
+_MAX_LIST = 64
+"""Entries of a list field (``env.scenes``) at most."""
+
+
 def _apply(obj: Any, data: Any, path: str, c: FieldChecker) -> None:
     names = [f.name for f in fields(obj)]
     d = c.obj(data, path, required=(), optional=tuple(names))
@@ -354,7 +362,11 @@ def _apply(obj: Any, data: Any, path: str, c: FieldChecker) -> None:
         if dataclasses.is_dataclass(current):
             _apply(current, value, p, c)
             continue
-        if isinstance(current, bool):
+        if isinstance(current, list):  # a list of strings (scenes)
+            if not isinstance(value, list) or len(value) > _MAX_LIST:
+                raise c.fail(p, f"is {describe(value)}", f"a list of at most {_MAX_LIST} strings")
+            setattr(obj, key, [c.string(v, f"{p}[{i}]") for i, v in enumerate(value)])
+        elif isinstance(current, bool):
             setattr(obj, key, c.boolean(value, p))
         elif isinstance(current, int):
             lo = 1 if key in _POSITIVE else 0

@@ -232,7 +232,8 @@ def _resolve_config(config: TrainConfig | None, run: Path, resume: bool) -> Trai
             raise ConfigError(
                 "already holds a run", file=run, path="$", expected="--resume, or another --out"
             )
-    load_scene(config.env.scene)  # a bad scene fails here, once, before any worker starts
+    for scene in (config.env.scene, *config.env.scenes):
+        load_scene(scene)  # a bad scene fails here, once, before any worker starts
     if config.pretrain.enabled and config.model.core != "ff":
         raise ConfigError(
             "fits single decisions, not sequences: the LSTM presets cannot use it yet",

@@ -15,8 +15,9 @@ from npc_sdk import __version__
 from npc_sdk.errors import NpcSdkError
 from npc_sdk.task_params import DIFFICULTIES
 from npc_sdk.train.config import EVAL_AGENTS as AGENTS
-from npc_sdk.train.config import PRESETS, TABLE_I_PRESETS, CurriculumConfig
+from npc_sdk.train.config import PRESETS, TABLE_I_PRESETS, TRAIN_BACKENDS, CurriculumConfig
 
+_SCENE = "scene file, bundled name (city, playground) or city:SEED (a generated city)"
 _PAPER_EPISODES = CurriculumConfig().max_episodes
 """The paper's episode budget per run (the curriculum's default ``max_episodes``)."""
 
@@ -209,9 +210,25 @@ def build_parser() -> argparse.ArgumentParser:
     )
     t.add_argument(
         "--scene",
-        help="scene file, bundled name (city, playground) or city:SEED (a generated city) (default: the preset's, the city)",
+        help=f"{_SCENE} (default: the preset's, the city)",
     )
-    t.add_argument("--workers", type=_bounded_int(1, 256), help="worker processes (default: one per core)")
+    t.add_argument(
+        "--workers",
+        type=_bounded_int(1, 256),
+        help="rollout workers: processes or Ray actors (default: one per core)",
+    )
+    t.add_argument(
+        "--backend",
+        choices=TRAIN_BACKENDS,
+        default="local",
+        help="local: worker processes on this machine (default); ray: Ray actors and a learner in this "
+        "process (pip install 'npc-sdk[ray]'; docs/training-at-scale.md)",
+    )
+    t.add_argument(
+        "--address",
+        help="with --backend ray: the cluster to join, auto or HOST:PORT of its head (default: start a "
+        "local Ray with a CPU per worker)",
+    )
     t.add_argument("--episodes", type=_bounded_int(1, 10**7), help="episode budget (default: the preset's)")
     t.add_argument("--seed", type=_bounded_int(0, 2**31 - 1), help="run seed (default 0)")
     t.add_argument("--out", default="runs/base", help="run directory (default: runs/base)")
@@ -252,7 +269,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     e.add_argument(
         "--scene",
-        help="scene file, bundled name (city, playground) or city:SEED (a generated city) (default: the run's; the city for astar)",
+        help=f"{_SCENE} (default: the run's; the city for astar)",
     )
     e.add_argument("--episodes", type=_bounded_int(1, 10**5), default=100, help="test episodes (default 100)")
     e.add_argument("--seed", type=_bounded_int(0, 2**31 - 1), default=0, help="test seed (default 0)")
@@ -326,7 +343,7 @@ def build_parser() -> argparse.ArgumentParser:
     rp.add_argument("--config", help="YAML, TOML or JSON file overriding every preset alike")
     rp.add_argument(
         "--scene",
-        help="scene file, bundled name (city, playground) or city:SEED (a generated city) (default: the city)",
+        help=f"{_SCENE} (default: the city)",
     )
     rp.add_argument(
         "--workers", type=_bounded_int(1, 256), help="worker processes per run (default: one per core)"
@@ -376,7 +393,7 @@ def build_parser() -> argparse.ArgumentParser:
     pa.add_argument(
         "--scene",
         default="city",
-        help="scene file, bundled name (city, playground) or city:SEED (a generated city)",
+        help=_SCENE,
     )
     pa.add_argument("--npcs", type=_bounded_int(1, 64), default=6, help="NPCs to send")
     pa.add_argument(
@@ -548,7 +565,18 @@ def _train(args: argparse.Namespace) -> int:
     if not args.resume or args.config or overrides or args.preset != "base":
         config = load_config(args.config, args.preset, overrides)
     max_seconds = None if args.max_minutes is None else args.max_minutes * 60
-    r = train(config, args.out, resume=args.resume, progress=not args.no_progress, max_seconds=max_seconds)
+    if args.address is not None and args.backend != "ray":
+        print("npc-sdk train: --address is for --backend ray", file=sys.stderr)
+        return 2
+    r = train(
+        config,
+        args.out,
+        resume=args.resume,
+        progress=not args.no_progress,
+        max_seconds=max_seconds,
+        backend=args.backend,
+        address=args.address,
+    )
     if r.signalled:
         state = "interrupted, resume with --resume"
     elif r.interrupted:
@@ -749,6 +777,7 @@ _EXTRAS = {
     "pythonfmu": "fmu",
     "fmpy": "fmu",
     "cffi": "capi",
+    "ray": "ray",
 }
 """The pyproject extra that brings each package a command may need (the runtime needs none of them)."""
 

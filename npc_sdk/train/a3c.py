@@ -12,6 +12,7 @@ import math
 import os
 import signal
 import traceback
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
@@ -31,9 +32,11 @@ __all__ = [
     "Worker",
     "WorkerArgs",
     "a3c_loss",
+    "apply_gradients",
     "make_optimizer",
     "replay_loss",
     "worker_main",
+    "worker_seeds",
 ]
 
 
@@ -230,6 +233,14 @@ class WorkerArgs:
     seed: int
     config: dict[str, Any]
     spec: dict[str, Any]
+    env_factory: Callable[[Any], Any] | None = None
+    """Builds each of the worker's envs from its config (default :func:`~npc_sdk.train.envs.make_env`)."""
+
+
+def worker_seeds(seed: int, generation: int, count: int) -> list[int]:
+    """The seeds of a run's ``count`` workers: from the run seed and how many times the run started
+    (a resumed run's workers draw new tasks). Both backends use them."""
+    return [int(s) for s in np.random.SeedSequence([seed, generation]).generate_state(count)]
 
 
 def worker_main(
@@ -339,13 +350,23 @@ class Worker:
         Returns the episodes finished (their reports), the loss statistics, and the decisions played.
         Stops the rollout early, without an update if nothing was played, once the stage is "done".
         """
+        episodes, stats, played, grads = self.compute()
+        if grads is not None:
+            apply_gradients(self.shared, self.optimizer, grads)  # Hogwild: straight into the shared model
+        return episodes, stats, played
+
+    def compute(
+        self,
+    ) -> tuple[list[dict[str, Any]], dict[str, float] | None, int, list[torch.Tensor] | None]:
+        """:meth:`step` without the update: sync, play, and the clipped gradient of the loss (one tensor
+        per parameter; None when nothing was played). The Ray backend's actors return it to a learner."""
         self.local.load_state_dict(self.shared.state_dict())
         state = self.state
         state0 = None if state is None else (state[0].detach().clone(), state[1].detach().clone())
         rollout, episodes, state = self._play(state)
         self.state = state
         if rollout.played == 0:
-            return episodes, None, 0
+            return episodes, None, 0, None
         unfinished = rollout.unfinished()
         if unfinished:  # bootstrap each rollout that did not end with its episode from its next state
             _, _, _, values, _ = self._act_batch(state)
@@ -355,8 +376,7 @@ class Worker:
         loss, stats = self._loss(rollout, state0)
         if not math.isfinite(stats["loss"]):
             raise FloatingPointError(f"loss is {stats['loss']} ({stats})")
-        self._apply(loss)
-        return episodes, stats, rollout.played
+        return episodes, stats, rollout.played, self._gradients(loss)
 
     def _play(self, state):
         """Up to ``n_steps`` decisions in every env: the rollout, the finished episodes' reports, and
@@ -431,16 +451,21 @@ class Worker:
             stats["loss"] = float(loss.detach())
         return loss, stats
 
-    def _apply(self, loss: torch.Tensor) -> None:
-        """Backward through the local network, clip, and step the shared parameters with its gradient."""
+    def _gradients(self, loss: torch.Tensor) -> list[torch.Tensor]:
+        """Backward through the local network and clip: the gradient, one tensor per parameter."""
         local = self.local
-        self.optimizer.zero_grad()
         local.zero_grad()
         loss.backward()
         nn.utils.clip_grad_norm_(local.parameters(), self.a.max_grad_norm)
-        for lp, sp in zip(local.parameters(), self.shared.parameters(), strict=True):
-            sp._grad = lp.grad  # Hogwild: this worker's gradient, applied to the shared parameters
-        self.optimizer.step()
+        return [p.grad for p in local.parameters()]
+
+
+def apply_gradients(model: NavNet, optimizer: torch.optim.Optimizer, grads: list[torch.Tensor]) -> None:
+    """One optimizer step of ``model`` with a worker's gradient (``grads`` in ``parameters()`` order)."""
+    optimizer.zero_grad()
+    for p, g in zip(model.parameters(), grads, strict=True):
+        p._grad = g
+    optimizer.step()
 
 
 def _run_worker(args: WorkerArgs, shared: NavNet, optimizer, stage, stop, queue, decisions, replay) -> None:
@@ -451,7 +476,8 @@ def _run_worker(args: WorkerArgs, shared: NavNet, optimizer, stage, stop, queue,
     config = config_from_dict(args.config)
     torch.set_num_threads(config.a3c.torch_threads)
     torch.manual_seed(args.seed)
-    envs = [make_env(config) for _ in range(config.a3c.envs_per_worker)]
+    build = args.env_factory or make_env
+    envs = [build(config) for _ in range(config.a3c.envs_per_worker)]
     worker = Worker(envs, shared, optimizer, config, args.seed, lambda: STAGES[stage.value], replay)
     parent = os.getppid()
     while not stop.is_set() and os.getppid() == parent:  # a main process killed with -9 leaves no workers

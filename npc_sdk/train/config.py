@@ -26,6 +26,7 @@ __all__ = [
     "EVAL_AGENTS",
     "PRESETS",
     "TABLE_I_PRESETS",
+    "TRAIN_BACKENDS",
     "A3CConfig",
     "CurriculumConfig",
     "EnvConfig",
@@ -270,6 +271,8 @@ PRESETS: dict[str, TrainConfig] = {
 TABLE_I_PRESETS = tuple(name for name, preset in PRESETS.items() if not preset.env.route)
 """The paper's configurations, Table I (the reproduction): the presets without a route; the route-guided
 ones are the product's."""
+TRAIN_BACKENDS = ("local", "ray")
+"""Where training's rollout workers run: forked processes on this machine, or Ray actors."""
 EVAL_AGENTS = ("policy", "astar", "astar-stale")
 """Who plays a test phase (``npc_sdk.train.evaluate``): a trained policy, A* that knows every obstacle
 and prop, or the same follower on the stale route."""

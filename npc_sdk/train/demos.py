@@ -55,6 +55,14 @@ class Demonstrations:
         self.commands.append(int(command))
         self.returns.append(math.nan)
 
+    def extend(self, arrays: dict[str, np.ndarray]) -> None:
+        """Append labelled states gathered elsewhere (``visual`` as codes, ``linear``, ``commands``,
+        ``returns``; a Ray actor's part of a phase)."""
+        self.visual.extend(np.asarray(arrays["visual"], np.uint8)[: len(arrays["commands"])])
+        self.linear.extend(np.asarray(arrays["linear"], np.float32)[: len(arrays["commands"])])
+        self.commands.extend(int(c) for c in arrays["commands"])
+        self.returns.extend(float(g) for g in arrays["returns"])
+
     def set_returns(self, start: int, rewards: list[float], steps: list[int], gamma: float) -> None:
         """Discounted returns of one episode for its samples from ``start`` on (``steps[k]`` is the
         decision sample ``start + k`` was taken at; ``rewards`` has one reward per decision)."""

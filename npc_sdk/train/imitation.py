@@ -100,9 +100,25 @@ def collect_expert(
 ) -> float:
     """A* plays ``episodes`` tasks (seeds ``seed0 + k``); its grounded decisions go into ``data`` with
     their returns. Returns its success rate."""
+    seeds = [seed0 + k for k in range(episodes)]
+    wins = collect_expert_seeds(env, teacher, seeds, difficulty, data, reward_scale, gamma, progress)
+    return wins / max(episodes, 1)
+
+
+def collect_expert_seeds(
+    env,
+    teacher: AStarAgent,
+    seeds: list[int],
+    difficulty: str,
+    data: Demonstrations,
+    reward_scale: float = 1.0,
+    gamma: float = 0.99,
+    progress=None,
+) -> int:
+    """:func:`collect_expert` on the tasks of ``seeds``; returns how many A* reached."""
     wins = 0
-    for k in range(episodes):
-        obs, info = env.reset(seed=seed0 + k, options={"difficulty": difficulty})
+    for seed in seeds:
+        obs, info = env.reset(seed=seed, options={"difficulty": difficulty})
         teacher.reset()
         start, rewards, steps, done = len(data), [], [], False
         while not done:
@@ -119,7 +135,7 @@ def collect_expert(
         wins += info["success"]
         if progress is not None:
             progress(info["success"])
-    return wins / max(episodes, 1)
+    return wins
 
 
 def choose(net: NavNet, obs: dict[str, np.ndarray], greedy: bool, generator: torch.Generator) -> int:
@@ -129,13 +145,19 @@ def choose(net: NavNet, obs: dict[str, np.ndarray], greedy: bool, generator: tor
     return int(select_commands(logits, greedy, generator)[0])
 
 
-def play(
+def play(net: NavNet, env, episodes: int, seed0: int, **options) -> dict[str, float]:
+    """The network plays ``episodes`` tasks (seeds ``seed0 + k``; ``options`` as :func:`play_seeds`):
+    its success rate and mean episode length."""
+    wins, lengths = play_seeds(net, env, [seed0 + k for k in range(episodes)], **options)
+    return {"success": wins / max(episodes, 1), "mean_length": float(np.mean(lengths)) if lengths else 0.0}
+
+
+def play_seeds(
     net: NavNet,
     env,
-    episodes: int,
-    seed0: int,
+    seeds: list[int],
     *,
-    greedy: bool,
+    greedy: bool = False,
     generator: torch.Generator,
     teacher: AStarAgent | None = None,
     data: Demonstrations | None = None,
@@ -143,13 +165,15 @@ def play(
     rng: np.random.Generator | None = None,
     difficulty: str = "hard",
     progress=None,
-) -> dict[str, float]:
-    """The network plays ``episodes`` tasks. With a ``teacher`` and ``data``, every grounded state is
-    labelled with the teacher's command (DAgger), which is played instead with probability ``beta``."""
+) -> tuple[int, list[int]]:
+    """The network plays the tasks of ``seeds``, sampling its commands with ``generator`` (or taking
+    the most likely with ``greedy``). With a ``teacher`` and ``data``, every grounded state is labelled
+    with the teacher's command (DAgger), which is played instead with probability ``beta`` (drawn from
+    ``rng``). Returns how many it reached, and each episode's length."""
     wins, lengths = 0, []
     net.eval()
-    for k in range(episodes):
-        obs, info = env.reset(seed=seed0 + k, options={"difficulty": difficulty})
+    for seed in seeds:
+        obs, info = env.reset(seed=seed, options={"difficulty": difficulty})
         if teacher is not None:
             teacher.reset()
         done, n = False, 0
@@ -169,7 +193,7 @@ def play(
         if progress is not None:
             progress(info["success"])
     net.train()
-    return {"success": wins / max(episodes, 1), "mean_length": float(np.mean(lengths)) if lengths else 0.0}
+    return wins, lengths
 
 
 def fit(
@@ -230,14 +254,19 @@ def fit(
     return log
 
 
-def pretrain(config, net: NavNet, *, progress: bool = True, keep: Path | None = None) -> dict[str, Any]:
+def pretrain(
+    config, net: NavNet, *, progress: bool = True, keep: Path | None = None, runner=None
+) -> dict[str, Any]:
     """Fit ``net`` in place to the A* teacher as ``config.pretrain`` says; returns the report. With
-    ``keep``, the labelled states are saved there (for ``replay_coef``)."""
+    ``keep``, the labelled states are saved there (for ``replay_coef``). With a ``runner`` (the Ray
+    backend's :class:`~npc_sdk.train.ray_backend.RayEpisodes`), the episodes are played on its actors
+    and only the fitting runs here; the teacher's phase gathers the same states as here, and the DAgger
+    rounds draw their commands from one seeded generator per actor."""
     from npc_sdk.train.envs import make_env
 
     p = config.pretrain
-    env = make_env(config)
-    teacher = AStarAgent(env, field=True)
+    env = make_env(config) if runner is None else None
+    teacher = AStarAgent(env, field=True) if runner is None else None
     seed = config.seed
     rng = np.random.default_rng([seed, 7])
     generator = torch.Generator().manual_seed(seed + 7)
@@ -257,12 +286,21 @@ def pretrain(config, net: NavNet, *, progress: bool = True, keep: Path | None = 
             )
 
     a = config.a3c
-    expert_hard = collect_expert(
-        env, teacher, p.hard_episodes, "hard", base, data, a.reward_scale, a.gamma, tick
-    )
-    expert_easy = collect_expert(
-        env, teacher, p.easy_episodes, "easy", base + 50_000, data, a.reward_scale, a.gamma, tick
-    )
+    if runner is None:
+        expert_hard = collect_expert(
+            env, teacher, p.hard_episodes, "hard", base, data, a.reward_scale, a.gamma, tick
+        )
+        expert_easy = collect_expert(
+            env, teacher, p.easy_episodes, "easy", base + 50_000, data, a.reward_scale, a.gamma, tick
+        )
+    else:
+        expert_hard, expert_easy = (
+            _expert_on(runner, data, n, difficulty, seed0, a, tick)
+            for n, difficulty, seed0 in (
+                (p.hard_episodes, "hard", base),
+                (p.easy_episodes, "easy", base + 50_000),
+            )
+        )
     _close(bar)
     report: dict[str, Any] = {
         "teacher": {
@@ -287,19 +325,25 @@ def pretrain(config, net: NavNet, *, progress: bool = True, keep: Path | None = 
     for r in range(p.dagger_rounds):
         bar = _bar(progress, p.dagger_episodes, f"pretrain: DAgger round {r + 1}/{p.dagger_rounds}")
         done.update(episodes=0, wins=0)
-        played = play(
-            net,
-            env,
-            p.dagger_episodes,
-            base + 100_000 + 1000 * r,
-            greedy=False,
-            generator=generator,
-            teacher=teacher,
-            data=data,
-            beta=p.dagger_beta,
-            rng=rng,
-            progress=tick,
-        )
+        seed0 = base + 100_000 + 1000 * r
+        if runner is None:
+            played = play(
+                net,
+                env,
+                p.dagger_episodes,
+                seed0,
+                greedy=False,
+                generator=generator,
+                teacher=teacher,
+                data=data,
+                beta=p.dagger_beta,
+                rng=rng,
+                progress=tick,
+            )
+        else:
+            played = _dagger_on(
+                runner, net, data, p.dagger_episodes, seed0, p.dagger_beta, seed + 7 + r, tick
+            )
         _close(bar)
         bar = _bar(progress, p.dagger_epochs * len(data), f"pretrain: fit round {r + 1}", unit="sample")
         fits = fit(
@@ -315,6 +359,25 @@ def pretrain(config, net: NavNet, *, progress: bool = True, keep: Path | None = 
         data.save(keep)
     report["seconds"] = round(time.perf_counter() - t0, 1)
     return report
+
+
+def _expert_on(runner, data: Demonstrations, episodes: int, difficulty: str, seed0: int, a, tick) -> float:
+    """The teacher's episodes of one difficulty on the runner's actors, their states added in seed order."""
+    parts, wins = runner.expert([seed0 + k for k in range(episodes)], difficulty, a.reward_scale, a.gamma)
+    for part in parts:
+        data.extend(part)
+    for k in range(episodes):
+        tick(k < wins)  # the bar counts the episodes; the success shown is the phase's
+    return wins / max(episodes, 1)
+
+
+def _dagger_on(runner, net: NavNet, data, episodes: int, seed0: int, beta: float, draw_seed: int, tick):
+    parts, wins, lengths = runner.dagger(net, [seed0 + k for k in range(episodes)], beta, draw_seed)
+    for part in parts:
+        data.extend(part)
+    for k in range(episodes):
+        tick(k < wins)
+    return {"success": wins / max(episodes, 1), "mean_length": float(np.mean(lengths)) if lengths else 0.0}
 
 
 def _bar(progress: bool, total: int, desc: str, unit: str = "ep"):

@@ -39,7 +39,13 @@ import torch
 from npc_sdk.errors import ConfigError, NpcSdkError
 from npc_sdk.io import atomic_write_text
 from npc_sdk.sim_reference.scene import load_scene
-from npc_sdk.train.a3c import WorkerArgs, load_shared_optimizer_state, make_optimizer, worker_main
+from npc_sdk.train.a3c import (
+    WorkerArgs,
+    load_shared_optimizer_state,
+    make_optimizer,
+    worker_main,
+    worker_seeds,
+)
 from npc_sdk.train.checkpoint import (
     CHECKPOINT_FORMAT,
     build_model,
@@ -47,7 +53,7 @@ from npc_sdk.train.checkpoint import (
     make_checkpoint,
     save_checkpoint,
 )
-from npc_sdk.train.config import TrainConfig, config_from_dict
+from npc_sdk.train.config import TRAIN_BACKENDS, TrainConfig, config_from_dict
 from npc_sdk.train.curriculum import STAGES, Curriculum
 from npc_sdk.train.envs import model_spec
 from npc_sdk.train.models import NavNet
@@ -171,34 +177,61 @@ def train(
     resume: bool = False,
     progress: bool = True,
     max_seconds: float | None = None,
+    backend: str = "local",
+    address: str | None = None,
+    env_factory=None,
 ) -> TrainResult:
     """Train (or resume) the run in ``run_dir``.
 
     Args:
         config: the run's config; with ``resume`` it must be None or equal the saved one.
         max_seconds: stop (and checkpoint) after this much wall-clock, e.g. to fit a time slot.
+        backend: ``local`` (worker processes forked on this machine, Hogwild updates) or ``ray`` (Ray
+            actors and a learner here, :mod:`npc_sdk.train.ray_backend`); a run started with one
+            resumes with either.
+        address: with ``ray``, the cluster to join (``auto`` or ``HOST:PORT``); None starts a local one.
+        env_factory: builds each worker's envs from the config, instead of
+            :func:`~npc_sdk.train.envs.make_env`: a host's own gymnasium env with the same observation
+            and action spaces. For ``ray`` it must pickle (a module-level function the actors can
+            import). The pretraining, when configured, still plays the config's env.
     """
+    if backend not in TRAIN_BACKENDS:
+        raise NpcSdkError(f"backend {backend!r}: expected one of {', '.join(TRAIN_BACKENDS)}")
+    if address is not None and backend != "ray":
+        raise NpcSdkError("an address is for the ray backend: add --backend ray")
     run_dir = Path(run_dir)
     config = _resolve_config(config, run_dir, resume)
+    ray_backend = _import_ray_backend() if backend == "ray" else None
     run_dir.mkdir(parents=True, exist_ok=True)
     (run_dir / "checkpoints").mkdir(exist_ok=True)
     config.save(run_dir / "config.json")
     run = _Run(config, run_dir, resume)
-    if run.ckpt is None and config.pretrain.enabled:
-        run.pretrain(progress)
-    replay = None
-    if config.pretrain.replay_coef > 0:
-        from npc_sdk.train.demos import load_replay
-
-        replay = load_replay(run_dir / "demos")  # memory-mapped: the forked workers share its pages
-    metrics = _Metrics(run_dir / "metrics.csv", keep_until=run.curriculum.episodes if resume else None)
-    workers = _Workers(run, replay)
-    monitor = _Monitor(run, workers, metrics, progress, replay is not None)
+    started_ray = ray_backend is not None and ray_backend.start_ray(address, config.resolved_workers())
     try:
-        monitor.watch(max_seconds)
+        actors = ray_backend.start_actors(run, env_factory) if ray_backend is not None else None
+        if run.ckpt is None and config.pretrain.enabled:
+            run.pretrain(progress, runner=None if actors is None else ray_backend.RayEpisodes(actors))
+        replay = None
+        if config.pretrain.replay_coef > 0:
+            from npc_sdk.train.demos import load_replay
+
+            replay = load_replay(run_dir / "demos")  # memory-mapped: the forked workers share its pages
+        metrics = _Metrics(run_dir / "metrics.csv", keep_until=run.curriculum.episodes if resume else None)
+        if actors is None:
+            workers = _Workers(run, replay, env_factory)
+        else:
+            workers = ray_backend.RayWorkers(run, actors, replay, env_factory)
+        monitor = _Monitor(run, workers, metrics, progress, replay is not None)
+        try:
+            monitor.watch(max_seconds)
+        finally:
+            workers.shut_down()
+            monitor.close()
     finally:
-        workers.shut_down()
-        monitor.close()
+        if started_ray:
+            import ray
+
+            ray.shutdown()
     if monitor.error is not None:
         run.save(workers.decisions.value, monitor.elapsed())
         raise TrainingError(
@@ -206,6 +239,14 @@ def train(
         )
     run.save(workers.decisions.value, monitor.elapsed(), final=run.curriculum.done)
     return _summarise(run, workers, monitor)
+
+
+def _import_ray_backend():
+    try:
+        from npc_sdk.train import ray_backend
+    except ImportError as e:
+        raise NpcSdkError(str(e)) from None
+    return ray_backend
 
 
 def _resolve_config(config: TrainConfig | None, run: Path, resume: bool) -> TrainConfig:
@@ -256,6 +297,7 @@ class _Run:
     def __init__(self, config: TrainConfig, run_dir: Path, resume: bool) -> None:
         self.config, self.dir = config, run_dir
         self.latest = run_dir / "checkpoints" / "latest.pt"
+        self.lock = threading.Lock()
         torch.manual_seed(config.seed)
         self.shared = NavNet(model_spec(config))
         self.shared.share_memory()
@@ -277,11 +319,12 @@ class _Run:
             self.decisions0 = int(self.ckpt["decisions"])
         self.pretrained: dict[str, Any] | None = self.ckpt.get("pretrain") if self.ckpt is not None else None
 
-    def pretrain(self, progress: bool) -> None:
-        """The imitation, then a checkpoint of it (``pretrained.pt``, and ``latest.pt``: a run killed
-        from here on resumes A3C from these weights)."""
+    def pretrain(self, progress: bool, runner=None) -> None:
+        """The imitation (its episodes on ``runner``'s actors, if given), then a checkpoint of it
+        (``pretrained.pt``, and ``latest.pt``: a run killed from here on resumes A3C from these
+        weights)."""
         keep = self.dir / "demos" if self.config.pretrain.replay_coef > 0 else None
-        self.pretrained = _pretrain(self.config, self.shared, progress, keep)
+        self.pretrained = _pretrain(self.config, self.shared, progress, keep, runner)
         self.elapsed0 = self.pretrained["seconds"]
         state = self._state(0, self.elapsed0)
         save_checkpoint(state, self.dir / "checkpoints" / "pretrained.pt")  # the imitation alone
@@ -301,14 +344,16 @@ class _Run:
         )
 
     def save(self, decisions: int, elapsed: float, final: bool = False) -> None:
-        save_checkpoint(self._state(int(decisions), elapsed, final), self.latest)
+        with self.lock:  # the Ray backend's learner thread updates the model between checkpoints
+            state = self._state(int(decisions), elapsed, final)
+        save_checkpoint(state, self.latest)
 
 
 class _Workers:
     """The worker processes (forked), and what they share with the main process: the stage, the stop
     event, the report queue and the decision counter."""
 
-    def __init__(self, run: _Run, replay: dict[str, np.ndarray] | None) -> None:
+    def __init__(self, run: _Run, replay: dict[str, np.ndarray] | None, env_factory=None) -> None:
         config = run.config
         ctx = mp.get_context("fork")
         self.stage = ctx.Value("i", STAGES.index(run.curriculum.stage))
@@ -316,11 +361,11 @@ class _Workers:
         self.queue = ctx.Queue()
         self.decisions = ctx.Value("q", run.decisions0)
         self.count = config.resolved_workers()
-        seeds = np.random.SeedSequence([config.seed, run.generation]).generate_state(self.count)
+        seeds = worker_seeds(config.seed, run.generation, self.count)
         self.procs = []
         shared = (run.shared, run.optimizer, self.stage, self.stop, self.queue, self.decisions, replay)
         for rank in range(self.count):
-            args = WorkerArgs(rank, int(seeds[rank]), config.to_dict(), run.shared.spec.to_dict())
+            args = WorkerArgs(rank, seeds[rank], config.to_dict(), run.shared.spec.to_dict(), env_factory)
             name = f"npc-sdk-worker-{rank}"
             p = ctx.Process(target=worker_main, args=(args, *shared), name=name, daemon=True)
             p.start()
@@ -505,14 +550,16 @@ def _summarise(run: _Run, workers: _Workers, monitor: _Monitor) -> TrainResult:
     )
 
 
-def _pretrain(config: TrainConfig, shared: NavNet, progress: bool, keep: Path | None) -> dict[str, Any]:
+def _pretrain(
+    config: TrainConfig, shared: NavNet, progress: bool, keep: Path | None, runner=None
+) -> dict[str, Any]:
     """Imitation of A* before the workers start, on as many torch threads as there will be workers."""
     from npc_sdk.train.imitation import pretrain
 
     threads = torch.get_num_threads()
     torch.set_num_threads(config.resolved_workers())
     try:
-        return pretrain(config, shared, progress=progress, keep=keep)
+        return pretrain(config, shared, progress=progress, keep=keep, runner=runner)
     finally:
         torch.set_num_threads(threads)
 

@@ -1,0 +1,358 @@
+"""The A3C trainer on a Ray cluster (``npc-sdk train --backend ray``): rollout actors, a learner.
+
+Each rollout worker is a Ray actor (:class:`RolloutActor`) that owns its envs and a copy of the
+network: a :class:`~npc_sdk.train.a3c.Worker` whose shared model is that copy. The driver is the
+learner. It sends every actor the current weights and the curriculum's stage; an actor plays
+``n_steps`` decisions in each of its envs and returns the episodes it finished and the clipped
+gradient of the same A3C loss (:meth:`Worker.compute`); the driver applies each gradient as it
+arrives with the run's optimizer (:func:`~npc_sdk.train.a3c.apply_gradients`) and sends that actor
+the new weights. So the updates stay A3C's asynchronous gradients, each computed on weights at most
+one update old per other worker, as with Hogwild; the loss, the n-step/GAE returns and the optimizer
+are the local backend's own code.
+
+Everything else is the local backend's (:mod:`npc_sdk.train.trainer`): the config, the curriculum
+(owned by the driver, its stage sent with every call), ``metrics.csv``, ``losses.csv``, checkpoints,
+``--resume``, Ctrl-C, the progress bar and the summary. With ``pretrain`` configured, the imitation's
+episodes are played on the actors too (:class:`RayEpisodes`).
+
+Faults: an actor that dies (``ray.kill``, its node lost, or an exception in its env) is replaced by a
+new one with a fresh seed; training goes on, and ``RUN/events.log`` and standard error say so. An
+actor that fails three times in a row stops the run with its error. A dead driver is recovered by
+``--resume`` from the last checkpoint, as with the local backend.
+
+Without an address, a local Ray instance is started with one CPU per worker; ``address="auto"`` or
+``HOST:PORT`` joins a running cluster (``ray start --head``). Weights and gradients travel as flat
+float32 arrays through Ray's object store; the pretraining's labelled states are put there once.
+"""
+
+from __future__ import annotations
+
+import queue
+import secrets
+import sys
+import threading
+import time
+import traceback
+from typing import Any
+
+import numpy as np
+import torch
+from torch.nn.utils import parameters_to_vector, vector_to_parameters
+
+try:
+    import ray
+    from ray.exceptions import RayActorError, RayTaskError
+except ImportError as e:  # the backend is an extra: npc-sdk[ray]
+    raise ImportError(
+        "the Ray backend needs ray: pip install 'npc-sdk[ray]' (ray, version pinned in constraints.txt)"
+    ) from e
+
+from npc_sdk.train.a3c import Worker, apply_gradients, worker_seeds
+from npc_sdk.train.curriculum import STAGES
+from npc_sdk.train.models import ModelSpec, NavNet
+
+__all__ = ["RayEpisodes", "RayWorkers", "RolloutActor", "actor_name", "start_actors", "start_ray"]
+
+MAX_FAILURES_IN_A_ROW = 3
+"""Consecutive failures of one actor's slot after which the run stops with the error."""
+
+
+class _Value:
+    """A value the learner thread and the monitor share (the local backend's ``mp.Value``)."""
+
+    def __init__(self, value: int) -> None:
+        self.value = value
+
+
+def _flat(tensors) -> np.ndarray:
+    return parameters_to_vector([t.detach() for t in tensors]).numpy()
+
+
+@ray.remote(num_cpus=1)
+class RolloutActor:
+    """One rollout worker: its envs, a copy of the network, a :class:`Worker` over them."""
+
+    def __init__(self, rank: int, seed: int, config: dict[str, Any], replay=None, env_factory=None) -> None:
+        from npc_sdk.train.config import config_from_dict
+        from npc_sdk.train.envs import make_env, model_spec
+
+        cfg = config_from_dict(config)
+        torch.set_num_threads(cfg.a3c.torch_threads)
+        self.rank, self.seed, self.config = rank, seed, cfg
+        self.model = NavNet(model_spec(cfg))  # the learner's weights land here before every rollout
+        torch.manual_seed(seed)
+        build = env_factory or make_env
+        self.envs = [build(cfg) for _ in range(cfg.a3c.envs_per_worker)]
+        self.teacher_env = None  # the pretraining's, built when first asked for
+        self.stage = "easy"
+        self.worker: Worker | None = None
+        self.replay = replay
+
+    def _worker(self) -> Worker:
+        if self.worker is None:
+            self.worker = Worker(
+                self.envs, self.model, None, self.config, self.seed, lambda: self.stage, self.replay
+            )
+        return self.worker
+
+    def step(self, weights: np.ndarray, stage: str):
+        """A rollout and its gradient from ``weights``: ``(episodes, stats, played, flat gradient)``."""
+        self.stage = stage
+        vector_to_parameters(torch.from_numpy(np.array(weights)), self.model.parameters())
+        episodes, stats, played, grads = self._worker().compute()
+        return episodes, stats, played, None if grads is None else _flat(grads)
+
+    def set_replay(self, replay) -> None:
+        """The pretraining's labelled states, for the replay term (before the first :meth:`step`)."""
+        self.replay = replay
+        self.worker = None
+
+    def _teacher_env(self):
+        """The config's own env for the pretraining (the A* teacher needs the reference sim)."""
+        if self.teacher_env is None:
+            from npc_sdk.train.envs import make_env
+
+            self.teacher_env = make_env(self.config)
+        return self.teacher_env
+
+    def expert(self, seeds: list[int], difficulty: str, reward_scale: float, gamma: float):
+        """A* plays the tasks of ``seeds``: its labelled states and how many it reached."""
+        from npc_sdk.sim_reference.astar_agent import AStarAgent
+        from npc_sdk.train.demos import Demonstrations
+        from npc_sdk.train.imitation import collect_expert_seeds
+
+        env = self._teacher_env()
+        data = Demonstrations()
+        wins = collect_expert_seeds(
+            env, AStarAgent(env, field=True), seeds, difficulty, data, reward_scale, gamma
+        )
+        return _demos_arrays(data), wins
+
+    def dagger(
+        self, weights: np.ndarray, spec: dict[str, Any], seeds: list[int], beta: float, draw_seed: int
+    ):
+        """The network plays the tasks of ``seeds`` with A* labelling every grounded state (DAgger);
+        A*'s command is played instead with probability ``beta``. Returns the labelled states, the
+        successes and the episode lengths."""
+        from npc_sdk.sim_reference.astar_agent import AStarAgent
+        from npc_sdk.train.demos import Demonstrations
+        from npc_sdk.train.imitation import play_seeds
+
+        net = NavNet(ModelSpec(**spec))
+        vector_to_parameters(torch.from_numpy(np.array(weights)), net.parameters())
+        env = self._teacher_env()
+        data = Demonstrations()
+        generator = torch.Generator().manual_seed(draw_seed)
+        rng = np.random.default_rng(draw_seed)
+        wins, lengths = play_seeds(
+            net, env, seeds, generator=generator, teacher=AStarAgent(env, field=True), data=data,
+            beta=beta, rng=rng,
+        )  # fmt: skip
+        return _demos_arrays(data), wins, lengths
+
+
+def _demos_arrays(data) -> dict[str, np.ndarray]:
+    n = len(data)
+    return {
+        "visual": np.stack(data.visual) if n else np.zeros((0,), np.uint8),
+        "linear": np.stack(data.linear) if n else np.zeros((0,), np.float32),
+        "commands": np.array(data.commands, np.int64),
+        "returns": np.array(data.returns, np.float64),
+    }
+
+
+def start_ray(address: str | None, workers: int) -> bool:
+    """Connect to the cluster at ``address``, or start a local instance with a CPU per worker. True
+    when this call started it (and the caller shuts it down)."""
+    if ray.is_initialized():
+        return False
+    if address:
+        ray.init(address=address, log_to_driver=False)
+    else:
+        ray.init(num_cpus=workers, include_dashboard=False, log_to_driver=False)
+    return True
+
+
+class RayWorkers:
+    """The rollout actors and the learner thread: what the trainer's monitor watches (the local
+    backend's ``_Workers``, with the same ``queue``, ``decisions``, ``stage``, ``dead`` and
+    ``shut_down``)."""
+
+    def __init__(self, run, actors: list, replay: dict[str, np.ndarray] | None, env_factory=None) -> None:
+        config = run.config
+        self.run = run
+        self.actors = actors
+        self.count = len(actors)
+        self.queue: queue.Queue = queue.Queue()
+        self.decisions = _Value(run.decisions0)
+        self.stage = _Value(STAGES.index(run.curriculum.stage))
+        self.error: str | None = None
+        self.replaced = 0
+        self.started = [0] * self.count
+        """Per worker, the replacements started (their names count up)."""
+        self._config = config.to_dict()
+        self._env_factory = env_factory
+        self._seeds = worker_seeds(config.seed, run.generation, self.count)
+        self._replay = None
+        if replay is not None:  # put once; every actor (and every replacement) reads the same copy
+            self._replay = ray.put({k: np.asarray(v) for k, v in replay.items()})
+            ray.get([a.set_replay.remote(self._replay) for a in actors])
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._learn, name="npc-sdk-ray-learner", daemon=True)
+        self._thread.start()
+
+    def _new(self, rank: int, seed: int):
+        self.started[rank] += 1
+        name = actor_name(self.run.ray_token, rank, self.started[rank])
+        return RolloutActor.options(name=name).remote(
+            rank, seed, self._config, self._replay, self._env_factory
+        )
+
+    def _weights(self):
+        with self.run.lock:
+            return ray.put(_flat(self.run.shared.parameters()))
+
+    def _log(self, text: str) -> None:
+        line = f"{time.strftime('%Y-%m-%d %H:%M:%S')} {text}"
+        print(f"{self.run.dir}: {text}", file=sys.stderr)
+        with (self.run.dir / "events.log").open("a") as f:
+            f.write(line + "\n")
+
+    def _learn(self) -> None:
+        try:
+            self._loop()
+        except Exception:
+            self.error = f"the Ray learner failed:\n{traceback.format_exc()}"
+
+    def _loop(self) -> None:
+        weights = self._weights()
+        stage = STAGES[self.stage.value]
+        inflight = {a.step.remote(weights, stage): r for r, a in enumerate(self.actors)}
+        failures = [0] * self.count
+        while inflight and not self._stop.is_set():
+            ready, _ = ray.wait(list(inflight), num_returns=1, timeout=0.2)
+            if not ready:
+                continue
+            rank = inflight.pop(ready[0])
+            try:
+                episodes, stats, played, grads = ray.get(ready[0])
+            except (RayActorError, RayTaskError) as e:
+                failures[rank] += 1
+                if failures[rank] >= MAX_FAILURES_IN_A_ROW:
+                    self.error = f"worker {rank} failed {failures[rank]} times in a row:\n{e}"
+                    return
+                self.replaced += 1
+                seed = int(np.random.SeedSequence([self._seeds[rank], self.replaced]).generate_state(1)[0])
+                self._log(f"worker {rank} died ({_why(e)}); replaced by a new actor")
+                try:
+                    ray.kill(self.actors[rank])
+                except Exception as kill_error:  # already gone: nothing to stop
+                    self._log(f"worker {rank}: ray.kill of the dead actor said {kill_error}")
+                self.actors[rank] = self._new(rank, seed)
+            else:
+                failures[rank] = 0
+                if grads is not None:
+                    with self.run.lock:
+                        apply_gradients(self.run.shared, self.run.optimizer, _unflat(grads, self.run.shared))
+                    self.decisions.value += played
+                for e in episodes:
+                    self.queue.put(("episode", rank, e))
+                if stats is not None:
+                    self.queue.put(("update", rank, stats))
+            stage = STAGES[self.stage.value]
+            if stage != "done":
+                inflight[self.actors[rank].step.remote(self._weights(), stage)] = rank
+
+    def dead(self) -> str | None:
+        """The run's fatal error, if the learner met one (a replaced actor is not one)."""
+        if self.error is None and not self._thread.is_alive() and not self._stop.is_set():
+            self.error = "the Ray learner thread stopped"
+        return self.error
+
+    def shut_down(self) -> None:
+        """Stop the learner and the actors (a local Ray instance is shut down by its starter)."""
+        self._stop.set()
+        self._thread.join(timeout=30)
+        for a in self.actors:
+            try:
+                ray.kill(a)
+            except Exception as e:  # an actor that is gone already
+                print(f"{self.run.dir}: stopping a Ray actor: {e}", file=sys.stderr)
+
+
+def _why(e: Exception) -> str:
+    """One line on why an actor's call failed: the env's own exception, or how the actor died."""
+    cause = getattr(e, "cause", None)
+    if isinstance(e, RayTaskError) and cause is not None:
+        return f"{type(cause).__name__} in its env or network: {cause}"[:300]
+    text = str(e).strip()
+    return f"{type(e).__name__}: {text.splitlines()[0] if text else 'no message'}"[:300]
+
+
+def _unflat(flat: np.ndarray, model: NavNet) -> list[torch.Tensor]:
+    """A flat gradient back to one tensor per parameter of ``model``."""
+    params = list(model.parameters())
+    parts = torch.split(torch.from_numpy(np.array(flat)), [p.numel() for p in params])
+    return [g.view_as(p) for g, p in zip(parts, params, strict=True)]
+
+
+class RayEpisodes:
+    """The pretraining's episodes on the actors (:func:`npc_sdk.train.imitation.pretrain`'s ``runner``):
+    task seeds split across the actors in contiguous chunks, the results put back in seed order."""
+
+    def __init__(self, actors: list) -> None:
+        self.actors = actors
+
+    def _chunks(self, seeds: list[int]) -> list[list[int]]:
+        k = len(self.actors)
+        bounds = np.linspace(0, len(seeds), k + 1).round().astype(int)
+        return [seeds[bounds[i] : bounds[i + 1]] for i in range(k)]
+
+    def _teacher_env(self):
+        """The config's own env for the pretraining (the A* teacher needs the reference sim)."""
+        if self.teacher_env is None:
+            from npc_sdk.train.envs import make_env
+
+            self.teacher_env = make_env(self.config)
+        return self.teacher_env
+
+    def expert(self, seeds: list[int], difficulty: str, reward_scale: float, gamma: float):
+        parts = self._chunks(seeds)
+        refs = [
+            a.expert.remote(c, difficulty, reward_scale, gamma)
+            for a, c in zip(self.actors, parts, strict=True)
+            if c
+        ]
+        results = ray.get(refs)
+        return [r[0] for r in results], sum(r[1] for r in results)
+
+    def dagger(self, net: NavNet, seeds: list[int], beta: float, draw_seed: int):
+        weights = ray.put(_flat(net.parameters()))
+        spec = net.spec.to_dict()
+        parts = self._chunks(seeds)
+        refs = [
+            a.dagger.remote(weights, spec, c, beta, draw_seed + i)
+            for i, (a, c) in enumerate(zip(self.actors, parts, strict=True))
+            if c
+        ]
+        results = ray.get(refs)
+        return [r[0] for r in results], sum(r[1] for r in results), [n for r in results for n in r[2]]
+
+
+def actor_name(token: str, rank: int, n: int) -> str:
+    """The Ray name of worker ``rank``'s ``n``-th actor (0 first, then its replacements) in the run
+    whose actors carry ``token``: ``npc-sdk-TOKEN-worker-RANK-N``."""
+    return f"npc-sdk-{token}-worker-{rank}-{n}"
+
+
+def start_actors(run, env_factory=None) -> list:
+    """The rollout actors of ``run``, one per worker (:func:`actor_name` ``..., rank, 0``), started
+    before its pretraining, which plays on them. ``run.ray_token`` tells this run's actors apart from
+    others on the same cluster."""
+    run.ray_token = secrets.token_hex(4)
+    cfg = run.config.to_dict()
+    seeds = worker_seeds(run.config.seed, run.generation, run.config.resolved_workers())
+    return [
+        RolloutActor.options(name=actor_name(run.ray_token, r, 0)).remote(r, seed, cfg, None, env_factory)
+        for r, seed in enumerate(seeds)
+    ]

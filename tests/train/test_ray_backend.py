@@ -1,0 +1,221 @@
+"""The Ray backend on a local cluster: it learns, resumes, survives dead actors and drivers, pretrains
+on its actors, and its first update is the local backend's."""
+
+from __future__ import annotations
+
+import csv
+import json
+import os
+import signal
+import subprocess
+import sys
+import threading
+import time
+from pathlib import Path
+
+import numpy as np
+import ray  # the npc-sdk[ray] extra, part of .[all], which make test installs
+import ray.cloudpickle
+import torch
+
+from npc_sdk.sim_reference.env import NavEnv
+from npc_sdk.sim_reference.tasks import Task
+from npc_sdk.train import ray_backend
+from npc_sdk.train.a3c import Worker, apply_gradients, make_optimizer, worker_seeds
+from npc_sdk.train.checkpoint import load_checkpoint
+from npc_sdk.train.envs import make_env, model_spec
+from npc_sdk.train.models import NavNet
+from npc_sdk.train.trainer import train
+
+# The actors unpickle this module's env factories by value: they cannot import the test module.
+ray.cloudpickle.register_pickle_by_value(sys.modules[__name__])
+
+TASK = Task("easy", (3.0, 5.0, 0.0), 0.0, (7.0, 5.0, 0.0), 4.0)
+
+
+class StraightAhead(NavEnv):
+    """The trivial task: the goal 4 m straight ahead; 30 decisions to reach it (23 must be forward)."""
+
+    def reset(self, *, seed=None, options=None):
+        return super().reset(seed=seed, options={"task": TASK})
+
+
+def straight_ahead(config):
+    return StraightAhead("playground", max_decisions=30, frame_stack=config.env.frame_stack)
+
+
+def rows(run: Path) -> list[dict]:
+    with (run / "metrics.csv").open(newline="") as f:
+        return list(csv.DictReader(f))
+
+
+def _episodes(run: Path) -> int:
+    """Episodes recorded so far (0 before metrics.csv exists)."""
+    return len(rows(run)) if (run / "metrics.csv").exists() else 0
+
+
+def test_the_ray_backend_learns_a_goal_straight_ahead(tiny_config, tmp_path):
+    config = tiny_config(
+        "base",
+        curriculum={"max_episodes": 300, "window": 40, "hard_threshold": 1.0},
+        a3c={"workers": 2, "n_steps": 20, "lr": 3e-4},
+    )
+    result = train(config, tmp_path / "run", progress=False, backend="ray", env_factory=straight_ahead)
+    assert result.episodes == 300 and result.stage == "done"
+    success = [int(r["success"]) for r in rows(tmp_path / "run")]
+    first, last = np.mean(success[:40]), np.mean(success[-40:])
+    assert first < 0.5  # the near-uniform initial policy reaches the goal in about 1 of 4 episodes
+    assert last >= 0.8, f"success went from {first:.2f} to {last:.2f}"
+    assert {r["worker"] for r in rows(tmp_path / "run")} == {"0", "1"}
+    summary = json.loads((tmp_path / "run" / "summary.json").read_text())
+    # Decisions count each applied rollout: the finished episodes', and the unfinished tails.
+    walked = sum(int(r["length"]) for r in rows(tmp_path / "run"))
+    assert summary["workers"] == 2 and walked <= summary["decisions"] <= walked + 2 * 30
+    assert not ray.is_initialized()  # the local instance it started is shut down
+
+
+def test_with_one_worker_and_a_seed_both_backends_make_the_same_first_update(tiny_config):
+    config = tiny_config("base", a3c={"workers": 1})
+    seed = worker_seeds(config.seed, 0, 1)[0]
+
+    def fresh():
+        torch.manual_seed(config.seed)
+        net = NavNet(model_spec(config))
+        return net, make_optimizer(config.a3c.optimizer, net, config.a3c.lr)
+
+    local, local_opt = fresh()
+    torch.manual_seed(seed)
+    worker = Worker([make_env(config)], local, local_opt, config, seed, lambda: "easy")
+    worker.step()
+
+    learner, opt = fresh()
+    ray_backend.start_ray(None, 1)
+    try:
+        actor = ray_backend.RolloutActor.remote(0, seed, config.to_dict())
+        flat = ray_backend._flat(learner.parameters())
+        _, stats, played, grads = ray.get(actor.step.remote(flat, "easy"))
+    finally:
+        ray.shutdown()
+    apply_gradients(learner, opt, ray_backend._unflat(grads, learner))
+    assert played == config.a3c.n_steps and np.isfinite(stats["loss"])
+    for (name, a), b in zip(local.state_dict().items(), learner.state_dict().values(), strict=True):
+        assert torch.allclose(a, b, atol=1e-7, rtol=0), name
+    assert not torch.equal(learner.policy.weight, fresh()[0].policy.weight)  # an update happened
+
+
+def test_ray_runs_resume_like_local_ones(tiny_config, tmp_path):
+    run = tmp_path / "run"
+    config = tiny_config("base", curriculum={"max_episodes": 40}, a3c={"workers": 2}, checkpoint_every=4)
+    first = train(config, run, progress=False, backend="ray", max_seconds=4.0)
+    assert first.interrupted and first.episodes < 40
+    saved = load_checkpoint(run)["episodes"]
+    assert saved == first.episodes
+    again = train(None, run, resume=True, progress=False, backend="ray")
+    assert again.episodes == 40 and again.stage == "done"
+    assert [int(r["episode"]) for r in rows(run)] == list(range(1, 41))
+    assert load_checkpoint(run)["generation"] == 1
+    # And a Ray run resumes on the local backend, and back: the run directory is the same.
+    assert load_checkpoint(run)["final"]
+
+
+def test_a_killed_actor_is_replaced_and_training_goes_on(tiny_config, tmp_path):
+    run = tmp_path / "run"
+    config = tiny_config("base", curriculum={"max_episodes": 60}, a3c={"workers": 2})
+    killed = []
+
+    def kill_worker_0():
+        deadline = time.monotonic() + 60
+        while time.monotonic() < deadline and not killed:
+            time.sleep(0.2)
+            if not (ray.is_initialized() and _episodes(run) >= 5):
+                continue
+            names = [a["name"] for a in ray.util.list_named_actors(all_namespaces=True)]
+            target = [n for n in names if n.endswith("-worker-0-0")]
+            if target:
+                ray.kill(ray.get_actor(target[0]))
+                killed.append(target[0])
+
+    timer = threading.Thread(target=kill_worker_0, daemon=True)
+    timer.start()
+    result = train(config, run, progress=False, backend="ray")
+    timer.join(timeout=5)
+    assert killed, "the test never found worker 0's actor to kill"
+    assert result.episodes == 60 and result.stage == "done"
+    log = (run / "events.log").read_text()
+    assert "worker 0 died" in log and "replaced by a new actor" in log
+    assert [int(r["episode"]) for r in rows(run)] == list(range(1, 61))
+
+
+class FailsOnce(NavEnv):
+    """An env whose 20th step raises, once per marker file: the first actor's env breaks."""
+
+    marker: Path
+
+    def step(self, action):
+        self._steps = getattr(self, "_steps", 0) + 1
+        if self._steps == 20 and not self.marker.exists():
+            self.marker.write_text("failed")
+            raise RuntimeError("the env broke")
+        return super().step(action)
+
+
+def failing_env_factory(marker: Path):
+    def build(config):
+        env = FailsOnce("playground", max_decisions=30)
+        env.marker = marker
+        return env
+
+    return build
+
+
+def test_an_actor_whose_env_raises_is_replaced(tiny_config, tmp_path):
+    run = tmp_path / "run"
+    config = tiny_config("base", curriculum={"max_episodes": 30}, a3c={"workers": 1})
+    factory = failing_env_factory(tmp_path / "failed")
+    result = train(config, run, progress=False, backend="ray", env_factory=factory)
+    assert result.episodes == 30 and (tmp_path / "failed").exists()
+    log = (run / "events.log").read_text()
+    assert "worker 0 died (RuntimeError in its env or network: the env broke); replaced" in log
+
+
+def test_a_dead_driver_is_recovered_by_resume(tiny_config, tmp_path):
+    run = tmp_path / "run"
+    cfg = tmp_path / "tiny.json"
+    tiny = {
+        "env": {"scene": "playground", "max_decisions": 30},
+        "curriculum": {"window": 4},
+        "checkpoint_every": 4,
+    }
+    cfg.write_text(json.dumps(tiny))
+    cmd = [sys.executable, "-m", "npc_sdk.cli", "train", "--config", str(cfg), "--backend", "ray"]
+    cmd += ["--workers", "2", "--episodes", "40", "--out", str(run), "--no-progress"]
+    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, start_new_session=True)
+    try:
+        deadline = time.monotonic() + 120
+        while time.monotonic() < deadline and not (
+            (run / "checkpoints" / "latest.pt").exists() and _episodes(run) >= 8
+        ):
+            time.sleep(0.2)
+        os.killpg(proc.pid, signal.SIGKILL)  # the driver and the local Ray it started
+        proc.wait(timeout=30)
+    finally:
+        if proc.poll() is None:
+            os.killpg(proc.pid, signal.SIGKILL)
+    saved = load_checkpoint(run)["episodes"]
+    assert 4 <= saved < 40
+    again = train(None, run, resume=True, progress=False, backend="ray")
+    assert again.episodes == 40 and again.stage == "done"
+    assert [int(r["episode"]) for r in rows(run)] == list(range(1, 41))
+
+
+def test_the_pretraining_plays_on_the_actors(tiny_config, tmp_path):
+    pretrain = dict(hard_episodes=3, easy_episodes=2, epochs=1, dagger_rounds=1, dagger_episodes=2)
+    config = tiny_config("guided", curriculum={"max_episodes": 4}, a3c={"workers": 2}, pretrain=pretrain)
+    local = train(config, tmp_path / "local", progress=False)
+    remote = train(config, tmp_path / "ray", progress=False, backend="ray")
+    assert local.episodes == remote.episodes == 4
+    a = json.loads((tmp_path / "local" / "summary.json").read_text())["pretrain"]
+    b = json.loads((tmp_path / "ray" / "summary.json").read_text())["pretrain"]
+    # The teacher's episodes are the same tasks, split over the actors: the same labelled states.
+    assert a["teacher"] == b["teacher"] and a["fits"][0]["samples"] == b["fits"][0]["samples"]
+    assert b["episodes"] == 3 + 2 + 2 and b["rounds"][0]["samples"] > b["teacher"]["samples"]

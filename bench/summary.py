@@ -75,6 +75,19 @@ def rows() -> list[tuple[str, str, str, str]]:
                 ("native core: decision overhead over session.run, 128 NPCs", f"{r128['decision_overhead_pct']:+.1f} %",
                  f"<= {b['decision_overhead_pct_batch128']} %", cmd),
             ]  # fmt: skip
+    rs = _load("ray_scaling.json")
+    if rs:
+        cmd = "bench/ray_scaling.py"
+        for r in rs["runs"]:
+            if r["backend"] == "ray":
+                out.append(
+                    (f"Ray backend decisions/s against local, {r['workers']} worker(s)",
+                     f"{r['vs_local']:.2f}x", f">= {1 - rs['budget']['ray_throughput_within_pct'] / 100:.2f}x", cmd)
+                )  # fmt: skip
+        out.append(
+            ("Ray learner: updates/s it can apply (base network)", f"{rs['learner']['updates_per_s']:,.0f}",
+             "(saturation)", cmd)
+        )  # fmt: skip
     tr = _load("train_to_success/train_to_success.json")
     if tr:
         cmd = "bench/train_to_success.py --minutes M (resumable)"
@@ -161,6 +174,35 @@ def runtime_block() -> str | None:
     return "\n".join(lines)
 
 
+def ray_block() -> str | None:
+    """The Ray backend's table, from ray_scaling.json."""
+    rs = _load("ray_scaling.json")
+    if not rs:
+        return None
+    m, le = rs["machine"], rs["learner"]
+    lines = [
+        f"`{rs['command']}`, {_when(m)} (`bench/results/ray_scaling.json`); steady state after "
+        f"{rs['warmup']:.0f} s of each {rs['seconds_per_run']:.0f} s run, base preset, the city's easy tasks:",
+        "",
+        "| backend | workers | decisions/s | episodes/min | Ray against local |",
+        "|---|---|---|---|---|",
+    ]
+    for r in rs["runs"]:
+        vs = f"{r['vs_local']:.2f}x" if "vs_local" in r else ""
+        lines.append(
+            f"| {r['backend']} | {r['workers']} | {r['decisions_per_s']:,.0f} | {r['episodes_per_min']:.1f} | {vs} |"
+        )
+    demand = ", ".join(f"{n} workers {v:,.0f}/s" for n, v in le["demand_updates_per_s"].items())
+    lines += [
+        "",
+        f"The learner alone applies {le['updates_per_s']:,.0f} updates/s ({le['ms_per_update']} ms each: the flat "
+        f"gradient back to tensors, Adam on {le['parameters']:,} parameters, the new weights flattened and put in "
+        f"the object store). A Ray worker sends {le['updates_per_worker_per_s']} updates/s, so one learner keeps "
+        f"up with about {le['workers_one_learner_keeps_up_with']} workers; the demand would be {demand}.",
+    ]
+    return "\n".join(lines)
+
+
 def write_blocks(doc: Path, blocks: dict[str, str]) -> None:
     """Replace what stands between ``<!-- name -->`` and ``<!-- /name -->`` in ``doc`` by each block."""
     text = doc.read_text()
@@ -195,7 +237,7 @@ def main() -> int:
     )
     print(text)
     if args.write:
-        blocks = {"summary": text, "sim": sim_block(), "runtime": runtime_block()}
+        blocks = {"summary": text, "sim": sim_block(), "runtime": runtime_block(), "ray": ray_block()}
         write_blocks(Path(args.write), {k: v for k, v in blocks.items() if v is not None})
         print(f"wrote the tables of {args.write}")
     return 0

@@ -41,7 +41,13 @@ def test_the_benchmark_tables_are_the_results_json():
     summary = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(summary)
     page = (ROOT / "docs" / "benchmarks.md").read_text(encoding="utf-8")
-    for name, block in (("sim", summary.sim_block()), ("runtime", summary.runtime_block())):
+    for name, block in (
+        ("sim", summary.sim_block()),
+        ("runtime", summary.runtime_block()),
+        ("ray", summary.ray_block()),
+    ):
+        if block is None:  # no results yet: the markers stand empty
+            block = ""
         inside = page.split(f"<!-- {name} -->", 1)[1].split(f"<!-- /{name} -->", 1)[0]
         assert inside.strip() == block.strip(), (
             f"run .venv/bin/python bench/summary.py --write docs/benchmarks.md ({name})"

@@ -100,6 +100,8 @@ def write_section(report: Path, rows: list[dict], results: dict, commands: dict,
         "follows a route planned on the scene as baked (level 0), and walks around what the route does not "
         "know. Written by `bench/guided_results.py` from `npc-sdk eval` runs; every column of a row plays the "
         "same episodes (test seeds, disjoint from training). Success with its 95 % Wilson interval, then SPL. "
+        "The guided policy's env answers `off_route` as a host does, with a new route from where the NPC "
+        "stands, still blind to the props (`route_replan`, `spec/route.md`). "
         "*A\\*, same stale route* plans on the scene as baked, as the route does, and replans when stuck; "
         "*A\\*, props known* plans around every box.",
         "",

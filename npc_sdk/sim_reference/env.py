@@ -219,6 +219,8 @@ class NavEnv(gym.Env):
         self.route_guided = route
         self.route_replan = route_replan
         self.replans = 0
+        self.replanned: list[Route] = []
+        """The routes planned again this episode, in order (``route_replan``)."""
         self.route_params = RouteParams()
         self.route: Route | None = None
         self.tracker: RouteTracker | None = None
@@ -321,7 +323,7 @@ class NavEnv(gym.Env):
         if self.route_guided:
             self.route = self.task.route or plan_route(self.walk_graph, self.task.spawn, self.task.goal)
             self.tracker = RouteTracker(self.route, self.route_params)
-        self.replans = 0
+        self.replans, self.replanned = 0, []
         self.reward_fn.reset(self._distance())
         self.decisions = 0
         self.decision_limit = self._decision_limit(self.task)
@@ -376,6 +378,7 @@ class NavEnv(gym.Env):
         self.route = plan_route(self.walk_graph, (c.x, c.y, c.z), self.task.goal)
         self.tracker.reset(self.route)
         self.replans += 1
+        self.replanned.append(self.route)
 
     def _decision_limit(self, task: Task) -> int:
         """``max_decisions``, or fewer: ``time_limit_factor`` x the time the shortest path takes at walking

@@ -113,6 +113,7 @@ def overlay(record: dict[str, Any]) -> dict[str, Any]:
         "goal": tuple(record["goal"]),
         "obstacles": _obstacles(record.get("obstacles", [])),
         "route": record.get("route"),
+        "replanned": record.get("replanned") or [],
     }
 
 

@@ -70,6 +70,7 @@ def play(
             "points": [(*task.spawn, -1, True)],
             "done": False,
             "replans": 0,
+            "replanned": [],
         }
     dt = 1.0 / fps
     for frame in range(round(seconds * fps)):
@@ -105,8 +106,10 @@ def play(
             if o.decided:
                 n["points"].append((x, y, c.z, o.command, c.grounded))
                 if o.off_route and c.grounded and not n["done"]:  # the host plans again
-                    group.set_route(i, plan_route(graph, (x, y, c.z), n["task"].goal))
+                    route = plan_route(graph, (x, y, c.z), n["task"].goal)
+                    group.set_route(i, route)
                     n["replans"] += 1
+                    n["replanned"].append(route.waypoints.tolist())
             if o.reached_goal:  # arrived: the host takes the NPC out of the group
                 n["done"] = True
                 n["points"].append((x, y, c.z, o.command, c.grounded))
@@ -121,6 +124,7 @@ def play(
             "goal": n["task"].goal,
             "obstacles": list(n["task"].obstacles),
             "route": None if n["task"].route is None else n["task"].route.waypoints.tolist(),
+            "replanned": n["replanned"],
             "success": n["done"],
             "seconds": n.get("seconds"),
             "distance": math.dist(n["points"][-1][:3], n["task"].goal),

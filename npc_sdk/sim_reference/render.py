@@ -79,6 +79,9 @@ def draw_map(fig, ax, scene: Scene, hf: Heightfield, colorbar: bool = True):
 
 def _draw_trajectory(plt, ax, tr: dict, label: str | None = None) -> None:
     """One episode: its route (dashed), the walk (red) and jumps (blue), start, goal and boxes."""
+    for later in tr.get("replanned") or ():  # routes planned again on off_route, as a host does
+        route = np.asarray(later, float)
+        ax.plot(route[:, 0], route[:, 1], ls=":", color="cyan", lw=0.9, alpha=0.7)
     if tr.get("route") is not None:
         route = np.asarray(tr["route"], float)
         ax.plot(route[:, 0], route[:, 1], ls="--", color="white", lw=1.2, alpha=0.9)
@@ -99,7 +102,7 @@ def _draw_trajectory(plt, ax, tr: dict, label: str | None = None) -> None:
         ax.add_patch(plt.Rectangle((o.x0, o.y0), o.x1 - o.x0, o.y1 - o.y0, color="crimson", alpha=0.8))
 
 
-def _legend_handles(routes: bool):
+def _legend_handles(routes: bool, replanned: bool = False):
     from matplotlib.lines import Line2D
     from matplotlib.patches import Patch
 
@@ -115,6 +118,8 @@ def _legend_handles(routes: bool):
     ]
     if routes:
         handles.insert(0, Line2D([], [], color="grey", ls="--", label="route (baked before the props)"))
+    if replanned:
+        handles.insert(1, Line2D([], [], color="cyan", ls=":", label="route planned again (off_route)"))
     return handles
 
 
@@ -147,7 +152,13 @@ def render_scene(
     ax.set_title(title or f"{scene.name}: {scene.width:g} x {scene.depth:g} x {scene.height:g} m")
     if trajectories:
         routes = any(tr.get("route") is not None for tr in trajectories)
-        ax.legend(handles=_legend_handles(routes), loc="upper left", bbox_to_anchor=(1.25, 1.0), fontsize=8)
+        replanned = any(tr.get("replanned") for tr in trajectories)
+        ax.legend(
+            handles=_legend_handles(routes, replanned),
+            loc="upper left",
+            bbox_to_anchor=(1.25, 1.0),
+            fontsize=8,
+        )
     fig.tight_layout()
     out = _save(fig, path)
     plt.close(fig)
@@ -198,7 +209,8 @@ def render_trips(
     for k in range(n, rows * cols):
         axes[k // cols][k % cols].axis("off")
     routes = any(tr.get("route") is not None for tr in trips)
-    fig.legend(handles=_legend_handles(routes), loc="center right", fontsize=8)
+    replanned = any(tr.get("replanned") for tr in trips)
+    fig.legend(handles=_legend_handles(routes, replanned), loc="center right", fontsize=8)
     if title:
         fig.suptitle(title)
     fig.tight_layout(rect=(0, 0, 1 - 2.0 / (4.6 * cols + 2.2), 1))

@@ -220,6 +220,7 @@ def evaluate(
                         "goal": task.goal,
                         "obstacles": list(task.obstacles),
                         **({"route": task.route.waypoints.tolist()} if task.route is not None else {}),
+                        "replanned": [r.waypoints.tolist() for r in getattr(env, "replanned", ())],
                     }
                 )
             )

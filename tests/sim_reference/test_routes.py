@@ -98,7 +98,7 @@ def test_on_off_route_the_env_plans_again_from_where_the_agent_stands_as_a_host_
     assert new is not beside
     planned = plan_route(replanning.walk_graph, (c.x, c.y, c.z), task.goal)
     assert new.waypoints.tolist() == planned.waypoints.tolist()
-    assert replanning.tracker.route is new
+    assert replanning.tracker.route is new and replanning.replanned == [new]  # kept for the pictures
     # The next observation follows the new route: the runtime's route_frame on it, and on it again.
     obs, _, _, _, info = replanning.step(3)
     assert not info["off_route"] and info["replans"] == 1

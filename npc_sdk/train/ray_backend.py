@@ -83,7 +83,8 @@ class RolloutActor:
         torch.manual_seed(seed)
         build = env_factory or make_env
         self.envs = [build(cfg) for _ in range(cfg.a3c.envs_per_worker)]
-        self.teacher_env = None  # the pretraining's, built when first asked for
+        # The pretraining plays the config's env: the worker's own, or one built when first asked for.
+        self.teacher_env = self.envs[0] if env_factory is None else None
         self.stage = "easy"
         self.worker: Worker | None = None
         self.replay = replay
@@ -108,7 +109,7 @@ class RolloutActor:
         self.worker = None
 
     def _teacher_env(self):
-        """The config's own env for the pretraining (the A* teacher needs the reference sim)."""
+        """The config's env for the pretraining (the A* teacher needs the reference sim)."""
         if self.teacher_env is None:
             from npc_sdk.train.envs import make_env
 
@@ -309,7 +310,7 @@ class RayEpisodes:
         return [seeds[bounds[i] : bounds[i + 1]] for i in range(k)]
 
     def _teacher_env(self):
-        """The config's own env for the pretraining (the A* teacher needs the reference sim)."""
+        """The config's env for the pretraining (the A* teacher needs the reference sim)."""
         if self.teacher_env is None:
             from npc_sdk.train.envs import make_env
 

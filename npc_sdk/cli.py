@@ -238,7 +238,8 @@ def build_parser() -> argparse.ArgumentParser:
     t.add_argument(
         "--max-minutes",
         type=_bounded_float(0, 10**6, lo_open=True),
-        help="stop and checkpoint after this many minutes (exit 0; --resume continues)",
+        help="stop and checkpoint after this many minutes of this call, the pretraining included (exit 0; "
+        "--resume continues)",
     )
     t.add_argument("--no-progress", action="store_true", help="no progress bar")
     t.set_defaults(func=_train)

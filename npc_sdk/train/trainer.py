@@ -185,7 +185,9 @@ def train(
 
     Args:
         config: the run's config; with ``resume`` it must be None or equal the saved one.
-        max_seconds: stop (and checkpoint) after this much wall-clock, e.g. to fit a time slot.
+        max_seconds: stop (and checkpoint) after this much wall-clock of this call, the pretraining
+            included, e.g. to fit a time slot (a pretraining that takes longer runs to its end, and the
+            run stops as A3C would start).
         backend: ``local`` (worker processes forked on this machine, Hogwild updates) or ``ray`` (Ray
             actors and a learner here, :mod:`npc_sdk.train.ray_backend`); a run started with one
             resumes with either.
@@ -199,6 +201,7 @@ def train(
         raise NpcSdkError(f"backend {backend!r}: expected one of {', '.join(TRAIN_BACKENDS)}")
     if address is not None and backend != "ray":
         raise NpcSdkError("an address is for the ray backend: add --backend ray")
+    started = time.perf_counter()
     run_dir = Path(run_dir)
     config = _resolve_config(config, run_dir, resume)
     ray_backend = _import_ray_backend() if backend == "ray" else None
@@ -223,7 +226,7 @@ def train(
             workers = ray_backend.RayWorkers(run, actors, replay, env_factory)
         monitor = _Monitor(run, workers, metrics, progress, replay is not None)
         try:
-            monitor.watch(max_seconds)
+            monitor.watch(None if max_seconds is None else max_seconds - (monitor.t0 - started))
         finally:
             workers.shut_down()
             monitor.close()

@@ -105,17 +105,16 @@ def test_with_one_worker_and_a_seed_both_backends_make_the_same_first_update(tin
 
 def test_ray_runs_resume_like_local_ones(tiny_config, tmp_path):
     run = tmp_path / "run"
-    config = tiny_config("base", curriculum={"max_episodes": 40}, a3c={"workers": 2}, checkpoint_every=4)
-    first = train(config, run, progress=False, backend="ray", max_seconds=4.0)
-    assert first.interrupted and first.episodes < 40
+    config = tiny_config("base", curriculum={"max_episodes": 150}, a3c={"workers": 2}, checkpoint_every=4)
+    # max_seconds counts the whole call: Ray's start and its actors' too (about 10 s here).
+    first = train(config, run, progress=False, backend="ray", max_seconds=16.0)
+    assert first.interrupted and first.episodes < 150
     saved = load_checkpoint(run)["episodes"]
-    assert saved == first.episodes
+    assert saved == first.episodes == len(rows(run))
     again = train(None, run, resume=True, progress=False, backend="ray")
-    assert again.episodes == 40 and again.stage == "done"
-    assert [int(r["episode"]) for r in rows(run)] == list(range(1, 41))
-    assert load_checkpoint(run)["generation"] == 1
-    # And a Ray run resumes on the local backend, and back: the run directory is the same.
-    assert load_checkpoint(run)["final"]
+    assert again.episodes == 150 and again.stage == "done"
+    assert [int(r["episode"]) for r in rows(run)] == list(range(1, 151))
+    assert load_checkpoint(run)["generation"] == 1 and load_checkpoint(run)["final"]
 
 
 def test_a_killed_actor_is_replaced_and_training_goes_on(tiny_config, tmp_path):

@@ -22,12 +22,18 @@ def _load(name: str) -> dict | None:
     return json.loads(p.read_text()) if p.exists() else None
 
 
+def _cmd(result: dict, default: str) -> str:
+    """The command that wrote ``result`` (as recorded), relative to the project root."""
+    recorded = result.get("command") or result.get("machine", {}).get("command")
+    return recorded.removeprefix(".venv/bin/python ") if recorded else default
+
+
 def rows() -> list[tuple[str, str, str, str]]:
     """(figure, measured, budget, command) rows of the benchmarks that have results."""
     out = []
     sim = _load("sim_throughput.json")
     if sim:
-        b, cmd = sim["budget"], "bench/sim_throughput.py"
+        b, cmd = sim["budget"], _cmd(sim, "bench/sim_throughput.py")
         out += [
             ("env decisions/s (city, one core)", f"{sim['env_decisions_per_s']:,.0f}", f">= {b['decisions_per_s']:,}", cmd),
             ("30 x 30 ray-cast image", f"{sim['us_per_image']:.1f} µs", f"<= {b['us_per_image']} µs", cmd),
@@ -36,7 +42,7 @@ def rows() -> list[tuple[str, str, str, str]]:
         ]  # fmt: skip
     rt = _load("runtime_latency.json")
     if rt:
-        b, cmd = rt["budget"], "bench/runtime_latency.py --run RUN"
+        b, cmd = rt["budget"], _cmd(rt, "bench/runtime_latency.py --run RUN")
         by_n = {r["npcs"]: r for r in rt["batches"]}
         r128 = by_n.get(128)
         if r128:
@@ -65,7 +71,7 @@ def rows() -> list[tuple[str, str, str, str]]:
         )  # fmt: skip
     nat = _load("native.json")
     if nat:
-        b, cmd = nat["budget"], "bench/native.py --seconds 4"
+        b, cmd = nat["budget"], _cmd(nat, "bench/native.py --seconds 4")
         by_n = {r["npcs"]: r for r in nat["rows"]}
         r128 = by_n.get(128)
         if r128:
@@ -77,7 +83,7 @@ def rows() -> list[tuple[str, str, str, str]]:
             ]  # fmt: skip
     rs = _load("ray_scaling.json")
     if rs:
-        cmd = "bench/ray_scaling.py"
+        cmd = _cmd(rs, "bench/ray_scaling.py")
         for r in rs["runs"]:
             if r["backend"] == "ray":
                 out.append(

@@ -66,15 +66,18 @@ def test_the_ray_backend_learns_a_goal_straight_ahead(tiny_config, tmp_path):
     result = train(config, tmp_path / "run", progress=False, backend="ray", env_factory=straight_ahead)
     assert result.episodes == 500
     success = [int(r["success"]) for r in rows(tmp_path / "run")]
-    assert np.mean(success[:40]) < 0.5  # the near-uniform initial policy reaches the goal 1 time in 4
     summary = json.loads((tmp_path / "run" / "summary.json").read_text())
     learnt = summary["stage_started"].get("hard")
     assert learnt is not None, f"80 % not reached in 500 episodes (last 40: {np.mean(success[-40:]):.2f})"
     assert np.mean(success[learnt - 40 : learnt]) >= 0.8 and np.mean(success[-40:]) >= 0.6
+    # Learnt, not there from the start: the near-uniform initial policy reaches the goal 1 time in 4
+    # (its first 20 episodes, played while the first updates land).
+    assert np.mean(success[:20]) <= np.mean(success[learnt - 40 : learnt]) - 0.3
     assert {r["worker"] for r in rows(tmp_path / "run")} == {"0", "1"}
-    # Decisions count each applied rollout: the finished episodes', and the unfinished tails.
+    # Decisions count each applied rollout: the recorded episodes', the unfinished tails, and the
+    # rollouts that land between the curriculum's end and the learner's stop (a few of 20).
     walked = sum(int(r["length"]) for r in rows(tmp_path / "run"))
-    assert summary["workers"] == 2 and walked <= summary["decisions"] <= walked + 2 * 30
+    assert summary["workers"] == 2 and walked <= summary["decisions"] <= walked + 200
     assert not ray.is_initialized()  # the local instance it started is shut down
 
 

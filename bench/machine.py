@@ -39,3 +39,14 @@ def machine(cores_used: int) -> dict[str, object]:
         "python": sys.version.split()[0],
         "packages": versions,
     }
+
+
+def write_result(path, result: dict) -> int:
+    """Write a benchmark's ``result`` to ``path`` (a temporary name, then renamed), print it, return 0."""
+    import json
+
+    from npc_sdk.io import atomic_write_text
+
+    atomic_write_text(path, json.dumps(result, indent=2) + "\n")
+    print(json.dumps(result, indent=2))
+    return 0

@@ -16,7 +16,6 @@ from __future__ import annotations
 
 import argparse
 import csv
-import json
 import sys
 import tempfile
 import time
@@ -76,9 +75,8 @@ def learner_updates_per_second(seconds: float = 10.0) -> dict[str, float]:
 
 def main() -> int:
     sys.path.insert(0, str(Path(__file__).parent))
-    from machine import machine
+    from machine import machine, write_result
 
-    from npc_sdk.io import atomic_write_text
     from npc_sdk.train.config import load_config
     from npc_sdk.train.trainer import train
 
@@ -122,9 +120,7 @@ def main() -> int:
         "learner": learner,
         "budget": BUDGET,
     }
-    atomic_write_text(args.out, json.dumps(result, indent=2) + "\n")
-    print(json.dumps(result, indent=2))
-    return 0
+    return write_result(args.out, result)
 
 
 if __name__ == "__main__":

@@ -16,7 +16,6 @@ Writes bench/results/runtime_latency.json.
 from __future__ import annotations
 
 import argparse
-import json
 import os
 import sys
 import tempfile
@@ -70,7 +69,7 @@ def _train_tiny(tmp: Path) -> Path:
 
 def main() -> int:
     sys.path.insert(0, str(Path(__file__).parent))
-    from machine import machine
+    from machine import machine, write_result
 
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument(
@@ -84,7 +83,6 @@ def main() -> int:
     import torch
 
     from npc_sdk.export.onnx import export_policy
-    from npc_sdk.io import atomic_write_text
     from npc_sdk.runtime.group import NpcGroup
     from npc_sdk.runtime.policy import OnnxPolicy
     from npc_sdk.train.checkpoint import build_model, load_checkpoint
@@ -182,9 +180,7 @@ def main() -> int:
         "int8": int8,
         "budget": BUDGET,
     }
-    atomic_write_text(args.out, json.dumps(result, indent=2) + "\n")
-    print(json.dumps(result, indent=2))
-    return 0
+    return write_result(args.out, result)
 
 
 if __name__ == "__main__":

@@ -11,7 +11,6 @@ bench/results/sim_throughput.json and prints a summary.
 from __future__ import annotations
 
 import argparse
-import json
 import os
 import sys
 import tempfile
@@ -25,7 +24,7 @@ BUDGET = {"decisions_per_s": 5000, "us_per_image": 50, "world_mb": 64, "world_bu
 
 def main() -> int:
     sys.path.insert(0, str(Path(__file__).parent))
-    from machine import machine
+    from machine import machine, write_result
 
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--decisions", type=int, default=20000)
@@ -121,11 +120,8 @@ def main() -> int:
         "world_total_from_scene_s": round(world_s, 3),
         "budget": BUDGET,
     }
-    from npc_sdk.io import atomic_write_text
 
-    atomic_write_text(args.out, json.dumps(result, indent=2) + "\n")
-    print(json.dumps(result, indent=2))
-    return 0
+    return write_result(args.out, result)
 
 
 if __name__ == "__main__":

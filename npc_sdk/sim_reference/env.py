@@ -218,7 +218,6 @@ class NavEnv(gym.Env):
             raise InputError("route_replan needs route=True: it plans the episode's route again")
         self.route_guided = route
         self.route_replan = route_replan
-        self.replans = 0
         self.replanned: list[Route] = []
         """The routes planned again this episode, in order (``route_replan``)."""
         self.route_params = RouteParams()
@@ -323,7 +322,7 @@ class NavEnv(gym.Env):
         if self.route_guided:
             self.route = self.task.route or plan_route(self.walk_graph, self.task.spawn, self.task.goal)
             self.tracker = RouteTracker(self.route, self.route_params)
-        self.replans, self.replanned = 0, []
+        self.replanned = []
         self.reward_fn.reset(self._distance())
         self.decisions = 0
         self.decision_limit = self._decision_limit(self.task)
@@ -370,6 +369,11 @@ class NavEnv(gym.Env):
             self._plan_again()
         return self.stack.observation(), float(reward), touched, truncated, self._info(touched)
 
+    @property
+    def replans(self) -> int:
+        """New routes planned this episode (``route_replan``)."""
+        return len(self.replanned)
+
     def _plan_again(self) -> None:
         """What a host does on ``off_route``: a new route from where the feet are, on the static scene
         (it still does not know the props). The next observation follows it."""
@@ -377,7 +381,6 @@ class NavEnv(gym.Env):
         c = self.body.controller
         self.route = plan_route(self.walk_graph, (c.x, c.y, c.z), self.task.goal)
         self.tracker.reset(self.route)
-        self.replans += 1
         self.replanned.append(self.route)
 
     def _decision_limit(self, task: Task) -> int:

@@ -56,10 +56,10 @@ class Demonstrations:
         self.returns.append(math.nan)
 
     def extend(self, arrays: dict[str, np.ndarray]) -> None:
-        """Append labelled states gathered elsewhere (``visual`` as codes, ``linear``, ``commands``,
-        ``returns``; a Ray actor's part of a phase)."""
-        self.visual.extend(np.asarray(arrays["visual"], np.uint8)[: len(arrays["commands"])])
-        self.linear.extend(np.asarray(arrays["linear"], np.float32)[: len(arrays["commands"])])
+        """Append labelled states gathered elsewhere, as :meth:`arrays` gives them (a Ray actor's part
+        of a phase)."""
+        self.visual.extend(arrays["visual"])
+        self.linear.extend(arrays["linear"])
         self.commands.extend(int(c) for c in arrays["commands"])
         self.returns.extend(float(g) for g in arrays["returns"])
 
@@ -73,19 +73,25 @@ class Demonstrations:
         for k, t in enumerate(steps):
             self.returns[start + k] = out[t]
 
+    def arrays(self) -> dict[str, np.ndarray]:
+        """The labelled states as arrays: ``visual`` (uint8 codes), ``linear``, ``commands`` (int64)
+        and ``returns``; at least one state."""
+        return {
+            "visual": np.stack(self.visual),
+            "linear": np.stack(self.linear),
+            "commands": np.array(self.commands, np.int64),
+            "returns": np.array(self.returns, np.float64),
+        }
+
     def histogram(self) -> list[int]:
         return np.bincount(np.array(self.commands, np.int64), minlength=NUM_COMMANDS).tolist()
 
     def save(self, folder: Path) -> None:
         """Write the labelled states as ``.npy`` files (each to a temporary name, then renamed)."""
         folder.mkdir(parents=True, exist_ok=True)
-        arrays = {
-            "visual": np.stack(self.visual),
-            "linear": np.stack(self.linear),
-            "commands": np.array(self.commands, np.int64),
-        }
-        for name, array in arrays.items():
-            atomic_write(folder / f"{name}.npy", lambda tmp, a=array: np.save(tmp, a))
+        arrays = self.arrays()
+        for name in ("visual", "linear", "commands"):  # the value targets are the pretraining's own
+            atomic_write(folder / f"{name}.npy", lambda tmp, a=arrays[name]: np.save(tmp, a))
 
 
 def load_replay(folder: Path) -> dict[str, np.ndarray]:

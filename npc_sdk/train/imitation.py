@@ -105,6 +105,11 @@ def collect_expert(
     return wins / max(episodes, 1)
 
 
+def _play_report(wins: int, lengths: list[int], episodes: int) -> dict[str, float]:
+    """What a round of play reports: its success rate and mean episode length."""
+    return {"success": wins / max(episodes, 1), "mean_length": float(np.mean(lengths)) if lengths else 0.0}
+
+
 def collect_expert_seeds(
     env,
     teacher: AStarAgent,
@@ -149,7 +154,7 @@ def play(net: NavNet, env, episodes: int, seed0: int, **options) -> dict[str, fl
     """The network plays ``episodes`` tasks (seeds ``seed0 + k``; ``options`` as :func:`play_seeds`):
     its success rate and mean episode length."""
     wins, lengths = play_seeds(net, env, [seed0 + k for k in range(episodes)], **options)
-    return {"success": wins / max(episodes, 1), "mean_length": float(np.mean(lengths)) if lengths else 0.0}
+    return _play_report(wins, lengths, episodes)
 
 
 def play_seeds(
@@ -377,7 +382,7 @@ def _dagger_on(runner, net: NavNet, data, episodes: int, seed0: int, beta: float
         data.extend(part)
     for k in range(episodes):
         tick(k < wins)
-    return {"success": wins / max(episodes, 1), "mean_length": float(np.mean(lengths)) if lengths else 0.0}
+    return _play_report(wins, lengths, episodes)
 
 
 def _bar(progress: bool, total: int, desc: str, unit: str = "ep"):

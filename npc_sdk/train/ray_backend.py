@@ -127,7 +127,7 @@ class RolloutActor:
         wins = collect_expert_seeds(
             env, AStarAgent(env, field=True), seeds, difficulty, data, reward_scale, gamma
         )
-        return _demos_arrays(data), wins
+        return data.arrays(), wins
 
     def dagger(
         self, weights: np.ndarray, spec: dict[str, Any], seeds: list[int], beta: float, draw_seed: int
@@ -149,17 +149,7 @@ class RolloutActor:
             net, env, seeds, generator=generator, teacher=AStarAgent(env, field=True), data=data,
             beta=beta, rng=rng,
         )  # fmt: skip
-        return _demos_arrays(data), wins, lengths
-
-
-def _demos_arrays(data) -> dict[str, np.ndarray]:
-    n = len(data)
-    return {
-        "visual": np.stack(data.visual) if n else np.zeros((0,), np.uint8),
-        "linear": np.stack(data.linear) if n else np.zeros((0,), np.float32),
-        "commands": np.array(data.commands, np.int64),
-        "returns": np.array(data.returns, np.float64),
-    }
+        return data.arrays(), wins, lengths
 
 
 def start_ray(address: str | None, workers: int) -> bool:
@@ -308,14 +298,6 @@ class RayEpisodes:
         k = len(self.actors)
         bounds = np.linspace(0, len(seeds), k + 1).round().astype(int)
         return [seeds[bounds[i] : bounds[i + 1]] for i in range(k)]
-
-    def _teacher_env(self):
-        """The config's env for the pretraining (the A* teacher needs the reference sim)."""
-        if self.teacher_env is None:
-            from npc_sdk.train.envs import make_env
-
-            self.teacher_env = make_env(self.config)
-        return self.teacher_env
 
     def expert(self, seeds: list[int], difficulty: str, reward_scale: float, gamma: float):
         parts = self._chunks(seeds)

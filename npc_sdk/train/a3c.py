@@ -192,14 +192,16 @@ class Rollout:
         def cat(xs):
             return [x for per_env in xs for x in per_env]
 
-        observations = {"visual": torch.stack(cat(self.visual)), "linear": torch.stack(cat(self.linear))}
-        return {
-            **(observations if images else {}),
+        out = {
             "actions": torch.tensor(cat(self.actions)),
             "rewards": torch.tensor(cat(self.rewards), dtype=torch.float32),
             "dones": torch.tensor(cat(self.dones)),
             "boots": torch.tensor(cat(self.boots), dtype=torch.float32),
         }
+        if images:
+            out["visual"] = torch.stack(cat(self.visual))
+            out["linear"] = torch.stack(cat(self.linear))
+        return out
 
 
 def replay_loss(

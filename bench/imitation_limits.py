@@ -52,10 +52,10 @@ def main() -> int:
 
     from npc_sdk.io import atomic_write_text
     from npc_sdk.runtime.contract import COMMANDS, OBJECT_CODES
-    from npc_sdk.sim_reference.astar_agent import AStarAgent
     from npc_sdk.train.checkpoint import build_model, load_checkpoint
     from npc_sdk.train.config import config_from_dict
     from npc_sdk.train.envs import make_env
+    from npc_sdk.train.imitation import make_teacher
 
     torch.set_num_threads(1)
     ckpt = load_checkpoint(args.checkpoint)
@@ -137,7 +137,7 @@ def main() -> int:
     }
     print("without the time limit:", result["limit"]["success_at"], flush=True)
 
-    outcomes, traces, ends = run(env, 1.0, teacher=AStarAgent(env, field=True))
+    outcomes, traces, ends = run(env, 1.0, teacher=make_teacher(env, config_from_dict(config_dict).pretrain))
     labels, pairs, p_label = Counter(), Counter(), {}
     for o, trace in zip(outcomes, traces, strict=True):
         if o is None:

@@ -188,7 +188,7 @@ class Route:
         anchors = np.flatnonzero(keep)
         for a, b in itertools.pairwise(anchors):
             if b - a > 1:
-                _douglas_peucker(self.waypoints, int(a), int(b), tolerance, keep)
+                douglas_peucker(self.waypoints, int(a), int(b), tolerance, keep)
         return Route(self.waypoints[keep], self.kinds[keep].tolist())
 
     def to_dict(self) -> dict[str, list]:
@@ -207,7 +207,9 @@ def _next_index(flags: np.ndarray) -> np.ndarray:
     return out
 
 
-def _douglas_peucker(pts: np.ndarray, a: int, b: int, tol: float, keep: np.ndarray) -> None:
+def douglas_peucker(pts: np.ndarray, a: int, b: int, tol: float, keep: np.ndarray) -> None:
+    """Mark in ``keep`` the points of ``pts[a:b + 1]`` a polyline within ``tol`` of it needs
+    (Douglas-Peucker; the ends' flags are the caller's)."""
     stack = [(a, b)]
     while stack:
         i, j = stack.pop()

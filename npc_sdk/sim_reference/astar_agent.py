@@ -12,6 +12,10 @@ animations and timing as a learned policy. It reads the character's pose from th
   that touches the riser's face loses its forward speed);
 - stuck (no progress along the path for ``replan_after`` decisions): plan again from where it stands.
 
+With ``smooth``, each flat run of walking links of the cell path is string-pulled (Douglas-Peucker,
+``SMOOTH_TOLERANCE``) and resampled at half-metre spacing, the way a route is: on a line between
+cell directions the pure pursuit then holds one heading instead of following the cells' staircase.
+
 As a teacher (``field=True``, :meth:`label`), it plans once per episode a distance-to-goal field over
 the whole neighbourhood (:meth:`WalkGraph.search_to`), and then reads the cheapest path from wherever
 the character stands in a tenth of a millisecond: the command A* would send from any state a learner
@@ -26,9 +30,15 @@ import math
 import numpy as np
 
 from npc_sdk.runtime.contract import COMMAND_CODES
+from npc_sdk.runtime.route import douglas_peucker
 from npc_sdk.sim_reference.navgraph import WalkGraph
 
-__all__ = ["AStarAgent"]
+__all__ = ["SMOOTH_TOLERANCE", "AStarAgent", "string_pulled"]
+
+SMOOTH_TOLERANCE = 0.2
+"""Metres a smoothed path may stray from the cells it was planned through (``smooth``)."""
+SMOOTH_SPACING = 0.5
+"""Most metres between the waypoints of a smoothed path's straight runs."""
 
 FORWARD = COMMAND_CODES["forward"]
 BACKWARD = COMMAND_CODES["backward"]
@@ -53,6 +63,8 @@ class AStarAgent:
             NavMesh rebaked after they were placed); False plans on the scene as baked, as the route
             does: the "A*, same stale route" baseline, which replans when stuck but never learns of
             the box in its way.
+        smooth: follow the path string-pulled on its flat runs (:func:`string_pulled`) rather than
+            cell by cell: the pretraining's teacher (``pretrain.teacher_smooth``).
     """
 
     def __init__(
@@ -65,7 +77,9 @@ class AStarAgent:
         field: bool = False,
         field_margin: float = 30.0,
         knows_obstacles: bool = True,
+        smooth: bool = False,
     ) -> None:
+        self.smooth = smooth
         self.edge_cost = edge_cost
         self.knows_obstacles = knows_obstacles
         self.field = field
@@ -135,6 +149,8 @@ class AStarAgent:
         # Link k (pts[k] -> pts[k+1]) is a jump when it climbs more than a step (not on walkable
         # stairs) or spans a gap.
         self.jumps = np.array([g.is_jump(a, b) for a, b in itertools.pairwise(nodes)], bool)
+        if self.smooth:
+            self.path, self.jumps = string_pulled(self.path, self.jumps)
         self.index = 0
         return len(nodes) > 0
 
@@ -224,6 +240,47 @@ class AStarAgent:
         ):
             j += 1
         return self.path[min(j, len(self.path) - 1)]
+
+
+def string_pulled(
+    path: np.ndarray,
+    jumps: np.ndarray,
+    tolerance: float = SMOOTH_TOLERANCE,
+    spacing: float = SMOOTH_SPACING,
+) -> tuple[np.ndarray, np.ndarray]:
+    """The path ``path`` [N, 3] with each run of flat walking links (not a jump in ``jumps`` [N - 1],
+    no change of height) string-pulled within ``tolerance`` metres and resampled at most ``spacing``
+    metres apart; ramps, stairs and jumps keep their cells. Returns the new points and jump flags."""
+    n = len(path)
+    if n < 3:
+        return path, jumps
+    flat = ~jumps & (np.abs(np.diff(path[:, 2])) < 1e-6)
+    keep = np.ones(n, bool)
+    k = 0
+    while k < n - 1:
+        if not flat[k]:
+            k += 1
+            continue
+        a = k
+        while k < n - 1 and flat[k]:
+            k += 1
+        if k - a > 1:  # links a .. k - 1 are flat: keep the corners of points a .. k
+            run = np.zeros(n, bool)
+            run[a] = run[k] = True
+            douglas_peucker(path, a, k, tolerance, run)
+            keep[a + 1 : k] = run[a + 1 : k]
+    points, flags = [path[0]], []
+    kept = np.flatnonzero(keep)
+    for i, j in itertools.pairwise(kept):
+        if j - i == 1:
+            points.append(path[j])
+            flags.append(bool(jumps[i]))
+            continue
+        step = path[j] - path[i]
+        m = max(math.ceil(math.hypot(step[0], step[1]) / spacing), 1)
+        points.extend(path[i] + step * (s / m) for s in range(1, m + 1))
+        flags.extend([False] * m)
+    return np.array(points), np.array(flags, bool)
 
 
 def _flat(a, b) -> float:

@@ -196,6 +196,12 @@ class PretrainConfig:
     policy gradient refines the imitation rather than forgetting it. 0: off."""
     replay_batch: int = 32
     """Samples of the labelled states per update (with ``replay_coef``)."""
+    teacher_turn_tolerance: float = 0.2
+    """Heading error (rad) under which the teacher says ``forward`` rather than turn
+    (``AStarAgent.turn_tolerance``)."""
+    teacher_smooth: bool = False
+    """The teacher follows its path string-pulled on flat runs, not cell by cell
+    (``AStarAgent.smooth``)."""
 
     @property
     def enabled(self) -> bool:
@@ -301,6 +307,7 @@ _POSITIVE = {
     "epochs",
     "dagger_episodes",
     "replay_batch",
+    "teacher_turn_tolerance",
 }
 _FRACTIONS = {
     "dagger_beta",
@@ -347,6 +354,7 @@ _MAX = {
     "time_limit_factor": 1000.0,
     "alpha": 100.0,
     "lr": 1.0,
+    "teacher_turn_tolerance": 3.14159,
 }
 """The largest value of each bounded field (a field not listed: 2**31 - 1 for integers, any finite
 number for reals)."""

@@ -47,7 +47,15 @@ from npc_sdk.sim_reference.astar_agent import AStarAgent
 from npc_sdk.train.demos import Demonstrations, decode_visual
 from npc_sdk.train.models import NavNet, select_commands
 
-__all__ = ["choose", "collect_expert", "fit", "mirror", "play", "pretrain"]
+__all__ = ["choose", "collect_expert", "fit", "make_teacher", "mirror", "play", "pretrain"]
+
+
+def make_teacher(env, pretrain) -> AStarAgent:
+    """The privileged teacher of ``env`` as the run's :class:`~npc_sdk.train.config.PretrainConfig`
+    ``pretrain`` describes it: A* that knows the props, by a distance-to-goal field."""
+    return AStarAgent(
+        env, field=True, turn_tolerance=pretrain.teacher_turn_tolerance, smooth=pretrain.teacher_smooth
+    )
 
 
 _TURNS = tuple(next(c.code for c in COMMANDS if c.name == name) for name in ("turn_left", "turn_right"))
@@ -271,7 +279,7 @@ def pretrain(
 
     p = config.pretrain
     env = make_env(config) if runner is None else None
-    teacher = AStarAgent(env, field=True) if runner is None else None
+    teacher = make_teacher(env, p) if runner is None else None
     seed = config.seed
     rng = np.random.default_rng([seed, 7])
     generator = torch.Generator().manual_seed(seed + 7)

@@ -133,14 +133,13 @@ class RolloutActor:
 
     def expert(self, seeds: list[int], difficulty: str, reward_scale: float, gamma: float):
         """A* plays the tasks of ``seeds``: its labelled states and how many it reached."""
-        from npc_sdk.sim_reference.astar_agent import AStarAgent
         from npc_sdk.train.demos import Demonstrations
-        from npc_sdk.train.imitation import collect_expert_seeds
+        from npc_sdk.train.imitation import collect_expert_seeds, make_teacher
 
         env = self._teacher_env()
         data = Demonstrations()
         wins = collect_expert_seeds(
-            env, AStarAgent(env, field=True), seeds, difficulty, data, reward_scale, gamma
+            env, make_teacher(env, self.config.pretrain), seeds, difficulty, data, reward_scale, gamma
         )
         return data.arrays(), wins
 
@@ -150,9 +149,8 @@ class RolloutActor:
         """The network plays the tasks of ``seeds`` with A* labelling every grounded state (DAgger);
         A*'s command is played instead with probability ``beta``. Returns the labelled states, the
         successes and the episode lengths."""
-        from npc_sdk.sim_reference.astar_agent import AStarAgent
         from npc_sdk.train.demos import Demonstrations
-        from npc_sdk.train.imitation import play_seeds
+        from npc_sdk.train.imitation import make_teacher, play_seeds
 
         net = NavNet(ModelSpec(**spec))
         vector_to_parameters(torch.from_numpy(np.array(weights)), net.parameters())
@@ -161,7 +159,7 @@ class RolloutActor:
         generator = torch.Generator().manual_seed(draw_seed)
         rng = np.random.default_rng(draw_seed)
         wins, lengths = play_seeds(
-            net, env, seeds, generator=generator, teacher=AStarAgent(env, field=True), data=data,
+            net, env, seeds, generator=generator, teacher=make_teacher(env, self.config.pretrain), data=data,
             beta=beta, rng=rng,
         )  # fmt: skip
         return data.arrays(), wins, lengths

@@ -65,6 +65,10 @@ class AStarAgent:
             the box in its way.
         smooth: follow the path string-pulled on its flat runs (:func:`string_pulled`) rather than
             cell by cell: the pretraining's teacher (``pretrain.teacher_smooth``).
+        route_weight: with ``field``, metres of cost per metre of distance from the env's current
+            route for each cell the path enters (``WalkGraph.search_to``): the teacher keeps to the
+            route the student sees wherever it is free, and goes back to it after a detour around a
+            prop (``pretrain.teacher_route_weight``).
     """
 
     def __init__(
@@ -78,8 +82,11 @@ class AStarAgent:
         field_margin: float = 30.0,
         knows_obstacles: bool = True,
         smooth: bool = False,
+        route_weight: float = 0.0,
     ) -> None:
         self.smooth = smooth
+        self.route_weight = route_weight
+        self._field_route = None
         self.edge_cost = edge_cost
         self.knows_obstacles = knows_obstacles
         self.field = field
@@ -102,14 +109,27 @@ class AStarAgent:
         self._to_goal = None
         self.graph = self.env.walk_graph  # a scene family's env changes scene between episodes
         if self.field:
-            env, g = self.env, self.graph
-            c = env.body.controller
-            start, goal = g.nearest_node(c.x, c.y, c.z), g.node_at(*env.task.goal)
-            if start is not None and goal is not None:
-                self._to_goal = g.search_to(
-                    goal, (start,), self.field_margin, self._obstacles(), edge_cost=self.edge_cost
-                )
+            self._plan_field()
         return self._plan()
+
+    def _plan_field(self) -> None:
+        """The distance-to-goal field around where the character stands and the goal (with
+        ``route_weight``, kept to the env's current route)."""
+        env, g = self.env, self.graph
+        c = env.body.controller
+        self._to_goal = None
+        self._field_route = route = getattr(env, "route", None) if self.route_weight > 0 else None
+        start, goal = g.nearest_node(c.x, c.y, c.z), g.node_at(*env.task.goal)
+        if start is not None and goal is not None:
+            self._to_goal = g.search_to(
+                goal,
+                (start,),
+                self.field_margin,
+                self._obstacles(),
+                edge_cost=self.edge_cost,
+                route=None if route is None else route.waypoints,
+                route_weight=self.route_weight,
+            )
 
     def _obstacles(self) -> tuple:
         return self.env.task.obstacles if self.knows_obstacles else ()
@@ -120,6 +140,8 @@ class AStarAgent:
         teacher's answer for the state they led to, not for the teacher's own path."""
         if not self.env.body.controller.grounded:
             return None
+        if self.route_weight > 0 and getattr(self.env, "route", None) is not self._field_route:
+            self._plan_field()  # the host planned a new route: keep to that one
         self._plan()
         return self.act()
 

@@ -19,6 +19,7 @@ Costs are metres walked; a jump link costs its horizontal length plus ``jump_pen
 from __future__ import annotations
 
 import heapq
+import itertools
 import math
 from dataclasses import dataclass
 
@@ -31,6 +32,8 @@ from npc_sdk.sim_reference.world import Obstacle, World
 __all__ = ["SearchResult", "WalkGraph"]
 
 UNREACHABLE = np.float32(np.inf)
+ROUTE_COST_CAP = 3.0
+"""Metres from the route past which a node's route cost (``search_to(route=...)``) grows no more."""
 
 
 @njit(cache=True)
@@ -526,18 +529,52 @@ class WalkGraph:
         margin: float = 20.0,
         obstacles: tuple[Obstacle, ...] = (),
         edge_cost: float = 0.0,
+        route: np.ndarray | None = None,
+        route_weight: float = 0.0,
     ) -> SearchResult:
         """The cost (m) of the cheapest path from every node to ``goal``, in the window around ``goal``
         and the ``around`` nodes widened by ``margin`` metres: a distance-to-goal field.
 
         ``cost(node)`` of the result is that node's cost to the goal; its parents lead to the goal, so
         ``path(node)[::-1]`` is the cheapest path from ``node`` to the goal. ``edge_cost`` is added for
-        entering a node at a ledge, as in :meth:`astar`.
+        entering a node at a ledge, as in :meth:`astar`. With ``route`` (waypoints [N, 3]) and
+        ``route_weight``, entering a node also costs ``route_weight`` times its distance from the
+        route (up to ``ROUTE_COST_CAP`` metres): the cheapest path keeps to the route where it is
+        free and comes back to it after a detour.
         """
         h, stairs, blocked, result, args = self._window((goal, *around), margin, obstacles)
         extra = self._ledge_costs(h, edge_cost, stairs[0])
+        if route is not None and route_weight > 0:
+            near = self._route_costs(h, result.window, route, route_weight)
+            extra = near if extra is None else extra + near
         _dijkstra_to(h, *stairs, blocked, result._local(goal), np.inf, *args, extra)
         return result
+
+    def _route_costs(
+        self, h: np.ndarray, window: tuple[int, int, int, int], route: np.ndarray, weight: float
+    ) -> np.ndarray:
+        """The entry cost of each node of window ``h``: ``weight`` times its distance (m, in 3-D, at
+        most ``ROUTE_COST_CAP``) from the polyline ``route`` [N, 3]."""
+        cell = self.world.heightfield.cell
+        x0, y0, w, hh = window
+        xs = (np.arange(x0, x0 + w) + 0.5) * cell
+        ys = (np.arange(y0, y0 + hh) + 0.5) * cell
+        px = np.broadcast_to(xs[None, None, :], h.shape)
+        py = np.broadcast_to(ys[None, :, None], h.shape)
+        pz = np.nan_to_num(h, nan=0.0)
+        best = np.full(h.shape, ROUTE_COST_CAP * ROUTE_COST_CAP, np.float64)
+        pts = np.asarray(route, np.float64).reshape(-1, 3)
+        if len(pts) == 1:
+            pts = np.vstack([pts, pts])
+        for a, b in itertools.pairwise(pts):
+            d = b - a
+            dd = float(d[0] * d[0] + d[1] * d[1])
+            t = np.zeros(h.shape)
+            if dd > 0:
+                t = np.clip(((px - a[0]) * d[0] + (py - a[1]) * d[1]) / dd, 0.0, 1.0)
+            ex, ey, ez = px - (a[0] + t * d[0]), py - (a[1] + t * d[1]), pz - (a[2] + t * d[2])
+            np.minimum(best, ex * ex + ey * ey + ez * ez, out=best)
+        return (np.sqrt(best) * weight).astype(np.float32)
 
     def _ledge_costs(self, h: np.ndarray, edge_cost: float, climb: np.ndarray) -> np.ndarray | None:
         """The entry cost of each node of window ``h``: ``edge_cost`` at ledges, else 0 (None for 0)."""

@@ -202,6 +202,10 @@ class PretrainConfig:
     teacher_smooth: bool = False
     """The teacher follows its path string-pulled on flat runs, not cell by cell
     (``AStarAgent.smooth``)."""
+    teacher_route_weight: float = 0.0
+    """The teacher keeps to the episode's route where it is free: metres of cost per metre of distance
+    from it for each cell its path enters (``AStarAgent.route_weight``). 0: the cheapest path, wherever
+    it runs."""
 
     @property
     def enabled(self) -> bool:
@@ -355,6 +359,7 @@ _MAX = {
     "alpha": 100.0,
     "lr": 1.0,
     "teacher_turn_tolerance": 3.14159,
+    "teacher_route_weight": 100.0,
 }
 """The largest value of each bounded field (a field not listed: 2**31 - 1 for integers, any finite
 number for reals)."""

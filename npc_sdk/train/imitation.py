@@ -54,7 +54,11 @@ def make_teacher(env, pretrain) -> AStarAgent:
     """The privileged teacher of ``env`` as the run's :class:`~npc_sdk.train.config.PretrainConfig`
     ``pretrain`` describes it: A* that knows the props, by a distance-to-goal field."""
     return AStarAgent(
-        env, field=True, turn_tolerance=pretrain.teacher_turn_tolerance, smooth=pretrain.teacher_smooth
+        env,
+        field=True,
+        turn_tolerance=pretrain.teacher_turn_tolerance,
+        smooth=pretrain.teacher_smooth,
+        route_weight=pretrain.teacher_route_weight,
     )
 
 

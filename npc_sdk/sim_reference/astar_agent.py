@@ -33,7 +33,7 @@ from npc_sdk.runtime.contract import COMMAND_CODES
 from npc_sdk.runtime.route import douglas_peucker
 from npc_sdk.sim_reference.navgraph import WalkGraph
 
-__all__ = ["SMOOTH_TOLERANCE", "AStarAgent", "string_pulled"]
+__all__ = ["SMOOTH_SPACING", "SMOOTH_TOLERANCE", "AStarAgent", "string_pulled"]
 
 SMOOTH_TOLERANCE = 0.2
 """Metres a smoothed path may stray from the cells it was planned through (``smooth``)."""

@@ -2,13 +2,14 @@
 
 from __future__ import annotations
 
+import itertools
 import math
 
 import numpy as np
 import pytest
 
 from npc_sdk.runtime.contract import COMMAND_CODES
-from npc_sdk.sim_reference.astar_agent import AStarAgent
+from npc_sdk.sim_reference.astar_agent import SMOOTH_SPACING, SMOOTH_TOLERANCE, AStarAgent, string_pulled
 from npc_sdk.sim_reference.env import NavEnv
 from npc_sdk.sim_reference.navgraph import WalkGraph
 from npc_sdk.sim_reference.scene import load_scene
@@ -157,3 +158,96 @@ def test_field_teacher_labels_any_state_and_reaches_hard_goals():
     teacher.reset()
     teacher._to_goal = None
     assert teacher.label() == COMMAND_CODES["turn_left"] and len(teacher.path) == 0
+
+
+def test_string_pulled_path_keeps_corners_slopes_and_jumps():
+    # A staircase of cells on the flat, a ramp cell, a jump, then another staircase.
+    path = np.array(
+        [
+            *([0, 0, 0], [0.5, 0, 0], [1, 0.5, 0], [1.5, 0.5, 0], [2, 1, 0], [2.5, 1, 0.3]),
+            *([3, 1, 0.6], [3.5, 1, 0.6], [4, 1.5, 0.6], [4.5, 1.5, 0.6], [5, 2, 0.6]),
+        ],
+        float,
+    )
+    jumps = np.zeros(len(path) - 1, bool)
+    jumps[5] = True  # (2.5, 1, 0.3) -> (3, 1, 0.6)
+    pts, flags = string_pulled(path, jumps)
+    assert len(flags) == len(pts) - 1
+    np.testing.assert_array_equal(pts[0], path[0])
+    np.testing.assert_array_equal(pts[-1], path[-1])
+    # The ramp link and the jump keep their cells; the jump is still the link between them.
+    k = next(i for i in range(len(pts)) if np.allclose(pts[i], path[5]))
+    np.testing.assert_array_equal(pts[k - 1], path[4])
+    np.testing.assert_array_equal(pts[k + 1], path[6])
+    assert flags[k] and flags.sum() == 1
+    # Flat runs: every cell within the tolerance of the new polyline, waypoints at most 0.5 m apart.
+    steps = np.hypot(*np.diff(pts[:, :2], axis=0).T)
+    assert steps.max() <= SMOOTH_SPACING + 1e-9
+    for cell in path:
+        near = min(_segment_distance(cell, a, b) for a, b in itertools.pairwise(pts))
+        assert near <= SMOOTH_TOLERANCE + 1e-9
+    # The pure pursuit's headings: the staircase turns at every cell, the pulled path at its corners.
+    assert _heading_changes(pts[: k - 1]) < _heading_changes(path[:5])
+
+
+def _segment_distance(p, a, b) -> float:
+    d = b - a
+    t = 0.0 if not d @ d else float(np.clip((p - a) @ d / (d @ d), 0.0, 1.0))
+    return float(np.linalg.norm(p - (a + t * d)))
+
+
+def _heading_changes(pts) -> int:
+    h = np.arctan2(*np.diff(pts[:, :2], axis=0).T[::-1])
+    return int((np.abs(np.diff(h)) > 1e-6).sum())
+
+
+def test_smoothed_follower_reaches_city_goals(city):
+    agent = AStarAgent(city, smooth=True)
+    wins = [_play(city, agent, 500 + s, "hard")[0]["success"] for s in range(12)]
+    assert sum(wins) >= 11
+
+
+def test_route_weight_pulls_the_field_to_the_route(graph):
+    """With a route that bends away from the straight line, the field's path from the start bends
+    towards it (the route's bend costs 3 m more to walk, so it is met halfway), and a node on the
+    route costs no more than its walk."""
+    a, b = graph.node_at(2.25, 5.25, 0.0), graph.node_at(7.75, 5.25, 0.0)
+    route = np.array([[2.25, 5.25, 0.0], [5.25, 8.25, 0.0], [7.75, 5.25, 0.0]])
+    plain = graph.search_to(b, (a,), margin=20.0)
+    kept = graph.search_to(b, (a,), margin=20.0, route=route, route_weight=0.5)
+    ys_plain = [graph.position(n)[1] for n in plain.path(a)]
+    ys_kept = [graph.position(n)[1] for n in kept.path(a)]
+    assert max(ys_plain) == 5.25 and plain.cost(a) == pytest.approx(5.5)
+    assert max(ys_kept) >= 6.75 and plain.cost(a) < kept.cost(a) < plain.cost(a) + 3.0
+    on_route = graph.node_at(4.25, 7.25, 0.0)  # on the route's first leg, 3 cells from b's leg
+    assert kept.cost(on_route) <= plain.cost(on_route) + 0.5 * 0.5 * 10  # the way back to the route only
+
+
+def test_route_teacher_keeps_to_the_route_and_follows_a_new_one():
+    """The teacher with a route weight: its own episodes stay close to the route it was given (props
+    aside), and when the host plans a new route it keeps to that one."""
+    from npc_sdk.sim_reference.routes import plan_route
+
+    env = NavEnv("city", route=True, route_props=3)
+    teacher = AStarAgent(env, field=True, route_weight=0.5)
+    wins, offsets = 0, []
+    for k in range(4):
+        env.reset(seed=600 + k, options={"difficulty": "hard"})
+        teacher.reset()
+        done = False
+        while not done:
+            label = teacher.label()
+            c = env.body.controller
+            offsets.append(math.dist(env.route_features.target[:2], (c.x, c.y)))
+            _, _, term, trunc, info = env.step(COMMAND_CODES["forward"] if label is None else label)
+            done = term or trunc
+        wins += info["success"]
+    assert wins >= 3
+    assert np.median(offsets) <= 1.3  # the lookahead target 1 m on: the feet stay on the route
+    env.reset(seed=600, options={"difficulty": "hard"})
+    teacher.reset()
+    first = teacher._to_goal
+    c = env.body.controller
+    env.route = plan_route(env.walk_graph, (c.x, c.y, c.z), env.task.goal)
+    teacher.label()
+    assert teacher._to_goal is not first and teacher._field_route is env.route

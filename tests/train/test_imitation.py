@@ -192,3 +192,16 @@ def test_mirror_refuses_a_linear_size_of_another_layout():
 
     with pytest.raises(NpcSdkError, match=r"expected \[N, T \* 19\]"):
         mirror(np.zeros((1, 4, 30, 30)), np.zeros((1, 70)), np.zeros(1, np.int64))
+
+
+def test_make_teacher_is_the_pretrain_sections_teacher():
+    from npc_sdk.sim_reference.env import NavEnv
+    from npc_sdk.train.config import PretrainConfig
+    from npc_sdk.train.imitation import make_teacher
+
+    env = NavEnv("playground", route=True)
+    p = PretrainConfig(teacher_turn_tolerance=0.3, teacher_smooth=True, teacher_route_weight=0.5)
+    t = make_teacher(env, p)
+    assert (t.field, t.turn_tolerance, t.smooth, t.route_weight) == (True, 0.3, True, 0.5)
+    d = make_teacher(env, PretrainConfig())
+    assert (d.turn_tolerance, d.smooth, d.route_weight) == (0.2, False, 0.0)

@@ -10,7 +10,10 @@ knows every box (``--agent astar``). Conditions:
 - 5 cities made by ``npc-sdk scene generate`` with seeds never trained on, hard tasks with 3 props.
 
 Resumable: an evaluation whose ``eval.json`` exists is not run again. Writes the section
-``## Guided navigation`` of the report (``npc-sdk reproduce`` keeps it).
+``## Guided navigation`` of the report (``npc-sdk reproduce`` keeps it). The shipped table's
+evaluations are kept in ``bench/results/guided-eval/`` (each ``eval.json``): copied to ``--out`` they
+rebuild the table without a run; with the ``*-policy`` ones left out, a new policy is measured against
+the same A* columns (the A* trips take the longest).
 
     .venv/bin/python bench/guided_results.py RUN_OR_CHECKPOINT [--episodes 200] [--jobs 2] \\
         [--out runs/guided-eval] [--report docs/results.md]
@@ -92,7 +95,15 @@ def _out_dir(out: Path, i: int, row: dict, agent: str) -> Path:
     return out / f"{i:02d}-{row['key']}-{agent}"
 
 
-def write_section(report: Path, rows: list[dict], results: dict, commands: dict, source: str) -> None:
+def write_section(
+    report: Path,
+    rows: list[dict],
+    results: dict,
+    commands: dict,
+    source: str,
+    run: str | None = None,
+    trip_episodes: int = 50,
+) -> None:
     lines = [
         "## Guided navigation",
         "",
@@ -105,9 +116,13 @@ def write_section(report: Path, rows: list[dict], results: dict, commands: dict,
         "*A\\*, same stale route* plans on the scene as baked, as the route does, and replans when stuck; "
         "*A\\*, props known* plans around every box.",
         "",
-        f"Policy: the run `{source}`, exported as `npc_sdk/policies/guided.onnx` (its README has the training "
-        "command). The A* columns of the trips row ran 50 episodes (its stale follower replans over a 350 m "
-        "window for minutes per episode).",
+        (
+            f"Policy: `{source}`, trained by the run `{run}`"
+            if run
+            else f"Policy: the run `{source}`, exported as `npc_sdk/policies/guided.onnx`"
+        )
+        + f" (its README has the training command). The A* columns of the trips row ran {trip_episodes} "
+        "episodes (its stale follower replans over a 350 m window whenever a prop stops it).",
         "",
         "| condition | target | guided | A*, same stale route | A*, props known | met |",
         "|---|---|---|---|---|---|",
@@ -142,9 +157,12 @@ def write_section(report: Path, rows: list[dict], results: dict, commands: dict,
     atomic_write_text(report, head.rstrip("\n") + "\n\n" + "\n".join(lines))
 
 
-def write_policy_readme(path: Path, rows: list[dict], results: dict, source: str, command_line: str) -> None:
-    """``npc_sdk/policies/README.md``: what the shipped policy is, how it was trained, its test figures."""
-    run = Path(source)
+def write_policy_readme(
+    path: Path, rows: list[dict], results: dict, source: str, command_line: str, run: str | None = None
+) -> None:
+    """``npc_sdk/policies/README.md``: what the shipped policy is, how it was trained (from ``run``'s
+    config and summary; default: the run ``source`` is or lies in), its test figures."""
+    run = Path(run or source)
     run = run if run.is_dir() else run.parent.parent
     summary = json.loads((run / "summary.json").read_text()) if (run / "summary.json").exists() else {}
     config = json.loads((run / "config.json").read_text())
@@ -194,7 +212,7 @@ def write_policy_readme(path: Path, rows: list[dict], results: dict, source: str
         "",
         "## Test figures",
         "",
-        "From `npc-sdk eval` of the run's checkpoint (sampling, test seeds; `docs/results.md`, \"Guided "
+        'From `npc-sdk eval` of the policy (sampling, test seeds; `docs/results.md`, "Guided '
         'navigation", has every command):',
         "",
         "| condition | guided | A*, same stale route | A*, props known |",
@@ -218,7 +236,7 @@ def write_policy_readme(path: Path, rows: list[dict], results: dict, source: str
 
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("source", help="the guided run directory or checkpoint")
+    ap.add_argument("source", help="the guided policy: a run directory, a checkpoint or an exported .onnx")
     ap.add_argument("--episodes", type=int, default=200, help="test episodes per evaluation (default 200)")
     ap.add_argument("--trip-baseline-episodes", type=int, default=100, help="A*'s episodes on trips (slow)")
     ap.add_argument("--jobs", type=int, default=2, help="evaluations at once (default 2)")
@@ -229,6 +247,9 @@ def main() -> int:
     ap.add_argument("--policy-readme", help="also write the shipped policy's README.md here")
     ap.add_argument(
         "--trained-with", default="", help="the command that trained the policy (for --policy-readme)"
+    )
+    ap.add_argument(
+        "--run", help="the run directory that trained the policy (for --policy-readme; default: SOURCE's)"
     )
     args = ap.parse_args()
     out = Path(args.out)
@@ -261,10 +282,12 @@ def main() -> int:
         d = _out_dir(out, key[0], rows[key[0]], key[1])
         if key not in results and (d / "eval.json").exists():
             results[key] = json.loads((d / "eval.json").read_text())
-    write_section(Path(args.report), rows, results, commands, args.source)
+    write_section(
+        Path(args.report), rows, results, commands, args.source, args.run, args.trip_baseline_episodes
+    )
     print(f"wrote {args.report}")
     if args.policy_readme:
-        write_policy_readme(Path(args.policy_readme), rows, results, args.source, args.trained_with)
+        write_policy_readme(Path(args.policy_readme), rows, results, args.source, args.trained_with, args.run)
         print(f"wrote {args.policy_readme}")
     return 0
 

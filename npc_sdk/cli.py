@@ -749,7 +749,8 @@ def _export(args: argparse.Namespace) -> int:
         if r.int8_agreement < 0.99:
             print(
                 f"warning: the int8 model picks another command than the float model on "
-                f"{100 * (1 - r.int8_agreement):.1f} % of held-out observations; do not ship it",
+                f"{100 * (1 - r.int8_agreement):.1f} % of held-out observations; measure it with "
+                f"`npc-sdk eval {r.int8_path}` before shipping it",
                 file=sys.stderr,
             )
     return 0

@@ -5,12 +5,13 @@ network: a :class:`~npc_sdk.train.a3c.Worker`, whose local network takes the lea
 each rollout. The driver is the
 learner. It sends every actor the current weights and the curriculum's stage; an actor plays
 ``n_steps`` decisions in each of its envs and returns the episodes it finished and the clipped
-gradient of the same A3C loss (:meth:`Worker.compute`). The driver sends that actor the weights at
-hand for its next rollout at once, then applies the gradient with the run's optimizer
-(:func:`~npc_sdk.train.a3c.apply_gradients`) while the actor plays: the learner's work overlaps the
-rollouts. Each gradient is computed on weights that lack the actor's own previous gradient and those
-the other actors sent meanwhile: asynchronous, as with Hogwild. The loss, the n-step/GAE returns and
-the optimizer are the local backend's own code.
+gradient of the same A3C loss (:meth:`Worker.compute`). Each actor has ``CALLS_IN_FLIGHT`` (2) calls
+queued, so it starts its next rollout the moment one ends; the driver sends it another on the weights
+at hand, then applies the gradient with the run's optimizer
+(:func:`~npc_sdk.train.a3c.apply_gradients`) while the actor plays: the learner's work and the
+transfers overlap the rollouts. Each gradient is computed on weights that lack the actor's own two
+previous gradients and those the other actors sent meanwhile: asynchronous, as with Hogwild. The
+loss, the n-step/GAE returns and the optimizer are the local backend's own code.
 
 Everything else is the local backend's (:mod:`npc_sdk.train.trainer`): the config, the curriculum
 (owned by the driver, its stage sent with every call), ``metrics.csv``, ``losses.csv``, checkpoints,
@@ -58,6 +59,9 @@ __all__ = ["RayEpisodes", "RayWorkers", "RolloutActor", "actor_name", "start_act
 
 MAX_FAILURES_IN_A_ROW = 3
 """Consecutive failures of one actor's slot after which the run stops with the error."""
+CALLS_IN_FLIGHT = 2
+"""Rollout calls queued on each actor: when one returns, the next is playing already, so the actor
+does not wait for the learner's round trip (the gradient's transfer, its update, the next call)."""
 
 
 class _Value:
@@ -233,16 +237,26 @@ class RayWorkers:
     def _loop(self) -> None:
         weights = self._weights()
         stage = STAGES[self.stage.value]
-        inflight = {a.step.remote(weights, stage): r for r, a in enumerate(self.actors)}
+        inflight: dict = {}  # call -> (rank, which actor of that rank: self.started[rank] at the call)
+
+        def submit(rank: int, count: int = 1) -> None:
+            for _ in range(count):
+                inflight[self.actors[rank].step.remote(weights, stage)] = (rank, self.started[rank])
+
+        for r in range(self.count):
+            submit(r, CALLS_IN_FLIGHT)
         failures = [0] * self.count
         while inflight and not self._stop.is_set():
             ready, _ = ray.wait(list(inflight), num_returns=1, timeout=0.2)
             if not ready:
                 continue
-            rank = inflight.pop(ready[0])
+            rank, which = inflight.pop(ready[0])
+            current = which == self.started[rank]
             try:
                 episodes, stats, played, grads = ray.get(ready[0])
             except (RayActorError, RayTaskError) as e:
+                if not current:  # a call queued on an actor already replaced: it died with it
+                    continue
                 failures[rank] += 1
                 if failures[rank] >= MAX_FAILURES_IN_A_ROW:
                     self.error = f"worker {rank} failed {failures[rank]} times in a row:\n{e}"
@@ -256,14 +270,19 @@ class RayWorkers:
                     self._log(f"worker {rank}: ray.kill of the dead actor said {kill_error}")
                 self.actors[rank] = self._new(rank, seed)
                 episodes, stats, played, grads = [], None, 0, None
+                stage = STAGES[self.stage.value]
+                if stage != "done":
+                    submit(rank, CALLS_IN_FLIGHT)
             else:
-                failures[rank] = 0
-            # Pipelined: the actor starts its next rollout at once, on the weights at hand, while its
-            # gradient is applied here; that rollout's weights lack this gradient (a local Hogwild
-            # worker's lack only the other workers' updates).
-            stage = STAGES[self.stage.value]
-            if stage != "done":
-                inflight[self.actors[rank].step.remote(weights, stage)] = rank
+                if current:
+                    failures[rank] = 0
+                # Pipelined: the actor has its next call queued already and plays it while this
+                # gradient is applied; the call sent now, on the weights at hand, keeps
+                # CALLS_IN_FLIGHT queued. Its weights lack this gradient and the one of the call
+                # before it (a local Hogwild worker's lack only the other workers' updates).
+                stage = STAGES[self.stage.value]
+                if stage != "done" and current:
+                    submit(rank)
             if grads is not None:
                 with self.run.lock:
                     apply_gradients(self.run.shared, self.run.optimizer, _unflat(grads, self.run.shared))

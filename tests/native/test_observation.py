@@ -79,7 +79,7 @@ def test_spec_from_the_shipped_contract(native):
         p.off_route_height,
     )
     shipped = RouteParams.from_dict({k: v for k, v in _guided()["route"].items() if k != "link_kinds"})
-    assert s.goal_horizon == shipped.goal_horizon  # 0 for a 1.1 contract, which has none
+    assert s.goal_horizon == shipped.goal_horizon  # the shipped 1.2 model: 40 (a 1.1 one has none: 0)
     rc, s = _spec(native, _var1())
     assert rc == 0 and (s.animation_status, s.route, s.linear_size) == (0, 0, 17)
     assert sum(f.size for f in contract.ROUTE_FIELDS) == native[1].NPC_RT_ROUTE_SIZE
@@ -230,7 +230,9 @@ def test_route_tracking_equals_python(native, route, walk, yaw, jump, horizon):
     ffi, lib = native
     pts, kinds = route
     doc = _guided()
-    if horizon is not None:
+    if horizon is None:
+        doc["route"].pop("goal_horizon", None)  # a contract 1.1 model: no goal horizon
+    else:
         doc["route"]["goal_horizon"] = horizon
     _, spec = _spec(native, doc)
     params = RouteParams.from_dict({k: v for k, v in doc["route"].items() if k != "link_kinds"})

@@ -255,7 +255,8 @@ PRESETS: dict[str, TrainConfig] = {
     # The product's default: Base's network and sensors plus the route fields, trained with 3 props on
     # every route and 4 random boxes beside it, a quarter of the hard tasks up jumping stairs or a
     # ledge; imitation of A* that knows the boxes and keeps to the route where it is free (privileged
-    # teacher, DAgger), then A3C past the curriculum's usual 90 %. The shipped policy's exact config is npc_sdk/policies/guided-train.json.
+    # teacher, DAgger), then A3C past the curriculum's usual 90 %. The shipped policy's exact config
+    # is npc_sdk/policies/guided-train.json.
     "guided": _preset(
         "guided",
         env={"route": True, "route_props": 3, "random_obstacles": 4, "route_replan": True},

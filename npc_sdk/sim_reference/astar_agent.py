@@ -277,20 +277,14 @@ def string_pulled(
     if n < 3:
         return path, jumps
     flat = ~jumps & (np.abs(np.diff(path[:, 2])) < 1e-6)
-    keep = np.ones(n, bool)
-    k = 0
-    while k < n - 1:
-        if not flat[k]:
-            k += 1
-            continue
-        a = k
-        while k < n - 1 and flat[k]:
-            k += 1
-        if k - a > 1:  # links a .. k - 1 are flat: keep the corners of points a .. k
-            run = np.zeros(n, bool)
-            run[a] = run[k] = True
-            douglas_peucker(path, a, k, tolerance, run)
-            keep[a + 1 : k] = run[a + 1 : k]
+    # As Route.simplified: both ends of every other link are kept, the flat runs between are pulled.
+    keep = np.zeros(n, bool)
+    keep[0] = keep[-1] = True
+    keep[1:][~flat] = True
+    keep[:-1][~flat] = True
+    for a, b in itertools.pairwise(np.flatnonzero(keep)):
+        if b - a > 1:
+            douglas_peucker(path, int(a), int(b), tolerance, keep)
     points, flags = [path[0]], []
     kept = np.flatnonzero(keep)
     for i, j in itertools.pairwise(kept):

@@ -569,9 +569,7 @@ class WalkGraph:
         for a, b in itertools.pairwise(pts):
             d = b - a
             dd = float(d[0] * d[0] + d[1] * d[1])
-            t = np.zeros(h.shape)
-            if dd > 0:
-                t = np.clip(((px - a[0]) * d[0] + (py - a[1]) * d[1]) / dd, 0.0, 1.0)
+            t = np.clip(((px - a[0]) * d[0] + (py - a[1]) * d[1]) / dd, 0.0, 1.0) if dd > 0 else 0.0
             ex, ey, ez = px - (a[0] + t * d[0]), py - (a[1] + t * d[1]), pz - (a[2] + t * d[2])
             np.minimum(best, ex * ex + ey * ey + ez * ez, out=best)
         return (np.sqrt(best) * weight).astype(np.float32)

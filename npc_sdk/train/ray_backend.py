@@ -270,9 +270,7 @@ class RayWorkers:
                     self._log(f"worker {rank}: ray.kill of the dead actor said {kill_error}")
                 self.actors[rank] = self._new(rank, seed)
                 episodes, stats, played, grads = [], None, 0, None
-                stage = STAGES[self.stage.value]
-                if stage != "done":
-                    submit(rank, CALLS_IN_FLIGHT)
+                calls = CALLS_IN_FLIGHT  # the new actor's queue
             else:
                 if current:
                     failures[rank] = 0
@@ -280,9 +278,10 @@ class RayWorkers:
                 # gradient is applied; the call sent now, on the weights at hand, keeps
                 # CALLS_IN_FLIGHT queued. Its weights lack this gradient and the one of the call
                 # before it (a local Hogwild worker's lack only the other workers' updates).
-                stage = STAGES[self.stage.value]
-                if stage != "done" and current:
-                    submit(rank)
+                calls = 1 if current else 0  # a replaced actor's late result: its slot is refilled
+            stage = STAGES[self.stage.value]
+            if stage != "done":
+                submit(rank, calls)
             if grads is not None:
                 with self.run.lock:
                     apply_gradients(self.run.shared, self.run.optimizer, _unflat(grads, self.run.shared))

@@ -157,6 +157,19 @@ def write_section(
     atomic_write_text(report, head.rstrip("\n") + "\n\n" + "\n".join(lines))
 
 
+def _a3c_end(summary: dict, curriculum: dict) -> str:
+    """How the A3C phase ended: the hard stage's threshold, the episode budget or ``--max-minutes``."""
+    rate, threshold = summary.get("success_rate", 0), curriculum["hard_threshold"]
+    if summary.get("stage") == "done" and rate >= threshold:
+        return f"until the hard stage's moving average reached {threshold:.0%}"
+    why = (
+        f"the episode budget (`curriculum.max_episodes` {curriculum['max_episodes']})"
+        if summary.get("stage") == "done"
+        else "`--max-minutes`"
+    )
+    return f"stopped by {why} at a hard-stage moving average of {rate:.0%} (the {threshold:.0%} stop was not reached)"
+
+
 def write_policy_readme(
     path: Path, rows: list[dict], results: dict, source: str, command_line: str, run: str | None = None
 ) -> None:
@@ -184,7 +197,7 @@ def write_policy_readme(
         "",
         "## How it was trained",
         "",
-        f"    {command_line}",
+        "    " + command_line.replace("\n", "\n    "),
         "",
         f"from scratch on {where}, on 2 cores. `guided-train.json` beside this page is the "
         "run's whole config (its `config.json` less the preset's name), so the command rebuilds it even after "
@@ -199,12 +212,7 @@ def write_policy_readme(
         f"{config['env']['random_obstacles']} random boxes beside it, "
         f"{config['curriculum'].get('hard_jump_share', 0):.0%} of the hard tasks up jumping stairs or a "
         f"ledge): {summary.get('episodes', '?')} episodes, "
-        + (
-            f"until the hard stage's moving average reached {config['curriculum']['hard_threshold']:.0%}"
-            if summary.get("stage") == "done"
-            else f"stopped by `--max-minutes` at a hard-stage moving average of {summary.get('success_rate', 0):.0%} "
-            f"(the {config['curriculum']['hard_threshold']:.0%} stop was not reached)"
-        )
+        + _a3c_end(summary, config["curriculum"])
         + f"; {summary.get('seconds', 0) / 60:.0f} min in all, imitation included.",
         "",
         "Exported with `npc-sdk export RUN -o npc_sdk/policies/guided.onnx` and `npc-sdk export RUN -o npc_sdk/policies/guided.int8.onnx --int8` (onnx.checker and torch "

@@ -56,3 +56,49 @@ def test_the_benchmark_tables_are_the_results_json():
     table += [f"| {a} | {b} | {c} | `{d}` |" for a, b, c, d in summary.rows()]
     inside = page.split("<!-- summary -->", 1)[1].split("<!-- /summary -->", 1)[0]
     assert inside.strip() == "\n".join(table)
+
+
+def _guided_results():
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location("bench_guided", ROOT / "bench" / "guided_results.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def test_the_guided_tables_are_the_committed_evaluations():
+    """docs/results.md's and the shipped policy's guided tables are bench/results/guided-eval/'s eval.json."""
+    import json
+
+    guided = _guided_results()
+    rows = guided.conditions(Path("runs/guided-eval"))
+    results = {}
+    for i, row in enumerate(rows):
+        for agent, _ in guided.AGENTS:
+            path = guided._out_dir(ROOT / "bench" / "results" / "guided-eval", i, row, agent) / "eval.json"
+            results[(i, agent)] = json.loads(path.read_text(encoding="utf-8"))
+    report = (ROOT / "docs" / "results.md").read_text(encoding="utf-8")
+    policy = (ROOT / "npc_sdk" / "policies" / "README.md").read_text(encoding="utf-8")
+    for i, row in enumerate(rows):
+        cells = guided._shown(guided._row_results(results, i))
+        assert cells.count("ep.)") == 3
+        assert f"| {cells} | yes |" in report or f"| {cells} | **no** |" in report, row["label"]
+        assert f"| {row['label']} | {cells} |" in policy, row["label"]
+    # The table's policy is the shipped one.
+    assert all(
+        results[(i, "policy")]["checkpoint"] == "npc_sdk/policies/guided.onnx" for i in range(len(rows))
+    )
+
+
+def test_the_policy_readme_says_how_the_a3c_phase_ended():
+    end = _guided_results()._a3c_end
+    curriculum = {"hard_threshold": 0.97, "max_episodes": 5200}
+    assert end({"stage": "done", "success_rate": 0.975}, curriculum) == (
+        "until the hard stage's moving average reached 97%"
+    )
+    by_budget = end({"stage": "done", "success_rate": 0.84}, curriculum)
+    assert by_budget.startswith("stopped by the episode budget (`curriculum.max_episodes` 5200) at")
+    assert "84%" in by_budget
+    by_clock = end({"stage": "hard", "success_rate": 0.82}, curriculum)
+    assert by_clock.startswith("stopped by `--max-minutes` at a hard-stage moving average of 82%")

@@ -151,3 +151,14 @@ def test_the_shipped_policys_config_loads():
 
     path = resources.files("npc_sdk.policies").joinpath("guided-train.json")
     assert load_config(str(path), "guided").env.route
+
+
+def test_the_guided_preset_is_the_shipped_policys_recipe():
+    """`npc-sdk train --preset guided` with no --config trains what npc_sdk/policies/ shipped."""
+    from dataclasses import asdict
+    from importlib import resources
+
+    from npc_sdk.train.config import PRESETS, load_config
+
+    path = resources.files("npc_sdk.policies").joinpath("guided-train.json")
+    assert asdict(load_config(str(path), "guided")) == asdict(PRESETS["guided"])

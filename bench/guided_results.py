@@ -95,6 +95,17 @@ def _out_dir(out: Path, i: int, row: dict, agent: str) -> Path:
     return out / f"{i:02d}-{row['key']}-{agent}"
 
 
+def saved_results(out: Path, rows: list[dict]) -> dict:
+    """The evaluations already in ``out``: ``(row index, agent)`` -> its ``eval.json``."""
+    results = {}
+    for i, row in enumerate(rows):
+        for agent, _ in AGENTS:
+            path = _out_dir(out, i, row, agent) / "eval.json"
+            if path.exists():
+                results[(i, agent)] = json.loads(path.read_text(encoding="utf-8"))
+    return results
+
+
 def write_section(
     report: Path,
     rows: list[dict],
@@ -160,11 +171,12 @@ def write_section(
 def _a3c_end(summary: dict, curriculum: dict) -> str:
     """How the A3C phase ended: the hard stage's threshold, the episode budget or ``--max-minutes``."""
     rate, threshold = summary.get("success_rate", 0), curriculum["hard_threshold"]
-    if summary.get("stage") == "done" and rate >= threshold:
+    done = summary.get("stage") == "done"
+    if done and rate >= threshold:
         return f"until the hard stage's moving average reached {threshold:.0%}"
     why = (
         f"the episode budget (`curriculum.max_episodes` {curriculum['max_episodes']})"
-        if summary.get("stage") == "done"
+        if done
         else "`--max-minutes`"
     )
     return f"stopped by {why} at a hard-stage moving average of {rate:.0%} (the {threshold:.0%} stop was not reached)"
@@ -281,15 +293,10 @@ def main() -> int:
             commands[(i, agent)] = command(args.source, agent, row, episodes, d)
             if (only is None or row["key"] in only) and (agents is None or agent in agents):
                 jobs[(i, agent)] = (commands[(i, agent)], d)
-    results = {}
     with concurrent.futures.ThreadPoolExecutor(args.jobs) as pool:
-        futures = {pool.submit(run_one, cmd, d): key for key, (cmd, d) in jobs.items()}
-        for f in concurrent.futures.as_completed(futures):
-            results[futures[f]] = json.loads(f.result().read_text())
-    for key in commands:  # earlier runs of the evaluations not asked for this time
-        d = _out_dir(out, key[0], rows[key[0]], key[1])
-        if key not in results and (d / "eval.json").exists():
-            results[key] = json.loads((d / "eval.json").read_text())
+        for f in concurrent.futures.as_completed([pool.submit(run_one, cmd, d) for cmd, d in jobs.values()]):
+            f.result()  # a failed evaluation stops the table here
+    results = saved_results(out, rows)  # these and the earlier runs of those not asked for this time
     write_section(
         Path(args.report), rows, results, commands, args.source, args.run, args.trip_baseline_episodes
     )

@@ -69,15 +69,10 @@ def _guided_results():
 
 def test_the_guided_tables_are_the_committed_evaluations():
     """docs/results.md's and the shipped policy's guided tables are bench/results/guided-eval/'s eval.json."""
-    import json
-
     guided = _guided_results()
     rows = guided.conditions(Path("runs/guided-eval"))
-    results = {}
-    for i, row in enumerate(rows):
-        for agent, _ in guided.AGENTS:
-            path = guided._out_dir(ROOT / "bench" / "results" / "guided-eval", i, row, agent) / "eval.json"
-            results[(i, agent)] = json.loads(path.read_text(encoding="utf-8"))
+    results = guided.saved_results(ROOT / "bench" / "results" / "guided-eval", rows)
+    assert len(results) == len(rows) * len(guided.AGENTS)
     report = (ROOT / "docs" / "results.md").read_text(encoding="utf-8")
     policy = (ROOT / "npc_sdk" / "policies" / "README.md").read_text(encoding="utf-8")
     for i, row in enumerate(rows):

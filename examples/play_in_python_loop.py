@@ -1,9 +1,9 @@
 """Play a policy in a Python game loop: the reference sim stands in for the engine.
 
 The loop itself is :func:`npc_sdk.sim_reference.play.play` (read it as the template of a host loop:
-sensors in, ``NpcGroup.update``, the engine's physics, new routes on ``off_route``). By default it
-plays the route-guided policy that ships with npc-sdk on hard tasks with 3 props on each route, and
-writes one zoomed panel per NPC:
+sensors in, ``NpcGroup.update``, the engine's physics, new routes on ``off_route`` and ``blocked``).
+By default it plays the route-guided policy that ships with npc-sdk on hard tasks with 3 props on
+each route, and writes one zoomed panel per NPC:
 
     .venv/bin/python examples/play_in_python_loop.py [POLICY.onnx] [--scene city] [--npcs 6] [-o play.png]
 

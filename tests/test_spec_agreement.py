@@ -183,7 +183,9 @@ def test_route_fields_of_a_guided_frame():
 def test_route_page_constants_and_link_kinds():
     rows = table("route.md", "constant")
     names = [r["constant"] for r in rows]
-    code = {n for n in dir(contract) if n.startswith(("ROUTE_", "OFF_ROUTE_")) and n != "ROUTE_FIELDS"}
+    code = {
+        n for n in dir(contract) if n.startswith(("ROUTE_", "OFF_ROUTE_", "BLOCKED_")) and n != "ROUTE_FIELDS"
+    }
     assert len(names) == len(code) and set(names) == code
     for r in rows:
         assert _num(r["value"]) == getattr(contract, r["constant"]), r["constant"]
@@ -192,3 +194,8 @@ def test_route_page_constants_and_link_kinds():
     header = (SPEC / "c_abi" / "npc_sdk.h").read_text()
     for r in kinds:
         assert f"#define {r['C constant']} {r['code']}" in header
+    runtime = (SPEC.parent / "npc_sdk" / "native" / "include" / "npc_runtime.h").read_text()
+    for name in ("BLOCKED_PROGRESS", "BLOCKED_SECONDS", "BLOCKED_AHEAD"):  # the native core's copy
+        want = getattr(contract, name)
+        got = re.search(rf"#define NPC_RT_{name} (\S+)", runtime)
+        assert got and float(got[1]) == want, name

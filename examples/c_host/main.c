@@ -1,5 +1,7 @@
 /* A native host for npc-sdk: loads a policy, drives N NPCs for M frames on synthetic sensors, and
- * prints every NPC's output each frame as CSV (frame,id,command,decided,x,y,z,yaw,anim_state).
+ * prints every NPC's output each frame as CSV (frame,id,command,decided,x,y,z,yaw,anim_state). A crate
+ * the route does not know stands at x = 4.2 before the NPCs; one stalled there is blocked on its route
+ * (npc_route_blocked), and the host gives it a route around the crate.
  *
  *   make CAPI=../../build/capi && . ../../build/capi/npc_sdk_env.sh && ./c_host policy.onnx 4 120
  */
@@ -62,14 +64,29 @@ int main(int argc, char **argv) {
             for (int p = 0; p < NPC_IMAGE_SIZE * NPC_IMAGE_SIZE; p++) /* a synthetic view: ground below, */
                 img[p] = p < 450 ? (uint8_t)((p / 30 + f / 6 + i) % 3 == 0 ? 2 : 0) : 1; /* stripes above */
             sensors[i].support_height = 0.0;
-            sensors[i].touch_wall = 0;
             sensors[i].visual = due ? img : NULL;
         }
         check(npc_update(group, dt, n, ids, sensors, out), "npc_update");
-        for (int i = 0; i < n; i++) { /* the host's "physics": move by the velocity, no walls */
+        for (int i = 0; i < n; i++) { /* the host's "physics": move by the velocity; one crate */
             sensors[i].x = out[i].x;
             sensors[i].y = out[i].y;
             sensors[i].z = out[i].z;
+            if (sensors[i].x > 4.2 && fabs(sensors[i].y - 3.0) < 1.0) { /* a crate the route does not know */
+                sensors[i].x = 4.2;
+                sensors[i].touch_wall = 1;
+            }
+            if (guided && out[i].decided) { /* stalled on its route: plan around where it could not go */
+                int32_t blocked = 0;
+                double where[3];
+                check(npc_route_blocked(group, ids[i], &blocked, where), "npc_route_blocked");
+                if (blocked) {
+                    const double detour[9] = {sensors[i].x, sensors[i].y, sensors[i].z, sensors[i].x, 5.0, 0.0, 8.0, 5.0 + i, 0.2};
+                    const int32_t kinds[3] = {NPC_LINK_WALK, NPC_LINK_WALK, NPC_LINK_STEP_UP};
+                    fprintf(stderr, "frame %d: NPC %d blocked at (%.3f, %.3f, %.3f): a route around it\n", f, ids[i],
+                            where[0], where[1], where[2]);
+                    check(npc_set_route(group, ids[i], 3, detour, kinds), "npc_set_route");
+                }
+            }
             printf("%d,%d,%d,%d,%.9f,%.9f,%.9f,%.9f,%d\n", f, out[i].id, out[i].command, out[i].decided, out[i].x,
                    out[i].y, out[i].z, out[i].yaw, out[i].anim_state);
         }
@@ -86,6 +103,7 @@ int main(int argc, char **argv) {
         fprintf(stderr, "bad route rejected: %s\n", npc_last_error());
         if (npc_set_route(group, ids[0], 1, bad, NULL) != NPC_ERR_ARGUMENT) return 14;
         if (npc_route_status(group, 999, NULL, NULL) != NPC_ERR_ARGUMENT) return 15;
+        if (npc_route_blocked(group, ids[0], NULL, NULL) != NPC_ERR_ARGUMENT) return 16;
     }
     /* Bad calls return an error code and a message, and never crash. */
     if (npc_update(group, -1.0, n, ids, sensors, out) != NPC_ERR_RANGE) return 3;

@@ -143,6 +143,8 @@ def bind(ffi, lib) -> None:
     @_guard
     def npc_update(ptr, dt, n, ids, sensors, outputs):
         group = group_of(ptr)
+        if not (math.isfinite(dt) and 0.0 < dt <= 1.0):  # first, as the native core checks it
+            return _fail(NPC_ERR_RANGE, f"dt is {float(dt)}, expected seconds in (0, 1]")
         if n < 0 or (n > 0 and (ids == ffi.NULL or sensors == ffi.NULL or outputs == ffi.NULL)):
             return _fail(NPC_ERR_ARGUMENT, "npc_update: n must be >= 0 and ids, sensors, outputs not NULL")
         if n != len(group.ids):
@@ -213,6 +215,19 @@ def bind(ffi, lib) -> None:
             return _fail(NPC_ERR_ARGUMENT, f"npc_route_status: no NPC with id {npc_id} (ids: {group.ids})")
         status = group.route_status(int(npc_id))
         off_out[0], progress_out[0] = int(status[0]), status[1]
+        return NPC_OK
+
+    @ffi.def_extern()
+    @_guard
+    def npc_route_blocked(ptr, npc_id, blocked_out, where_out):
+        group = group_of(ptr)
+        if blocked_out == ffi.NULL or where_out == ffi.NULL:
+            return _fail(NPC_ERR_ARGUMENT, "npc_route_blocked: blocked_out and where_out must not be NULL")
+        if int(npc_id) not in group.ids:
+            return _fail(NPC_ERR_ARGUMENT, f"npc_route_blocked: no NPC with id {npc_id} (ids: {group.ids})")
+        blocked, where = group.route_blocked(int(npc_id))
+        blocked_out[0] = int(blocked)
+        where_out[0], where_out[1], where_out[2] = where if where is not None else (0.0, 0.0, 0.0)
         return NPC_OK
 
 

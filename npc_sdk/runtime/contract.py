@@ -10,14 +10,16 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-CONTRACT_VERSION = "1.2.0"
+CONTRACT_VERSION = "1.3.0"
 """Semantic version of the contract. A host refuses a model whose major version differs.
 
 1.1 adds the route-guided observation (the route fields after L_t, ``spec/route.md``) and the optional
 ``route`` metadata key: a model that carries it needs a host that tracks routes. 1.2 adds the route's
 ``goal_horizon`` (:data:`ROUTE_GOAL_HORIZON`): a route-guided model's goal fields look at most that far
 along its route. A 1.1 host refuses a model that carries it (an unknown route key); a 1.2 host reads a
-1.1 model's route without it as a horizon of 0, the goal itself."""
+1.1 model's route without it as a horizon of 0, the goal itself. 1.3 adds the ``blocked`` route status
+(:data:`BLOCKED_PROGRESS`, :data:`BLOCKED_SECONDS`): a host-side output, nothing a model carries, so
+1.2 models load unchanged."""
 
 
 # ---------------------------------------------------------------------------------------------------
@@ -170,6 +172,18 @@ OFF_ROUTE_DISTANCE = 3.0
 """An NPC farther than this (m, horizontally) from every segment at its level is off its route."""
 OFF_ROUTE_HEIGHT = 1.5
 """...or whose feet are farther than this (m) above or below the nearest point of the route."""
+BLOCKED_PROGRESS = 0.5
+"""An NPC on its route that gains less than this (m of route progress) ...(contract 1.3)"""
+BLOCKED_SECONDS = 4.0
+"""...in this many seconds is ``blocked``: pressed against a prop or a character the route does not
+know, it stays within :data:`OFF_ROUTE_DISTANCE`, so ``off_route`` never fires. The host answers with a
+route that avoids the blocked place."""
+BLOCKED_AHEAD = 1.0
+"""The blocked place is the route's point this far (m) on from the NPC's progress: where it could not
+go (the thing in its way stands between the NPC and it)."""
+BLOCKED_RADIUS = 1.5
+"""A host plans the new route around a disc of this radius (m) about the blocked place: an area cost or
+excluded cells, as Detour's query filters do (the reference sim charges every cell in it)."""
 
 
 ROUTE_FIELDS: tuple[LinearField, ...] = (

@@ -10,6 +10,7 @@ NPC's controller and animation player turn the command into velocity, yaw rate a
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
@@ -102,6 +103,13 @@ class NpcOutput:
     plan a new route from where it stands and give it with :meth:`NpcGroup.set_route`."""
     route_progress: float = 0.0
     """Route-guided policies: metres along the route at the last decision."""
+    blocked: bool = False
+    """Route-guided policies (contract 1.3): at the last decision the NPC was on its route but had
+    gained less than ``BLOCKED_PROGRESS`` metres of it in ``BLOCKED_SECONDS`` (``spec/route.md``): plan
+    a route that avoids ``blocked_at`` (e.g. an area cost within ``BLOCKED_RADIUS`` of it) and give it
+    with :meth:`NpcGroup.set_route`."""
+    blocked_at: tuple[float, float, float] | None = None
+    """While ``blocked``: the place on the route it could not reach (x, y, z)."""
 
 
 class NpcGroup:
@@ -230,8 +238,9 @@ class NpcGroup:
         self, npc_id: int, waypoints: Route | Sequence[Sequence[float]], kinds: Sequence | None = None
     ) -> None:
         """Give ``npc_id`` a new route (a :class:`Route`, or waypoints and link kinds): after the host
-        planned again, e.g. on ``off_route``. Its progress is searched afresh at the next decision; the
-        episode (stack, reward) goes on. A refused route leaves the old one in place."""
+        planned again, e.g. on ``off_route`` or ``blocked``. Its progress is searched afresh at the next
+        decision, and its ``off_route`` and ``blocked`` clear until then; the episode (stack, reward)
+        goes on. A refused route leaves the old one in place."""
         npc = self._get(npc_id)
         if self.route_params is None:
             raise ContractError(
@@ -239,12 +248,22 @@ class NpcGroup:
             )
         route = waypoints if isinstance(waypoints, Route) else Route(waypoints, kinds)
         npc.tracker = RouteTracker(route, self.route_params)
+        if npc.route_features is not None:  # answered: the flags hold no more until the next decision
+            npc.route_features = dataclasses.replace(
+                npc.route_features, off_route=False, blocked=False, blocked_at=None
+            )
 
     def route_status(self, npc_id: int) -> tuple[bool, float]:
         """``(off_route, progress)`` of ``npc_id`` at the last decision (``(False, 0.0)`` before it,
         and for policies that take no route)."""
         rf = self._get(npc_id).route_features
         return (False, 0.0) if rf is None else (bool(rf.off_route), float(rf.progress))
+
+    def route_blocked(self, npc_id: int) -> tuple[bool, tuple[float, float, float] | None]:
+        """``(blocked, blocked_at)`` of ``npc_id`` at the last decision (contract 1.3): whether it is
+        stalled on its route, and the place on the route it could not reach (None unless blocked)."""
+        rf = self._get(npc_id).route_features
+        return (False, None) if rf is None else (bool(rf.blocked), rf.blocked_at)
 
     def route(self, npc_id: int) -> Route | None:
         """The route ``npc_id`` follows (None when the policy is not route-guided)."""
@@ -299,6 +318,7 @@ class NpcGroup:
                     f"NPC {i} visual holds codes {int(img.min())}..{int(img.max())}, "
                     f"expected 0..{NUM_OBJECT_CODES - 1}"
                 )
+        elapsed = self._clock  # since the last decision: the blocked rule times it
         if deciding:
             self._clock = 0.0
         # Where the host's physics put each character, and what it touched.
@@ -312,7 +332,7 @@ class NpcGroup:
                 npc.touch_wall = True
         decided = set()
         if images is not None:
-            decided = self._decide(images)
+            decided = self._decide(images, elapsed)
         out = {}
         for npc_id, npc in self._npcs.items():
             support = checked[npc_id][2]
@@ -321,20 +341,26 @@ class NpcGroup:
                 (o.x, o.y, o.z), npc.goal, self.params.body_radius, self.params.body_height
             )
             rf = npc.route_features
-            out[npc_id] = NpcOutput(
-                npc_id,
-                npc.command,
-                npc_id in decided,
-                o,
-                reached,
-                bool(rf.off_route) if rf is not None else False,
-                rf.progress if rf is not None else 0.0,
-            )
+            if rf is None:
+                out[npc_id] = NpcOutput(npc_id, npc.command, npc_id in decided, o, reached)
+            else:
+                out[npc_id] = NpcOutput(
+                    npc_id,
+                    npc.command,
+                    npc_id in decided,
+                    o,
+                    reached,
+                    bool(rf.off_route),
+                    rf.progress,
+                    rf.blocked,
+                    rf.blocked_at,
+                )
         self._clock += dt
         return out
 
-    def _decide(self, images: np.ndarray) -> set[int]:
-        """Decide every NPC: ``images`` holds their object codes in row order, checked already."""
+    def _decide(self, images: np.ndarray, elapsed: float) -> set[int]:
+        """Decide every NPC: ``images`` holds their object codes in row order, checked already;
+        ``elapsed`` seconds passed since the last decision."""
         npcs = [self._npcs[i] for i in self._rows]
         n = len(npcs)
         c = self.policy.contract
@@ -358,7 +384,7 @@ class NpcGroup:
                 npc.started = True
             positions.extend(pos)  # flat: numpy reads a flat list of floats 3x faster than tuples
             if npc.tracker is not None:  # route-guided: past the goal horizon, the route goal
-                npc.route_features = npc.tracker.update(pos)
+                npc.route_features = npc.tracker.update(pos, elapsed)
                 goals.extend(npc.route_features.goal or npc.goal)
             else:
                 goals.extend(npc.goal)

@@ -9,7 +9,9 @@ move, so it can run through them: the policy follows it and walks around what is
 level), searched in a window around the last progress and over the whole route when the NPC is far
 from that window. From the progress come the features a route-guided policy sees
 (:class:`RouteFeatures`): the lookahead target, the next link that asks for more than walking, the
-remaining length, and ``off_route``, which a host answers by planning again. numpy only.
+remaining length, and ``off_route``, which a host answers by planning again. It also times the
+progress: an NPC on its route that gains less than ``BLOCKED_PROGRESS`` metres in ``BLOCKED_SECONDS``
+is ``blocked`` at a place the host's next route avoids (contract 1.3). numpy only.
 """
 
 from __future__ import annotations
@@ -24,6 +26,9 @@ import numpy as np
 
 from npc_sdk.errors import ContractError, InputError
 from npc_sdk.runtime.contract import (
+    BLOCKED_AHEAD,
+    BLOCKED_PROGRESS,
+    BLOCKED_SECONDS,
     LINK_CODES,
     LINK_KINDS,
     NUM_LINK_KINDS,
@@ -258,6 +263,12 @@ class RouteFeatures:
     goal: tuple[float, float, float] | None = None
     """The route goal the goal fields (d_t, D_t, δ_t) point at when more than ``goal_horizon`` metres
     of route remain: the point ``goal_horizon`` metres on; None when the NPC's goal is that near."""
+    blocked: bool = False
+    """On its route but stalled (contract 1.3): less than ``BLOCKED_PROGRESS`` metres of progress in
+    ``BLOCKED_SECONDS``. The host should plan a route that avoids ``blocked_at``."""
+    blocked_at: tuple[float, float, float] | None = None
+    """While ``blocked``: the point of the route ``BLOCKED_AHEAD`` metres on from the progress, where
+    the NPC could not go; None otherwise."""
 
 
 class RouteTracker:
@@ -267,33 +278,58 @@ class RouteTracker:
         route: the route.
         params: lookahead and thresholds (a guided policy's ``route`` metadata).
         position: the NPC's feet, to find its progress at once (else at the first :meth:`update`).
+        blocked_progress, blocked_seconds: the ``blocked`` rule: less than ``blocked_progress`` metres
+            of progress in ``blocked_seconds`` while on the route (the contract's values by default).
     """
 
     def __init__(
-        self, route: Route, params: RouteParams | None = None, position: Sequence[float] | None = None
+        self,
+        route: Route,
+        params: RouteParams | None = None,
+        position: Sequence[float] | None = None,
+        *,
+        blocked_progress: float = BLOCKED_PROGRESS,
+        blocked_seconds: float = BLOCKED_SECONDS,
     ) -> None:
+        for name, value in (("blocked_progress", blocked_progress), ("blocked_seconds", blocked_seconds)):
+            if isinstance(value, bool) or not isinstance(value, (int, float)) or not 0 < value <= 1000:
+                raise InputError(f"route tracker {name} is {value!r}, expected a number in (0, 1000]")
         self.route = route
         self.params = params or RouteParams()
+        self.blocked_progress = float(blocked_progress)
+        self.blocked_seconds = float(blocked_seconds)
         self.segment = 0
         self.progress = 0.0
         self._started = False
+        self._anchor = 0.0
+        """The progress the stall is timed from: it moves on only by ``blocked_progress`` at a time."""
+        self.stalled = 0.0
+        """Seconds since the progress last gained ``blocked_progress`` metres past the anchor."""
         if position is not None:
             self.update(position)
 
     def reset(self, route: Route | None = None) -> None:
-        """Forget the progress (and take ``route`` when given): the next update searches the whole route."""
+        """Forget the progress (and take ``route`` when given): the next update searches the whole
+        route, and the stall timer starts again."""
         if route is not None:
             self.route = route
         self.segment, self.progress, self._started = 0, 0.0, False
+        self._anchor, self.stalled = 0.0, 0.0
 
-    def update(self, position: Sequence[float]) -> RouteFeatures:
-        """Move the progress to where the feet at ``position`` are and return the features."""
+    def update(self, position: Sequence[float], elapsed: float = 0.0) -> RouteFeatures:
+        """Move the progress to where the feet at ``position`` are and return the features.
+
+        ``elapsed``: seconds since the previous update (a host's decision interval), which the
+        ``blocked`` rule times; 0 never blocks."""
         try:
             x, y, z = (float(v) for v in position)
         except (TypeError, ValueError):
             raise InputError(f"route tracker position is {position!r}, expected (x, y, z)") from None
         if not (math.isfinite(x) and math.isfinite(y) and math.isfinite(z)):
             raise InputError(f"route tracker position is {position!r}, expected finite (x, y, z)")
+        if isinstance(elapsed, bool) or not isinstance(elapsed, (int, float)) or not 0 <= elapsed <= 1000:
+            raise InputError(f"route tracker elapsed is {elapsed!r}, expected seconds in [0, 1000]")
+        fresh = not self._started
         p = (x, y, z)
         r = self.route
         nseg = len(r._rows)
@@ -310,9 +346,17 @@ class RouteTracker:
         self.segment = j
         self.progress = r._cum[j] + t * r._lengths[j]
         off = dh > self.params.off_route_distance or abs(dv) > self.params.off_route_height
-        return self._features(off)
+        return self._features(off, self._stall(fresh, off, float(elapsed)))
 
-    def _features(self, off: bool) -> RouteFeatures:
+    def _stall(self, fresh: bool, off: bool, elapsed: float) -> bool:
+        """Time the progress; whether the NPC is blocked (on its route, stalled ``blocked_seconds``)."""
+        if fresh or off or self.progress >= self._anchor + self.blocked_progress:
+            self._anchor, self.stalled = self.progress, 0.0  # off the route, the host plans anyway
+            return False
+        self.stalled += elapsed
+        return self.stalled >= self.blocked_seconds - 1e-9
+
+    def _features(self, off: bool, blocked: bool = False) -> RouteFeatures:
         r, par, j, s = self.route, self.params, self.segment, self.progress
         pts, cum, kinds = r._pts, r._cum, r._codes
         last = len(pts) - 1
@@ -346,6 +390,8 @@ class RouteTracker:
             remaining=remaining,
             off_route=bool(off),
             goal=goal,
+            blocked=blocked,
+            blocked_at=tuple(_point_at(r, s + BLOCKED_AHEAD)) if blocked else None,  # type: ignore[arg-type]
         )
 
 

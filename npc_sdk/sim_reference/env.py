@@ -145,14 +145,16 @@ class NavEnv(gym.Env):
       ``time_limit_factor`` (default 3), ``path_distance`` (default False: also report the walkable
       graph's distance to the goal, below), ``route`` (default False: route-guided observation),
       ``route_props`` (default 0: props on the route, needs ``route``), ``route_replan`` (default
-      False: on ``off_route``, plan a new route from where the agent stands, as a host does),
+      False: on ``off_route`` or ``blocked``, plan a new route from where the agent stands, around
+      the places it was blocked at, as a host does),
       ``route_params`` (``RouteParams``: a policy's ``route`` metadata; default this contract's), ``params``
       (``ControllerParams``), ``graph`` (``AnimGraph``), ``cache`` (use the on-disk heightfield cache).
 
     ``info`` holds ``success``, ``distance`` (m to the goal), ``path_length`` (m walked),
     ``shortest_path`` (m, for SPL), ``difficulty``, ``decisions``, ``animation_state``,
     ``obstacles`` (boxes in the way: random obstacles and props); with ``route``, also ``props`` (how
-    many of them are props), ``off_route`` and ``replans`` (new routes planned this episode); with
+    many of them are props), ``off_route``, ``blocked`` (stalled on the route, spec/route.md),
+    ``replans`` (new routes planned this episode) and ``blocked_replans`` (those for a block); with
     ``path_distance``, also ``path_distance``: the cost (m, jumps with their penalty) of the cheapest
     walkable path from the agent to the goal, from a distance field searched at reset (its last value
     while the agent is in the air or off the field). The trainer's potential-based shaping uses it;
@@ -223,6 +225,8 @@ class NavEnv(gym.Env):
         self.route_replan = route_replan
         self.replanned: list[Route] = []
         """The routes planned again this episode, in order (``route_replan``)."""
+        self.blocked_places: list[tuple[float, float, float]] = []
+        """Where the agent was ``blocked`` this episode: the replanned routes avoid them."""
         self.route_params = route_params or RouteParams()
         """How the route becomes features: a policy's ``route`` metadata (default: this contract's)."""
         self.route: Route | None = None
@@ -261,7 +265,9 @@ class NavEnv(gym.Env):
         gx, gy, gz = self.task.goal
         return gx, gy, gz, GOAL_RADIUS, GOAL_HEIGHT
 
-    def _sense(self, touch_wall: bool, touch_goal: bool, previous: int | None, reward: float) -> None:
+    def _sense(
+        self, touch_wall: bool, touch_goal: bool, previous: int | None, reward: float, elapsed: float = 0.0
+    ) -> None:
         c = self.body.controller
         eye = (c.x, c.y, c.z + self.params.eye_height)
         boxes = self._boxes
@@ -270,7 +276,7 @@ class NavEnv(gym.Env):
         assert self.task is not None
         goal = self.task.goal
         if self.tracker is not None:
-            self.route_features = self.tracker.update((c.x, c.y, c.z))
+            self.route_features = self.tracker.update((c.x, c.y, c.z), elapsed)
             goal = self.route_features.goal or goal  # the route goal, past the goal horizon
         linear_frame(
             (c.x, c.y, c.z),
@@ -330,6 +336,7 @@ class NavEnv(gym.Env):
             self.route = self.task.route or plan_route(self.walk_graph, self.task.spawn, self.task.goal)
             self.tracker = RouteTracker(self.route, self.route_params)
         self.replanned = []
+        self.blocked_places: list[tuple[float, float, float]] = []
         self.reward_fn.reset(self._distance())
         self.decisions = 0
         self.decision_limit = self._decision_limit(self.task)
@@ -369,11 +376,12 @@ class NavEnv(gym.Env):
         self.decisions += 1
         self.trajectory.append((c.x, c.y, c.z, command, c.grounded))
         reward = self.reward_fn.step(self._distance(), touched)
-        self._sense(body.touched_wall, touched, command, reward)
+        self._sense(body.touched_wall, touched, command, reward, self.ticks_per_decision * self.params.tick)
         self.stack.push(self._visual, self._linear)
         truncated = not touched and self.decisions >= self.decision_limit
-        if self.route_replan and not touched and c.grounded and self.route_features.off_route:
-            self._plan_again()
+        rf = self.route_features
+        if self.route_replan and not touched and c.grounded and (rf.off_route or rf.blocked):
+            self._plan_again(rf.blocked_at)
         return self.stack.observation(), float(reward), touched, truncated, self._info(touched)
 
     @property
@@ -381,12 +389,21 @@ class NavEnv(gym.Env):
         """New routes planned this episode (``route_replan``)."""
         return len(self.replanned)
 
-    def _plan_again(self) -> None:
-        """What a host does on ``off_route``: a new route from where the feet are, on the static scene
-        (it still does not know the props). The next observation follows it."""
+    @property
+    def blocked_replans(self) -> int:
+        """New routes planned this episode because the agent was ``blocked`` on its route."""
+        return len(self.blocked_places)
+
+    def _plan_again(self, blocked_at: tuple[float, float, float] | None = None) -> None:
+        """What a host does on ``off_route`` or ``blocked``: a new route from where the feet are, on the
+        static scene (it still does not know the props), around every place the agent was blocked at
+        this episode (``BLOCKED_RADIUS`` about each, spec/route.md). The next observation follows it."""
         assert self.task is not None and self.tracker is not None
         c = self.body.controller
-        self.route = plan_route(self.walk_graph, (c.x, c.y, c.z), self.task.goal)
+        if blocked_at is not None:
+            self.blocked_places.append(blocked_at)
+        avoid = tuple(self.blocked_places)
+        self.route = plan_route(self.walk_graph, (c.x, c.y, c.z), self.task.goal, avoid=avoid)
         self.tracker.reset(self.route)
         self.replanned.append(self.route)
 
@@ -426,7 +443,9 @@ class NavEnv(gym.Env):
                 {
                     "props": self.task.props,
                     "off_route": bool(self.route_features.off_route),
+                    "blocked": bool(self.route_features.blocked),
                     "replans": self.replans,
+                    "blocked_replans": self.blocked_replans,
                 }
                 if self.route_features is not None
                 else {}

@@ -29,9 +29,13 @@ from numba import njit
 from npc_sdk.runtime.controller import ControllerParams
 from npc_sdk.sim_reference.world import Obstacle, World
 
-__all__ = ["SearchResult", "WalkGraph"]
+__all__ = ["AVOID_COST", "SearchResult", "WalkGraph"]
 
 UNREACHABLE = np.float32(np.inf)
+AVOID_COST = 25.0
+"""Metres added for entering a node inside an ``avoid`` disc (:meth:`WalkGraph.astar`)."""
+AVOID_HEIGHT = 1.5
+"""An ``avoid`` disc holds the nodes within this many metres of its height (its floor, not the next)."""
 ROUTE_COST_CAP = 3.0
 """Metres from the route past which a node's route cost (``search_to(route=...)``) grows no more."""
 
@@ -509,18 +513,41 @@ class WalkGraph:
         obstacles: tuple[Obstacle, ...] = (),
         margin: float = 40.0,
         edge_cost: float = 0.0,
+        avoid: tuple[tuple[float, float, float, float], ...] = (),
     ) -> tuple[float, list[int]]:
         """A* from ``start`` to ``goal``: the path's cost (m, jumps with their penalty) and its nodes.
 
         The search runs in the window around both nodes widened by ``margin`` metres on every side;
         ``(inf, [])`` when the goal is unreachable in it. ``edge_cost`` (m) is added for entering a
         node at a ledge (a neighbour with no surface within a step of its height), the way a NavMesh
-        is eroded by the agent's radius: a follower keeps off edges it could fall from.
+        is eroded by the agent's radius: a follower keeps off edges it could fall from. ``avoid``
+        holds discs ``(x, y, z, radius)``: entering a node within ``radius`` of one (horizontally, on
+        its floor) costs ``AVOID_COST`` metres more, the area cost of a Detour query filter, so the
+        path goes around a place where an NPC was blocked when another way exists.
         """
         h, stairs, blocked, result, args = self._window((start, goal), margin, obstacles)
         extra = self._ledge_costs(h, edge_cost, stairs[0])
+        if avoid:
+            far = self._avoid_costs(h, result.window, avoid)
+            extra = far if extra is None else extra + far
         _dijkstra(h, *stairs, blocked, result._local(start), np.inf, *args, result._local(goal), extra)
         return result.cost(goal), result.path(goal)
+
+    def _avoid_costs(
+        self, h: np.ndarray, window: tuple[int, int, int, int], avoid: tuple[tuple[float, ...], ...]
+    ) -> np.ndarray:
+        """``AVOID_COST`` for each node of window ``h`` within one of the ``avoid`` discs, else 0."""
+        cell = self.world.heightfield.cell
+        x0, y0, w, hh = window
+        xs = (np.arange(x0, x0 + w) + 0.5) * cell
+        ys = (np.arange(y0, y0 + hh) + 0.5) * cell
+        out = np.zeros(h.shape, np.float32)
+        for ax, ay, az, radius in avoid:
+            near = (xs[None, :] - ax) ** 2 + (ys[:, None] - ay) ** 2 <= radius * radius
+            with np.errstate(invalid="ignore"):
+                level = np.abs(h - az) <= AVOID_HEIGHT
+            out[level & near[None]] = AVOID_COST
+        return out
 
     def search_to(
         self,

@@ -4,8 +4,9 @@ The "engine" owns what a game engine owns: a pymunk body per NPC (collisions wit
 props), the support height under each one, a ray caster for the 30 x 30 view, and a navigation query
 for routes (the sim's walk graph, baked without the props, like a NavMesh baked before they were
 placed). The npc-sdk runtime (``NpcGroup``, numpy + onnxruntime only) decides every 0.1 s for all NPCs
-in one batched call and drives each NPC's controller every frame; when an NPC leaves its route, the
-loop plans a new one from where it stands, as a host answers ``off_route``.
+in one batched call and drives each NPC's controller every frame; when an NPC leaves its route, or is
+blocked on it, the loop plans a new one from where it stands (around the places it was blocked at),
+as a host answers ``off_route`` and ``blocked``.
 
 ``npc-sdk play`` and ``examples/play_in_python_loop.py`` run it; read :func:`play` as the template
 of a host loop.
@@ -71,6 +72,7 @@ def play(
             "done": False,
             "replans": 0,
             "replanned": [],
+            "blocked_at": [],
         }
     dt = 1.0 / fps
     for frame in range(round(seconds * fps)):
@@ -105,8 +107,10 @@ def play(
             n["pose"] = (x, y, c.z, c.yaw)
             if o.decided:
                 n["points"].append((x, y, c.z, o.command, c.grounded))
-                if o.off_route and c.grounded and not n["done"]:  # the host plans again
-                    route = plan_route(graph, (x, y, c.z), n["task"].goal)
+                if (o.off_route or o.blocked) and c.grounded and not n["done"]:  # the host plans again
+                    if o.blocked:  # around where it could not go (Detour: an area cost there)
+                        n["blocked_at"].append(o.blocked_at)
+                    route = plan_route(graph, (x, y, c.z), n["task"].goal, avoid=tuple(n["blocked_at"]))
                     group.set_route(i, route)
                     n["replans"] += 1
                     n["replanned"].append(route.waypoints.tolist())
@@ -129,6 +133,7 @@ def play(
             "seconds": n.get("seconds"),
             "distance": math.dist(n["points"][-1][:3], n["task"].goal),
             "replans": n["replans"],
+            "blocked": len(n["blocked_at"]),
             "start": n["task"].spawn,
         }
         for k, n in enumerate(npc.values())

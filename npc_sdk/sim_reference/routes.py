@@ -14,7 +14,7 @@ import math
 
 import numpy as np
 
-from npc_sdk.runtime.contract import LINK_CODES
+from npc_sdk.runtime.contract import BLOCKED_RADIUS, LINK_CODES
 from npc_sdk.runtime.route import Route
 from npc_sdk.sim_reference.navgraph import WalkGraph
 from npc_sdk.sim_reference.world import Obstacle
@@ -30,16 +30,22 @@ STEP_RISE = 0.1
 
 
 def route_nodes(
-    graph: WalkGraph, spawn: tuple[float, float, float], goal: tuple[float, float, float]
+    graph: WalkGraph,
+    spawn: tuple[float, float, float],
+    goal: tuple[float, float, float],
+    avoid: tuple[tuple[float, float, float], ...] = (),
 ) -> list[int]:
-    """The nodes of the static scene's cheapest path from ``spawn`` to ``goal`` (empty when none)."""
+    """The nodes of the static scene's cheapest path from ``spawn`` to ``goal`` (empty when none),
+    around the places in ``avoid`` where an NPC was blocked (``BLOCKED_RADIUS`` about each) when
+    another way exists."""
     start = graph.nearest_node(*spawn)
     end = graph.node_at(*goal)
     if end is None:
         end = graph.nearest_node(*goal)
     if start is None or end is None:
         return []
-    cost, nodes = graph.astar(start, end, (), edge_cost=ROUTE_EDGE_COST)
+    discs = tuple((float(x), float(y), float(z), BLOCKED_RADIUS) for x, y, z in avoid)
+    cost, nodes = graph.astar(start, end, (), edge_cost=ROUTE_EDGE_COST, avoid=discs)
     return nodes if math.isfinite(cost) else []
 
 
@@ -70,13 +76,15 @@ def plan_route(
     goal: tuple[float, float, float],
     nodes: list[int] | None = None,
     tolerance: float = ROUTE_TOLERANCE,
+    avoid: tuple[tuple[float, float, float], ...] = (),
 ) -> Route:
-    """The route from ``spawn`` to ``goal`` on the static scene (``nodes``: a path planned already).
+    """The route from ``spawn`` to ``goal`` on the static scene (``nodes``: a path planned already),
+    around the ``avoid`` places (where the NPC was blocked, spec/route.md) when another way exists.
 
     Its first waypoint is the spawn and its last the goal's own point; with no path (the goal cut off
     in the baked scene), the straight line from one to the other, a single ``walk`` link.
     """
-    nodes = route_nodes(graph, spawn, goal) if nodes is None else nodes
+    nodes = route_nodes(graph, spawn, goal, avoid) if nodes is None else nodes
     if len(nodes) < 2:
         return Route([spawn, goal])
     pts = np.array([graph.position(n) for n in nodes], np.float64)

@@ -100,6 +100,8 @@ class EvalReport:
     """The env planned a new route on ``off_route``, as a host does."""
     replans: list[int] = field(default_factory=list)
     """New routes planned in each episode (with ``replan``)."""
+    blocked_replans: list[int] = field(default_factory=list)
+    """Of those, the ones planned because the NPC was blocked on its route (``spec/route.md``)."""
     goal_horizon: float | None = None
     """The route's goal horizon the episodes were played with (m; None without a route)."""
 
@@ -260,7 +262,7 @@ def evaluate(
     out_dir = Path(out) if out else default_out / f"eval-{difficulty}-seed{seed}"
     out_dir.mkdir(parents=True, exist_ok=True)
     successes, lengths, distances, walked, shortest_paths, spl_terms, records = [], [], [], [], [], [], []
-    placed, placed_props, replans = [], [], []
+    placed, placed_props, replans, blocked_replans = [], [], [], []
     bar = None
     if progress:
         from tqdm import tqdm
@@ -290,6 +292,7 @@ def evaluate(
         placed.append(len(env.task.obstacles))
         placed_props.append(env.task.props)
         replans.append(env.replans)
+        blocked_replans.append(env.blocked_replans)
         lengths.append(int(info["decisions"]))
         distances.append(round(float(info["distance"]), 6))
         walked.append(round(float(info["path_length"]), 6))
@@ -347,6 +350,7 @@ def evaluate(
         max_decisions=env.max_decisions,
         replan=bool(replan),
         replans=replans,
+        blocked_replans=blocked_replans,
         goal_horizon=None if route_params is None else route_params.goal_horizon,
     )
     atomic_write_text(out_dir / "eval.json", json.dumps(report.to_dict(), indent=2) + "\n")

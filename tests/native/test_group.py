@@ -73,6 +73,11 @@ class Hosted:
                                     self.ffi.from_buffer("int32_t[]", k))  # fmt: skip
         assert rc == 0, self.error()
 
+    def blocked(self, npc) -> tuple[bool, tuple[float, float, float]]:
+        flag, where = self.ffi.new("int32_t *"), self.ffi.new("double[3]")
+        assert self.lib.npc_route_blocked(self.g, npc, flag, where) == 0, self.error()
+        return bool(flag[0]), tuple(where)
+
     def due(self) -> bool:
         out = self.ffi.new("int32_t *")
         assert self.lib.npc_decision_due(self.g, out) == 0
@@ -173,12 +178,49 @@ def _episode(native, policy, seed: int, greedy: bool, frames: int = 600, backend
             off, progress = c.ffi.new("int32_t *"), c.ffi.new("double *")
             assert c.lib.npc_route_status(c.g, i, off, progress) == 0
             assert (bool(off[0]), progress[0]) == pytest.approx(py.route_status(i), abs=1e-9)
+            blocked, where = c.blocked(i)
+            want_blocked, want_where = py.route_blocked(i)
+            assert blocked == want_blocked, frame
+            if blocked:
+                assert where == pytest.approx(want_where, abs=1e-9)
             commands += o.decided
             body = bodies[i]
             body.touched_wall = False
             x, y, _ = body.physics_step(ctl.vx, ctl.vy, 1 / 60, ctl.z)
             state[i] = (x, y, ctl.z, ctl.yaw, body.touched_wall)
     return commands
+
+
+def test_blocked_equals_the_python_group(native, policy):
+    """An NPC the host's physics hold in place on its route: both groups say blocked on the same frame,
+    at the same place, and a new route clears it in both."""
+    py = NpcGroup(policy, greedy=True)
+    c = Hosted(native, policy, greedy=True)
+    route = Route([(3.0, 3.0, 0.0), (20.0, 3.0, 0.0), (20.0, 9.0, 0.5)], ["walk", "walk", "step_up"])
+    for g in (py, c):
+        g.add((3.0, 3.0, 0.0), 0.0, (20.0, 9.0, 0.5))
+        g.set_route(0, route)
+    img = np.ones((30, 30), np.uint8)
+    flags = []
+    for frame in range(300):
+        s = {0: {"position": (3.2, 3.1, 0.0), "support_height": 0.0, "visual": img}}
+        want = py.update(1 / 60, s)[0]
+        rc, _ = c.update(1 / 60, s)
+        assert rc == 0, c.error()
+        blocked, where = c.blocked(0)
+        assert (blocked, blocked or None) == (want.blocked, want.blocked or None), frame
+        if blocked:
+            assert where == pytest.approx(want.blocked_at, abs=1e-12)
+        flags.append(blocked)
+    assert 235 <= flags.index(True) <= 250 and flags[-1]  # 4 s of 1/60 s frames, then held
+    assert c.blocked(0)[1] == pytest.approx((4.2, 3.0, 0.0), abs=1e-9)
+    for g in (py, c):
+        g.set_route(0, Route([(3.2, 3.1, 0.0), (3.2, 9.0, 0.0)]))
+    assert c.blocked(0) == (False, (0.0, 0.0, 0.0)) and py.route_blocked(0) == (False, None)
+    ffi, lib = native
+    assert lib.npc_route_blocked(c.g, 7, ffi.new("int32_t *"), ffi.new("double[3]")) == lib.NPC_ERR_ARGUMENT
+    assert "npc_route_blocked: no NPC with id 7" in c.error()
+    assert lib.npc_route_blocked(c.g, 0, ffi.NULL, ffi.new("double[3]")) == lib.NPC_ERR_ARGUMENT
 
 
 @pytest.mark.parametrize("greedy", [False, True])

@@ -225,8 +225,8 @@ STEPS = st.lists(st.tuples(st.floats(-3, 3), st.floats(-3, 3), st.floats(-1, 1))
     horizon=st.sampled_from([None, 0.0, 10.0, 40.0]),
 )
 def test_route_tracking_equals_python(native, route, walk, yaw, jump, horizon):
-    """Progress, features and the route frame, with the goal horizon absent (1.1), 0, or one the
-    drawn routes (up to about 110 m) pass."""
+    """Progress, features, the blocked rule and the route frame, with the goal horizon absent (1.1),
+    0, or one the drawn routes (up to about 110 m) pass."""
     ffi, lib = native
     pts, kinds = route
     doc = _guided()
@@ -248,17 +248,22 @@ def test_route_tracking_equals_python(native, route, walk, yaw, jump, horizon):
     lib.npc_route_tracker_reset(tracker, r)
     assert lib.npc_route_length(r) == pytest.approx(Route(pts, kinds).length, abs=1e-9)
     p = pts[0] + np.array([0.3, -0.2, 0.0])
+    elapsed, blocked = 0.7, 0
     for i, step in enumerate([(0.0, 0.0, 0.0), *walk]):
         p = p + np.array(step)
         if i == len(walk) // 2:  # a jump to a point along the route, possibly far: the global search
             p = pts[0] + jump * (pts[-1] - pts[0]) + np.array([0.5, 0.5, 0.0])
-        want = py.update(p)
-        assert lib.npc_route_tracker_update(tracker, spec, *p, feats) == 0
-        assert (feats.segment, feats.next_kind, bool(feats.off_route)) == (
+        want = py.update(p, elapsed)  # the blocked rule's clock: 4 s in 6 updates
+        assert lib.npc_route_tracker_update(tracker, spec, *p, elapsed, feats) == 0
+        assert (feats.segment, feats.next_kind, bool(feats.off_route), bool(feats.blocked)) == (
             want.segment,
             want.next_kind,
             want.off_route,
+            want.blocked,
         )
+        blocked += want.blocked
+        if want.blocked:
+            assert list(feats.blocked_at) == pytest.approx(list(want.blocked_at), abs=1e-9)
         got = [feats.progress, feats.next_distance, feats.remaining, *feats.target, *feats.next_end]
         expected = [want.progress, want.next_distance, want.remaining, *want.target, *want.next_end]
         assert got == pytest.approx(expected, abs=1e-9)

@@ -35,15 +35,17 @@ def _env(capi: Path) -> dict[str, str]:
     return dict(item.split("=", 1) for item in out.stdout.decode().split("\0") if "=" in item)
 
 
-def _python_reference(policy: Path, n: int, frames: int) -> list[str]:
-    """The example's loop, in Python: the same synthetic sensors, the same runtime."""
+def _python_reference(policy: Path, n: int, frames: int, with_blocks: bool = False):
+    """The example's loop, in Python: the same synthetic sensors and crate, the same runtime; with
+    ``with_blocks``, also the blocks it answered."""
     group = NpcGroup(OnnxPolicy(policy), greedy=True, seed=0)
     ids = [group.add((2.0 + i, 3.0, 0.0), 0.3 * i, (8.0, 5.0 + i, 0.0)) for i in range(n)]
     if group.route_guided:
         for i in ids:
             group.set_route(i, [(2.0 + i, 3.0, 0.0), (5.0, 3.0, 0.0), (8.0, 5.0 + i, 0.2)], [0, 0, 1])
     pos = {i: (2.0 + i, 3.0, 0.0) for i in ids}
-    lines = []
+    touched = dict.fromkeys(ids, False)
+    lines, blocks = [], []
     p = np.arange(900)
     for f in range(frames):
         due = group.decision_due()
@@ -53,18 +55,25 @@ def _python_reference(policy: Path, n: int, frames: int) -> list[str]:
             sensors[i] = {
                 "position": pos[i],
                 "support_height": 0.0,
-                "touch_wall": False,
+                "touch_wall": touched[i],
                 "visual": img.reshape(30, 30) if due else None,
             }
         out = group.update(1 / 60, sensors)
         for i in ids:
             c = out[i].controller
             pos[i] = (c.x, c.y, c.z)
+            if pos[i][0] > 4.2 and abs(pos[i][1] - 3.0) < 1.0:  # the example's crate
+                pos[i], touched[i] = (4.2, pos[i][1], pos[i][2]), True
+            if group.route_guided and out[i].decided and out[i].blocked:
+                x, y, z = pos[i]
+                where = ", ".join(f"{v:.3f}" for v in out[i].blocked_at)
+                blocks.append(f"frame {f}: NPC {i} blocked at ({where})")
+                group.set_route(i, [(x, y, z), (x, 5.0, 0.0), (8.0, 5.0 + i, 0.2)], [0, 0, 1])
             lines.append(
                 f"{f},{i},{out[i].command},{int(out[i].decided)},{c.x:.9f},{c.y:.9f},{c.z:.9f},"
                 f"{c.yaw:.9f},{c.anim_state}"
             )
-    return lines
+    return (lines, blocks) if with_blocks else lines
 
 
 @pytest.fixture(scope="module", params=["native", "python"])
@@ -118,6 +127,18 @@ def test_c_host_follows_routes_like_the_python_runtime(built, guided_path):
     assert run.stdout.splitlines() == _python_reference(guided_path, n, frames)
     group_status = [line for line in run.stderr.splitlines() if line.startswith("route of NPC")]
     assert len(group_status) == n and all("off_route 0" in line for line in group_status)
+
+
+def test_c_host_answers_blocked_like_the_python_runtime(built, guided_path):
+    """Held at the crate, an NPC is blocked on its route; the host's new route around it, in C and in
+    Python, gives the same frames."""
+    n, frames = 2, 420
+    run = _run_host(built, guided_path, n, frames)
+    assert run.returncode == 0, run.stderr
+    lines, blocks = _python_reference(guided_path, n, frames, with_blocks=True)
+    assert run.stdout.splitlines() == lines
+    said = [line.split(": a route")[0] for line in run.stderr.splitlines() if " blocked at " in line]
+    assert said == blocks and len(blocks) >= 1
 
 
 def test_c_host_matches_the_python_runtime(built, policy_path):

@@ -147,11 +147,23 @@ def test_a_route_guided_policy_carries_its_route_contract(tiny_exports, tmp_path
     assert dist == 1.0  # 31.6 m, capped at DISTANCE_SCALE
     assert g.route_status(far) == (False, pytest.approx(0.0))
     g.remove(far)
+    # Held in place on its route (a prop the route does not know): blocked after BLOCKED_SECONDS,
+    # at the route's point BLOCKED_AHEAD on; a new route clears it at once.
+    g.set_route(a, Route([(1, 1, 0), (12, 1, 0)]))
+    outs = [g.update(0.1, _sensors(g, (1.0, 1.0, 0.0)))[a] for _ in range(60)]
+    first = [o.blocked for o in outs].index(True)
+    assert 38 <= first <= 42 and all(o.blocked for o in outs[first:])
+    assert outs[-1].blocked_at == pytest.approx((2.0, 1.0, 0.0)) and not outs[-1].off_route
+    assert g.route_blocked(a) == (True, pytest.approx((2.0, 1.0, 0.0)))
+    g.set_route(a, Route([(1, 1, 0), (1, 12, 0)]))
+    assert g.route_blocked(a) == (False, None)
+    assert not g.update(0.1, _sensors(g, (1.0, 1.0, 0.0)))[a].blocked
     plain = NpcGroup(OnnxPolicy(tiny_exports["base"][1]))
     b = plain.add((1.0, 1.0, 0.0), 0.0, (9.0, 1.0, 0.0))
     with pytest.raises(ContractError, match="is not route-guided; it takes no route"):
         plain.set_route(b, [(1, 1, 0), (2, 1, 0)])
     assert plain.route(b) is None
+    assert plain.route_blocked(b) == (False, None)
 
 
 def _sensors(group, pose, visual=True):

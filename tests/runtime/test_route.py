@@ -175,3 +175,42 @@ def test_goal_horizon_gives_the_route_goal():
     assert f.goal is None and route_frame(f, (0.0, 0.0, 0.0), 0.0, old)[off] == pytest.approx(0.9)
     with pytest.raises(ContractError, match=r"goal_horizon is -1, expected metres in \[0, 1000\]"):
         RouteParams.from_dict({"goal_horizon": -1})
+
+
+def test_a_stall_on_the_route_is_blocked_until_progress_or_a_new_route():
+    """Less than BLOCKED_PROGRESS metres in BLOCKED_SECONDS while on the route: blocked, at the route's
+    point BLOCKED_AHEAD on; progress or a new route clears it, off the route it never fires."""
+    r = Route([(0, 0, 0), (20, 0, 0)])
+    tr = RouteTracker(r)
+    dt = 0.1
+    assert not tr.update((2.0, 0.2, 0.0), dt).blocked  # the first update anchors the timer
+    states = []
+    for k in range(1, 45):  # pressed against a prop: 0.2 m of progress in 4.4 s
+        f = tr.update((2.0 + 0.2 * k / 44, 0.2, 0.0), dt)
+        states.append(f.blocked)
+    first = states.index(True)
+    assert first + 1 == round(contract.BLOCKED_SECONDS / dt)  # the 40th update after the anchor
+    assert all(states[first:])
+    assert f.blocked_at == pytest.approx((2.2 + contract.BLOCKED_AHEAD, 0.0, 0.0))
+    f = tr.update((2.0 + contract.BLOCKED_PROGRESS + 0.01, 0.2, 0.0), dt)  # got past it
+    assert not f.blocked and f.blocked_at is None and tr.stalled == 0.0
+    for _ in range(60):  # standing still, far beside the route: off_route, never blocked
+        f = tr.update((10.0, 5.0, 0.0), dt)
+        assert f.off_route and not f.blocked
+    for _ in range(60):  # back on it and still: blocked again, then a new route starts the timer
+        f = tr.update((10.0, 0.5, 0.0), dt)
+    assert f.blocked
+    tr.reset(Route([(10, 0, 0), (10, 20, 0)]))
+    assert not tr.update((10.0, 0.5, 0.0), dt).blocked and tr.stalled == 0.0
+
+
+def test_without_elapsed_time_nothing_blocks_and_bad_rules_are_refused():
+    tr = RouteTracker(Route([(0, 0, 0), (20, 0, 0)]))
+    assert not any(tr.update((1.0, 0.0, 0.0)).blocked for _ in range(100))
+    with pytest.raises(InputError, match=r"elapsed is -1\.0, expected seconds in \[0, 1000\]"):
+        tr.update((1.0, 0.0, 0.0), -1.0)
+    with pytest.raises(InputError, match="blocked_seconds is 0, expected a number in"):
+        RouteTracker(Route([(0, 0, 0), (1, 0, 0)]), blocked_seconds=0)
+    quick = RouteTracker(Route([(0, 0, 0), (20, 0, 0)]), blocked_seconds=1.0, blocked_progress=2.0)
+    fs = [quick.update((1.0 + 0.1 * k, 0.0, 0.0), 0.25) for k in range(6)]
+    assert [f.blocked for f in fs] == [False, False, False, False, True, True]

@@ -144,3 +144,55 @@ def test_trip_tasks_cross_the_city():
     again, _ = env.reset(seed=1)
     np.testing.assert_array_equal(obs["linear"], again["linear"])  # seeded
     assert isinstance(env.task, Task) and env.task.goal == task.goal
+
+
+def _two_doors() -> dict:
+    """A 30 x 20 m yard cut by a wall at x = 15 with a door at y 4-5.5 and another at y 14-15.5."""
+
+    def wall(y0, y1):
+        return {"type": "wall", "footprint": [[15, y0], [15.5, y0], [15.5, y1], [15, y1]], "top": 3.0}
+
+    return {
+        "format": "npc-sdk/scene", "version": 1,
+        "metadata": {"name": "two-doors", "size": [30, 20], "height": 5},
+        "ground": {"z": 0},
+        "objects": [wall(0, 4), wall(5.5, 14), wall(15.5, 20)],
+        "spawns": [{"min": [2, 2], "max": [8, 8]}],
+    }  # fmt: skip
+
+
+def test_blocked_on_the_route_the_env_plans_around_the_place_as_a_host_does():
+    """A crate fills the near door, which the route takes: the agent pressed against it is blocked,
+    and the env's new route goes through the other door, around the blocked place."""
+    from npc_sdk.runtime.contract import BLOCKED_RADIUS
+    from npc_sdk.sim_reference.scene import parse_scene
+    from npc_sdk.sim_reference.world import Obstacle
+
+    scene = parse_scene(_two_doors())
+    env = NavEnv(scene, difficulty="hard", route=True, route_replan=True, cache=False)
+    g = env.walk_graph
+    spawn, goal = (5.25, 4.75, 0.0), (25.25, 4.75, 0.0)
+    route = plan_route(g, spawn, goal)
+    assert max(route.waypoints[:, 1]) < 6.0  # through the near door
+    crate = Obstacle(14.6, 3.9, 16.0, 5.6, 0.0, 1.5)
+    task = Task("hard", spawn, 0.0, goal, 40.0, (crate,), route, props=1)
+    env.reset(options={"task": task})
+    follower = AStarAgent(env, knows_obstacles=False, replan_after=10**6)  # walks the stale route
+    follower.reset()
+    info, steps = {}, 0
+    while not info.get("blocked_replans") and steps < 400:
+        _, _, _, _, info = env.step(follower.act())
+        steps += 1
+    assert info["blocked_replans"] == 1 and info["replans"] >= 1
+    (place,) = env.blocked_places
+    assert math.dist(place[:2], (14.6, 4.75)) < 2.0  # before the crate
+    new = env.route
+    assert new is env.replanned[-1] and max(new.waypoints[:, 1]) > 14.0  # through the far door
+    start = new.waypoints[0]
+    for a, b in zip(new.waypoints[:-1], new.waypoints[1:], strict=True):
+        for t in np.linspace(0, 1, 20):  # away from the place, but for the way out of it
+            p = a + t * (b - a)
+            assert math.dist(p[:2], place[:2]) >= BLOCKED_RADIUS - 0.5 or math.dist(p[:2], start[:2]) < 1.5
+    # No other way: the route through the place is still the answer (an area cost, not a wall).
+    only = plan_route(g, spawn, goal, avoid=((15.25, 4.75, 0.0), (15.25, 14.75, 0.0)))
+    assert only.waypoints[-1].tolist() == list(goal) and len(only) >= 2

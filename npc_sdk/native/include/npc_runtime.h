@@ -89,6 +89,11 @@ const char *npc_controller_event_name(const npc_controller *controller, int even
 #define NPC_RT_MAX_LINEAR 64     /* room for one linear frame */
 #define NPC_RT_MAX_WAYPOINTS 1000000
 #define NPC_RT_MAX_COORDINATE 1e6 /* positions, goals, heights and waypoints lie within this (m) */
+/* The blocked rule (contract 1.3, spec/route.md): less than BLOCKED_PROGRESS m of route progress in
+   BLOCKED_SECONDS s while on the route; the blocked place lies BLOCKED_AHEAD m on from the progress. */
+#define NPC_RT_BLOCKED_PROGRESS 0.5
+#define NPC_RT_BLOCKED_SECONDS 4.0
+#define NPC_RT_BLOCKED_AHEAD 1.0
 
 typedef struct {
     int frame_stack;      /* T */
@@ -132,6 +137,8 @@ typedef struct {
     int off_route;
     int has_goal;        /* more than goal_horizon of route remains: the goal fields point at goal */
     double goal[3];      /* the route goal, goal_horizon m on along the route (when has_goal) */
+    int blocked;         /* on the route, but stalled: the host should plan around blocked_at */
+    double blocked_at[3]; /* the route's point BLOCKED_AHEAD m on from the progress (when blocked) */
 } npc_route_features;
 
 typedef struct {
@@ -139,6 +146,8 @@ typedef struct {
     int segment;
     double progress;
     int started;
+    double anchor;  /* the progress the stall is timed from */
+    double stalled; /* seconds since the progress last gained BLOCKED_PROGRESS past the anchor */
 } npc_route_tracker;
 
 /* `count` >= 2 waypoints (x, y, z each) and one link kind per waypoint (kinds[0] unused; NULL: walks). */
@@ -147,9 +156,10 @@ int npc_route_create(int count, const double *waypoints, const int *kinds, npc_r
 void npc_route_destroy(npc_route *route);
 double npc_route_length(const npc_route *route);
 void npc_route_tracker_reset(npc_route_tracker *tracker, const npc_route *route);
-/* Move the progress to the feet at (x, y, z) and give the features. */
+/* Move the progress to the feet at (x, y, z) and give the features; `elapsed` seconds passed since the
+   previous update (the blocked rule times them; 0 never blocks). */
 int npc_route_tracker_update(npc_route_tracker *tracker, const npc_observation_spec *spec, double x, double y,
-                             double z, npc_route_features *out);
+                             double z, double elapsed, npc_route_features *out);
 /* The NPC_RT_ROUTE_SIZE route fields of one frame, directions in the NPC's frame. */
 int npc_route_frame(const npc_observation_spec *spec, const npc_route_features *features, double x, double y,
                     double z, double yaw, float *out);

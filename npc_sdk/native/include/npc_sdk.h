@@ -56,7 +56,7 @@ typedef struct {
 } npc_output;
 
 const char *npc_version(void);           /* npc-sdk version, e.g. "0.1.0" */
-const char *npc_contract_version(void);  /* contract version, e.g. "1.2.0" */
+const char *npc_contract_version(void);  /* contract version, e.g. "1.3.0" */
 const char *npc_last_error(void);        /* why the last failing call failed ("" if none) */
 
 int npc_group_create(const char *model_path, int32_t greedy, uint64_t seed, npc_group **out);
@@ -78,6 +78,11 @@ int npc_set_route(npc_group *group, int32_t id, int32_t n, const double *waypoin
 /* Where NPC id stands on its route at the last decision: 1 in *off_route_out when the host should plan a
    new route from where the NPC stands, and the metres along the route in *progress_out. */
 int npc_route_status(npc_group *group, int32_t id, int32_t *off_route_out, double *progress_out);
+/* Contract >= 1.3: 1 in *blocked_out when NPC id was on its route at the last decision but had gained
+   less than 0.5 m of it in 4 s (pressed against something the route does not know); then where_out
+   (3 doubles) gets the route's point it could not reach: plan a route that avoids it (an area cost
+   within 1.5 m of it) and give it with npc_set_route. 0 and (0, 0, 0) otherwise. */
+int npc_route_blocked(npc_group *group, int32_t id, int32_t *blocked_out, double *where_out);
 
 #ifdef __cplusplus
 }

@@ -123,7 +123,7 @@ static int ok(void) {
 }
 
 const char *npc_version(void) { return npc_runtime_version(); }
-const char *npc_contract_version(void) { return "1.2.0"; }
+const char *npc_contract_version(void) { return "1.3.0"; }
 const char *npc_last_error(void) { return last_error; }
 
 static void group_free(npc_group *g) {
@@ -376,8 +376,9 @@ static void copy_frames(float *dst, const float *src, int t, size_t size, int st
                size * sizeof(float));
 }
 
-/* Build every NPC's decision inputs into next_visual/next_linear and the slots' next_* fields. */
-static int build(npc_group *g, const npc_sensors *sensors) {
+/* Build every NPC's decision inputs into next_visual/next_linear and the slots' next_* fields;
+   `elapsed` seconds passed since the last decision (the blocked rule times them). */
+static int build(npc_group *g, const npc_sensors *sensors, double elapsed) {
     const npc_observation_spec *sp = &g->spec;
     int t = sp->frame_stack, f = sp->linear_size, paper = f - (sp->route ? NPC_RT_ROUTE_SIZE : 0), i, k;
     size_t tv = (size_t)t * PIXELS, tl = (size_t)t * (size_t)f;
@@ -403,7 +404,7 @@ static int build(npc_group *g, const npc_sensors *sensors) {
         in.z = pos[2];
         if (sp->route) { /* the route goal past the goal horizon: the features come first */
             s->next_tracker = s->tracker;
-            if (npc_route_tracker_update(&s->next_tracker, sp, pos[0], pos[1], pos[2], &s->next_features)) return -1;
+            if (npc_route_tracker_update(&s->next_tracker, sp, pos[0], pos[1], pos[2], elapsed, &s->next_features)) return -1;
         }
         goal = sp->route && s->next_features.has_goal ? s->next_features.goal : s->goal;
         in.goal_x = goal[0];
@@ -468,7 +469,7 @@ int npc_update(npc_group *g, double dt, int32_t n, const int32_t *ids, const npc
     }
     if (deciding && g->count) {
         float *swap;
-        if (build(g, sensors)) return fail(NPC_ERR_INTERNAL, "npc_update: an observation could not be built");
+        if (build(g, sensors, g->clock)) return fail(NPC_ERR_INTERNAL, "npc_update: an observation could not be built");
         if ((k = g->policy(g->user, g->count, g->next_visual, g->next_linear, g->probs)) != 0)
             return fail(NPC_ERR_INTERNAL, "npc_update: the host's policy returned %d", k);
         for (k = 0; k < 6 * g->count; k++)
@@ -553,6 +554,8 @@ int npc_set_route(npc_group *g, int32_t id, int32_t n, const double *waypoints, 
     npc_route_destroy(s->route);
     s->route = r;
     npc_route_tracker_reset(&s->tracker, r);
+    s->features.off_route = s->features.blocked = 0; /* answered: clear until the next decision */
+    memset(s->features.blocked_at, 0, sizeof s->features.blocked_at);
     return ok();
 }
 
@@ -564,5 +567,19 @@ int npc_route_status(npc_group *g, int32_t id, int32_t *off_route_out, double *p
     if (!(s = find(g, id))) return fail(NPC_ERR_ARGUMENT, "npc_route_status: no NPC with id %d", (int)id);
     *off_route_out = s->has_features ? s->features.off_route : 0;
     *progress_out = s->has_features ? s->features.progress : 0.0;
+    return ok();
+}
+
+int npc_route_blocked(npc_group *g, int32_t id, int32_t *blocked_out, double *where_out) {
+    slot *s;
+    int blocked;
+    if (!g || !registry_has(g, 0)) return fail(NPC_ERR_ARGUMENT, "npc_route_blocked: unknown group handle (NULL, destroyed, or not from npc_group_create)");
+    if (!blocked_out || !where_out)
+        return fail(NPC_ERR_ARGUMENT, "npc_route_blocked: blocked_out and where_out must not be NULL");
+    if (!(s = find(g, id))) return fail(NPC_ERR_ARGUMENT, "npc_route_blocked: no NPC with id %d", (int)id);
+    blocked = s->has_features && s->features.blocked;
+    *blocked_out = blocked;
+    memcpy(where_out, s->features.blocked_at, 3 * sizeof(double));
+    if (!blocked) where_out[0] = where_out[1] = where_out[2] = 0.0;
     return ok();
 }

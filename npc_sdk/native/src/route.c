@@ -121,6 +121,8 @@ void npc_route_tracker_reset(npc_route_tracker *t, const npc_route *route) {
     t->segment = 0;
     t->progress = 0.0;
     t->started = 0;
+    t->anchor = 0.0;
+    t->stalled = 0.0;
 }
 
 /* bisect.bisect_right(a, x): how many of the sorted a[0..n) are <= x */
@@ -202,13 +204,15 @@ static void point_at(const npc_route *r, double s, double *out) {
 }
 
 int npc_route_tracker_update(npc_route_tracker *tr, const npc_observation_spec *spec, double x, double y, double z,
-                             npc_route_features *f) {
+                             double elapsed, npc_route_features *f) {
     const npc_route *r;
     nearest nb;
-    int nseg, last, j, m;
+    int nseg, last, j, m, fresh;
     double s;
     if (!tr || !tr->route || !spec || !f) return NPC_RT_ERR_ARGUMENT;
     if (!isfinite(x) || !isfinite(y) || !isfinite(z)) return NPC_RT_ERR_RANGE;
+    if (!(elapsed >= 0.0 && elapsed <= 1000.0)) return NPC_RT_ERR_RANGE;
+    fresh = !tr->started;
     r = tr->route;
     nseg = r->count - 1;
     last = r->count - 1;
@@ -256,6 +260,17 @@ int npc_route_tracker_update(npc_route_tracker *tr, const npc_observation_spec *
     f->remaining = r->cum[last] - s > 0.0 ? r->cum[last] - s : 0.0;
     f->has_goal = spec->goal_horizon > 0.0 && spec->goal_horizon < f->remaining;
     if (f->has_goal) point_at(r, s + spec->goal_horizon, f->goal);
+    /* the blocked rule (route.RouteTracker._stall): off the route, the host plans anyway */
+    if (fresh || f->off_route || s >= tr->anchor + NPC_RT_BLOCKED_PROGRESS) {
+        tr->anchor = s;
+        tr->stalled = 0.0;
+        f->blocked = 0;
+    } else {
+        tr->stalled += elapsed;
+        f->blocked = tr->stalled >= NPC_RT_BLOCKED_SECONDS - 1e-9;
+    }
+    if (f->blocked) point_at(r, s + NPC_RT_BLOCKED_AHEAD, f->blocked_at);
+    else f->blocked_at[0] = f->blocked_at[1] = f->blocked_at[2] = 0.0;
     return NPC_RT_OK;
 }
 

@@ -9,10 +9,19 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-__all__ = ["DIFFICULTIES", "TASK_DEFAULTS", "TaskParams"]
+__all__ = ["DIFFICULTIES", "PROP_CODES", "PROP_LAYOUTS", "TASK_DEFAULTS", "TaskParams"]
 
-DIFFICULTIES = ("easy", "hard", "trip")
-"""Task difficulties: the curriculum's two, and ``trip`` (an open-world trip, a test condition)."""
+DIFFICULTIES = ("easy", "hard", "trip", "upper")
+"""Task difficulties: the curriculum's two, ``trip`` (an open-world trip, a test condition) and
+``upper`` (a start on an upper floor or a roof, a goal below or across it)."""
+
+
+PROP_LAYOUTS = ("route", "choke", "cluster", "wall", "mixed", "block")
+"""Where props stand (``sim_reference.routes.place_props``): on the route as the shipped policy
+trained (``route``), at its choke points, in touching clusters, against walls, a mix of these four,
+or a cluster that closes a choke point where another way exists (``block``)."""
+PROP_CODES = ("obstacle", "wall", "building")
+"""Object codes a prop may be seen as: hosts code a crate as an obstacle, a wall or a building."""
 
 
 @dataclass(frozen=True)

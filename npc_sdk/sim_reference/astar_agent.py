@@ -235,10 +235,12 @@ class AStarAgent:
         window = self.path[lo:hi]
         d = np.hypot(window[:, 0] - here[0], window[:, 1] - here[1]) + 4.0 * np.abs(window[:, 2] - here[2])
         k = lo + int(np.argmin(d))
-        # Past a waypoint once closer to the next one, unless the link to it is a jump not yet made.
+        # Past a waypoint once closer to the next one, unless the link to it is a jump or a drop not
+        # yet made (the waypoint after a drop may lie back under the edge it falls from).
         while (
             k + 1 < len(self.path)
             and not self.jumps[k]
+            and self.path[k + 1][2] >= self.path[k][2] - self.graph.step_height  # nor a drop not yet made
             and _flat(here, self.path[k + 1]) < _flat(self.path[k], self.path[k + 1])
         ):
             k += 1
@@ -249,7 +251,8 @@ class AStarAgent:
         self.index = k
 
     def _target(self, here: np.ndarray) -> np.ndarray:
-        """The pure-pursuit point: ``lookahead`` metres ahead along the flat path, stopping at a jump."""
+        """The pure-pursuit point: ``lookahead`` metres ahead along the flat path, stopping at a jump,
+        and short of a point the body cannot walk straight to (a door jamb's corner in the way)."""
         i = self.index
         j = i + 1
         level = self.path[i][2]
@@ -259,9 +262,33 @@ class AStarAgent:
             and not self.jumps[j - 1]
             and _flat(here, self.path[j]) < self.lookahead
             and abs(self.path[j + 1][2] - level) < 0.05
+            and self._clear(here, self.path[j + 1], level)
         ):
             j += 1
         return self.path[min(j, len(self.path) - 1)]
+
+    def _clear(self, here: np.ndarray, target: np.ndarray, level: float) -> bool:
+        """Whether the body walks straight from ``here`` to ``target`` on the floor at ``level``: the
+        line and its two sides a body radius out stay on cells with a surface within a step of it."""
+        g = self.graph
+        cell = g.world.heightfield.cell
+        _, ny, nx = g.shape
+        dx, dy = float(target[0] - here[0]), float(target[1] - here[1])
+        length = math.hypot(dx, dy)
+        if length < 1e-9:
+            return True
+        px, py = -dy / length * g.body_radius, dx / length * g.body_radius
+        for t in np.linspace(0.0, 1.0, max(2, math.ceil(length / 0.15) + 1)):
+            for side in (-1.0, 0.0, 1.0):
+                x = float(here[0]) + t * dx + side * px
+                y = float(here[1]) + t * dy + side * py
+                ix, iy = int(x // cell), int(y // cell)
+                if not (0 <= ix < nx and 0 <= iy < ny):
+                    return False
+                col = g.heights[:, iy, ix]
+                if not np.any(np.abs(col - level) <= g.step_height + 1e-6):
+                    return False
+        return True
 
 
 def string_pulled(

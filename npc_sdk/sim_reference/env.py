@@ -20,6 +20,8 @@ from npc_sdk.runtime.contract import (
     GOAL_RADIUS,
     IMAGE_SIZE,
     NUM_COMMANDS,
+    OBJECT_CODE_BY_NAME,
+    OBJECT_CODES,
     linear_size,
 )
 from npc_sdk.runtime.controller import ControllerParams
@@ -35,12 +37,37 @@ from npc_sdk.sim_reference.tasks import DIFFICULTIES, Task, TaskSampler
 from npc_sdk.sim_reference.world import World
 from npc_sdk.task_params import TASK_DEFAULTS
 
-__all__ = ["DEFAULT_TICKS_PER_DECISION", "NavEnv"]
+__all__ = ["DEFAULT_TICKS_PER_DECISION", "HOST_CODINGS", "NavEnv", "host_coding"]
 
 DEFAULT_TICKS_PER_DECISION = 6
 """Physics ticks a command is repeated for (paper Fig. 7's k): 6 x 1/60 s = one decision every 0.1 s."""
 DEFAULT_MAX_DECISIONS = 500
 """Decisions before truncation: 50 s of play, over twice the time a 30 m hard task needs at walking speed."""
+
+HOST_CODINGS = (
+    {"platform": "building"},
+    {"building": "platform"},
+    {"stairs": "platform", "ramp": "platform"},
+    {"wall": "building"},
+    {"obstacle": "wall"},
+    {"stairs": "building", "ramp": "building"},
+)
+"""How other hosts code what the sim codes otherwise (``code_variation``): one that has no code for
+slabs, or none for roofs, none for stairs and ramps, walls as buildings, crates as walls."""
+
+
+def host_coding(rng: np.random.Generator) -> np.ndarray:
+    """A host's coding drawn from ``HOST_CODINGS`` (each taken with probability 0.4, at least one):
+    a table from the sim's object codes to the codes its rays report."""
+    table = np.arange(len(OBJECT_CODES), dtype=np.uint8)
+    take = rng.random(len(HOST_CODINGS)) < 0.4
+    if not take.any():
+        take[int(rng.integers(len(HOST_CODINGS)))] = True
+    for k in np.flatnonzero(take):
+        for a, b in HOST_CODINGS[k].items():
+            table[table == OBJECT_CODE_BY_NAME[a]] = OBJECT_CODE_BY_NAME[b]
+    return table
+
 
 _WORLDS: dict[tuple, tuple[World, WalkGraph]] = {}
 
@@ -147,7 +174,12 @@ class NavEnv(gym.Env):
       ``route_props`` (default 0: props on the route, needs ``route``), ``route_replan`` (default
       False: on ``off_route`` or ``blocked``, plan a new route from where the agent stands, around
       the places it was blocked at, as a host does),
-      ``route_params`` (``RouteParams``: a policy's ``route`` metadata; default this contract's), ``params``
+      ``route_params`` (``RouteParams``: a policy's ``route`` metadata; default this contract's),
+      ``start_anywhere`` (default 0: the share of easy and hard tasks that start on any open floor,
+      roofs and upper floors included), ``prop_layout`` (default ``"route"``: where the props stand,
+      ``routes.PROP_LAYOUTS``), ``prop_codes`` (default ``("obstacle",)``: the codes props are seen
+      as, one drawn per prop), ``code_variation`` (default 0: the share of episodes whose rays report
+      another host's coding, ``HOST_CODINGS``), ``params``
       (``ControllerParams``), ``graph`` (``AnimGraph``), ``cache`` (use the on-disk heightfield cache).
 
     ``info`` holds ``success``, ``distance`` (m to the goal), ``path_length`` (m walked),
@@ -190,6 +222,10 @@ class NavEnv(gym.Env):
         route_props: int = 0,
         route_replan: bool = False,
         route_params: RouteParams | None = None,
+        start_anywhere: float = 0.0,
+        prop_layout: str = "route",
+        prop_codes: tuple[str, ...] = ("obstacle",),
+        code_variation: float = 0.0,
         params: ControllerParams | None = None,
         graph: AnimGraph | None = None,
         render_mode: str | None = None,
@@ -218,7 +254,15 @@ class NavEnv(gym.Env):
             obstacles=random_obstacles,
             routes=route,
             props=route_props,
+            start_anywhere=start_anywhere,
+            prop_layout=prop_layout,
+            prop_codes=tuple(prop_codes),
         )
+        if not 0.0 <= code_variation <= 1.0:
+            raise InputError(f"code_variation {code_variation}: expected a share in [0, 1]")
+        self.code_variation = code_variation
+        self._coding: np.ndarray | None = None
+        """This episode's host coding: a table from the sim's object codes to those rays report."""
         if route_replan and not route:
             raise InputError("route_replan needs route=True: it plans the episode's route again")
         self.route_guided = route
@@ -272,6 +316,8 @@ class NavEnv(gym.Env):
         eye = (c.x, c.y, c.z + self.params.eye_height)
         boxes = self._boxes
         codes = self.sensor.cast(eye, c.yaw, self._goal_cylinder(), boxes)
+        if self._coding is not None:
+            codes = self._coding[codes]
         visual_frame(codes, out=self._visual)
         assert self.task is not None
         goal = self.task.goal
@@ -326,10 +372,11 @@ class NavEnv(gym.Env):
                 f"reset option task is {type(task).__name__}, expected a sim_reference.tasks.Task"
             )
         self.task = task if task is not None else self.sampler.sample(self.np_random, difficulty)
+        self._coding = None
+        if self.code_variation > 0 and self.np_random.random() < self.code_variation:
+            self._coding = host_coding(self.np_random)
         self.body.set_obstacles(self.task.obstacles)
-        self._boxes = np.array(
-            [[o.x0, o.y0, o.bottom, o.x1, o.y1, o.top] for o in self.task.obstacles], np.float64
-        ).reshape(-1, 6)
+        self._boxes = np.array([o.row for o in self.task.obstacles], np.float64).reshape(-1, 7)
         x, y, z = self.task.spawn
         self.body.reset(x, y, z, self.task.yaw)
         if self.route_guided:

@@ -32,6 +32,27 @@ from npc_sdk.sim_reference.world import Obstacle, World
 __all__ = ["AVOID_COST", "SearchResult", "WalkGraph"]
 
 UNREACHABLE = np.float32(np.inf)
+MIN_JUMP_TREAD = 0.98
+"""Metres of tread that stairs whose risers need a jump must have for the graph to climb them: the
+controller's forward jump needs the run-up. Measured with the A* follower over 6 approaches each
+(risers 0.3-0.5 m): treads of 1 m climbed 6 of 6, 0.9 m 0-3 of 6, 0.8 m none (docs/benchmarks.md)."""
+JUMP_EDGE = 0.5
+"""Metres from the sides of jump stairs within which their treads are not jumped onto: a forward jump
+drifts, and from an edge row it falls off the side (A* on 2 m wide 0.3 m jump stairs: 4 misses in 60
+hard tasks with the edge rows, none without)."""
+JUMP_FREE, JUMP_ALONG_X, JUMP_ALONG_Y, NO_JUMP = 0.0, 1.0, 2.0, 3.0
+"""The jump rule of a node (``WalkGraph.foot[2]``): jumped onto from any side; only along x or y (the
+treads of jump stairs, up their rise, not from their sides); never (jump stairs whose treads are
+shorter than ``MIN_JUMP_TREAD``)."""
+SLOPE_SIDE = 0.05
+"""Metres under the step that a slope beside the landing of a side step onto it must stay: a ramp's
+side face is as tall as its highest point along each 0.25 m piece, and the body touches it over its
+width (A* stepped onto 1.5 m ramps from their side at 0.27 m beside the landing and stuck)."""
+MAX_DROP = 6.0
+"""Metres a drop link falls at most: an upper floor, a terrace, a walkway; not a tower's roof."""
+BOX_SLACK = 0.05
+"""A box blocks a node when it comes within ``body_radius - BOX_SLACK`` of the cell's centre: the
+follower steering through cell centres grazes a box it passes that close."""
 AVOID_COST = 25.0
 """Metres added for entering a node inside an ``avoid`` disc (:meth:`WalkGraph.astar`)."""
 AVOID_HEIGHT = 1.5
@@ -61,8 +82,23 @@ def _surfaces(count, bottom, top, code, clearance):
 
 
 @njit(cache=True)
+def _pass_over(count, bottom, body_height):
+    """For each node (ground, then each span's top): the highest the feet may be for the body to move
+    through its cell, under the solid above it: the next span's bottom less ``body_height`` (inf when
+    nothing is above). A drop into the cell starts from no higher than that."""
+    layers, ny, nx = bottom.shape
+    out = np.full((layers + 1, ny, nx), np.inf, np.float32)
+    for iy in range(ny):
+        for ix in range(nx):
+            n = count[iy, ix]
+            for k in range(min(n, layers)):
+                out[k, iy, ix] = bottom[k, iy, ix] - body_height  # above the ground or span k - 1
+    return out
+
+
+@njit(cache=True)
 def _steep_beside(h, jx, jy, px, py, hv, limit, step):
-    """Whether a cell beside (jx, jy), across the move, rises past ``limit`` on the surface at ``hv``."""
+    """Whether a cell beside (jx, jy), across the move, rises above ``hv`` (a slope) and past ``limit``."""
     levels, ny, nx = h.shape
     for sgn in (-1, 1):
         bx = jx + sgn * px
@@ -71,7 +107,7 @@ def _steep_beside(h, jx, jy, px, py, hv, limit, step):
             continue
         for lv in range(levels):
             hb = h[lv, by, bx]
-            if hb == hb and abs(hb - hv) <= step and hb > limit:
+            if hb == hb and abs(hb - hv) <= step and hb > limit and hb > hv + 1e-3:
                 return True
     return False
 
@@ -88,6 +124,54 @@ def _stair_rise(climb, foot, hu, u, v, axis):
     if cv > 0.0 and abs(hu - foot.flat[v]) < 0.01 and axis == foot.flat[v + climb.size]:
         return cv
     return 0.0
+
+
+@njit(cache=True)
+def _stair_axis(foot, size, n):
+    """The axis node ``n``'s stairs rise along (1 x, 2 y), 3 for jump stairs too short to climb, 0
+    when it is not on stairs: stairs are entered up or down their rise, not over their sides."""
+    a = foot.flat[n + size]
+    if a > 0.0:
+        return a
+    return foot.flat[n + 2 * size]
+
+
+@njit(cache=True)
+def _floor_between(h, x, y, low, high):
+    """Whether cell (x, y) has a surface above ``low`` and at most ``high``."""
+    for lv in range(h.shape[0]):
+        hz = h[lv, y, x]
+        if hz == hz and low + 1e-4 < hz <= high:
+            return True
+    return False
+
+
+@njit(cache=True)
+def _open_at(h, blocked, x, y, z, step):
+    """Whether cell (x, y) has a surface within ``step`` of height ``z`` that no box blocks."""
+    levels, ny, nx = h.shape
+    if x < 0 or x >= nx or y < 0 or y >= ny:
+        return False
+    for lv in range(levels):
+        hz = h[lv, y, x]
+        if hz == hz and abs(hz - z) <= step and not blocked[lv, y, x]:
+            return True
+    return False
+
+
+@njit(cache=True)
+def _wide_enough(h, blocked, ix, iy, hu, jx, jy, hv, px, py, step):
+    """Whether the move from cell (ix, iy) at ``hu`` to its 4-neighbour (jx, jy) at ``hv`` has room for
+    the body: the cells beside both, on one side or the other (across the move: ``px, py``), are open
+    at their heights, so the passage between them is at least two cells (1 m) wide where the move
+    crosses. A one-cell gap (a door opening onto a wall, a jamb corner against a room's wall) is 0.5 m
+    where the body is 0.6 m."""
+    for sgn in (-1, 1):
+        if _open_at(h, blocked, ix + sgn * px, iy + sgn * py, hu, step) and _open_at(
+            h, blocked, jx + sgn * px, jy + sgn * py, hv, step
+        ):
+            return True
+    return False
 
 
 @njit(cache=True)
@@ -111,24 +195,41 @@ def _expand(h, climb, foot, blocked, u, cell, step, reach, penalty, out_v, out_c
         for span in range(1, 4):  # 1: neighbour; 2, 3: forward jump across a gap
             jx = ix + dxs[k] * span
             jy = iy + dys[k] * span
-            if jx < 0 or jx >= nx or jy < 0 or jy >= ny or blocked[jy, jx]:
+            if jx < 0 or jx >= nx or jy < 0 or jy >= ny:
                 break
             for lv in range(levels):
                 hv = h[lv, jy, jx]
-                if hv != hv:  # NaN: not walkable
+                if hv != hv or blocked[lv, jy, jx]:  # NaN: not walkable; or a box in the body's way
                     continue
                 dh = hv - hu
                 cost = cell * span
+                if dh < -step and (
+                    _floor_between(h, jx, jy, hv, hu + step)
+                    or hu > foot.flat[(lv * ny + jy) * nx + jx + 3 * climb.size]
+                ):
+                    continue  # a fall lands on the first floor under the feet, and starts where the body fits
+                if dh < -MAX_DROP:
+                    continue  # a fall from a tower's roof: no level designer asks for it
+                v = (lv * ny + jy) * nx + jx
+                axis = 1 if k < 2 else 2
+                onto = _stair_axis(foot, climb.size, v)
+                if onto != 0.0 and onto != axis and _stair_axis(foot, climb.size, u) == 0.0:
+                    continue  # onto stairs over their side: the body meets the next riser's face
                 if span == 1:
                     if dh > reach:
                         continue
-                    v = (lv * ny + jy) * nx + jx
-                    axis = 1 if k < 2 else 2
                     rise = max(step, _stair_rise(climb, foot, hu, u, v, axis))  # a walk may rise this
                     if dh > rise + 1e-4:
+                        rule = foot.flat[v + 2 * climb.size]
+                        if rule != 0.0 and rule != axis:  # jump stairs: only up their rise
+                            continue
                         cost += penalty
-                    elif dh > 0.01 and _steep_beside(h, jx, jy, dys[k], dxs[k], hv, hu + rise, rise):
+                    elif dh > 0.01 and _steep_beside(
+                        h, jx, jy, dys[k], dxs[k], hv, hu + rise - (SLOPE_SIDE if rise <= step else 0.0), rise
+                    ):
                         continue  # a side step onto a slope: the body's width meets a higher face
+                    if not _wide_enough(h, blocked, ix, iy, hu, jx, jy, hv, dys[k], dxs[k], max(step, rise)):
+                        continue  # a gap narrower than the body
                 else:
                     if dh > reach or dh < -1.0:
                         continue
@@ -138,13 +239,12 @@ def _expand(h, climb, foot, blocked, u, cell, step, reach, penalty, out_v, out_c
                     for m in range(1, span):
                         mx = ix + dxs[k] * m
                         my = iy + dys[k] * m
-                        if blocked[my, mx]:
-                            ok = False
                         for lm in range(levels):
                             hm = h[lm, my, mx]
-                            if hm == hm and hm >= hu - step:
+                            if blocked[lm, my, mx] or (hm == hm and hm >= hu - step):
                                 ok = False
-                    if not ok:
+                    rule = foot.flat[(lv * ny + jy) * nx + jx + 2 * climb.size]
+                    if not ok or (rule != 0.0 and rule != (1.0 if k < 2 else 2.0)):
                         continue
                     cost += penalty
                 out_v[count] = (lv * ny + jy) * nx + jx
@@ -155,33 +255,49 @@ def _expand(h, climb, foot, blocked, u, cell, step, reach, penalty, out_v, out_c
         for ddy in (-1, 1):
             jx = ix + ddx
             jy = iy + ddy
-            if (
-                jx < 0
-                or jx >= nx
-                or jy < 0
-                or jy >= ny
-                or blocked[jy, jx]
-                or blocked[iy, jx]
-                or blocked[jy, ix]
-            ):
+            if jx < 0 or jx >= nx or jy < 0 or jy >= ny:
                 continue
             side_a = False
             side_b = False
+            on_stairs = _stair_axis(foot, climb.size, u) != 0.0
             for lm in range(levels):
                 ha = h[lm, iy, jx]
                 hb = h[lm, jy, ix]
-                if ha == ha and abs(ha - hu) <= step:
-                    side_a = True
-                if hb == hb and abs(hb - hu) <= step:
-                    side_b = True
+                # A side cell counts when the body can stand there at this height: not a stair tread
+                # beside the ground (its next riser's face is in the way of a cut corner).
+                a = (lm * ny + iy) * nx + jx
+                b = (lm * ny + jy) * nx + ix
+                if ha == ha and abs(ha - hu) <= step and not blocked[lm, iy, jx]:
+                    side_a = side_a or on_stairs or _stair_axis(foot, climb.size, a) == 0.0
+                if hb == hb and abs(hb - hu) <= step and not blocked[lm, jy, ix]:
+                    side_b = side_b or on_stairs or _stair_axis(foot, climb.size, b) == 0.0
             if not (side_a and side_b):
                 continue
             for lv in range(levels):
                 hv = h[lv, jy, jx]
                 v = (lv * ny + jy) * nx + jx
-                if hv == hv and (
-                    abs(hv - hu) <= step
-                    or (climb.flat[u] > 0.0 and abs(hv - hu) <= _stair_rise(climb, foot, hu, u, v, 0) + 1e-4)
+                if _stair_axis(foot, climb.size, v) != 0.0 and _stair_axis(foot, climb.size, u) == 0.0:
+                    continue  # onto stairs across a corner
+                if (
+                    hv == hv
+                    and hv - hu > 0.01
+                    and climb.flat[u] == 0.0
+                    and (
+                        _steep_beside(h, jx, jy, 1, 0, hv, hu + step - SLOPE_SIDE, step)
+                        or _steep_beside(h, jx, jy, 0, 1, hv, hu + step - SLOPE_SIDE, step)
+                    )
+                ):
+                    continue  # a diagonal step onto a slope that rises past the step beside the landing
+                if (
+                    hv == hv
+                    and not blocked[lv, jy, jx]
+                    and (
+                        abs(hv - hu) <= step
+                        or (
+                            climb.flat[u] > 0.0
+                            and abs(hv - hu) <= _stair_rise(climb, foot, hu, u, v, 0) + 1e-4
+                        )
+                    )
                 ):
                     out_v[count] = v
                     out_c[count] = cell * 1.4142135623730951
@@ -306,9 +422,11 @@ def _dijkstra_to(
 
 def _stairs(world: World, h: np.ndarray, step: float) -> tuple[np.ndarray, np.ndarray]:
     """``climb`` and ``foot`` of :class:`WalkGraph`: every stairs solid whose risers are walkable
-    marks the nodes on its treads."""
+    marks the nodes on its treads; every one whose risers need a jump marks them with its jump rule
+    (``foot[2]``)."""
     climb = np.zeros(h.shape, np.float32)
-    foot = np.zeros((2, *h.shape), np.float32)
+    foot = np.zeros((4, *h.shape), np.float32)
+    foot[3] = np.inf
     cell = world.heightfield.cell
     for c, solids in world.sloped.items():
         iy, ix = divmod(c, h.shape[2])
@@ -317,9 +435,22 @@ def _stairs(world: World, h: np.ndarray, step: float) -> tuple[np.ndarray, np.nd
                 continue
             riser = (s.top - s.low) / s.steps
             r = s.rect
-            length = (r.x1 - r.x0) if s.up in ("+x", "-x") else (r.y1 - r.y0)
+            along_x = s.up in ("+x", "-x")
+            length = (r.x1 - r.x0) if along_x else (r.y1 - r.y0)
             tread = length / s.steps
-            if riser > step + 1e-6 or tread <= 0:
+            if tread <= 0:
+                continue
+            if riser > step + 1e-6:  # jump stairs: jumped up their rise, on treads that hold a run-up,
+                # away from their open sides (a jump that drifts a little falls off an edge row)
+                across = (iy + 0.5) * cell if along_x else (ix + 0.5) * cell
+                lo, hi = (r.y0, r.y1) if along_x else (r.x0, r.x1)
+                inner = lo + JUMP_EDGE <= across <= hi - JUMP_EDGE
+                rule = JUMP_ALONG_X if along_x else JUMP_ALONG_Y
+                if tread < MIN_JUMP_TREAD or not inner:
+                    rule = NO_JUMP
+                for lv in range(h.shape[0]):
+                    if abs(h[lv, iy, ix] - centre) < 1e-4:
+                        foot[2, lv, iy, ix] = rule
                 continue
             rise = riser * max(1, math.ceil(cell * math.sqrt(2.0) / tread - 1e-6))
             for lv in range(h.shape[0]):
@@ -358,19 +489,27 @@ class WalkGraph:
     step_height: float
     jump_reach: float
     jump_penalty: float = 1.0
+    body_radius: float = 0.3
+    """The body's radius (m): a box closes what leaves the body less than its width."""
+    body_height: float = 1.8
+    """The body's height (m): a box overlaps the body when it reaches that high above a node."""
     climb: np.ndarray | None = None
     """(L + 1, ny, nx) float32: on stairs whose risers are each walkable (at most ``step_height``),
     the most a walk between neighbouring cells may rise there (the risers a move of one diagonal
     can cross); 0 elsewhere. Two risers can fall between two cell centres: that is still walking."""
     foot: np.ndarray | None = None
-    """(2, L + 1, ny, nx) float32: the height of the foot of those stairs (where their first riser
-    starts), and the axis they rise along (1 x, 2 y), for the walk onto them from below."""
+    """(4, L + 1, ny, nx) float32: the height of the foot of those stairs (where their first riser
+    starts), and the axis they rise along (1 x, 2 y), for the walk onto them from below; then each
+    node's jump rule (``JUMP_FREE``, ``JUMP_ALONG_X``, ``JUMP_ALONG_Y``, ``NO_JUMP``): the treads of
+    jump stairs are jumped onto only up their rise, and not at all below ``MIN_JUMP_TREAD``; then the
+    highest the feet may be to move through the node's cell above it (a drop into it starts there)."""
 
     def __post_init__(self) -> None:
         if self.climb is None:
             self.climb = np.zeros(self.heights.shape, np.float32)
         if self.foot is None:
-            self.foot = np.zeros((2, *self.heights.shape), np.float32)
+            self.foot = np.zeros((4, *self.heights.shape), np.float32)
+            self.foot[3] = np.inf
 
     @classmethod
     def from_world(
@@ -390,7 +529,18 @@ class WalkGraph:
         h, c = _surfaces(hf.count, hf.bottom, hf.top, hf.code, float(p.body_height))
         step = p.step_height - step_margin
         climb, foot = _stairs(world, h, step)
-        return cls(world, h, c, step, p.jump_height - jump_margin, climb=climb, foot=foot)
+        foot[3] = _pass_over(hf.count, hf.bottom, float(p.body_height))
+        return cls(
+            world,
+            h,
+            c,
+            step,
+            p.jump_height - jump_margin,
+            body_radius=p.body_radius,
+            body_height=p.body_height,
+            climb=climb,
+            foot=foot,
+        )
 
     def is_jump(self, u: int, v: int) -> bool:
         """Whether the move from node ``u`` to its neighbour ``v`` takes a jump: a rise above a step
@@ -463,16 +613,74 @@ class WalkGraph:
                         best, best_d = self.node(level, ix, iy), d
         return best
 
-    def blocked_mask(self, obstacles: tuple[Obstacle, ...] = ()) -> np.ndarray:
-        """Cells whose centre lies under a run-time obstacle."""
-        _, ny, nx = self.shape
-        mask = np.zeros((ny, nx), np.bool_)
+    def blocked_mask(
+        self, obstacles: tuple[Obstacle, ...] = (), window: tuple[int, int, int, int] | None = None
+    ) -> np.ndarray:
+        """Nodes a run-time obstacle (a box) keeps the body from: (L + 1, height, width) bools over
+        ``window`` ``(x0, y0, width, height)`` in cells (default: the whole graph).
+
+        A node is blocked when a box overlaps the body standing on it in height (its surface below the
+        box's top, the body's top above its bottom) and the box either comes within
+        ``body_radius - BOX_SLACK`` of the cell's centre, or leaves between itself and the static
+        geometry on the node's floor (a wall, a drop, the scene's edge) a gap narrower than the body:
+        the box's distance plus that geometry's is under ``2 * body_radius``. So a 1.4 m doorway with a
+        0.8 m crate in it is closed, as the 0.6 m body finds it."""
+        levels, ny, nx = self.shape
+        x0, y0, w, hh = window if window is not None else (0, 0, nx, ny)
+        mask = np.zeros((levels, hh, w), np.bool_)
         cell = self.world.heightfield.cell
+        r = self.body_radius
+        pad = 2.0 * r + cell
         for o in obstacles:
-            ix0, ix1 = int(math.floor(o.x0 / cell - 0.5)) + 1, int(math.floor(o.x1 / cell - 0.5))
-            iy0, iy1 = int(math.floor(o.y0 / cell - 0.5)) + 1, int(math.floor(o.y1 / cell - 0.5))
-            mask[max(iy0, 0) : max(iy1 + 1, 0), max(ix0, 0) : max(ix1 + 1, 0)] = True
+            ix0 = max(int(math.floor((o.x0 - pad) / cell)), x0)
+            ix1 = min(int(math.ceil((o.x1 + pad) / cell)), x0 + w)
+            iy0 = max(int(math.floor((o.y0 - pad) / cell)), y0)
+            iy1 = min(int(math.ceil((o.y1 + pad) / cell)), y0 + hh)
+            if ix1 <= ix0 or iy1 <= iy0:
+                continue
+            cx = (np.arange(ix0, ix1) + 0.5) * cell
+            cy = (np.arange(iy0, iy1) + 0.5) * cell
+            ddx = np.maximum(np.maximum(o.x0 - cx, cx - o.x1), 0.0)
+            ddy = np.maximum(np.maximum(o.y0 - cy, cy - o.y1), 0.0)
+            d_box = np.hypot(ddx[None, :], ddy[:, None])  # (rows, cols)
+            heights = self.heights[:, iy0:iy1, ix0:ix1]
+            with np.errstate(invalid="ignore"):
+                vertical = (heights < o.top - 1e-6) & (heights + self.body_height > o.bottom + 1e-6)
+            inside = d_box < r - BOX_SLACK
+            near = (d_box < 2.0 * r) & ~inside
+            block = vertical & inside[None]
+            if near.any():
+                d_static = self._static_clearance(heights, ix0, iy0)
+                block |= vertical & near[None] & (d_box[None] + d_static < 2.0 * r - 1e-6)
+            mask[:, iy0 - y0 : iy1 - y0, ix0 - x0 : ix1 - x0] |= block
         return mask
+
+    def _static_clearance(self, heights: np.ndarray, ix0: int, iy0: int) -> np.ndarray:
+        """For each node of the sub-grid ``heights`` (L + 1, rows, cols) whose first cell is
+        (ix0, iy0): metres from its cell's centre to the nearest cell within 2 that has no surface
+        within a step of the node's (a wall, a drop, or outside the scene); 1 m when there is none."""
+        levels, rows, cols = heights.shape
+        _, ny, nx = self.shape
+        cell = self.world.heightfield.cell
+        out = np.full(heights.shape, 1.0)
+        padded = np.full((levels, rows + 4, cols + 4), np.nan, np.float32)
+        ya, yb = max(iy0 - 2, 0), min(iy0 + rows + 2, ny)
+        xa, xb = max(ix0 - 2, 0), min(ix0 + cols + 2, nx)
+        padded[:, ya - (iy0 - 2) : yb - (iy0 - 2), xa - (ix0 - 2) : xb - (ix0 - 2)] = self.heights[
+            :, ya:yb, xa:xb
+        ]
+        with np.errstate(invalid="ignore"):
+            for oy in range(-2, 3):
+                for ox in range(-2, 3):
+                    if ox == 0 and oy == 0:
+                        continue
+                    d = math.hypot(max(abs(ox) * cell - cell / 2, 0.0), max(abs(oy) * cell - cell / 2, 0.0))
+                    nb = padded[:, 2 + oy : 2 + oy + rows, 2 + ox : 2 + ox + cols]
+                    open_ = np.zeros(heights.shape, bool)
+                    for lv in range(levels):
+                        open_ |= np.abs(nb[lv][None] - heights) <= self.step_height + 1e-6
+                    np.minimum(out, np.where(open_, 1.0, d), out=out)
+        return out
 
     def search(
         self, start: int, max_cost: float = np.inf, obstacles: tuple[Obstacle, ...] = ()
@@ -486,7 +694,7 @@ class WalkGraph:
         y0, y1 = max(sy - r, 0), min(sy + r + 1, ny)
         h = np.ascontiguousarray(self.heights[:, y0:y1, x0:x1])
         climb, foot = self._stairs_window(x0, x1, y0, y1)
-        blocked = self.blocked_mask(obstacles)[y0:y1, x0:x1]
+        blocked = self.blocked_mask(obstacles, (x0, y0, x1 - x0, y1 - y0))
         dist = np.empty(h.size, np.float64)
         parent = np.empty(h.size, np.int64)
         result = SearchResult(self, (x0, y0, x1 - x0, y1 - y0), dist, parent, float(max_cost))
@@ -623,7 +831,7 @@ class WalkGraph:
         y0, y1 = max(min(c[1] for c in cells) - m, 0), min(max(c[1] for c in cells) + m + 1, ny)
         h = np.ascontiguousarray(self.heights[:, y0:y1, x0:x1])
         stairs = self._stairs_window(x0, x1, y0, y1)
-        blocked = np.ascontiguousarray(self.blocked_mask(obstacles)[y0:y1, x0:x1])
+        blocked = self.blocked_mask(obstacles, (x0, y0, x1 - x0, y1 - y0))
         dist = np.empty(h.size, np.float64)
         parent = np.empty(h.size, np.int64)
         result = SearchResult(self, (x0, y0, x1 - x0, y1 - y0), dist, parent)

@@ -60,7 +60,7 @@ def play(
         body.set_obstacles(task.obstacles)
         body.reset(*task.spawn, task.yaw)
         i = group.add(task.spawn, task.yaw, task.goal, route=task.route)
-        boxes = np.array([[o.x0, o.y0, o.bottom, o.x1, o.y1, o.top] for o in task.obstacles]).reshape(-1, 6)
+        boxes = np.array([o.row for o in task.obstacles], np.float64).reshape(-1, 7)
         npc[i] = {
             "task": task,
             "body": body,

@@ -205,7 +205,7 @@ def _cast(
                 )
                 if t < t_best:
                     t_best = t
-                    code_best = OBSTACLE
+                    code_best = int(obstacles[k, 6])
             out[r, q] = code_best
             dist[r, q] = t_best if code_best else max_range
             best[r] = t_best * h
@@ -312,6 +312,17 @@ def _cast(
                 dist[r, q] = best[r] / hn[r]
 
 
+def box_rows(obstacles) -> np.ndarray:
+    """Boxes as the caster reads them: (k, 7) rows ``x0, y0, z0, x1, y1, z1, code``; (k, 6) rows are
+    coded ``obstacle``."""
+    obs = np.asarray(obstacles, np.float64)
+    if obs.ndim == 2 and obs.shape[1] == 6:
+        obs = np.concatenate([obs, np.full((len(obs), 1), float(OBSTACLE))], axis=1)
+    if obs.ndim != 2 or obs.shape[1] != 7:
+        raise ValueError(f"obstacles have shape {obs.shape}, expected (k, 6) or (k, 7) boxes")
+    return np.ascontiguousarray(obs)
+
+
 class RaySensor:
     """Casts the 30 x 30 object-code image for a heightfield.
 
@@ -335,7 +346,7 @@ class RaySensor:
         self.dirs = camera_directions(size, fov)
         self.codes = np.zeros((size, size), np.uint8)
         self.distances = np.zeros((size, size), np.float64)
-        self._no_obstacles = np.zeros((0, 6))
+        self._no_obstacles = np.zeros((0, 7))
         self._bmin, self._bmax = block_ranges(heightfield, BLOCK)
         hf = heightfield
         self._grid = (hf.count, hf.bottom, hf.top, hf.code, float(hf.cell), int(hf.nx), int(hf.ny))
@@ -353,7 +364,8 @@ class RaySensor:
 
         Args:
             goal: (x, y, z, radius, height) of the goal cylinder, or None.
-            obstacles: (k, 6) boxes ``x0, y0, z0, x1, y1, z1``, or None.
+            obstacles: (k, 6) boxes ``x0, y0, z0, x1, y1, z1`` (seen as ``obstacle``), or (k, 7) with
+                each box's object code last, or None.
         """
         g = self._goal
         if goal is None:
@@ -361,11 +373,7 @@ class RaySensor:
         else:
             g[0], g[1], g[2], g[3], g[4] = goal
             g[5] = 1.0
-        obs = (
-            self._no_obstacles
-            if obstacles is None or len(obstacles) == 0
-            else np.asarray(obstacles, np.float64)
-        )
+        obs = self._no_obstacles if obstacles is None or len(obstacles) == 0 else box_rows(obstacles)
         _cast(
             self.codes,
             self.distances,
@@ -400,7 +408,7 @@ def cast_image_reference(
     )
     out = np.zeros(dirs.shape[:2], np.uint8)
     found = np.zeros(dirs.shape[:2], bool)
-    obs = np.zeros((0, 6)) if obstacles is None else np.asarray(obstacles, float)
+    obs = np.zeros((0, 7)) if obstacles is None or len(obstacles) == 0 else box_rows(obstacles)
     bottom, top, code, count = (np.asarray(a) for a in (hf.bottom, hf.top, hf.code, hf.count))
     for t in np.arange(0.0, max_range + step / 2, step):
         p = np.asarray(eye)[None, None, :] + world * t
@@ -421,7 +429,7 @@ def cast_image_reference(
             code_here[ing] = GOAL
         for o in obs:
             ino = (x >= o[0]) & (x <= o[3]) & (y >= o[1]) & (y <= o[4]) & (z >= o[2]) & (z <= o[5])
-            code_here[ino] = OBSTACLE
+            code_here[ino] = int(o[6])
         new = (~found) & (code_here > 0)
         out[new] = code_here[new]
         found |= new

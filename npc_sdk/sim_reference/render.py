@@ -12,7 +12,7 @@ from npc_sdk.runtime.contract import OBJECT_CODES
 from npc_sdk.sim_reference.scene import Scene
 from npc_sdk.sim_reference.world import Heightfield, Obstacle
 
-__all__ = ["PALETTE", "fit_view", "render_scene", "render_trips", "view_rgb"]
+__all__ = ["PALETTE", "fit_view", "render_floors", "render_scene", "render_trips", "view_rgb"]
 
 PALETTE = np.array(
     [
@@ -159,6 +159,45 @@ def render_scene(
             bbox_to_anchor=(1.25, 1.0),
             fontsize=8,
         )
+    fig.tight_layout()
+    out = _save(fig, path)
+    plt.close(fig)
+    return out
+
+
+def render_floors(scene: Scene, graph, path: str | Path, *, title: str | None = None) -> Path:
+    """Write a PNG of a layered level in three panels: the top surface (heights and outlines, as
+    :func:`render_scene`); the ground floor (where the body can stand on the ground, by the object
+    code of what stands there otherwise); the floors above it (the lowest walkable surface over the
+    ground per cell, by height), so floors under floors show. ``graph`` is the scene's ``WalkGraph``."""
+    from matplotlib.colors import ListedColormap
+
+    plt = pyplot()
+    hf = graph.world.heightfield
+    extent = (0, hf.nx * hf.cell, 0, hf.ny * hf.cell)
+    fig, axes = plt.subplots(1, 3, figsize=(18, 6.2))
+    draw_map(fig, axes[0], scene, hf, colorbar=False)
+    axes[0].set_title("top surface (height, outlines of walls, ramps, stairs)")
+    _, code = _top_surface(hf)
+    ground = ~np.isnan(graph.heights[0])
+    shown = np.where(ground, 1, code).astype(int)  # walkable ground as code 1, else what stands there
+    axes[1].imshow(PALETTE[shown], origin="lower", extent=extent, interpolation="nearest")
+    axes[1].set_title("ground floor: walkable ground (grey), else the object's code colour")
+    upper = np.where(np.isnan(graph.heights[1:]), np.inf, graph.heights[1:])
+    upper = np.where(upper > 0.3, upper, np.inf).min(axis=0)
+    masked = np.ma.masked_invalid(np.where(np.isfinite(upper), upper, np.nan))
+    axes[2].imshow(np.zeros(upper.shape), origin="lower", extent=extent, cmap=ListedColormap(["#f2f2f2"]))
+    top = max(float(masked.max()) if masked.count() else 1.0, 1.0)
+    im = axes[2].imshow(
+        masked, origin="lower", extent=extent, cmap="plasma", vmin=0.0, vmax=top, interpolation="nearest"
+    )
+    fig.colorbar(im, ax=axes[2], label="height of the lowest floor above the ground (m)", shrink=0.8)
+    axes[2].set_title("floors above the ground: walkable surfaces over 0.3 m")
+    for ax in axes:
+        ax.set_xlabel("x (m)")
+        ax.set_ylabel("y (m)")
+        ax.set_aspect("equal")
+    fig.suptitle(title or f"{scene.name}: {scene.width:g} x {scene.depth:g} x {scene.height:g} m")
     fig.tight_layout()
     out = _save(fig, path)
     plt.close(fig)

@@ -360,20 +360,28 @@ def parse_scene(document: Any, *, file: str | Path | None = None) -> Scene:
     return Scene(name, width, depth, height, seed, tuple(solids), spawns, document, c.file)
 
 
-GENERATED_CITY = re.compile(r"city:(\d{1,9})")
-"""``city:SEED``: the default-sized city that ``npc-sdk scene generate --seed SEED`` writes."""
+GENERATED = re.compile(r"(city|rooms|compound|terraces|jumpstairs):(\d{1,9})")
+"""``KIND:SEED``: a generated scene built in memory: ``city:SEED``, the default-sized city that
+``npc-sdk scene generate --seed SEED`` writes, or one of ``sim_reference.levels.LEVEL_KINDS``."""
 
 
 def load_scene(path: str | Path) -> Scene:
     """Read and validate the scene at ``path``; or a bundled scene by name (``city``, ``playground``);
     or ``city:SEED``, the 400 x 400 x 35 m city the generator makes from SEED (the bundled ``city`` is
-    ``city:7``), built in memory so that a config names a family of cities without their files."""
+    ``city:7``), or ``rooms:SEED``, ``compound:SEED``, ``terraces:SEED``, ``jumpstairs:SEED`` (the level
+    generators of ``sim_reference.levels``), built in memory so that a config names a family of
+    scenes without their files."""
     name = str(path)
-    generated = GENERATED_CITY.fullmatch(name)
+    generated = GENERATED.fullmatch(name)
     if generated:
-        from npc_sdk.sim_reference.generator import city_document
+        kind, seed = generated.group(1), int(generated.group(2))
+        if kind == "city":
+            from npc_sdk.sim_reference.generator import city_document
 
-        return parse_scene(city_document(seed=int(generated.group(1))), file=name)
+            return parse_scene(city_document(seed=seed), file=name)
+        from npc_sdk.sim_reference.levels import level_document
+
+        return parse_scene(level_document(kind, seed), file=name)
     p = bundled_scene_path(name) if name in BUNDLED else Path(path)
     return parse_scene(read_json_document(p, SceneError), file=p)
 

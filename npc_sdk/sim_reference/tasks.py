@@ -10,7 +10,13 @@
   goal can be reached well within the episode's time;
 - **trip**: an open-world trip, a goal ``TRIP_DISTANCE`` (100-350 m) away in a straight line, on a
   structure (as hard goals) or on the ground, half and half: a test condition for route-guided
-  policies, whose time limit grows with the path (the env's ``max_decisions`` must allow it).
+  policies, whose time limit grows with the path (the env's ``max_decisions`` must allow it);
+- **upper**: a start on an upper floor or a roof (at least ``UPPER_MIN_HEIGHT`` up), a goal
+  ``UPPER_PATH`` (15-45 m) of walking away, below it (at least 1 m lower) seven times in ten, else
+  anywhere: going down by a drop, stairs or a ramp.
+
+With ``start_anywhere``, that share of easy and hard tasks starts anywhere walkable (an open cell on
+any floor, roofs and upper floors included) instead of in the scene's spawn regions.
 
 Every goal is reachable: the sampler searches the layered walkable graph (with jump links) from the
 spawn and draws goals only among the nodes it reached. All draws come from the generator passed in.
@@ -31,11 +37,17 @@ from npc_sdk.runtime.route import Route
 from npc_sdk.sim_reference.navgraph import WalkGraph
 from npc_sdk.sim_reference.routes import place_props, plan_route, route_nodes
 from npc_sdk.sim_reference.world import Obstacle
-from npc_sdk.task_params import DIFFICULTIES, TASK_DEFAULTS
+from npc_sdk.task_params import DIFFICULTIES, PROP_CODES, PROP_LAYOUTS, TASK_DEFAULTS
 
 __all__ = ["DIFFICULTIES", "Task", "TaskSampler"]
 
 JUMP_UP = LINK_CODES["jump_up"]
+BLOCK_TRIES = 100
+"""Tasks drawn at most for one whose route a cluster can close (the ``block`` layout)."""
+UPPER_MIN_HEIGHT = 2.0
+"""An ``upper`` task starts at least this many metres above the ground."""
+UPPER_PATH = (15.0, 45.0)
+"""...and its goal lies this many metres of walking away (m)."""
 TRIP_DISTANCE = (100.0, 350.0)
 """Straight-line distance (m) of a ``trip`` goal from its spawn: open-world trips across a city."""
 HARD_CODES = (OBJECT_CODE_BY_NAME["building"], OBJECT_CODE_BY_NAME["platform"], OBJECT_CODE_BY_NAME["stairs"])
@@ -73,6 +85,10 @@ class TaskSampler:
             ``routes``); fewer where the route has no room (``Task.props`` says how many).
         hard_jump_share: share of hard tasks drawn among goals whose path takes a jump up (jumping
             stairs, a ledge): a training emphasis, 0 for the test phase (the natural share is ~7 %).
+        start_anywhere: share of easy and hard tasks that start on any open walkable cell, upper
+            floors and roofs included, rather than in the spawn regions (a training emphasis).
+        prop_layout: where the props stand (``routes.PROP_LAYOUTS``; ``route`` by default).
+        prop_codes: object codes the props are seen as, one drawn per prop (default ``obstacle``).
     """
 
     def __init__(
@@ -87,9 +103,23 @@ class TaskSampler:
         routes: bool = False,
         props: int = 0,
         hard_jump_share: float = TASK_DEFAULTS.hard_jump_share,
+        start_anywhere: float = 0.0,
+        prop_layout: str = "route",
+        prop_codes: tuple[str, ...] = ("obstacle",),
     ) -> None:
-        if not 0.0 <= hard_jump_share <= 1.0:
-            raise NpcSdkError(f"hard_jump_share {hard_jump_share}: expected a share in [0, 1]")
+        for name, share in (("hard_jump_share", hard_jump_share), ("start_anywhere", start_anywhere)):
+            if not 0.0 <= share <= 1.0:
+                raise NpcSdkError(f"{name} {share}: expected a share in [0, 1]")
+        if prop_layout not in PROP_LAYOUTS:
+            raise NpcSdkError(f"prop_layout {prop_layout!r}: expected one of {', '.join(PROP_LAYOUTS)}")
+        bad = [c for c in prop_codes if c not in PROP_CODES]
+        if bad or not prop_codes:
+            raise NpcSdkError(
+                f"prop_codes {list(prop_codes)!r}: expected names among {', '.join(PROP_CODES)}"
+            )
+        self.start_anywhere = start_anywhere
+        self.prop_layout = prop_layout
+        self.prop_codes = tuple(OBJECT_CODE_BY_NAME[c] for c in prop_codes)
         self.graph = graph
         self.hard_jump_share = hard_jump_share
         self.routes = routes or props > 0
@@ -106,6 +136,7 @@ class TaskSampler:
         hard = np.isin(graph.codes, HARD_CODES) & ~np.isnan(graph.heights)
         stairs = graph.codes == OBJECT_CODE_BY_NAME["stairs"]
         hard &= ~stairs | (graph.heights >= 1.0)  # high on stairs, not their first step
+        hard &= _inner(graph)  # not on a wall's top or at an edge: where a goal can be stood beside
         self._hard = hard.reshape(-1)
         up = np.isin(graph.codes, (*HARD_CODES, OBJECT_CODE_BY_NAME["ramp"])) & (graph.heights >= 0.5)
         self._structure_goals = np.flatnonzero(up.reshape(-1))
@@ -120,6 +151,9 @@ class TaskSampler:
         openg[[0, -1], :] = False
         openg[:, [0, -1]] = False
         self._open_ground = openg
+        self._open = np.flatnonzero(_open_nodes(graph).reshape(-1))
+        """Every node whose 3 x 3 neighbourhood is walkable at its height: starts anywhere."""
+        self._upper = self._open[graph.heights.reshape(-1)[self._open] >= UPPER_MIN_HEIGHT]
 
     def _spawn(self, rng: np.random.Generator) -> int:
         g = self.graph
@@ -159,12 +193,27 @@ class TaskSampler:
         return tuple(out)
 
     def sample(self, rng: np.random.Generator, difficulty: str) -> Task:
-        """A reachable task of ``difficulty`` ("easy" or "hard")."""
+        """A reachable task of ``difficulty`` (``DIFFICULTIES``). With the ``block`` prop layout, only a
+        task whose route a prop cluster closes (another way left) is kept."""
         if difficulty not in DIFFICULTIES:
             raise NpcSdkError(f"difficulty {difficulty!r}: expected one of {', '.join(DIFFICULTIES)}")
+        if self.prop_layout != "block" or self.props <= 0:
+            return self._sample(rng, difficulty)
+        for _ in range(BLOCK_TRIES):
+            task = self._sample(rng, difficulty)
+            if task.props:
+                return task
+        raise NpcSdkError(
+            f"scene {self.graph.world.scene.name!r}: no {difficulty} task in {BLOCK_TRIES} whose route a "
+            "prop cluster can close with another way left (prop layout block)"
+        )
+
+    def _sample(self, rng: np.random.Generator, difficulty: str) -> Task:
         g = self.graph
         if difficulty == "trip":
             return self._trip(rng)
+        if difficulty == "upper":
+            return self._upper_task(rng)
         limit = self.easy_radius if difficulty == "easy" else self.hard_max_distance
         if difficulty == "easy" and self._structure_goals.size and rng.random() < self.easy_on_structures:
             task = self._easy_on_structure(rng)
@@ -174,8 +223,9 @@ class TaskSampler:
         # 45 m window is ~8x fewer nodes than 4 x 30 + 10 m (a hard reset took ~0.4 s with it).
         reach = 4.0 * limit + 10.0 if difficulty == "easy" else min(4.0 * limit + 10.0, self.hard_max_path)
         jumps = difficulty == "hard" and self.hard_jump_share > 0 and rng.random() < self.hard_jump_share
+        anywhere = self.start_anywhere > 0 and self._open.size > 0 and rng.random() < self.start_anywhere
         for attempt in range(200):
-            start = self._spawn(rng)
+            start = int(rng.choice(self._open)) if anywhere else self._spawn(rng)
             spawn = g.position(start)
             result = g.search(start, max_cost=reach)
             candidates, costs = result.reached()
@@ -245,6 +295,41 @@ class TaskSampler:
             f"scene {g.world.scene.name!r}: no reachable trip goal {lo:g}-{hi:g} m away after 200 spawns"
         )
 
+    def _upper_task(self, rng: np.random.Generator) -> Task:
+        """A start on an upper floor or a roof; a goal 15-45 m of walking away, mostly below it."""
+        g = self.graph
+        if self._upper.size == 0:
+            raise NpcSdkError(
+                f"scene {g.world.scene.name!r}: no open floor {UPPER_MIN_HEIGHT:g} m or more up to start on"
+            )
+        lo, hi = UPPER_PATH
+        for _ in range(200):
+            start = int(rng.choice(self._upper))
+            spawn = g.position(start)
+            below = rng.random() < 0.7
+            result = g.search(start, max_cost=hi)
+            candidates, costs = result.reached()
+            keep = (costs >= lo) & (costs <= hi) & np.isin(candidates, self._open)
+            if below:
+                keep &= g.heights.reshape(-1)[candidates] <= spawn[2] - 1.0
+            candidates = candidates[keep]
+            if candidates.size == 0:
+                continue
+            goal_node = int(rng.choice(candidates))
+            goal = g.position(goal_node)
+            path = g.path_length(result.path(goal_node))
+            obstacles = self._obstacles(rng, spawn, goal) if self.obstacles else ()
+            if obstacles and not np.isfinite(
+                g.search(start, max_cost=hi, obstacles=obstacles).cost(goal_node)
+            ):
+                obstacles = ()
+            yaw = float(rng.uniform(-math.pi, math.pi))
+            return self._routed(rng, Task("upper", spawn, yaw, goal, path, obstacles))
+        raise NpcSdkError(
+            f"scene {g.world.scene.name!r}: no goal {lo:g}-{hi:g} m of walking from an upper floor "
+            "after 200 starts"
+        )
+
     def _easy_on_structure(self, rng: np.random.Generator) -> Task | None:
         """An easy task whose goal stands on a structure, the spawn on open ground within reach."""
         g = self.graph
@@ -294,7 +379,17 @@ class TaskSampler:
         g = self.graph
         nodes = route_nodes(g, task.spawn, task.goal)
         route = plan_route(g, task.spawn, task.goal, nodes)
-        props = place_props(g, rng, nodes, self.props, task.spawn, task.goal, task.obstacles)
+        props = place_props(
+            g,
+            rng,
+            nodes,
+            self.props,
+            task.spawn,
+            task.goal,
+            task.obstacles,
+            layout=self.prop_layout,
+            codes=self.prop_codes if self.prop_codes != (OBJECT_CODE_BY_NAME["obstacle"],) else (),
+        )
         if not props:
             return dataclasses.replace(task, route=route)
         obstacles = (*task.obstacles, *props)
@@ -311,3 +406,42 @@ class TaskSampler:
         iy, ix = np.divmod(rem, nx)
         cell = g.world.heightfield.cell
         return np.stack([(ix + 0.5) * cell, (iy + 0.5) * cell, g.heights[level, iy, ix]], axis=1)
+
+
+def _inner(graph: WalkGraph) -> np.ndarray:
+    """Nodes whose 4 neighbours all have a surface within a jump of theirs (a tread of jump stairs, not
+    a wall's top or a roof's edge): (L + 1, ny, nx) bools."""
+    h = graph.heights
+    levels, ny, nx = h.shape
+    pad = np.full((levels, ny + 2, nx + 2), np.nan, np.float32)
+    pad[:, 1:-1, 1:-1] = h
+    out = ~np.isnan(h)
+    with np.errstate(invalid="ignore"):
+        for dy, dx in ((0, 1), (0, -1), (1, 0), (-1, 0)):
+            nb = pad[:, 1 + dy : ny + 1 + dy, 1 + dx : nx + 1 + dx]
+            near = np.zeros(h.shape, bool)
+            for lv in range(levels):
+                near |= np.abs(nb[lv][None] - h) <= graph.jump_reach
+            out &= near
+    return out
+
+
+def _open_nodes(graph: WalkGraph) -> np.ndarray:
+    """Nodes whose 8 neighbours all have a surface within a step of theirs (room to stand and turn):
+    (L + 1, ny, nx) bools."""
+    h = graph.heights
+    levels, ny, nx = h.shape
+    pad = np.full((levels, ny + 2, nx + 2), np.nan, np.float32)
+    pad[:, 1:-1, 1:-1] = h
+    out = ~np.isnan(h)
+    with np.errstate(invalid="ignore"):
+        for dy in (-1, 0, 1):
+            for dx in (-1, 0, 1):
+                if dx == 0 and dy == 0:
+                    continue
+                nb = pad[:, 1 + dy : ny + 1 + dy, 1 + dx : nx + 1 + dx]
+                near = np.zeros(h.shape, bool)
+                for lv in range(levels):
+                    near |= np.abs(nb[lv][None] - h) <= graph.step_height
+                out &= near
+    return out

@@ -25,6 +25,7 @@ import numpy as np
 from numba import njit
 
 from npc_sdk.errors import SceneError
+from npc_sdk.runtime.contract import OBJECT_CODE_BY_NAME
 from npc_sdk.sim_reference.scene import DIRECTIONS, Scene, Solid
 
 __all__ = ["Heightfield", "Obstacle", "World", "build_heightfield", "cache_dir"]
@@ -76,7 +77,7 @@ class Heightfield:
 
 @dataclass(frozen=True, slots=True)
 class Obstacle:
-    """An axis-aligned box placed at run time (test-phase random obstacles)."""
+    """An axis-aligned box placed at run time (test-phase random obstacles, props on routes)."""
 
     x0: float
     y0: float
@@ -84,9 +85,16 @@ class Obstacle:
     y1: float
     bottom: float
     top: float
+    code: int = OBJECT_CODE_BY_NAME["obstacle"]
+    """The object code rays see on it: ``obstacle``, or as a host may code a crate, ``wall``."""
 
     def contains(self, x: float, y: float) -> bool:
         return self.x0 <= x <= self.x1 and self.y0 <= y <= self.y1
+
+    @property
+    def row(self) -> tuple[float, ...]:
+        """The ray caster's row: ``x0, y0, bottom, x1, y1, top, code``."""
+        return (self.x0, self.y0, self.bottom, self.x1, self.y1, self.top, float(self.code))
 
 
 # ---------------------------------------------------------------------------------------------------
@@ -351,6 +359,10 @@ class World:
     sloped: dict[int, tuple[tuple[Solid, float], ...]] = field(default_factory=dict, repr=False)
     """Cells (``iy * nx + ix``) under a ramp or stairs: each such solid with its height at the cell's
     centre (what the heightfield holds), so :meth:`support_height` can read the true surface."""
+    edges: dict[int, tuple[Solid, ...]] = field(default_factory=dict, repr=False)
+    """Cells an edge of a flat-topped solid (box, wall, slab, building) crosses: the solids, so that
+    :meth:`support_height` stands the feet on a top the cell's centre misses (a box whose side lies
+    off the 0.5 m grid holds up feet past its cells)."""
 
     @classmethod
     def from_scene(
@@ -363,7 +375,7 @@ class World:
         hf = load_or_build_heightfield(scene, cell, layers, cache)
         faces = [f for s in scene.solids for f in solid_faces(s)]
         faces.extend(_boundary_faces(scene))
-        return cls(scene, hf, faces, _sloped_cells(scene, hf))
+        return cls(scene, hf, faces, _sloped_cells(scene, hf), _edge_cells(scene, hf))
 
     def support_height(
         self, x: float, y: float, z: float, step: float, obstacles: tuple[Obstacle, ...] = ()
@@ -390,6 +402,10 @@ class World:
                             break
                 if best < t <= limit:
                     best = t
+            for solid in self.edges.get(iy * hf.nx + ix, ()):
+                t = solid.top
+                if best < t <= limit and _inside(solid.polygon, x, y):
+                    best = t
         for o in obstacles:
             if o.contains(x, y) and best < o.top <= limit:
                 best = o.top
@@ -407,6 +423,45 @@ def _sloped_cells(scene: Scene, hf: Heightfield) -> dict[int, tuple[tuple[Solid,
         for c, t in zip((iy * hf.nx + ix).tolist(), tops.tolist(), strict=True):
             out.setdefault(c, []).append((s, float(np.float32(t))))
     return {c: tuple(v) for c, v in out.items()}
+
+
+def _edge_cells(scene: Scene, hf: Heightfield) -> dict[int, tuple[Solid, ...]]:
+    """The cells each flat-topped solid's outline crosses (cells along each edge, sampled finely)."""
+    out: dict[int, list[Solid]] = {}
+    cell = hf.cell
+    for s in scene.solids:
+        if s.kind != "prism":
+            continue
+        poly = s.polygon
+        cells: set[int] = set()
+        for (ax, ay), (bx, by) in zip(poly, poly[1:] + poly[:1], strict=True):
+            n = max(1, math.ceil(math.hypot(bx - ax, by - ay) / (cell / 4)))
+            for k in range(n + 1):
+                x, y = ax + (bx - ax) * k / n, ay + (by - ay) * k / n
+                ix, iy = int(x // cell), int(y // cell)
+                for jx in (ix - 1, ix, ix + 1):  # a side on a cell's edge touches both cells
+                    for jy in (iy - 1, iy, iy + 1):
+                        if (
+                            0 <= jx < hf.nx
+                            and 0 <= jy < hf.ny
+                            and abs((jx + 0.5) * cell - x) <= cell
+                            and (abs((jy + 0.5) * cell - y) <= cell)
+                        ):
+                            cells.add(jy * hf.nx + jx)
+        for c in cells:
+            out.setdefault(c, []).append(s)
+    return {c: tuple(v) for c, v in out.items()}
+
+
+def _inside(poly: tuple[tuple[float, float], ...], x: float, y: float) -> bool:
+    """Whether (x, y) lies inside the polygon (even-odd rule)."""
+    inside = False
+    n = len(poly)
+    for i in range(n):
+        (xa, ya), (xb, yb) = poly[i], poly[i - 1]
+        if (ya > y) != (yb > y) and x < xa + (y - ya) * (xb - xa) / (yb - ya):
+            inside = not inside
+    return inside
 
 
 def _boundary_faces(scene: Scene) -> list[Face]:

@@ -19,7 +19,7 @@ from typing import Any
 from npc_sdk.errors import ConfigError
 from npc_sdk.io import atomic_write_text
 from npc_sdk.runtime.contract import DEFAULT_ALPHA, DEFAULT_MAX_RANGE, FRAME_STACK_FF, FRAME_STACK_LSTM
-from npc_sdk.task_params import TASK_DEFAULTS
+from npc_sdk.task_params import PROP_CODES, PROP_LAYOUTS, TASK_DEFAULTS
 from npc_sdk.validation import FieldChecker, describe, parse_json_text
 
 __all__ = [
@@ -73,6 +73,18 @@ class EnvConfig:
     route_replan: bool = False
     """On ``off_route``, the env plans a new route from where the character stands, as a host answers
     the flag (needs ``route``; the route still does not know the props)."""
+    start_anywhere: float = 0.0
+    """Share of easy and hard training tasks that start on any open floor (upper floors and roofs
+    included) instead of the scene's spawn regions, so that going down is learnt."""
+    prop_layout: str = "route"
+    """Where the props stand: ``route`` (on the route's ground cells, the shipped policy's rule),
+    ``choke``, ``cluster``, ``wall``, ``mixed`` (each prop one of those four) or ``block``
+    (``sim_reference.routes.place_props``)."""
+    prop_codes: list[str] = field(default_factory=lambda: ["obstacle"])
+    """Object codes the props are seen as, one drawn per prop: ``obstacle``, ``wall``, ``building``."""
+    code_variation: float = 0.0
+    """Share of training episodes whose rays report another host's object coding
+    (``sim_reference.env.HOST_CODINGS``: slabs as buildings, stairs as platforms, ...)."""
     scenes: list[str] = field(default_factory=list)
     """More scenes to train on besides ``scene`` (files, bundled names, or ``city:SEED`` for a generated
     city): each training episode is played in one of them all, drawn at random. The test phase uses
@@ -290,7 +302,13 @@ EVAL_AGENTS = ("policy", "astar", "astar-stale")
 """Who plays a test phase (``npc_sdk.train.evaluate``): a trained policy, A* that knows every obstacle
 and prop, or the same follower on the stale route."""
 
-_CHOICES = {("model", "core"): ("ff", "lstm"), ("a3c", "optimizer"): ("adam", "rmsprop")}
+_CHOICES = {
+    ("model", "core"): ("ff", "lstm"),
+    ("a3c", "optimizer"): ("adam", "rmsprop"),
+    ("env", "prop_layout"): PROP_LAYOUTS,
+}
+_LIST_CHOICES = {("env", "prop_codes"): PROP_CODES}
+"""List fields whose entries are names from a set (a list field not listed holds any strings)."""
 _POSITIVE = {
     "reward_scale",
     "envs_per_worker",
@@ -325,6 +343,8 @@ _FRACTIONS = {
     "easy_review",
     "easy_on_structures",
     "hard_jump_share",
+    "start_anywhere",
+    "code_variation",
 }
 
 
@@ -384,7 +404,15 @@ def _apply(obj: Any, data: Any, path: str, c: FieldChecker) -> None:
         if isinstance(current, list):  # a list of strings (scenes)
             if not isinstance(value, list) or len(value) > _MAX_LIST:
                 raise c.fail(p, f"is {describe(value)}", f"a list of at most {_MAX_LIST} strings")
-            setattr(obj, key, [c.string(v, f"{p}[{i}]") for i, v in enumerate(value)])
+            items = [c.string(v, f"{p}[{i}]") for i, v in enumerate(value)]
+            names = _LIST_CHOICES.get((path.rsplit(".", 1)[-1], key))
+            if names is not None:
+                if not items:
+                    raise c.fail(p, "is empty", "a list of one or more of " + ", ".join(names))
+                for i, v in enumerate(items):
+                    if v not in names:
+                        raise c.fail(f"{p}[{i}]", f"is {describe(v)}", "one of " + ", ".join(names))
+            setattr(obj, key, items)
         elif isinstance(current, bool):
             setattr(obj, key, c.boolean(value, p))
         elif isinstance(current, int):

@@ -20,18 +20,23 @@ def make_env(
     replan: bool | None = None,
     test: bool = False,
     route_params: RouteParams | None = None,
+    prop_layout: str | None = None,
 ) -> NavEnv | SceneFamily:
-    """A NavEnv as the config describes (``random_obstacles``, ``props`` and ``replan`` override the
-    config, for the test phase; ``test``: the test phase's task distribution, no training emphasis).
-    With ``env.scenes``, training gets a :class:`~npc_sdk.sim_reference.family.SceneFamily` of
-    ``scene`` and those; the test phase plays ``scene`` alone."""
+    """A NavEnv as the config describes (``random_obstacles``, ``props``, ``replan`` and
+    ``prop_layout`` override the config, for the test phase; ``test``: the test phase's task
+    distribution, no training emphasis: no jump share, starts in the spawn regions, the sim's object
+    codes, props coded ``obstacle``). With ``env.scenes``, training gets a
+    :class:`~npc_sdk.sim_reference.family.SceneFamily` of ``scene`` and those; the test phase plays
+    ``scene`` alone."""
     scenes = [config.env.scene] if test else [config.env.scene, *config.env.scenes]
-    envs = [_nav_env(config, s, random_obstacles, props, replan, test, route_params) for s in scenes]
+    envs = [
+        _nav_env(config, s, random_obstacles, props, replan, test, route_params, prop_layout) for s in scenes
+    ]
     return envs[0] if len(envs) == 1 else SceneFamily(envs)
 
 
 def _nav_env(
-    config: TrainConfig, scene: str, random_obstacles, props, replan, test: bool, route_params
+    config: TrainConfig, scene: str, random_obstacles, props, replan, test: bool, route_params, prop_layout
 ) -> NavEnv:
     e = config.env
     return NavEnv(
@@ -55,6 +60,10 @@ def _nav_env(
         route_props=e.route_props if props is None else props,
         route_replan=e.route_replan if replan is None else replan,
         route_params=route_params,
+        start_anywhere=0.0 if test else e.start_anywhere,
+        prop_layout=prop_layout or e.prop_layout,
+        prop_codes=("obstacle",) if test else tuple(e.prop_codes),
+        code_variation=0.0 if test else e.code_variation,
     )
 
 

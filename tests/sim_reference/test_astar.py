@@ -127,8 +127,10 @@ def test_follower_is_deterministic(city):
 
 def test_field_teacher_labels_any_state_and_reaches_hard_goals():
     """The teacher mode: one distance-to-goal field per episode (with the follower's ledge cost, so
-    its costs are A*'s), then the command A* would send from wherever the character stands."""
-    env = NavEnv("city")
+    its costs are A*'s), then the command A* would send from wherever the character stands. The
+    learner's detours (a random command one decision in five) may take longer than the test phase's
+    500-decision cap: 800 here."""
+    env = NavEnv("city", max_decisions=800)
     teacher = AStarAgent(env, field=True)
     rng = np.random.default_rng(0)
     wins, airborne, detoured = 0, 0, 0

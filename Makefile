@@ -5,7 +5,7 @@ PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed-stamp
 DEMO_OUT ?= demo-out
 
-.PHONY: test demo bench lint format setup clean
+.PHONY: test demo bench lint format setup recast clean
 
 $(STAMP): pyproject.toml constraints.txt
 	@test -x $(PY) || $(PYTHON) -m venv $(VENV)
@@ -13,6 +13,11 @@ $(STAMP): pyproject.toml constraints.txt
 	@touch $(STAMP)
 
 setup: $(STAMP)
+
+# The recast route source's shim over Recast/Detour (needs g++ and Debian's librecast-dev; without
+# them this says which package to install). Built into $NPC_SDK_CACHE/recast, else on first use.
+recast: $(STAMP)
+	$(PY) -c "from npc_sdk.sim_reference.recast import library; print('Recast shim:', library())"
 
 test: $(STAMP)
 	$(PY) -m pytest

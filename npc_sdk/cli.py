@@ -13,7 +13,7 @@ from collections.abc import Sequence
 
 from npc_sdk import __version__
 from npc_sdk.errors import NpcSdkError
-from npc_sdk.task_params import DIFFICULTIES
+from npc_sdk.task_params import DIFFICULTIES, PROP_LAYOUTS, ROUTE_SOURCES
 from npc_sdk.train.config import EVAL_AGENTS as AGENTS
 from npc_sdk.train.config import PRESETS, TABLE_I_PRESETS, TRAIN_BACKENDS, CurriculumConfig
 
@@ -281,7 +281,8 @@ def build_parser() -> argparse.ArgumentParser:
         choices=DIFFICULTIES,
         default="hard",
         help="task difficulty (default hard); trip: an open-world trip, a goal 100-350 m away, with a time "
-        "limit in proportion to its path",
+        "limit in proportion to its path; upper: a start on an upper floor or a roof, a goal 15-45 m "
+        "of walking away, mostly below it",
     )
     e.add_argument(
         "--max-decisions",
@@ -298,11 +299,29 @@ def build_parser() -> argparse.ArgumentParser:
         "policy, else 0)",
     )
     e.add_argument(
+        "--prop-layout",
+        choices=PROP_LAYOUTS,
+        default=None,
+        help="where the props stand (default route: on the route's ground cells, 3 m apart, away from "
+        "links); choke: doorways, corridors, stair and ramp feet and tops, any floor; cluster: 2-3 "
+        "touching boxes; wall: against walls beside the route; mixed: each prop one of these; block: a "
+        "cluster that shuts the route's way where another way exists",
+    )
+    e.add_argument(
+        "--route-source",
+        choices=ROUTE_SOURCES,
+        default=None,
+        help="where the routes come from (default: the run's, sdk): sdk, the walk graph's routes; recast, a "
+        "NavMesh baked by Recast/Detour at the character's radius with off-mesh links on jump risers and "
+        "ledges (the same tasks and props as sdk; needs librecast-dev); mixed, either per episode",
+    )
+    e.add_argument(
         "--replan",
         action=argparse.BooleanOptionalAction,
         default=None,
-        help="on off_route, plan a new route from where the NPC stands, as a host does (default: the "
-        "run's env.route_replan, on for the guided preset; needs a route-guided policy)",
+        help="on off_route or blocked, plan a new route from where the NPC stands (around the places "
+        "it was blocked at), as a host does (default: the run's env.route_replan, on for the guided "
+        "preset; needs a route-guided policy)",
     )
     e.add_argument(
         "--goal-horizon",
@@ -623,6 +642,8 @@ def _eval(args: argparse.Namespace) -> int:
         max_decisions=args.max_decisions,
         replan=args.replan,
         goal_horizon=args.goal_horizon,
+        prop_layout=args.prop_layout,
+        route_source=args.route_source,
         greedy=args.greedy,
         render=args.render,
         out=args.out,
@@ -636,9 +657,17 @@ def _eval(args: argparse.Namespace) -> int:
         f"success {r.success_rate:.3f} [95 % CI {lo:.3f}, {hi:.3f}], "
         f"mean length {r.mean_length:.1f} decisions, path walked {r.mean_path_length:.1f} m "
         f"(shortest {r.mean_shortest_path:.1f} m), SPL {r.spl:.3f}"
-        + (f", {sum(r.replans) / r.episodes:.1f} new routes per episode" if r.replan else "")
+        + (
+            f", {sum(r.replans) / r.episodes:.1f} new routes per episode"
+            f" ({sum(r.blocked_replans) / r.episodes:.1f} for a block)"
+            if r.replan
+            else ""
+        )
         + (f", goal horizon {r.goal_horizon:g} m" if r.goal_horizon else "")
     )
+    if any(r.failure_classes):
+        counts = ", ".join(f"{n} {name}" for name, n in r.failure_counts().items())
+        print(f"failures: {counts}")
     print(f"wrote {r.output_dir}/eval.json and test_success.png")
     return 0
 

@@ -9,7 +9,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-__all__ = ["DIFFICULTIES", "PROP_CODES", "PROP_LAYOUTS", "TASK_DEFAULTS", "TaskParams"]
+__all__ = ["DIFFICULTIES", "PROP_CODES", "PROP_LAYOUTS", "ROUTE_SOURCES", "TASK_DEFAULTS", "TaskParams"]
 
 DIFFICULTIES = ("easy", "hard", "trip", "upper")
 """Task difficulties: the curriculum's two, ``trip`` (an open-world trip, a test condition) and
@@ -22,6 +22,12 @@ trained (``route``), at its choke points, in touching clusters, against walls, a
 or a cluster that closes a choke point where another way exists (``block``)."""
 PROP_CODES = ("obstacle", "wall", "building")
 """Object codes a prop may be seen as: hosts code a crate as an obstacle, a wall or a building."""
+
+
+ROUTE_SOURCES = ("sdk", "recast", "mixed")
+"""Where an episode's route comes from: the SDK's walk graph (A* through 0.5 m cells, kept off ledges,
+string-pulled at 0.25 m), a NavMesh baked by Recast/Detour (its corners only, 0.3 m from walls), or
+each episode one of the two with the SDK's routes pulled at 0.25-1.2 m (the training mix)."""
 
 
 @dataclass(frozen=True)

@@ -35,7 +35,7 @@ from npc_sdk.sim_reference.routes import plan_route
 from npc_sdk.sim_reference.scene import Scene, load_scene
 from npc_sdk.sim_reference.tasks import DIFFICULTIES, Task, TaskSampler
 from npc_sdk.sim_reference.world import World
-from npc_sdk.task_params import TASK_DEFAULTS
+from npc_sdk.task_params import ROUTE_SOURCES, TASK_DEFAULTS
 
 __all__ = ["DEFAULT_TICKS_PER_DECISION", "HOST_CODINGS", "NavEnv", "host_coding"]
 
@@ -70,6 +70,17 @@ def host_coding(rng: np.random.Generator) -> np.ndarray:
 
 
 _WORLDS: dict[tuple, tuple[World, WalkGraph]] = {}
+_NAVMESHES: dict[tuple, object] = {}
+
+
+def _navmesh(scene: Scene, graph: WalkGraph):
+    """One Recast NavMesh per scene and body in a process (read-only, shared by envs)."""
+    from npc_sdk.sim_reference.recast import RecastNavMesh
+
+    key = (scene.to_json(), graph.body_radius, graph.body_height, graph.step_height)
+    if key not in _NAVMESHES:
+        _NAVMESHES[key] = RecastNavMesh(scene, graph)
+    return _NAVMESHES[key]
 
 
 def _world(scene: Scene, params: ControllerParams, cache: bool) -> tuple[World, WalkGraph]:
@@ -179,7 +190,9 @@ class NavEnv(gym.Env):
       roofs and upper floors included), ``prop_layout`` (default ``"route"``: where the props stand,
       ``routes.PROP_LAYOUTS``), ``prop_codes`` (default ``("obstacle",)``: the codes props are seen
       as, one drawn per prop), ``code_variation`` (default 0: the share of episodes whose rays report
-      another host's coding, ``HOST_CODINGS``), ``params``
+      another host's coding, ``HOST_CODINGS``), ``route_source`` (default ``"sdk"``: the walk
+      graph's routes; ``"recast"``: a Recast/Detour NavMesh's, the same tasks and props; ``"mixed"``:
+      either, per episode, the SDK's pulled at 0.25-1.2 m), ``params``
       (``ControllerParams``), ``graph`` (``AnimGraph``), ``cache`` (use the on-disk heightfield cache).
 
     ``info`` holds ``success``, ``distance`` (m to the goal), ``path_length`` (m walked),
@@ -226,6 +239,7 @@ class NavEnv(gym.Env):
         prop_layout: str = "route",
         prop_codes: tuple[str, ...] = ("obstacle",),
         code_variation: float = 0.0,
+        route_source: str = "sdk",
         params: ControllerParams | None = None,
         graph: AnimGraph | None = None,
         render_mode: str | None = None,
@@ -243,6 +257,13 @@ class NavEnv(gym.Env):
         self.params = params or ControllerParams()
         self.world, self.walk_graph = _world(self.scene, self.params, cache)
         self.body = AgentBody(self.world, self.params, graph)
+        if route_source not in ROUTE_SOURCES:
+            raise InputError(f"route_source {route_source!r}: expected one of {', '.join(ROUTE_SOURCES)}")
+        if route_source != "sdk" and not route:
+            raise InputError("route_source needs route=True: it is where the episode's route comes from")
+        self.route_source = route_source
+        self.recast = _navmesh(self.scene, self.walk_graph) if route_source != "sdk" else None
+        """The scene's Recast/Detour NavMesh (``route_source`` recast or mixed), baked once a process."""
         self.sensor = RaySensor(self.world.heightfield, max_range=max_range)
         self.sampler = TaskSampler(
             self.walk_graph,
@@ -257,6 +278,8 @@ class NavEnv(gym.Env):
             start_anywhere=start_anywhere,
             prop_layout=prop_layout,
             prop_codes=tuple(prop_codes),
+            route_source=route_source,
+            recast=self.recast,
         )
         if not 0.0 <= code_variation <= 1.0:
             raise InputError(f"code_variation {code_variation}: expected a share in [0, 1]")
@@ -450,7 +473,12 @@ class NavEnv(gym.Env):
         if blocked_at is not None:
             self.blocked_places.append(blocked_at)
         avoid = tuple(self.blocked_places)
-        self.route = plan_route(self.walk_graph, (c.x, c.y, c.z), self.task.goal, avoid=avoid)
+        feet = (c.x, c.y, c.z)
+        baked = None
+        if self.task.route_source == "recast":  # the host plans with the NavMesh it routed with
+            assert self.recast is not None
+            baked = self.recast.route(feet, self.task.goal, avoid)
+        self.route = baked or plan_route(self.walk_graph, feet, self.task.goal, avoid=avoid)
         self.tracker.reset(self.route)
         self.replanned.append(self.route)
 

@@ -29,7 +29,7 @@ from numba import njit
 from npc_sdk.runtime.controller import ControllerParams
 from npc_sdk.sim_reference.world import Obstacle, World
 
-__all__ = ["AVOID_COST", "SearchResult", "WalkGraph"]
+__all__ = ["AVOID_COST", "SearchResult", "WalkGraph", "action_edges"]
 
 UNREACHABLE = np.float32(np.inf)
 MIN_JUMP_TREAD = 0.98
@@ -418,6 +418,50 @@ def _dijkstra_to(
                 dist[u] = nd
                 parent[u] = v
                 heapq.heappush(heap, (nd, u))
+
+
+@njit(cache=True)
+def _action_edges(h, climb, foot, blocked, cell, step, reach, penalty):
+    """Every edge of the graph that is a jump up, a drop or a jump across, off stairs: (u, v) arrays."""
+    levels = h.shape[0]
+    size = h.size
+    out_v = np.empty(16 * levels, np.int64)
+    out_c = np.empty(16 * levels, np.float64)
+    us, vs = [], []
+    flat = h.ravel()
+    ny, nx = h.shape[1], h.shape[2]
+    for u in range(size):
+        if flat[u] != flat[u] or _stair_axis(foot, climb.size, u) != 0.0:
+            continue
+        k = _expand(h, climb, foot, blocked, u, cell, step, reach, penalty, out_v, out_c)
+        rem_u = u % (ny * nx)
+        for e in range(k):
+            v = out_v[e]
+            if _stair_axis(foot, climb.size, v) != 0.0:
+                continue
+            rem_v = v % (ny * nx)
+            far = max(abs(rem_v % nx - rem_u % nx), abs(rem_v // nx - rem_u // nx)) > 1
+            dh = flat[v] - flat[u]
+            if far or dh > step + 1e-4 or dh < -step - 1e-4:
+                us.append(u)
+                vs.append(v)
+    return np.array(us, np.int64), np.array(vs, np.int64)
+
+
+def action_edges(graph: WalkGraph) -> tuple[np.ndarray, np.ndarray]:
+    """The graph's jump-up, drop and jump-across edges that start and end off stairs: node arrays
+    (u, v), each u's edge to v (the ledges a level designer puts off-mesh links on)."""
+    blocked = np.zeros(graph.shape, np.bool_)
+    return _action_edges(
+        graph.heights,
+        graph.climb,
+        graph.foot,
+        blocked,
+        graph.world.heightfield.cell,
+        graph.step_height,
+        graph.jump_reach,
+        graph.jump_penalty,
+    )
 
 
 def _stairs(world: World, h: np.ndarray, step: float) -> tuple[np.ndarray, np.ndarray]:

@@ -37,11 +37,13 @@ from npc_sdk.runtime.route import Route
 from npc_sdk.sim_reference.navgraph import WalkGraph
 from npc_sdk.sim_reference.routes import place_props, plan_route, route_nodes
 from npc_sdk.sim_reference.world import Obstacle
-from npc_sdk.task_params import DIFFICULTIES, PROP_CODES, PROP_LAYOUTS, TASK_DEFAULTS
+from npc_sdk.task_params import DIFFICULTIES, PROP_CODES, PROP_LAYOUTS, ROUTE_SOURCES, TASK_DEFAULTS
 
 __all__ = ["DIFFICULTIES", "Task", "TaskSampler"]
 
 JUMP_UP = LINK_CODES["jump_up"]
+SDK_TOLERANCES = (0.25, 0.6, 1.2)
+"""String-pulling tolerances (m) of the SDK's routes in the ``mixed`` source: dense to sparse corners."""
 BLOCK_TRIES = 100
 """Tasks drawn at most for one whose route a cluster can close (the ``block`` layout)."""
 UPPER_MIN_HEIGHT = 2.0
@@ -69,6 +71,8 @@ class Task:
     """The route planned on the static scene (it knows none of the obstacles), when routes are on."""
     props: int = 0
     """How many of ``obstacles`` (the last ones) are props placed on the route."""
+    route_source: str = "sdk"
+    """Where ``route`` came from: ``sdk`` (the walk graph) or ``recast`` (a Recast/Detour NavMesh)."""
 
 
 class TaskSampler:
@@ -89,6 +93,11 @@ class TaskSampler:
             floors and roofs included, rather than in the spawn regions (a training emphasis).
         prop_layout: where the props stand (``routes.PROP_LAYOUTS``; ``route`` by default).
         prop_codes: object codes the props are seen as, one drawn per prop (default ``obstacle``).
+        route_source: ``sdk``, ``recast`` (the route from ``recast``, a
+            :class:`~npc_sdk.sim_reference.recast.RecastNavMesh` of the scene; the task and its props
+            are those of ``sdk``) or ``mixed`` (each task one of them, the SDK's string-pulled at a
+            tolerance drawn from ``SDK_TOLERANCES``).
+        recast: the NavMesh for ``recast`` and ``mixed``.
     """
 
     def __init__(
@@ -106,7 +115,15 @@ class TaskSampler:
         start_anywhere: float = 0.0,
         prop_layout: str = "route",
         prop_codes: tuple[str, ...] = ("obstacle",),
+        route_source: str = "sdk",
+        recast=None,
     ) -> None:
+        if route_source not in ROUTE_SOURCES:
+            raise NpcSdkError(f"route_source {route_source!r}: expected one of {', '.join(ROUTE_SOURCES)}")
+        if route_source != "sdk" and recast is None:
+            raise NpcSdkError(f"route_source {route_source!r} needs the scene's Recast NavMesh (recast=)")
+        self.route_source = route_source
+        self.recast = recast
         for name, share in (("hard_jump_share", hard_jump_share), ("start_anywhere", start_anywhere)):
             if not 0.0 <= share <= 1.0:
                 raise NpcSdkError(f"{name} {share}: expected a share in [0, 1]")
@@ -390,14 +407,26 @@ class TaskSampler:
             layout=self.prop_layout,
             codes=self.prop_codes if self.prop_codes != (OBJECT_CODE_BY_NAME["obstacle"],) else (),
         )
+        source = self.route_source
+        if source == "mixed":
+            source = "recast" if rng.random() < 0.5 else "sdk"
+            if source == "sdk":
+                route = plan_route(
+                    g, task.spawn, task.goal, nodes, tolerance=float(rng.choice(SDK_TOLERANCES))
+                )
+        if source == "recast":
+            baked = self.recast.route(task.spawn, task.goal)
+            if baked is not None:
+                route = baked
+            else:  # the NavMesh finds no way (rare: a ledge without a link): the walk graph's route
+                source = "sdk"
+        task = dataclasses.replace(task, route=route, route_source=source)
         if not props:
-            return dataclasses.replace(task, route=route)
+            return task
         obstacles = (*task.obstacles, *props)
         _, around = g.astar(nodes[0], nodes[-1], obstacles)
         path = g.path_length(around) if around else task.shortest_path
-        return dataclasses.replace(
-            task, obstacles=obstacles, route=route, props=len(props), shortest_path=path
-        )
+        return dataclasses.replace(task, obstacles=obstacles, props=len(props), shortest_path=path)
 
     def _positions(self, nodes: np.ndarray) -> np.ndarray:
         g = self.graph

@@ -19,7 +19,7 @@ from typing import Any
 from npc_sdk.errors import ConfigError
 from npc_sdk.io import atomic_write_text
 from npc_sdk.runtime.contract import DEFAULT_ALPHA, DEFAULT_MAX_RANGE, FRAME_STACK_FF, FRAME_STACK_LSTM
-from npc_sdk.task_params import PROP_CODES, PROP_LAYOUTS, TASK_DEFAULTS
+from npc_sdk.task_params import PROP_CODES, PROP_LAYOUTS, ROUTE_SOURCES, TASK_DEFAULTS
 from npc_sdk.validation import FieldChecker, describe, parse_json_text
 
 __all__ = [
@@ -85,6 +85,9 @@ class EnvConfig:
     code_variation: float = 0.0
     """Share of training episodes whose rays report another host's object coding
     (``sim_reference.env.HOST_CODINGS``: slabs as buildings, stairs as platforms, ...)."""
+    route_source: str = "sdk"
+    """Where the routes come from: ``sdk`` (the walk graph), ``recast`` (a Recast/Detour NavMesh of the
+    scene, baked at the character's radius with off-mesh links) or ``mixed`` (each episode either)."""
     scenes: list[str] = field(default_factory=list)
     """More scenes to train on besides ``scene`` (files, bundled names, or ``city:SEED`` for a generated
     city): each training episode is played in one of them all, drawn at random. The test phase uses
@@ -306,6 +309,7 @@ _CHOICES = {
     ("model", "core"): ("ff", "lstm"),
     ("a3c", "optimizer"): ("adam", "rmsprop"),
     ("env", "prop_layout"): PROP_LAYOUTS,
+    ("env", "route_source"): ROUTE_SOURCES,
 }
 _LIST_CHOICES = {("env", "prop_codes"): PROP_CODES}
 """List fields whose entries are names from a set (a list field not listed holds any strings)."""

@@ -21,22 +21,32 @@ def make_env(
     test: bool = False,
     route_params: RouteParams | None = None,
     prop_layout: str | None = None,
+    route_source: str | None = None,
 ) -> NavEnv | SceneFamily:
     """A NavEnv as the config describes (``random_obstacles``, ``props``, ``replan`` and
     ``prop_layout`` override the config, for the test phase; ``test``: the test phase's task
     distribution, no training emphasis: no jump share, starts in the spawn regions, the sim's object
-    codes, props coded ``obstacle``). With ``env.scenes``, training gets a
-    :class:`~npc_sdk.sim_reference.family.SceneFamily` of ``scene`` and those; the test phase plays
-    ``scene`` alone."""
+    codes, props coded ``obstacle``; ``route_source`` overrides the config's). With ``env.scenes``,
+    training gets a :class:`~npc_sdk.sim_reference.family.SceneFamily` of ``scene`` and those; the
+    test phase plays ``scene`` alone."""
     scenes = [config.env.scene] if test else [config.env.scene, *config.env.scenes]
     envs = [
-        _nav_env(config, s, random_obstacles, props, replan, test, route_params, prop_layout) for s in scenes
+        _nav_env(config, s, random_obstacles, props, replan, test, route_params, prop_layout, route_source)
+        for s in scenes
     ]
     return envs[0] if len(envs) == 1 else SceneFamily(envs)
 
 
 def _nav_env(
-    config: TrainConfig, scene: str, random_obstacles, props, replan, test: bool, route_params, prop_layout
+    config: TrainConfig,
+    scene: str,
+    random_obstacles,
+    props,
+    replan,
+    test: bool,
+    route_params,
+    prop_layout,
+    route_source,
 ) -> NavEnv:
     e = config.env
     return NavEnv(
@@ -64,6 +74,7 @@ def _nav_env(
         prop_layout=prop_layout or e.prop_layout,
         prop_codes=("obstacle",) if test else tuple(e.prop_codes),
         code_variation=0.0 if test else e.code_variation,
+        route_source=(route_source or e.route_source) if e.route else "sdk",
     )
 
 

@@ -20,6 +20,7 @@ from __future__ import annotations
 import dataclasses
 import json
 import math
+from collections import Counter
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
@@ -32,12 +33,22 @@ from npc_sdk.io import atomic_write_text
 from npc_sdk.runtime.contract import TensorNames
 from npc_sdk.runtime.route import RouteParams
 from npc_sdk.sim_reference.astar_agent import AStarAgent
+from npc_sdk.task_params import PROP_LAYOUTS, ROUTE_SOURCES
 from npc_sdk.train.checkpoint import build_model, load_checkpoint
 from npc_sdk.train.config import EVAL_AGENTS, PRESETS, TrainConfig, config_from_dict
 from npc_sdk.train.envs import make_env
 from npc_sdk.train.models import select_commands
 
-__all__ = ["AGENTS", "EVAL_SEED_BASE", "EvalReport", "evaluate", "onnx_player", "wilson_interval"]
+__all__ = [
+    "AGENTS",
+    "EVAL_SEED_BASE",
+    "FAILURE_CLASSES",
+    "EvalReport",
+    "evaluate",
+    "failure_class",
+    "onnx_player",
+    "wilson_interval",
+]
 
 AGENTS = EVAL_AGENTS
 
@@ -46,6 +57,47 @@ TRIP_MAX_DECISIONS = 20_000
 
 EVAL_SEED_BASE = 2**40
 """Test-phase episode seeds start here; training seeds are 32-bit, so the two never meet."""
+
+
+FAILURE_CLASSES = ("stuck at a prop", "turning in place", "stuck at a wall", "wrong floor", "out of time")
+"""How a failed episode ended (:func:`failure_class`), in the order they are tested:
+
+- ``stuck at a prop``: hardly moved in its last 3 s (under 1 m), within 0.5 m of a prop or box;
+- ``turning in place``: hardly moved in its last 5 s, most of its last 50 commands turns;
+- ``stuck at a wall``: hardly moved in its last 5 s otherwise (a wall, a riser, an edge);
+- ``wrong floor``: still moving, on another floor than the goal's (over 1 m above or below it);
+- ``out of time``: still moving on the goal's floor when the time ran out (slow, or a detour)."""
+
+
+def failure_class(trajectory: list, goal: tuple[float, float, float], obstacles, body_radius: float) -> str:
+    """The :data:`FAILURE_CLASSES` entry of a failed episode from its decisions ``(x, y, z, command,
+    grounded)``, its goal and the boxes in its way."""
+    pts = np.array([p[:3] for p in trajectory], float)
+    commands = [p[3] for p in trajectory[-50:]]
+    x, y, z = pts[-1]
+
+    def moved(decisions: int) -> float:
+        back = pts[-min(decisions, len(pts)) :]
+        return float(np.max(np.hypot(back[:, 0] - x, back[:, 1] - y)))
+
+    if moved(30) < 1.0 and obstacles:
+        near = (
+            min(
+                math.hypot(max(o.x0 - x, 0.0, x - o.x1), max(o.y0 - y, 0.0, y - o.y1))
+                for o in obstacles
+                if o.bottom - 0.5 <= z <= o.top
+            )
+            if any(o.bottom - 0.5 <= z <= o.top for o in obstacles)
+            else math.inf
+        )
+        if near <= body_radius + 0.5:
+            return "stuck at a prop"
+    if moved(50) < 1.0:
+        turns = sum(c in (2, 3) for c in commands)
+        return "turning in place" if turns >= 0.6 * len(commands) else "stuck at a wall"
+    if abs(z - goal[2]) > 1.0:
+        return "wrong floor"
+    return "out of time"
 
 
 def wilson_interval(successes: int, n: int, z: float = 1.959963984540054) -> tuple[float, float]:
@@ -104,9 +156,22 @@ class EvalReport:
     """Of those, the ones planned because the NPC was blocked on its route (``spec/route.md``)."""
     goal_horizon: float | None = None
     """The route's goal horizon the episodes were played with (m; None without a route)."""
+    prop_layout: str = "route"
+    """Where the props stood (``task_params.PROP_LAYOUTS``)."""
+    route_source: str = "sdk"
+    """Where the routes came from (``task_params.ROUTE_SOURCES``)."""
+    route_sources: list[str] = field(default_factory=list)
+    """Each episode's route source (``recast`` falls back to ``sdk`` where the NavMesh finds no way)."""
+    failure_classes: list[str] = field(default_factory=list)
+    """Each episode's failure class (``FAILURE_CLASSES``; "" for a success): how the misses failed."""
 
     def to_dict(self) -> dict[str, Any]:
         return asdict(self)
+
+    def failure_counts(self) -> dict[str, int]:
+        """How many of the failures fell in each class, most first."""
+        counts = Counter(c for c in self.failure_classes if c)
+        return dict(counts.most_common())
 
 
 class _OnnxPlayer:
@@ -183,6 +248,8 @@ def evaluate(
     max_decisions: int | None = None,
     replan: bool | None = None,
     goal_horizon: float | None = None,
+    prop_layout: str | None = None,
+    route_source: str | None = None,
     greedy: bool = False,
     render: int = 0,
     out: str | Path | None = None,
@@ -199,7 +266,11 @@ def evaluate(
     (default: the run's ``env.route_replan``; off for the A* baselines, which plan for themselves).
     The route becomes features with the exported policy's ``route`` metadata, else this contract's
     :class:`~npc_sdk.runtime.route.RouteParams`; ``goal_horizon`` replaces their goal horizon, an
-    ablation (0: the goal fields see the goal however far).
+    ablation (0: the goal fields see the goal however far). ``prop_layout`` places the props as
+    ``task_params.PROP_LAYOUTS`` says (default: the run's ``env.prop_layout``, ``route``).
+    ``route_source`` (``sdk``, ``recast``): where the routes come from (default: the run's
+    ``env.route_source``); ``recast`` plays the same tasks and props as ``sdk``. Each failure is
+    classed (``FAILURE_CLASSES``).
     """
     if agent not in AGENTS:
         raise NpcSdkError(f"agent {agent!r}: expected one of {', '.join(AGENTS)}")
@@ -255,14 +326,30 @@ def evaluate(
             f"{checkpoint or agent}: a goal horizon needs a route; this policy is not route-guided"
         )
     torch.set_num_threads(1)
+    if prop_layout is not None and prop_layout not in PROP_LAYOUTS:
+        raise NpcSdkError(f"prop layout {prop_layout!r}: expected one of {', '.join(PROP_LAYOUTS)}")
+    layout = prop_layout or config.env.prop_layout
+    if route_source is not None:
+        if route_source not in ROUTE_SOURCES:
+            raise NpcSdkError(f"route source {route_source!r}: expected one of {', '.join(ROUTE_SOURCES)}")
+        if not config.env.route and agent == "policy":
+            raise NpcSdkError(f"{checkpoint}: a route source needs a route; this policy is not route-guided")
+        config.env.route = True
+        config.env.route_source = route_source
     env = make_env(
-        config, random_obstacles=obstacles, props=props, replan=replan, test=True, route_params=route_params
+        config,
+        random_obstacles=obstacles,
+        props=props,
+        replan=replan,
+        test=True,
+        route_params=route_params,
+        prop_layout=layout,
     )
     follower = AStarAgent(env, knows_obstacles=agent == "astar") if agent != "policy" else None
     out_dir = Path(out) if out else default_out / f"eval-{difficulty}-seed{seed}"
     out_dir.mkdir(parents=True, exist_ok=True)
     successes, lengths, distances, walked, shortest_paths, spl_terms, records = [], [], [], [], [], [], []
-    placed, placed_props, replans, blocked_replans = [], [], [], []
+    placed, placed_props, replans, blocked_replans, failures, sources = [], [], [], [], [], []
     bar = None
     if progress:
         from tqdm import tqdm
@@ -289,9 +376,15 @@ def evaluate(
             done = terminated or truncated
         s = int(info["success"])
         successes.append(s)
+        failures.append(
+            ""
+            if s
+            else failure_class(env.trajectory, env.task.goal, env.task.obstacles, env.params.body_radius)
+        )
         placed.append(len(env.task.obstacles))
         placed_props.append(env.task.props)
         replans.append(env.replans)
+        sources.append(env.task.route_source)
         blocked_replans.append(env.blocked_replans)
         lengths.append(int(info["decisions"]))
         distances.append(round(float(info["distance"]), 6))
@@ -352,6 +445,10 @@ def evaluate(
         replans=replans,
         blocked_replans=blocked_replans,
         goal_horizon=None if route_params is None else route_params.goal_horizon,
+        prop_layout=layout,
+        failure_classes=failures,
+        route_source=config.env.route_source if config.env.route else "sdk",
+        route_sources=sources,
     )
     atomic_write_text(out_dir / "eval.json", json.dumps(report.to_dict(), indent=2) + "\n")
     from npc_sdk.plotting import plot_success_curves

@@ -196,3 +196,68 @@ def test_blocked_on_the_route_the_env_plans_around_the_place_as_a_host_does():
     # No other way: the route through the place is still the answer (an area cost, not a wall).
     only = plan_route(g, spawn, goal, avoid=((15.25, 4.75, 0.0), (15.25, 14.75, 0.0)))
     assert only.waypoints[-1].tolist() == list(goal) and len(only) >= 2
+
+
+@pytest.mark.parametrize("layout", ["choke", "cluster", "wall", "mixed", "block"])
+def test_prop_layouts_stand_where_they_hurt_and_leave_a_way_for_the_body(layout):
+    """Each layout places its boxes on or beside the route's cells, the goal still reachable around
+    them with the body's width, the detour bounded; ``cluster`` and ``block`` boxes touch; ``block``
+    shuts the route's way there (the path around no longer passes it); codes are drawn as asked."""
+    from npc_sdk.runtime.contract import OBJECT_CODE_BY_NAME as CODE
+    from npc_sdk.sim_reference.routes import DETOUR_MAX
+
+    env = NavEnv("rooms:2", difficulty="hard", route=True, route_props=3, prop_layout=layout,
+                 prop_codes=("obstacle", "wall"), cache=False)  # fmt: skip
+    g = env.walk_graph
+    codes, placed = set(), 0
+    for seed in range(6):
+        env.reset(seed=seed)
+        t = env.task
+        props = t.obstacles[len(t.obstacles) - t.props :]
+        placed += len(props)
+        nodes = route_nodes(g, t.spawn, t.goal)
+        base, _ = g.astar(nodes[0], nodes[-1])
+        cost, around = g.astar(nodes[0], nodes[-1], t.obstacles)
+        assert base <= cost <= base + DETOUR_MAX + 1e-6
+        pts = np.array([g.position(n) for n in nodes])
+        for o in props:
+            codes.add(o.code)
+            cx, cy = (o.x0 + o.x1) / 2, (o.y0 + o.y1) / 2
+            assert np.min(np.hypot(pts[:, 0] - cx, pts[:, 1] - cy)) < 3.0  # at the route
+            assert math.dist((cx, cy), t.spawn[:2]) >= 3.0 and math.dist((cx, cy), t.goal[:2]) >= 3.0
+        if layout in ("cluster", "block") and len(props) >= 2:
+            touching = any(
+                a.x0 <= b.x1 + 0.03 and b.x0 <= a.x1 + 0.03 and a.y0 <= b.y1 + 0.03 and b.y0 <= a.y1 + 0.03
+                for i, a in enumerate(props)
+                for b in props[i + 1 :]
+            )
+            assert touching
+        if layout == "block":
+            assert t.props >= 2  # only tasks whose way a cluster shuts
+            c = (np.mean([(o.x0 + o.x1) / 2 for o in props]), np.mean([(o.y0 + o.y1) / 2 for o in props]))
+            assert min(math.dist(g.position(n)[:2], c) for n in around) > 0.9
+    assert placed >= 6
+    assert codes <= {CODE["obstacle"], CODE["wall"]} and len(codes) == 2
+
+
+def test_props_in_choke_points_stand_in_doorways_and_at_stair_feet():
+    from npc_sdk.sim_reference.routes import _choke_points, _path_arrays
+
+    env = NavEnv("rooms:2", difficulty="hard", route=True, cache=False)
+    g = env.walk_graph
+    narrow_or_foot = 0
+    for seed in range(5):
+        env.reset(seed=seed)
+        nodes = route_nodes(g, env.task.spawn, env.task.goal)
+        pts, _ = _path_arrays(g, nodes)
+        chokes = _choke_points(g, pts)
+        assert 0 < len(chokes) < len(nodes)
+        narrow_or_foot += len(chokes)
+        props = place_props(g, np.random.default_rng(seed), nodes, 3, env.task.spawn, env.task.goal,
+                            layout="choke")  # fmt: skip
+        for o in props:
+            c = ((o.x0 + o.x1) / 2, (o.y0 + o.y1) / 2)
+            assert min(math.dist(c, pts[i, :2]) for i in chokes) < 0.5
+    assert narrow_or_foot > 10
+    with pytest.raises(ValueError, match="prop layout 'heap'"):
+        place_props(g, np.random.default_rng(0), nodes, 3, env.task.spawn, env.task.goal, layout="heap")

@@ -74,6 +74,11 @@ def test_yaml_toml_json_override_the_preset(tmp_path):
         ("env:\n  animation_status: 1\n", "$.env.animation_status", "is the number 1"),
         ("curriculum:\n  hard_threshold: 1.5\n", "$.curriculum.hard_threshold", "is 1.5"),
         ("env: [1, 2]\n", "$.env", "is an array"),
+        ("env:\n  prop_layout: heap\n", "$.env.prop_layout", "is the string 'heap'"),
+        ("env:\n  prop_codes: [obstacle, crate]\n", "$.env.prop_codes[1]", "is the string 'crate'"),
+        ("env:\n  prop_codes: []\n", "$.env.prop_codes", "is empty"),
+        ("env:\n  start_anywhere: 1.5\n", "$.env.start_anywhere", "is 1.5"),
+        ("env:\n  code_variation: -0.1\n", "$.env.code_variation", "is -0.1"),
         ("preset: var2\n", "$.preset", "cannot be set in a config file"),
     ],
 )

@@ -17,7 +17,13 @@ from npc_sdk.task_params import DIFFICULTIES, PROP_LAYOUTS, ROUTE_SOURCES
 from npc_sdk.train.config import EVAL_AGENTS as AGENTS
 from npc_sdk.train.config import PRESETS, TABLE_I_PRESETS, TRAIN_BACKENDS, CurriculumConfig
 
-_SCENE = "scene file, bundled name (city, playground) or city:SEED (a generated city)"
+LEVEL_KINDS = ("rooms", "compound", "terraces", "jumpstairs")
+"""The level generators ``scene generate --kind`` offers (``sim_reference.levels.LEVEL_KINDS``)."""
+
+_SCENE = (
+    "scene file, bundled name (city, playground), city:SEED (a generated city) or KIND:SEED (rooms, "
+    "compound, terraces, jumpstairs: a generated level)"
+)
 _PAPER_EPISODES = CurriculumConfig().max_episodes
 """The paper's episode budget per run (the curriculum's default ``max_episodes``)."""
 
@@ -28,7 +34,7 @@ commands:
   anim simulate ...         drive the character controller with a command schedule
   scene generate ...        build a procedural city scene (Fig. 8)
   scene validate FILE       check a scene document
-  scene render SCENE ...    top-down picture of a scene, with an episode overlay (Fig. 11)
+  scene render SCENE ...    top-down picture of a scene, with an episode overlay (Fig. 11) or its floors
   train --preset guided ... train a policy: imitation of A*, A3C and the curriculum (guided, Table I)
   eval RUN_OR_CHECKPOINT    test phase: success with a 95 % interval, SPL, Fig. 10 curve
   plot RUN... -o fig.png    training success curves of runs on one figure (Fig. 9)
@@ -140,10 +146,21 @@ def build_parser() -> argparse.ArgumentParser:
     scene_sub = scene.add_subparsers(dest="scene_command", metavar="SUBCOMMAND", required=True)
     g = scene_sub.add_parser(
         "generate",
-        help="generate a procedural city scene",
+        help="generate a procedural scene: a city, or another kind of level",
         description="Generate a city of streets, open squares, buildings and towers, ramps, stairs (some "
-        "needing jumps), walls, low obstacles and walkways over streets, like the paper's Fig. 8.",
+        "needing jumps), walls, low obstacles and walkways over streets, like the paper's Fig. 8; or, "
+        "with --kind, another kind of level (72 x 72 m): rooms (buildings with rooms on two floors, "
+        "doors, a corridor, inner stairs with a landing, balconies), compound (a walled compound with "
+        "gates, a courtyard, a rampart walk, a tower), terraces (terraces and a quay with drops, gaps to "
+        "jump), jumpstairs (platforms reached only by 0.3 m jump stairs). KIND:SEED names the same "
+        "level wherever a scene is asked for.",
         formatter_class=argparse.ArgumentDefaultsHelpFormatter,
+    )
+    g.add_argument(
+        "--kind",
+        choices=("city", *LEVEL_KINDS),
+        default="city",
+        help="what to generate (--size and --height are the city's)",
     )
     g.add_argument(
         "--size", type=_bounded_float(80, 1000), default=400.0, help="width and depth in metres, [80, 1000]"
@@ -184,6 +201,12 @@ def build_parser() -> argparse.ArgumentParser:
     )
     r.add_argument("--save-episode", metavar="JSON", help="also write the played episode's record here")
     r.add_argument("--full", action="store_true", help="show the whole scene even with an episode")
+    r.add_argument(
+        "--floors",
+        action="store_true",
+        help="three panels instead: the top surface, the ground floor, and the floors above it (for levels "
+        "with floors over floors); not with --episode",
+    )
     r.add_argument("-o", "--output", required=True, help="PNG file to write")
     r.set_defaults(func=_scene_render)
 
@@ -304,8 +327,9 @@ def build_parser() -> argparse.ArgumentParser:
         default=None,
         help="where the props stand (default route: on the route's ground cells, 3 m apart, away from "
         "links); choke: doorways, corridors, stair and ramp feet and tops, any floor; cluster: 2-3 "
-        "touching boxes; wall: against walls beside the route; mixed: each prop one of these; block: a "
-        "cluster that shuts the route's way where another way exists",
+        "touching boxes; wall: against walls beside the route; mixed: each prop one of these; "
+        "choke_cluster: choke points and clusters (the hand-authored suite's test); block: a cluster that "
+        "shuts the route's way where another way exists",
     )
     e.add_argument(
         "--route-source",
@@ -535,9 +559,12 @@ def _anim_simulate(args: argparse.Namespace) -> int:
 
 
 def _scene_generate(args: argparse.Namespace) -> int:
-    from npc_sdk.sim_reference.scene_io import write_generated_city
+    from npc_sdk.sim_reference.scene_io import write_generated_city, write_generated_level
 
-    out, scene = write_generated_city(args.size, args.height, args.seed, args.output)
+    if args.kind == "city":
+        out, scene = write_generated_city(args.size, args.height, args.seed, args.output)
+    else:
+        out, scene = write_generated_level(args.kind, args.seed, args.output)
     print(f"wrote {out}: {scene.name}, {len(scene.solids)} solids, {len(scene.spawns)} spawn regions")
     return 0
 
@@ -559,6 +586,14 @@ def _scene_validate(args: argparse.Namespace) -> int:
 def _scene_render(args: argparse.Namespace) -> int:
     from npc_sdk.sim_reference.scene_io import render_with_episode
 
+    if args.floors:
+        if args.episode:
+            print("npc-sdk scene render: --floors draws no episode; leave out --episode", file=sys.stderr)
+            return 2
+        from npc_sdk.sim_reference.scene_io import render_floor_panels
+
+        print(f"wrote {render_floor_panels(args.scene, args.output)}")
+        return 0
     out, record = render_with_episode(
         args.scene,
         args.output,

@@ -300,3 +300,19 @@ def test_plot_puts_test_curves_on_one_figure(tmp_path, capsys):
     (tmp_path / "b" / "eval.json").write_text("{}")
     assert main(["plot", str(tmp_path / "b"), "-o", str(out)]) == 1
     assert "not an npc-sdk eval result" in capsys.readouterr().err
+
+
+def test_scene_generate_a_level_kind_and_render_its_floors(tmp_path, capsys):
+    from npc_sdk.cli import LEVEL_KINDS
+    from npc_sdk.sim_reference import levels
+
+    assert tuple(levels.LEVEL_KINDS) == LEVEL_KINDS  # the CLI's list, kept without importing the sim
+    out = tmp_path / "rooms.json"
+    assert main(["scene", "generate", "--kind", "rooms", "--seed", "3", "-o", str(out)]) == 0
+    assert json.loads(out.read_text()) == levels.level_document("rooms", 3)
+    assert main(["scene", "validate", str(out)]) == 0
+    png = tmp_path / "floors.png"
+    assert main(["scene", "render", "compound:2", "--floors", "-o", str(png)]) == 0
+    assert png.stat().st_size > 10_000
+    assert main(["scene", "render", "compound:2", "--floors", "--episode", "greedy", "-o", str(png)]) == 2
+    assert "--floors draws no episode" in capsys.readouterr().err

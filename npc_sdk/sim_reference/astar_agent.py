@@ -176,6 +176,15 @@ class AStarAgent:
         self.index = 0
         return len(nodes) > 0
 
+    def play(self) -> dict:
+        """Plan for the env's current task and play it to its end; the last step's ``info``."""
+        self.reset()
+        done, info = False, {}
+        while not done:
+            _, _, terminated, truncated, info = self.env.step(self.act())
+            done = terminated or truncated
+        return info
+
     # -- acting ------------------------------------------------------------------------------------
 
     def act(self) -> int:

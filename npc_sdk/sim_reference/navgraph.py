@@ -213,8 +213,11 @@ def _expand(h, climb, foot, blocked, u, cell, step, reach, penalty, out_v, out_c
                 v = (lv * ny + jy) * nx + jx
                 axis = 1 if k < 2 else 2
                 onto = _stair_axis(foot, climb.size, v)
-                if onto != 0.0 and onto != axis and _stair_axis(foot, climb.size, u) == 0.0:
+                off = _stair_axis(foot, climb.size, u)
+                if onto != 0.0 and onto != axis and off == 0.0:
                     continue  # onto stairs over their side: the body meets the next riser's face
+                if off != 0.0 and off != axis and onto == 0.0 and abs(dh) > 0.05:
+                    continue  # off stairs over their side, but onto a floor level with the tread
                 if span == 1:
                     if dh > reach:
                         continue

@@ -143,6 +143,8 @@ def place_props(
       a gap or forces a detour;
     - ``wall``: against a wall or an edge beside the route, narrowing the way;
     - ``mixed``: each prop one of the four above, drawn (the training layout);
+    - ``choke_cluster``: each prop (or cluster) at a choke point or a cluster, drawn (the
+      hand-authored suite's test);
     - ``block``: a cluster that closes a choke point of the route, where the goal stays reachable
       another way (the blocked-routes condition: the NPC is blocked and the host plans around).
     """
@@ -282,7 +284,11 @@ def _layout_props(graph, rng, nodes, count, spawn, goal, existing, clearance, la
     for _ in range(count * 12):
         if len(props) >= count or anywhere.size == 0:
             break
-        kind = layout if layout != "mixed" else str(rng.choice(("route", "choke", "cluster", "wall")))
+        kind = layout
+        if layout == "mixed":
+            kind = str(rng.choice(("route", "choke", "cluster", "wall")))
+        elif layout == "choke_cluster":
+            kind = str(rng.choice(("choke", "cluster")))
         pool = choke if kind in ("choke", "block") and choke.size else anywhere
         i = int(rng.choice(pool))
         x, y, z = (float(v) for v in pts[i])

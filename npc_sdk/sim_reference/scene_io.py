@@ -11,7 +11,7 @@ from npc_sdk.io import atomic_write_text
 from npc_sdk.sim_reference.generator import city_document
 from npc_sdk.sim_reference.scene import Scene, load_scene, parse_scene
 
-__all__ = ["render_with_episode", "write_generated_city"]
+__all__ = ["render_floor_panels", "render_with_episode", "write_generated_city", "write_generated_level"]
 
 
 def write_generated_city(size: float, height: float, seed: int, path: str | Path) -> tuple[Path, Scene]:
@@ -19,6 +19,27 @@ def write_generated_city(size: float, height: float, seed: int, path: str | Path
     doc = city_document(size, height, seed)
     scene = parse_scene(doc, file=path)
     return atomic_write_text(path, json.dumps(doc, indent=1) + "\n"), scene
+
+
+def write_generated_level(kind: str, seed: int, path: str | Path) -> tuple[Path, Scene]:
+    """Generate a level of ``kind`` (``levels.LEVEL_KINDS``), validate it, and write it atomically."""
+    from npc_sdk.sim_reference.levels import level_document
+
+    doc = level_document(kind, seed)
+    scene = parse_scene(doc, file=path)
+    return atomic_write_text(path, json.dumps(doc, indent=1) + "\n"), scene
+
+
+def render_floor_panels(scene_ref: str, output: str | Path) -> Path:
+    """``render.render_floors`` of ``scene_ref``: its top surface, ground floor and upper floors."""
+    from npc_sdk.runtime.controller import ControllerParams
+    from npc_sdk.sim_reference.navgraph import WalkGraph
+    from npc_sdk.sim_reference.render import render_floors
+    from npc_sdk.sim_reference.world import World
+
+    scene = load_scene(scene_ref)
+    graph = WalkGraph.from_world(World.from_scene(scene), ControllerParams())
+    return render_floors(scene, graph, output)
 
 
 def render_with_episode(

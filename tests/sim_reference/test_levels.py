@@ -26,15 +26,6 @@ from npc_sdk.sim_reference.tasks import Task
 from npc_sdk.sim_reference.world import World
 
 
-def _play(env, agent) -> dict:
-    agent.reset()
-    done, info = False, {}
-    while not done:
-        _, _, terminated, truncated, info = env.step(agent.act())
-        done = terminated or truncated
-    return info
-
-
 @pytest.mark.parametrize("kind", sorted(LEVEL_KINDS))
 def test_each_level_kind_is_a_seeded_valid_scene_with_floors_over_floors_or_climbs(kind):
     doc = level_document(kind, 3)
@@ -113,7 +104,7 @@ def test_every_stair_the_generators_build_is_climbed_and_descended(riser, tread)
         if k < 2 and riser > max(WALK_RISERS):
             assert kinds.count(LINK_CODES["jump_up"]) == 4  # one jump per riser
         env.reset(seed=k, options={"task": Task("hard", spawn, yaw, goal, 10.0)})
-        assert _play(env, AStarAgent(env))["success"], (riser, tread, k)
+        assert AStarAgent(env).play()["success"], (riser, tread, k)
 
 
 @pytest.mark.parametrize(("riser", "tread"), [(0.5, 0.67), (0.3, 0.75), (0.4, 0.5)])
@@ -160,7 +151,7 @@ def test_a_crate_in_a_doorway_closes_it_when_the_body_cannot_pass(crate, passabl
     assert math.isfinite(cost) == passable
     if passable:
         env.reset(options={"task": Task("hard", spawn, 0.0, goal, 10.0, boxes)})
-        assert _play(env, AStarAgent(env))["success"]
+        assert AStarAgent(env).play()["success"]
 
 
 @pytest.mark.parametrize("kind", sorted(LEVEL_KINDS))
@@ -173,7 +164,7 @@ def test_a_star_executes_what_the_graph_offers_on_every_level_kind(kind):
     for k in range(10):
         env.reset(seed=k, options={"difficulty": "hard" if k % 2 else "upper"})
         seen.update(link_kinds(env.walk_graph, route_nodes(env.walk_graph, env.task.spawn, env.task.goal)))
-        wins += _play(env, AStarAgent(env))["success"]
+        wins += AStarAgent(env).play()["success"]
     assert wins == 10
     assert {LINK_CODES["walk"], LINK_CODES["drop"]} <= seen
     if kind in ("jumpstairs", "terraces"):

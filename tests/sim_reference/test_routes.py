@@ -198,7 +198,7 @@ def test_blocked_on_the_route_the_env_plans_around_the_place_as_a_host_does():
     assert only.waypoints[-1].tolist() == list(goal) and len(only) >= 2
 
 
-@pytest.mark.parametrize("layout", ["choke", "cluster", "wall", "mixed", "block"])
+@pytest.mark.parametrize("layout", ["choke", "cluster", "wall", "mixed", "choke_cluster", "block"])
 def test_prop_layouts_stand_where_they_hurt_and_leave_a_way_for_the_body(layout):
     """Each layout places its boxes on or beside the route's cells, the goal still reachable around
     them with the body's width, the detour bounded; ``cluster`` and ``block`` boxes touch; ``block``

@@ -32,13 +32,25 @@ from pathlib import Path
 
 CITY_SEEDS = (101, 102, 103, 104, 105)
 """Generated cities for the generalisation rows (the bundled city is seed 7, the only one trained on)."""
-TARGETS = {"props": 0.90, "paper": 0.95, "trips": 0.85, "city": 0.85}
+SUITE = ("office", "market", "keep", "parking", "village")
+"""The hand-authored levels of bench/levels (never trained on)."""
+HELD_OUT_SEED = 101
+"""Seed of the generated levels the new rows play: training families use seeds below 100."""
+TARGETS = {
+    "props": 0.90, "paper": 0.95, "trips": 0.85, "city": 0.85,
+    "suite": 0.85, "upper": 0.90, "jumpstairs": 0.90, "blocked": 0.85, "recast": None,
+}  # fmt: skip
+"""Each row's target (the real-levels issues'): the suite's is per level (pooled: SUITE_POOLED), the
+recast rows' is to be within RECAST_GAP of the same episodes on the SDK's routes."""
+SUITE_POOLED = 0.90
+RECAST_GAP = 0.03
 AGENTS = (("policy", "guided"), ("astar-stale", "A*, same stale route"), ("astar", "A*, props known"))
+PROPS = ["--difficulty", "hard", "--props", "3", "--obstacles", "0"]
 
 
 def conditions(out: Path) -> list[dict]:
     rows = [
-        {"key": "props", "label": "hard tasks, 3 unknown props on the route", "args": ["--difficulty", "hard", "--props", "3", "--obstacles", "0"]},
+        {"key": "props", "label": "hard tasks, 3 unknown props on the route", "args": PROPS},
         {"key": "paper", "label": "the paper's test phase (hard, 8 random obstacles)", "args": ["--difficulty", "hard", "--props", "0", "--obstacles", "8"]},
         {"key": "trips", "label": "open-world trips, goals 100-350 m away, 3 props", "args": ["--difficulty", "trip", "--props", "3", "--obstacles", "0"]},
     ]  # fmt: skip
@@ -48,9 +60,35 @@ def conditions(out: Path) -> list[dict]:
             {
                 "key": "city",
                 "label": f"generated city, seed {seed} (never trained on), hard, 3 props",
-                "args": ["--difficulty", "hard", "--props", "3", "--obstacles", "0", "--scene", str(scene)],
+                "args": [*PROPS, "--scene", str(scene)],
                 "scene_seed": seed,
                 "scene": scene,
+            }
+        )
+    for level in SUITE:
+        rows.append(
+            {
+                "key": "suite",
+                "label": f"hand-authored {level}: hard, 3 props in choke points and clusters",
+                "args": [*PROPS, "--prop-layout", "choke_cluster", "--scene", f"bench/levels/{level}.json"],
+                "level": level,
+            }
+        )
+    rows += [
+        {"key": "upper", "label": "starts on upper floors and roofs, goals below or across (15-45 m)", "args": ["--difficulty", "upper", "--props", "0", "--obstacles", "0"]},
+        {"key": "jumpstairs", "label": f"jump stairs of 0.3 m risers (jumpstairs:{HELD_OUT_SEED}), hard", "args": ["--difficulty", "hard", "--props", "0", "--obstacles", "0", "--scene", f"jumpstairs:{HELD_OUT_SEED}"]},
+        {"key": "blocked", "label": f"blocked routes: a prop cluster shuts the route's way, another exists (rooms:{HELD_OUT_SEED})", "args": [*PROPS, "--prop-layout", "block", "--scene", f"rooms:{HELD_OUT_SEED}"]},
+    ]  # fmt: skip
+    sdk = [i for i, r in enumerate(rows) if r["key"] in ("props", "suite")]
+    for i in sdk:
+        base = rows[i]
+        where = "the city" if base["key"] == "props" else base["level"]
+        rows.append(
+            {
+                "key": "recast",
+                "label": f"Recast/Detour routes, {where}: the episodes of the row above on the SDK's routes",
+                "args": [*base["args"], "--route-source", "recast"],
+                "same_as": i,
             }
         )
     return rows
@@ -96,11 +134,13 @@ def _out_dir(out: Path, i: int, row: dict, agent: str) -> Path:
 
 
 def saved_results(out: Path, rows: list[dict]) -> dict:
-    """The evaluations already in ``out``: ``(row index, agent)`` -> its ``eval.json``."""
+    """The evaluations already in ``out``: ``(row index, agent)`` -> its ``eval.json`` (a row that
+    repeats another's episodes with other routes takes that row's A* columns)."""
     results = {}
     for i, row in enumerate(rows):
         for agent, _ in AGENTS:
-            path = _out_dir(out, i, row, agent) / "eval.json"
+            j = row["same_as"] if agent != "policy" and "same_as" in row else i
+            path = _out_dir(out, j, rows[j], agent) / "eval.json"
             if path.exists():
                 results[(i, agent)] = json.loads(path.read_text(encoding="utf-8"))
     return results
@@ -122,8 +162,11 @@ def write_section(
         "follows a route planned on the scene as baked (level 0), and walks around what the route does not "
         "know. Written by `bench/guided_results.py` from `npc-sdk eval` runs; every column of a row plays the "
         "same episodes (test seeds, disjoint from training). Success with its 95 % Wilson interval, then SPL. "
-        "The guided policy's env answers `off_route` as a host does, with a new route from where the NPC "
-        "stands, still blind to the props (`route_replan`, `spec/route.md`). "
+        "The guided policy's env answers `off_route` and `blocked` as a host does, with a new route from where "
+        "the NPC stands, still blind to the props, around the places it was blocked at (`route_replan`, "
+        "`spec/route.md`). The hand-authored levels (`bench/levels`) and the generated levels of seed "
+        f"{HELD_OUT_SEED} were never trained on; the Recast rows play their SDK row's episodes (tasks and "
+        "props) on routes from a Recast/Detour NavMesh (`--route-source recast`). "
         "*A\\*, same stale route* plans on the scene as baked, as the route does, and replans when stuck; "
         "*A\\*, props known* plans around every box.",
         "",
@@ -140,32 +183,111 @@ def write_section(
     ]
     for i, row in enumerate(rows):
         cells = _row_results(results, i)
-        guided = cells[0]
-        target = TARGETS[row["key"]]
-        if guided is None:
-            met = "not run"
-        elif row["key"] == "props":
-            lo = guided["success_ci95"][0]
-            met = (
-                "yes"
-                if guided["success_rate"] >= target and lo >= 0.85 and guided["spl"] >= 0.75
-                else "**no**"
-            )
-        else:
-            met = "yes" if guided["success_rate"] >= target else "**no**"
-        goal = f"≥ {target:.0%}" + (" (lower bound ≥ 85 %, SPL ≥ 0.75)" if row["key"] == "props" else "")
+        met, goal = _verdict(rows, results, i)
         lines.append(f"| {row['label']} | {goal} | {_shown(cells)} | {met} |")
-    lines += ["", "Commands (each row's three columns):", ""]
+        if row["key"] == "suite" and row["level"] == SUITE[-1]:
+            lines.append(_pooled_line(rows, results))
+    lines += ["", *_failure_table(rows, results)]
+    lines += ["", "Commands (each row's three columns; a Recast row's A* columns are its SDK row's):", ""]
     for i, row in enumerate(rows):
         lines.append(f"- {row['label']}:")
         for a, name in AGENTS:
-            lines.append(f"  - {name}: `{' '.join(commands[(i, a)])}`")
+            if (i, a) in commands:
+                lines.append(f"  - {name}: `{' '.join(commands[(i, a)])}`")
     lines.append("")
     from npc_sdk.io import atomic_write_text
 
     text = report.read_text(encoding="utf-8") if report.exists() else ""
     head = text[: text.index("## Guided navigation")] if "## Guided navigation" in text else text
     atomic_write_text(report, head.rstrip("\n") + "\n\n" + "\n".join(lines))
+
+
+def _verdict(rows: list[dict], results: dict, i: int) -> tuple[str, str]:
+    """Row ``i``'s "met" cell and its target's text."""
+    row = rows[i]
+    guided = results.get((i, "policy"))
+    key = row["key"]
+    if key == "recast":
+        base = results.get((row["same_as"], "policy"))
+        goal = f"within {RECAST_GAP:.0%} of the SDK's routes"
+        if guided is None or base is None:
+            return "not run", goal
+        ok = guided["success_rate"] >= base["success_rate"] - RECAST_GAP - 1e-9
+        return ("yes" if ok else "**no**"), goal
+    target = TARGETS[key]
+    goal = f"≥ {target:.0%}" + (" (lower bound ≥ 85 %, SPL ≥ 0.75)" if key == "props" else "")
+    if key == "suite":
+        goal += " each"
+    if guided is None:
+        return "not run", goal
+    ok = guided["success_rate"] >= target
+    if key == "props":
+        ok = ok and guided["success_ci95"][0] >= 0.85 and guided["spl"] >= 0.75
+    return ("yes" if ok else "**no**"), goal
+
+
+def _pooled(rows: list[dict], results: dict, agent: str) -> tuple[int, int] | None:
+    """(successes, episodes) of ``agent`` over the hand-authored suite's rows, or None if not all ran."""
+    got = [results.get((i, agent)) for i, r in enumerate(rows) if r["key"] == "suite"]
+    if not got or any(g is None for g in got):
+        return None
+    return sum(sum(g["successes"]) for g in got), sum(g["episodes"] for g in got)
+
+
+def _pooled_line(rows: list[dict], results: dict) -> str:
+    from npc_sdk.train.evaluate import wilson_interval
+
+    cells, guided = [], None
+    for agent, _ in AGENTS:
+        pooled = _pooled(rows, results, agent)
+        if pooled is None:
+            cells.append("—")
+            continue
+        k, n = pooled
+        lo, hi = wilson_interval(k, n)
+        cells.append(f"{k / n:.2f} [{lo:.2f}, {hi:.2f}] ({n} ep.)")
+        guided = k / n if agent == "policy" else guided
+    met = "not run" if guided is None else ("yes" if guided >= SUITE_POOLED else "**no**")
+    return f"| hand-authored suite, pooled | ≥ {SUITE_POOLED:.0%} | {' | '.join(cells)} | {met} |"
+
+
+def _speed(r: dict) -> float | None:
+    """Mean walking speed (m/s) of an evaluation's successes: path walked over decisions x 0.1 s."""
+    speeds = [
+        p / (n * 0.1)
+        for s, p, n in zip(r["successes"], r["path_lengths"], r["lengths"], strict=True)
+        if s and n
+    ]
+    return sum(speeds) / len(speeds) if speeds else None
+
+
+def _failure_table(rows: list[dict], results: dict) -> list[str]:
+    """How the guided policy's misses failed, and its walking speed beside A*'s, row by row."""
+    lines = [
+        "How the guided policy's misses ended (`npc-sdk eval`'s failure classes, `FAILURE_CLASSES` of "
+        "`npc_sdk/train/evaluate.py`), blocked-route replans per episode, and the walking speed in "
+        "successes (path walked over their time; A* that knows the props on the same tasks beside):",
+        "",
+        "| condition | misses | how they ended | replans (for a block) per episode | speed guided / A* (m/s) |",
+        "|---|---|---|---|---|",
+    ]
+    for i, row in enumerate(rows):
+        guided, astar = results.get((i, "policy")), results.get((i, "astar"))
+        if guided is None:
+            continue
+        classes = guided.get("failure_classes") or []
+        counts: dict[str, int] = {}
+        for c in classes:
+            if c:
+                counts[c] = counts.get(c, 0) + 1
+        how = ", ".join(f"{n} {c}" for c, n in sorted(counts.items(), key=lambda kv: -kv[1])) or "—"
+        misses = guided["episodes"] - sum(guided["successes"])
+        replans = sum(guided.get("replans") or [0]) / guided["episodes"]
+        blocked = sum(guided.get("blocked_replans") or [0]) / guided["episodes"]
+        a, b = _speed(guided), _speed(astar) if astar else None
+        speed = f"{a:.2f} / {b:.2f}" if a is not None and b is not None else "—"
+        lines.append(f"| {row['label']} | {misses} | {how} | {replans:.2f} ({blocked:.2f}) | {speed} |")
+    return lines
 
 
 def _a3c_end(summary: dict, curriculum: dict) -> str:
@@ -189,6 +311,9 @@ def write_policy_readme(
     config and summary; default: the run ``source`` is or lies in), its test figures."""
     run = Path(run or source)
     run = run if run.is_dir() else run.parent.parent
+    if not (run / "config.json").exists():  # the training run is not on this disk: its section stays
+        _update_policy_figures(path, rows, results)
+        return
     summary = json.loads((run / "summary.json").read_text()) if (run / "summary.json").exists() else {}
     config = json.loads((run / "config.json").read_text())
     pre = summary.get("pretrain") or {}
@@ -230,17 +355,8 @@ def write_policy_readme(
         "Exported with `npc-sdk export RUN -o npc_sdk/policies/guided.onnx` and `npc-sdk export RUN -o npc_sdk/policies/guided.int8.onnx --int8` (onnx.checker and torch "
         "parity checked).",
         "",
-        "## Test figures",
-        "",
-        'From `npc-sdk eval` of the policy (sampling, test seeds; `docs/results.md`, "Guided '
-        'navigation", has every command):',
-        "",
-        "| condition | guided | A*, same stale route | A*, props known |",
-        "|---|---|---|---|",
+        *_figures_lines(rows, results),
     ]
-    for i, row in enumerate(rows):
-        lines.append(f"| {row['label']} | {_shown(_row_results(results, i))} |")
-    lines.append("")
     from npc_sdk.io import atomic_write_text
 
     # Sections written by hand after the generated ones ("## Sampling, not greedy", ...) stay.
@@ -252,6 +368,31 @@ def write_policy_readme(
         hand = [h for h in heads if not old.startswith(own, h)]
         kept = old[hand[0] :] if hand else ""
     atomic_write_text(path, "\n".join(lines) + ("\n" + kept if kept else ""))
+
+
+def _figures_lines(rows: list[dict], results: dict) -> list[str]:
+    lines = [
+        "## Test figures",
+        "",
+        'From `npc-sdk eval` of the policy (sampling, test seeds; `docs/results.md`, "Guided '
+        'navigation", has every command):',
+        "",
+        "| condition | guided | A*, same stale route | A*, props known |",
+        "|---|---|---|---|",
+    ]
+    lines += [f"| {row['label']} | {_shown(_row_results(results, i))} |" for i, row in enumerate(rows)]
+    return [*lines, ""]
+
+
+def _update_policy_figures(path: Path, rows: list[dict], results: dict) -> None:
+    """Replace the policy README's "## Test figures" section, keeping every other section as it is."""
+    from npc_sdk.io import atomic_write_text
+
+    old = path.read_text(encoding="utf-8")
+    start = old.index("## Test figures")
+    nxt = re.search(r"^## ", old[start + 3 :], re.M)
+    end = start + 3 + nxt.start() if nxt else len(old)
+    atomic_write_text(path, old[:start] + "\n".join(_figures_lines(rows, results)) + "\n" + old[end:])
 
 
 def main() -> int:
@@ -289,6 +430,8 @@ def main() -> int:
             episodes = (
                 args.trip_baseline_episodes if row["key"] == "trips" and agent != "policy" else args.episodes
             )
+            if agent != "policy" and "same_as" in row:  # A* plans its own path: the row it repeats
+                continue
             d = _out_dir(out, i, row, agent)
             commands[(i, agent)] = command(args.source, agent, row, episodes, d)
             if (only is None or row["key"] in only) and (agents is None or agent in agents):

@@ -223,10 +223,19 @@ def build_parser() -> argparse.ArgumentParser:
     )
     t.add_argument(
         "--preset",
-        default="base",
+        default=None,
         choices=tuple(PRESETS),
         help="guided (the product's: route-guided, trained with props on the route) or a Table I preset "
-        "(default: base)",
+        "(default: base, or with --init the preset the policy was trained with)",
+    )
+    t.add_argument(
+        "--init",
+        metavar="POLICY_OR_RUN",
+        help="fine-tune: start from this policy's weights (an exported .onnx, e.g. "
+        "npc_sdk/policies/guided.onnx, a checkpoint or a run directory) instead of from scratch; the "
+        "pretraining is skipped and the curriculum starts at its hard stage. With --scene, the run "
+        "trains on that scene alone (a user's level): npc-sdk train --init POLICY --scene my_level.json "
+        "--max-minutes 20",
     )
     t.add_argument(
         "--config", help="YAML, TOML or JSON file overriding preset fields (strict: unknown keys fail)"
@@ -618,6 +627,19 @@ def _train(args: argparse.Namespace) -> int:
     from npc_sdk.train.trainer import train
 
     overrides: dict = {}
+    preset = args.preset
+    if args.init:
+        if args.resume:
+            print(
+                "npc-sdk train: --init starts a run; --resume continues one (leave out --init)",
+                file=sys.stderr,
+            )
+            return 2
+        overrides["init"] = args.init
+        preset = preset or _init_preset(args.init)
+        if args.scene:
+            overrides.setdefault("env", {})["scenes"] = []  # fine-tuning on that level alone
+    preset = preset or "base"
     if args.scene:
         overrides.setdefault("env", {})["scene"] = args.scene
     if args.workers is not None:
@@ -627,8 +649,8 @@ def _train(args: argparse.Namespace) -> int:
     if args.seed is not None:
         overrides["seed"] = args.seed
     config = None
-    if not args.resume or args.config or overrides or args.preset != "base":
-        config = load_config(args.config, args.preset, overrides)
+    if not args.resume or args.config or overrides or preset != "base":
+        config = load_config(args.config, preset, overrides)
     max_seconds = None if args.max_minutes is None else args.max_minutes * 60
     if args.address is not None and args.backend != "ray":
         print("npc-sdk train: --address is for --backend ray", file=sys.stderr)
@@ -654,6 +676,27 @@ def _train(args: argparse.Namespace) -> int:
     )
     # 130 after Ctrl-C or SIGTERM, as shells expect; a --max-minutes stop is what was asked for: 0.
     return 130 if r.signalled and r.stage != "done" else 0
+
+
+def _init_preset(source: str) -> str:
+    """The preset the policy or run at ``source`` was trained with (``base`` if it does not say)."""
+    import json
+    from pathlib import Path
+
+    p = Path(source)
+    if p.suffix == ".onnx":
+        import onnx
+
+        try:
+            meta = {m.key: m.value for m in onnx.load(str(p), load_external_data=False).metadata_props}
+            preset = json.loads(meta.get("training", "{}")).get("preset")
+        except Exception as e:  # onnx's own decode errors too: one line naming the file
+            raise NpcSdkError(f"{p}: not a readable exported policy ({e})") from None
+    else:
+        from npc_sdk.train.checkpoint import load_checkpoint
+
+        preset = load_checkpoint(p)["config"].get("preset")
+    return preset if preset in PRESETS else "base"
 
 
 def _eval(args: argparse.Namespace) -> int:

@@ -24,14 +24,25 @@ class SceneFamily:
 
     Args:
         envs: the envs, one per scene; their observation and action spaces must agree.
+        first_share: the share of episodes played in the first env (the main scene), the others
+            sharing the rest evenly; None: every env alike.
 
     ``reset(seed=S)`` seeds the family's generator with ``S``; every reset then draws the env and a
     seed for that env's task from it, so the same seed gives the same episodes.
     """
 
-    def __init__(self, envs: Sequence[Any]) -> None:
+    def __init__(self, envs: Sequence[Any], first_share: float | None = None) -> None:
         if not envs:
             raise InputError("a scene family needs at least one env")
+        if first_share is not None and not (0.0 < first_share < 1.0 and len(envs) > 1):
+            raise InputError(
+                f"scene family first_share {first_share!r}: expected a share in (0, 1) of 2+ envs"
+            )
+        self.weights = (
+            None
+            if first_share is None
+            else np.array([first_share] + [(1.0 - first_share) / (len(envs) - 1)] * (len(envs) - 1))
+        )
         first = envs[0]
         for e in envs[1:]:
             if e.observation_space != first.observation_space or e.action_space != first.action_space:
@@ -48,7 +59,10 @@ class SceneFamily:
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
         if seed is not None or self._rng is None:
             self._rng = np.random.default_rng(seed)
-        k = int(self._rng.integers(len(self.envs)))
+        if self.weights is None:
+            k = int(self._rng.integers(len(self.envs)))
+        else:
+            k = int(self._rng.choice(len(self.envs), p=self.weights))
         self.current = self.envs[k]
         return self.current.reset(seed=int(self._rng.integers(2**63)), options=options)
 
@@ -56,6 +70,6 @@ class SceneFamily:
         return self.current.step(action)
 
     def __getattr__(self, name: str) -> Any:
-        if name in ("envs", "current"):  # not set yet (during unpickling): no recursion
+        if name in ("envs", "current", "weights"):  # not set yet (during unpickling): no recursion
             raise AttributeError(name)
         return getattr(self.current, name)

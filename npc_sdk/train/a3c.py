@@ -306,6 +306,7 @@ class Worker:
         self.difficulty = difficulty
         self.local = NavNet(shared.spec)
         self.review = config.curriculum.easy_review
+        self.upper = config.curriculum.upper_share
         self.gen = torch.Generator().manual_seed(seed)
         self.rng = np.random.default_rng(seed)
         self.obs = []
@@ -321,9 +322,14 @@ class Worker:
         self.ep_return, self.ep_len = [0.0] * k, [0] * k
 
     def _next_difficulty(self, stage: str) -> str:
-        """The next episode's difficulty: the stage's, or in the hard stage an easy review episode."""
-        if stage == "hard" and self.review > 0 and self.rng.random() < self.review:
-            return "easy"
+        """The next episode's difficulty: the stage's, or in the hard stage an easy review episode or
+        an ``upper`` one (a start high up), by their shares."""
+        if stage == "hard" and (self.review > 0 or self.upper > 0):
+            r = self.rng.random()
+            if r < self.review:
+                return "easy"
+            if r < self.review + self.upper:
+                return "upper"
         return stage
 
     def _shaping(self, i: int, info: dict[str, Any], terminated: bool) -> float:

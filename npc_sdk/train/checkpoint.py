@@ -23,7 +23,14 @@ from npc_sdk.errors import NpcSdkError
 from npc_sdk.io import atomic_write
 from npc_sdk.train.models import ModelSpec, NavNet
 
-__all__ = ["CHECKPOINT_FORMAT", "build_model", "load_checkpoint", "make_checkpoint", "save_checkpoint"]
+__all__ = [
+    "CHECKPOINT_FORMAT",
+    "build_model",
+    "initial_weights",
+    "load_checkpoint",
+    "make_checkpoint",
+    "save_checkpoint",
+]
 
 CHECKPOINT_FORMAT = "npc-sdk/checkpoint"
 CHECKPOINT_VERSION = 1
@@ -89,3 +96,47 @@ def build_model(ckpt: dict[str, Any]) -> NavNet:
     model = NavNet(ModelSpec(**ckpt["model_spec"]))
     model.load_state_dict(ckpt["model"])
     return model
+
+
+def initial_weights(source: str | Path) -> tuple[ModelSpec, dict[str, torch.Tensor]]:
+    """The network spec and weights to start a run from (``npc-sdk train --init``): an exported policy
+    (``.onnx``, its float weights: the initializers the exporter names ``net.<parameter>``), a
+    checkpoint, or a run directory's latest checkpoint."""
+    p = Path(source)
+    if p.suffix != ".onnx":
+        ckpt = load_checkpoint(p)
+        return ModelSpec(**ckpt["model_spec"]), dict(ckpt["model"])
+    import json
+
+    import onnx
+    from onnx import numpy_helper
+
+    try:
+        model = onnx.load(str(p))
+    except FileNotFoundError as e:
+        raise NpcSdkError(f"{p}: no such policy file") from e
+    except Exception as e:
+        raise NpcSdkError(f"{p}: not a readable ONNX model ({e})") from e
+    meta = {m.key: m.value for m in model.metadata_props}
+    try:
+        spec = ModelSpec(**json.loads(meta["model"]))
+    except (KeyError, TypeError, ValueError) as e:
+        raise NpcSdkError(f"{p}: metadata model is missing or not a network spec ({e})") from None
+    weights = {
+        i.name[len("net.") :]: torch.from_numpy(numpy_helper.to_array(i).copy())
+        for i in model.graph.initializer
+        if i.name.startswith("net.")
+    }
+    expected = NavNet(spec).state_dict()
+    missing = sorted(set(expected) - set(weights))
+    if missing:
+        raise NpcSdkError(
+            f"{p}: holds no float weights for {missing[0]} (an int8 model cannot start a run: "
+            "use the float policy)"
+        )
+    for k, v in expected.items():
+        if tuple(weights[k].shape) != tuple(v.shape):
+            raise NpcSdkError(
+                f"{p}: weight {k} has shape {tuple(weights[k].shape)}, expected {tuple(v.shape)}"
+            )
+    return spec, {k: weights[k] for k in expected}

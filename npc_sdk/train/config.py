@@ -89,9 +89,12 @@ class EnvConfig:
     """Where the routes come from: ``sdk`` (the walk graph), ``recast`` (a Recast/Detour NavMesh of the
     scene, baked at the character's radius with off-mesh links) or ``mixed`` (each episode either)."""
     scenes: list[str] = field(default_factory=list)
-    """More scenes to train on besides ``scene`` (files, bundled names, or ``city:SEED`` for a generated
-    city): each training episode is played in one of them all, drawn at random. The test phase uses
-    ``scene`` (or ``npc-sdk eval --scene``)."""
+    """More scenes to train on besides ``scene`` (files, bundled names, ``city:SEED`` for a generated
+    city or ``KIND:SEED`` for a generated level): each training episode is played in one of them all,
+    drawn at random. The test phase uses ``scene`` (or ``npc-sdk eval --scene``)."""
+    scene_share: float = 0.0
+    """With ``scenes``: the share of training episodes played in ``scene``, the others sharing the rest
+    evenly; 0: every scene alike."""
 
 
 @dataclass
@@ -171,6 +174,10 @@ class CurriculumConfig:
     hard_jump_share: float = TASK_DEFAULTS.hard_jump_share
     """Share of hard training tasks drawn among goals whose path takes a jump up (jumping stairs, a
     ledge); 0 keeps the natural share (~7 % of the city's hard tasks). The test phase never uses it."""
+    upper_share: float = 0.0
+    """Share of the hard stage's episodes that start on an upper floor or a roof with a goal below or
+    across (``upper`` tasks), so that going down is learnt; they count towards the budget, not the
+    hard moving average."""
     easy_review: float = 0.2
     """Share of the hard stage's episodes that are easy ones again (the paper's conclusion: "a training
     strategy that combines easy and difficult episodes"). They count towards the budget, not the hard
@@ -190,6 +197,8 @@ class PretrainConfig:
     """A* episodes on hard tasks to clone."""
     easy_episodes: int = 0
     """A* episodes on easy tasks to clone."""
+    upper_episodes: int = 0
+    """A* episodes on ``upper`` tasks (a start on an upper floor or a roof) to clone."""
     epochs: int = 4
     """Passes over the A* samples."""
     dagger_rounds: int = 0
@@ -224,7 +233,7 @@ class PretrainConfig:
 
     @property
     def enabled(self) -> bool:
-        return self.hard_episodes + self.easy_episodes > 0
+        return self.hard_episodes + self.easy_episodes + self.upper_episodes > 0
 
 
 @dataclass
@@ -240,6 +249,10 @@ class TrainConfig:
     pretrain: PretrainConfig = field(default_factory=PretrainConfig)
     checkpoint_every: int = 100
     """Write a checkpoint every this many episodes (and at the end)."""
+    init: str = ""
+    """Weights to start from (``npc-sdk train --init``): an exported policy (``.onnx``), a checkpoint or
+    a run directory. The pretraining and its replay are skipped, and the curriculum starts at its hard
+    stage: fine-tuning a trained policy, e.g. on one level. Empty: from scratch."""
 
     def to_dict(self) -> dict[str, Any]:
         return asdict(self)
@@ -349,6 +362,7 @@ _FRACTIONS = {
     "hard_jump_share",
     "start_anywhere",
     "code_variation",
+    "upper_share",
 }
 
 
@@ -373,6 +387,7 @@ _MAX = {
     "checkpoint_every": 1_000_000,
     "hard_episodes": 100_000,
     "easy_episodes": 100_000,
+    "upper_episodes": 100_000,
     "epochs": 1000,
     "dagger_rounds": 100,
     "dagger_episodes": 100_000,
@@ -392,6 +407,8 @@ _MAX = {
 number for reals)."""
 
 
+_MAY_BE_EMPTY = {"init"}
+"""String fields whose empty value means "none" (``init``: from scratch)."""
 _MAX_LIST = 64
 """Entries of a list field (``env.scenes``) at most."""
 
@@ -429,6 +446,8 @@ def _apply(obj: Any, data: Any, path: str, c: FieldChecker) -> None:
                 setattr(obj, key, c.number(value, p, 0.0, float(_MAX[key]), lo_open=key in _POSITIVE))
             else:
                 setattr(obj, key, c.number(value, p, 0.0, lo_open=key in _POSITIVE))
+        elif key in _MAY_BE_EMPTY and value == "":
+            setattr(obj, key, "")
         else:
             text = c.string(value, p)
             section = path.rsplit(".", 1)[-1]

@@ -34,7 +34,9 @@ def make_env(
         _nav_env(config, s, random_obstacles, props, replan, test, route_params, prop_layout, route_source)
         for s in scenes
     ]
-    return envs[0] if len(envs) == 1 else SceneFamily(envs)
+    if len(envs) == 1:
+        return envs[0]
+    return SceneFamily(envs, config.env.scene_share or None)
 
 
 def _nav_env(

@@ -290,7 +290,7 @@ def pretrain(
     base = 1_000_000 + 100_000 * (seed % 1000)  # task seeds of the pretraining, apart from the workers'
     data = Demonstrations()
     t0 = time.perf_counter()
-    bar = _bar(progress, p.hard_episodes + p.easy_episodes, "pretrain: A* episodes")
+    bar = _bar(progress, p.hard_episodes + p.easy_episodes + p.upper_episodes, "pretrain: A* episodes")
     done = {"episodes": 0, "wins": 0}
 
     def tick(success: bool) -> None:
@@ -303,26 +303,23 @@ def pretrain(
             )
 
     a = config.a3c
+    phases = [(p.hard_episodes, "hard", base), (p.easy_episodes, "easy", base + 50_000)]
+    if p.upper_episodes:  # starts on upper floors and roofs (no draw at all without them)
+        phases.append((p.upper_episodes, "upper", base + 75_000))
     if runner is None:
-        expert_hard = collect_expert(
-            env, teacher, p.hard_episodes, "hard", base, data, a.reward_scale, a.gamma, tick
-        )
-        expert_easy = collect_expert(
-            env, teacher, p.easy_episodes, "easy", base + 50_000, data, a.reward_scale, a.gamma, tick
-        )
+        wins = [
+            collect_expert(env, teacher, n, difficulty, seed0, data, a.reward_scale, a.gamma, tick)
+            for n, difficulty, seed0 in phases
+        ]
     else:
-        expert_hard, expert_easy = (
-            _expert_on(runner, data, n, difficulty, seed0, a, tick)
-            for n, difficulty, seed0 in (
-                (p.hard_episodes, "hard", base),
-                (p.easy_episodes, "easy", base + 50_000),
-            )
-        )
+        wins = [_expert_on(runner, data, n, difficulty, seed0, a, tick) for n, difficulty, seed0 in phases]
+    expert_hard, expert_easy = wins[0], wins[1]
     _close(bar)
     report: dict[str, Any] = {
         "teacher": {
             "hard_success": expert_hard,
             "easy_success": expert_easy,
+            **({"upper_success": wins[2]} if p.upper_episodes else {}),
             "samples": len(data),
             "command_histogram": data.histogram(),
         },
@@ -370,7 +367,9 @@ def pretrain(
         _close(bar)
         report["fits"] += fits
         report["rounds"].append({"round": r + 1, "labelled_play": played, "samples": len(data)})
-    report["episodes"] = p.hard_episodes + p.easy_episodes + p.dagger_rounds * p.dagger_episodes
+    report["episodes"] = (
+        p.hard_episodes + p.easy_episodes + p.upper_episodes + p.dagger_rounds * p.dagger_episodes
+    )
     report["samples"] = len(data)
     if keep is not None:
         data.save(keep)

@@ -49,6 +49,7 @@ from npc_sdk.train.a3c import (
 from npc_sdk.train.checkpoint import (
     CHECKPOINT_FORMAT,
     build_model,
+    initial_weights,
     load_checkpoint,
     make_checkpoint,
     save_checkpoint,
@@ -212,10 +213,10 @@ def train(
     started_ray = ray_backend is not None and ray_backend.start_ray(address, config.resolved_workers())
     try:
         actors = ray_backend.start_actors(run, env_factory) if ray_backend is not None else None
-        if run.ckpt is None and config.pretrain.enabled:
+        if run.ckpt is None and config.pretrain.enabled and not config.init:
             _pretrain_or_stop(run, progress, None if actors is None else ray_backend.RayEpisodes(actors))
         replay = None
-        if config.pretrain.replay_coef > 0:
+        if config.pretrain.replay_coef > 0 and not config.init:
             from npc_sdk.train.demos import load_replay
 
             replay = load_replay(run_dir / "demos")  # memory-mapped: the forked workers share its pages
@@ -338,6 +339,17 @@ class _Run:
             self.elapsed0 = float(self.ckpt["elapsed"])
             self.decisions0 = int(self.ckpt["decisions"])
         self.pretrained: dict[str, Any] | None = self.ckpt.get("pretrain") if self.ckpt is not None else None
+        if self.ckpt is None and config.init:  # fine-tuning: the given weights, the hard stage at once
+            spec, weights = initial_weights(config.init)
+            if spec != self.shared.spec:
+                raise ConfigError(
+                    f"the network of {config.init} ({spec.to_dict()}) is not this config's "
+                    f"({self.shared.spec.to_dict()})",
+                    path="$.init",
+                    expected="the preset the policy was trained with (and its env's observation)",
+                )
+            self.shared.load_state_dict(weights)
+            self.curriculum._enter("hard")
 
     def pretrain(self, progress: bool, runner=None) -> None:
         """The imitation (its episodes on ``runner``'s actors, if given), then a checkpoint of it

@@ -93,3 +93,18 @@ def test_the_config_trains_on_scenes_and_tests_on_scene(tiny_config, tmp_path):
 def test_generated_documents_parse_for_any_seed():
     for seed in (0, 1, 12345):
         assert parse_scene(city_document(seed=seed)).name == f"city-400x400x35-seed{seed}"
+
+
+def test_a_family_gives_its_first_scene_the_share_asked_for(tmp_path):
+    envs = [NavEnv("playground", difficulty="hard"), NavEnv(_yard(tmp_path), difficulty="hard")]
+    weighted = SceneFamily(envs, first_share=0.8)
+    weighted.reset(seed=3)
+    first = sum(weighted.reset()[1] is not None and weighted.current is envs[0] for _ in range(60))
+    assert 40 <= first <= 58  # about 48 of 60
+    even = SceneFamily(envs)
+    even.reset(seed=3)
+    assert 15 <= sum(even.reset()[1] is not None and even.current is envs[0] for _ in range(60)) <= 45
+    with pytest.raises(InputError, match="first_share 1.5"):
+        SceneFamily(envs, first_share=1.5)
+    with pytest.raises(InputError, match="first_share 0.5"):
+        SceneFamily(envs[:1], first_share=0.5)

@@ -6,7 +6,7 @@ import pytest
 
 from npc_sdk.sim_reference.env import NavEnv
 from npc_sdk.train.a3c import Worker, make_optimizer
-from npc_sdk.train.config import load_config
+from npc_sdk.train.config import CurriculumConfig, load_config
 from npc_sdk.train.curriculum import Curriculum
 from npc_sdk.train.envs import model_spec
 from npc_sdk.train.models import NavNet
@@ -53,3 +53,28 @@ def test_hard_stage_mixes_in_easy_review_episodes(review):
     # The easy stage never draws hard episodes.
     worker.difficulty = lambda: "easy"
     assert {worker._next_difficulty("easy") for _ in range(50)} == {"easy"}
+
+
+def test_hard_stage_mixes_in_upper_starts_and_the_curriculum_counts_only_hard():
+    config = load_config(
+        None,
+        "base",
+        {"env": {"scene": "playground"}, "curriculum": {"easy_review": 0.2, "upper_share": 0.3}},
+    )
+    shared = NavNet(model_spec(config))
+    env = NavEnv("playground", max_decisions=5, time_limit_factor=0)
+    worker = Worker(
+        env, shared, make_optimizer("adam", shared, 1e-4), config, seed=4, difficulty=lambda: "hard"
+    )
+    drawn = [worker._next_difficulty("hard") for _ in range(400)]
+    share = {d: drawn.count(d) / len(drawn) for d in ("easy", "upper", "hard")}
+    assert 0.12 < share["easy"] < 0.28 and 0.22 < share["upper"] < 0.38 and 0.4 < share["hard"] < 0.6
+    played = []
+    while len(played) < 12:
+        played += worker.step()[0]
+    assert {e["difficulty"] for e in played} <= {"easy", "upper", "hard"}
+    c = Curriculum(CurriculumConfig(window=4, max_episodes=100))
+    c._enter("hard")
+    for _ in range(10):
+        c.record("upper", True)  # counts towards the budget, not the hard moving average
+    assert c.episodes == 10 and len(c.recent) == 0 and c.stage == "hard"

@@ -247,3 +247,37 @@ def test_sigterm_during_the_pretraining_stops_with_a_line_not_a_traceback(tmp_pa
     assert f"{run}: stopped during the pretraining" in text and "--resume starts the pretraining over" in text
     assert "Traceback" not in text
     assert not (run / "checkpoints" / "latest.pt").exists()
+
+
+def test_init_fine_tunes_from_an_exported_policy_or_a_run(tiny_exports, tmp_path, capsys):
+    """--init: the weights of an exported policy (its float initializers) or of a run, no
+    pretraining, the curriculum at its hard stage; the preset is the policy's own; a network of
+    another shape, an int8 model or a missing file is refused with one line naming it."""
+    from npc_sdk.cli import main
+    from npc_sdk.errors import NpcSdkError
+    from npc_sdk.train.checkpoint import build_model, initial_weights, load_checkpoint
+
+    run, onnx_path, _ = tiny_exports["guided"]
+    spec, weights = initial_weights(onnx_path)
+    model = build_model(load_checkpoint(run))
+    assert spec == model.spec
+    for k, v in model.state_dict().items():
+        assert torch.equal(weights[k], v), k
+    spec2, weights2 = initial_weights(run)
+    assert spec2 == spec and all(torch.equal(weights2[k], weights[k]) for k in weights)
+    out = tmp_path / "tuned"
+    argv = ["train", "--init", str(onnx_path), "--scene", "playground", "--out", str(out)]
+    argv += ["--episodes", "3", "--workers", "1", "--no-progress"]
+    assert main(argv) == 0
+    saved = json.loads((out / "config.json").read_text())
+    assert saved["preset"] == "guided" and saved["init"] == str(onnx_path) and saved["env"]["scenes"] == []
+    ckpt = load_checkpoint(out)
+    assert ckpt["curriculum"]["stage_started"].get("hard") == 0 and "pretrain" not in ckpt
+    assert not (out / "demos").exists()
+    base_onnx = tiny_exports["base"][1]
+    assert main(["train", "--preset", "guided", "--init", str(base_onnx), "--out", str(tmp_path / "x")]) == 1
+    assert "is not this config's" in capsys.readouterr().err
+    with pytest.raises(NpcSdkError, match="int8 model cannot start a run"):
+        initial_weights(tiny_exports["base"][2].int8_path)
+    with pytest.raises(NpcSdkError, match="none.onnx: no such policy file"):
+        initial_weights(tmp_path / "none.onnx")

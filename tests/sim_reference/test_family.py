@@ -104,7 +104,7 @@ def test_a_family_gives_its_first_scene_the_share_asked_for(tmp_path):
     even = SceneFamily(envs)
     even.reset(seed=3)
     assert 15 <= sum(even.reset()[1] is not None and even.current is envs[0] for _ in range(60)) <= 45
-    with pytest.raises(InputError, match="first_share 1.5"):
+    with pytest.raises(InputError, match=r"first_share 1\.5"):
         SceneFamily(envs, first_share=1.5)
-    with pytest.raises(InputError, match="first_share 0.5"):
+    with pytest.raises(InputError, match=r"first_share 0\.5"):
         SceneFamily(envs[:1], first_share=0.5)

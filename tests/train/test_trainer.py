@@ -279,5 +279,5 @@ def test_init_fine_tunes_from_an_exported_policy_or_a_run(tiny_exports, tmp_path
     assert "is not this config's" in capsys.readouterr().err
     with pytest.raises(NpcSdkError, match="int8 model cannot start a run"):
         initial_weights(tiny_exports["base"][2].int8_path)
-    with pytest.raises(NpcSdkError, match="none.onnx: no such policy file"):
+    with pytest.raises(NpcSdkError, match=r"none\.onnx: no such policy file"):
         initial_weights(tmp_path / "none.onnx")

@@ -86,7 +86,7 @@ def conditions(out: Path) -> list[dict]:
         rows.append(
             {
                 "key": "recast",
-                "label": f"Recast/Detour routes, {where}: the episodes of the row above on the SDK's routes",
+                "label": f"Recast/Detour routes, {where}: the episodes of its SDK-route row",
                 "args": [*base["args"], "--route-source", "recast"],
                 "same_as": i,
             }
@@ -173,6 +173,8 @@ def write_section(
         (
             f"Policy: `{source}`, trained by the run `{run}`"
             if run
+            else f"Policy: `{source}`"
+            if source.endswith(".onnx")
             else f"Policy: the run `{source}`, exported as `npc_sdk/policies/guided.onnx`"
         )
         + f" (its README has the training command). The A* columns of the trips row ran {trip_episodes} "
@@ -433,16 +435,19 @@ def main() -> int:
             if agent != "policy" and "same_as" in row:  # A* plans its own path: the row it repeats
                 continue
             d = _out_dir(out, i, row, agent)
+            asked = (only is None or row["key"] in only) and (agents is None or agent in agents)
+            if (d / "eval.json").exists():  # kept (run_one): its command is the one that ran
+                episodes = json.loads((d / "eval.json").read_text(encoding="utf-8"))["episodes"]
             commands[(i, agent)] = command(args.source, agent, row, episodes, d)
-            if (only is None or row["key"] in only) and (agents is None or agent in agents):
+            if asked:
                 jobs[(i, agent)] = (commands[(i, agent)], d)
     with concurrent.futures.ThreadPoolExecutor(args.jobs) as pool:
         for f in concurrent.futures.as_completed([pool.submit(run_one, cmd, d) for cmd, d in jobs.values()]):
             f.result()  # a failed evaluation stops the table here
     results = saved_results(out, rows)  # these and the earlier runs of those not asked for this time
-    write_section(
-        Path(args.report), rows, results, commands, args.source, args.run, args.trip_baseline_episodes
-    )
+    trips = next(i for i, r in enumerate(rows) if r["key"] == "trips")
+    trip_episodes = results.get((trips, "astar"), {}).get("episodes", args.trip_baseline_episodes)
+    write_section(Path(args.report), rows, results, commands, args.source, args.run, trip_episodes)
     print(f"wrote {args.report}")
     if args.policy_readme:
         write_policy_readme(Path(args.policy_readme), rows, results, args.source, args.trained_with, args.run)

@@ -366,6 +366,18 @@ def test_native_fmu_has_no_python_and_equals_the_python_fmu(tmp_path):
     ]
 
 
+def test_a_master_stops_at_the_last_good_step_after_a_refused_one(fmu):
+    """FMI 2.0: after fmi2DoStep returned fmi2Discard the master asks fmi2GetBooleanStatus(fmi2Terminated);
+    both FMUs answer true, so fmpy ends the result at the last good step instead of raising."""
+    inp = np.array(
+        [(0.0, 0, 0.0), (0.5, 9, 0.0)],
+        dtype=[("time", np.float64), ("command", np.int32), ("ground_height", np.float64)],
+    )
+    r = simulate_fmu(fmu, stop_time=1.0, step_size=0.1, output_interval=0.1, input=inp, output=["x"])
+    assert r["time"][-1] == pytest.approx(0.5)  # the step from 0.5 (command 9) was refused
+    assert r["x"][-1] == pytest.approx(1.4 * 0.5, abs=0.05)  # walked forward until then
+
+
 def test_python_fmu_bad_parameters_refuse_every_step(tmp_path, capfd):
     """pythonfmu makes an exception at initialisation fatal; the Python FMU logs the bad parameter
     instead and refuses each step with it (fmi2Discard), so the instance stays usable."""

@@ -25,6 +25,7 @@ typedef struct {
     int command;
     double ground;
     int initialized, has_time;
+    int refused; /* the last fmi2DoStep returned fmi2Discard: fmi2Terminated says so */
     double next_time;
     fmi2CallbackFunctions cb;
     char name[128];
@@ -161,7 +162,7 @@ fmi2Status fmi2Reset(fmi2Component c) {
     int i;
     if (!f) return fmi2Error;
     for (i = 0; i < P_COUNT; i++) f->params[i] = f->model.params[i];
-    f->initialized = f->has_time = 0;
+    f->initialized = f->has_time = f->refused = 0;
     f->command = NPC_RT_NO_COMMAND;
     f->ground = 0.0;
     ctl_reset(&f->state, &f->model, f->pose0[0], f->pose0[1], f->pose0[2], f->pose0[3]);
@@ -283,10 +284,7 @@ fmi2Status fmi2SetString(fmi2Component c, const fmi2ValueReference vr[], size_t 
     return c && n == 0 ? fmi2OK : fmi2Error;
 }
 
-fmi2Status fmi2DoStep(fmi2Component c, fmi2Real t, fmi2Real h, fmi2Boolean no_set_prior) {
-    npc_fmu *f = c;
-    (void)no_set_prior;
-    if (!f) return fmi2Error;
+static fmi2Status do_step(npc_fmu *f, fmi2Real t, fmi2Real h) {
     if (!f->initialized) {
         say(f, fmi2Error, "logStatusError", "do_step before initialization");
         return fmi2Discard;
@@ -319,6 +317,16 @@ fmi2Status fmi2DoStep(fmi2Component c, fmi2Real t, fmi2Real h, fmi2Boolean no_se
     return fmi2OK;
 }
 
+fmi2Status fmi2DoStep(fmi2Component c, fmi2Real t, fmi2Real h, fmi2Boolean no_set_prior) {
+    npc_fmu *f = c;
+    fmi2Status status;
+    (void)no_set_prior;
+    if (!f) return fmi2Error;
+    status = do_step(f, t, h);
+    f->refused = status == fmi2Discard;
+    return status;
+}
+
 fmi2Status fmi2CancelStep(fmi2Component c) {
     (void)c; /* steps are synchronous: there is nothing to cancel */
     return fmi2Error;
@@ -341,7 +349,14 @@ fmi2Status fmi2GetIntegerStatus(fmi2Component c, const fmi2StatusKind s, fmi2Int
     return fmi2Discard;
 }
 fmi2Status fmi2GetBooleanStatus(fmi2Component c, const fmi2StatusKind s, fmi2Boolean *value) {
-    (void)c, (void)s, (void)value;
+    /* FMI 2.0, 4.2.3: after fmi2DoStep returned fmi2Discard, fmi2Terminated says whether the slave
+       wants the simulation to end. A refused step is an input only the master can correct, so the slave
+       asks to end, as the pythonfmu FMU does: a master stops at the last good step instead of failing. */
+    npc_fmu *f = c;
+    if (f && s == fmi2Terminated && value) {
+        *value = f->refused ? fmi2True : fmi2False;
+        return fmi2OK;
+    }
     return fmi2Discard;
 }
 fmi2Status fmi2GetStringStatus(fmi2Component c, const fmi2StatusKind s, fmi2String *value) {

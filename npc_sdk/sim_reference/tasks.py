@@ -440,37 +440,28 @@ class TaskSampler:
 def _inner(graph: WalkGraph) -> np.ndarray:
     """Nodes whose 4 neighbours all have a surface within a jump of theirs (a tread of jump stairs, not
     a wall's top or a roof's edge): (L + 1, ny, nx) bools."""
-    h = graph.heights
-    levels, ny, nx = h.shape
-    pad = np.full((levels, ny + 2, nx + 2), np.nan, np.float32)
-    pad[:, 1:-1, 1:-1] = h
-    out = ~np.isnan(h)
-    with np.errstate(invalid="ignore"):
-        for dy, dx in ((0, 1), (0, -1), (1, 0), (-1, 0)):
-            nb = pad[:, 1 + dy : ny + 1 + dy, 1 + dx : nx + 1 + dx]
-            near = np.zeros(h.shape, bool)
-            for lv in range(levels):
-                near |= np.abs(nb[lv][None] - h) <= graph.jump_reach
-            out &= near
-    return out
+    return _surrounded(graph, ((0, 1), (0, -1), (1, 0), (-1, 0)), graph.jump_reach)
 
 
 def _open_nodes(graph: WalkGraph) -> np.ndarray:
     """Nodes whose 8 neighbours all have a surface within a step of theirs (room to stand and turn):
     (L + 1, ny, nx) bools."""
+    ring = tuple((dy, dx) for dy in (-1, 0, 1) for dx in (-1, 0, 1) if dx or dy)
+    return _surrounded(graph, ring, graph.step_height)
+
+
+def _surrounded(graph: WalkGraph, offsets: tuple[tuple[int, int], ...], reach: float) -> np.ndarray:
+    """Nodes each of whose neighbours at ``offsets`` (dy, dx) has a surface within ``reach`` of theirs."""
     h = graph.heights
     levels, ny, nx = h.shape
     pad = np.full((levels, ny + 2, nx + 2), np.nan, np.float32)
     pad[:, 1:-1, 1:-1] = h
     out = ~np.isnan(h)
     with np.errstate(invalid="ignore"):
-        for dy in (-1, 0, 1):
-            for dx in (-1, 0, 1):
-                if dx == 0 and dy == 0:
-                    continue
-                nb = pad[:, 1 + dy : ny + 1 + dy, 1 + dx : nx + 1 + dx]
-                near = np.zeros(h.shape, bool)
-                for lv in range(levels):
-                    near |= np.abs(nb[lv][None] - h) <= graph.step_height
-                out &= near
+        for dy, dx in offsets:
+            nb = pad[:, 1 + dy : ny + 1 + dy, 1 + dx : nx + 1 + dx]
+            near = np.zeros(h.shape, bool)
+            for lv in range(levels):
+                near |= np.abs(nb[lv][None] - h) <= reach
+            out &= near
     return out

@@ -46,6 +46,7 @@ from npc_sdk.runtime.contract import COMMANDS, NUM_COMMANDS, linear_offsets, lin
 from npc_sdk.sim_reference.astar_agent import AStarAgent
 from npc_sdk.train.demos import Demonstrations, decode_visual
 from npc_sdk.train.models import NavNet, select_commands
+from npc_sdk.train.pretrain_state import PretrainState
 
 __all__ = ["choose", "collect_expert", "fit", "make_teacher", "mirror", "play", "pretrain"]
 
@@ -271,14 +272,30 @@ def fit(
     return log
 
 
+EXPERT_CHUNK = 100
+"""Teacher episodes between two saves of a resumable pretraining (its phases are cut into chunks)."""
+
+
 def pretrain(
-    config, net: NavNet, *, progress: bool = True, keep: Path | None = None, runner=None
+    config,
+    net: NavNet,
+    *,
+    progress: bool = True,
+    keep: Path | None = None,
+    runner=None,
+    state_dir: Path | None = None,
+    resume: bool = False,
 ) -> dict[str, Any]:
     """Fit ``net`` in place to the A* teacher as ``config.pretrain`` says; returns the report. With
     ``keep``, the labelled states are saved there (for ``replay_coef``). With a ``runner`` (the Ray
     backend's :class:`~npc_sdk.train.ray_backend.RayEpisodes`), the episodes are played on its actors
     and only the fitting runs here; the teacher's phase gathers the same states as here, and the DAgger
-    rounds draw their commands from one seeded generator per actor."""
+    rounds draw their commands from one seeded generator per actor.
+
+    With ``state_dir``, the pretraining is resumable: after every step (``EXPERT_CHUNK`` teacher
+    episodes, the cloning, each DAgger round with its fit) the new labelled states, the network, both
+    random generators and the report are saved there (:class:`PretrainState`); with ``resume``, it goes
+    on after the last saved step, and ends as an uninterrupted pretraining would."""
     from npc_sdk.train.envs import make_env
 
     p = config.pretrain
@@ -288,103 +305,133 @@ def pretrain(
     rng = np.random.default_rng([seed, 7])
     generator = torch.Generator().manual_seed(seed + 7)
     base = 1_000_000 + 100_000 * (seed % 1000)  # task seeds of the pretraining, apart from the workers'
-    data = Demonstrations()
-    t0 = time.perf_counter()
-    bar = _bar(progress, p.hard_episodes + p.easy_episodes + p.upper_episodes, "pretrain: A* episodes")
-    done = {"episodes": 0, "wins": 0}
-
-    def tick(success: bool) -> None:
-        done["episodes"] += 1
-        done["wins"] += bool(success)
-        if bar is not None:
-            bar.update(1)
-            bar.set_postfix(
-                success=f"{done['wins'] / done['episodes']:.2f}", samples=len(data), refresh=False
-            )
-
     a = config.a3c
     phases = [(p.hard_episodes, "hard", base), (p.easy_episodes, "easy", base + 50_000)]
     if p.upper_episodes:  # starts on upper floors and roofs (no draw at all without them)
         phases.append((p.upper_episodes, "upper", base + 75_000))
-    if runner is None:
-        wins = [
-            collect_expert(env, teacher, n, difficulty, seed0, data, a.reward_scale, a.gamma, tick)
-            for n, difficulty, seed0 in phases
-        ]
-    else:
-        wins = [_expert_on(runner, data, n, difficulty, seed0, a, tick) for n, difficulty, seed0 in phases]
-    expert_hard, expert_easy = wins[0], wins[1]
-    _close(bar)
-    report: dict[str, Any] = {
-        "teacher": {
-            "hard_success": expert_hard,
-            "easy_success": expert_easy,
-            **({"upper_success": wins[2]} if p.upper_episodes else {}),
-            "samples": len(data),
-            "command_histogram": data.histogram(),
-        },
-        "fits": [],
-        "rounds": [],
-    }
-    bar = _bar(progress, p.epochs * len(data), "pretrain: behaviour cloning", unit="sample")
+    steps: list[tuple] = [
+        ("expert", difficulty, seed0 + k0, min(EXPERT_CHUNK, n - k0))
+        for n, difficulty, seed0 in phases
+        for k0 in range(0, n, EXPERT_CHUNK)
+    ]
+    steps.append(("clone",))
+    steps += [("dagger", r) for r in range(p.dagger_rounds)]
+    state = PretrainState(state_dir) if state_dir is not None else None
+    data = Demonstrations()
+    report: dict[str, Any] = {"fits": [], "rounds": []}
+    wins = {difficulty: 0 for _, difficulty, _ in phases}
+    done_steps, seconds0 = 0, 0.0
+    if state is not None:
+        saved = state.load(net, rng, generator, data, len(steps)) if resume else None
+        if saved is None:
+            state.clear()
+        else:
+            done_steps, report, wins, seconds0 = (
+                saved["steps"],
+                saved["report"],
+                saved["wins"],
+                saved["seconds"],
+            )
+    t0 = time.perf_counter()
     mirrored = {
         "mirror_half": p.mirror,
         "animation_status": config.env.animation_status,
         "route": config.env.route,
     }
-    report["fits"] += fit(
-        net, data, p.epochs, rng, lr=p.lr, value_coef=a.value_coef, progress=_counter(bar), **mirrored
-    )
-    _close(bar)
-    for r in range(p.dagger_rounds):
-        bar = _bar(progress, p.dagger_episodes, f"pretrain: DAgger round {r + 1}/{p.dagger_rounds}")
-        done.update(episodes=0, wins=0)
-        seed0 = base + 100_000 + 1000 * r
-        if runner is None:
-            played = play(
-                net,
-                env,
-                p.dagger_episodes,
-                seed0,
-                greedy=False,
-                generator=generator,
-                teacher=teacher,
-                data=data,
-                beta=p.dagger_beta,
-                rng=rng,
-                progress=tick,
+    expert_total = p.hard_episodes + p.easy_episodes + p.upper_episodes
+    bar = None
+    if any(s[0] == "expert" for s in steps[done_steps:]):
+        bar = _bar(progress, expert_total, "pretrain: A* episodes")
+        if bar is not None:
+            bar.update(sum(s[3] for s in steps[:done_steps]))
+    tally = {"episodes": 0, "wins": 0}
+
+    def tick(success: bool) -> None:
+        tally["episodes"] += 1
+        tally["wins"] += bool(success)
+        if bar is not None:
+            bar.update(1)
+            bar.set_postfix(
+                success=f"{tally['wins'] / tally['episodes']:.2f}", samples=len(data), refresh=False
             )
+
+    for i in range(done_steps, len(steps)):
+        step, first = steps[i], len(data)
+        if step[0] == "expert":
+            _, difficulty, seed0, n = step
+            seeds = [seed0 + k for k in range(n)]
+            if runner is None:
+                won = collect_expert_seeds(
+                    env, teacher, seeds, difficulty, data, a.reward_scale, a.gamma, tick
+                )
+            else:
+                won = _expert_on(runner, data, seeds, difficulty, a, tick)
+            wins[difficulty] += int(won)
+            if i + 1 == len(steps) or steps[i + 1][0] != "expert":
+                _close(bar)
+                report["teacher"] = _teacher_report(phases, wins, data)
+        elif step[0] == "clone":
+            bar = _bar(progress, p.epochs * len(data), "pretrain: behaviour cloning", unit="sample")
+            report["fits"] += fit(
+                net, data, p.epochs, rng, lr=p.lr, value_coef=a.value_coef, progress=_counter(bar),
+                **mirrored,
+            )  # fmt: skip
+            _close(bar)
         else:
-            played = _dagger_on(
-                runner, net, data, p.dagger_episodes, seed0, p.dagger_beta, seed + 7 + r, tick
-            )
-        _close(bar)
-        bar = _bar(progress, p.dagger_epochs * len(data), f"pretrain: fit round {r + 1}", unit="sample")
-        fits = fit(
-            net, data, p.dagger_epochs, rng, lr=p.lr, value_coef=a.value_coef, progress=_counter(bar),
-            **mirrored,
-        )  # fmt: skip
-        _close(bar)
-        report["fits"] += fits
-        report["rounds"].append({"round": r + 1, "labelled_play": played, "samples": len(data)})
-    report["episodes"] = (
-        p.hard_episodes + p.easy_episodes + p.upper_episodes + p.dagger_rounds * p.dagger_episodes
-    )
+            r = step[1]
+            bar = _bar(progress, p.dagger_episodes, f"pretrain: DAgger round {r + 1}/{p.dagger_rounds}")
+            tally.update(episodes=0, wins=0)
+            seed0 = base + 100_000 + 1000 * r
+            if runner is None:
+                played = play(
+                    net, env, p.dagger_episodes, seed0, greedy=False, generator=generator,
+                    teacher=teacher, data=data, beta=p.dagger_beta, rng=rng, progress=tick,
+                )  # fmt: skip
+            else:
+                played = _dagger_on(
+                    runner, net, data, p.dagger_episodes, seed0, p.dagger_beta, seed + 7 + r, tick
+                )
+            _close(bar)
+            bar = _bar(progress, p.dagger_epochs * len(data), f"pretrain: fit round {r + 1}", unit="sample")
+            fits = fit(
+                net, data, p.dagger_epochs, rng, lr=p.lr, value_coef=a.value_coef, progress=_counter(bar),
+                **mirrored,
+            )  # fmt: skip
+            _close(bar)
+            report["fits"] += fits
+            report["rounds"].append({"round": r + 1, "labelled_play": played, "samples": len(data)})
+        if state is not None:
+            seconds = seconds0 + time.perf_counter() - t0
+            state.save(i + 1, len(steps), first, net, rng, generator, data, report, wins, seconds)
+    report["episodes"] = expert_total + p.dagger_rounds * p.dagger_episodes
     report["samples"] = len(data)
     if keep is not None:
         data.save(keep)
-    report["seconds"] = round(time.perf_counter() - t0, 1)
+    report["seconds"] = round(seconds0 + time.perf_counter() - t0, 1)
     return report
 
 
-def _expert_on(runner, data: Demonstrations, episodes: int, difficulty: str, seed0: int, a, tick) -> float:
-    """The teacher's episodes of one difficulty on the runner's actors, their states added in seed order."""
-    parts, wins = runner.expert([seed0 + k for k in range(episodes)], difficulty, a.reward_scale, a.gamma)
+def _teacher_report(phases, wins: dict[str, int], data: Demonstrations) -> dict[str, Any]:
+    """The teacher's success per phase, and what it labelled."""
+    rate = {difficulty: wins[difficulty] / max(n, 1) for n, difficulty, _ in phases}
+    return {
+        "hard_success": rate["hard"],
+        "easy_success": rate["easy"],
+        **({"upper_success": rate["upper"]} if "upper" in rate else {}),
+        "samples": len(data),
+        "command_histogram": data.histogram(),
+    }
+
+
+def _expert_on(runner, data: Demonstrations, seeds: list[int], difficulty: str, a, tick) -> int:
+    """The teacher's episodes of ``seeds`` on the runner's actors, their states added in seed order;
+    how many it reached."""
+    parts, wins = runner.expert(seeds, difficulty, a.reward_scale, a.gamma)
     for part in parts:
         data.extend(part)
-    for k in range(episodes):
-        tick(k < wins)  # the bar counts the episodes; the success shown is the phase's
-    return wins / max(episodes, 1)
+    for k in range(len(seeds)):
+        tick(k < wins)  # the bar counts the episodes; the success shown is the chunk's
+    return int(wins)
 
 
 def _dagger_on(runner, net: NavNet, data, episodes: int, seed0: int, beta: float, draw_seed: int, tick):

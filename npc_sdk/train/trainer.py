@@ -8,6 +8,8 @@ Run directory::
     RUN/checkpoints/latest.pt written atomically every ``checkpoint_every`` episodes and at the end
     RUN/checkpoints/pretrained.pt  the network after the ``pretrain`` phase, when there is one
     RUN/demos/*.npy           the pretraining's labelled states, with ``pretrain.replay_coef``
+    RUN/pretrain/             the pretraining's saved steps while it runs (``--resume`` goes on after
+                              the last one), deleted when it ends
     RUN/summary.json          written at the end: episodes, stage reached, success, wall-clock
     RUN/tb/                   TensorBoard events, when tensorboard is installed
 
@@ -58,6 +60,7 @@ from npc_sdk.train.config import TRAIN_BACKENDS, TrainConfig, config_from_dict
 from npc_sdk.train.curriculum import STAGES, Curriculum
 from npc_sdk.train.envs import model_spec
 from npc_sdk.train.models import NavNet
+from npc_sdk.train.pretrain_state import PretrainState
 from npc_sdk.validation import read_json_document
 
 __all__ = [
@@ -247,14 +250,15 @@ def train(
 
 def _pretrain_or_stop(run: _Run, progress: bool, runner) -> None:
     """The pretraining, which Ctrl-C or SIGTERM stop with a line on what ``--resume`` then does (it
-    has no checkpoint before its end) and :class:`KeyboardInterrupt` for the caller (exit 130)."""
+    goes on after the last saved step) and :class:`KeyboardInterrupt` for the caller (exit 130)."""
     handlers = _install_stop_handlers()
     try:
         run.pretrain(progress, runner=runner)
     except KeyboardInterrupt:
+        done = run.pretrain_state.describe() if run.pretrain_state.exists() else "none of its steps"
         print(
-            f"\n{run.dir}: stopped during the pretraining, which has no checkpoint before its end: "
-            "npc-sdk train --resume starts the pretraining over",
+            f"\n{run.dir}: stopped during the pretraining, with {done} saved: "
+            "npc-sdk train --resume goes on from there",
             file=sys.stderr,
         )
         raise
@@ -326,12 +330,20 @@ class _Run:
         self.curriculum = Curriculum(config.curriculum)
         self.generation, self.elapsed0, self.decisions0 = 0, 0.0, 0
         self.ckpt: dict[str, Any] | None = None
+        self.resume = resume
+        self.pretrain_state = PretrainState(run_dir / "pretrain")
         if resume and not self.latest.exists():
-            print(
-                f"{run_dir}: no checkpoint yet (the run stopped before its first one, written after the "
-                "pretraining or the first 100 episodes): starting over",
-                file=sys.stderr,
-            )
+            if config.pretrain.enabled and self.pretrain_state.exists():
+                print(
+                    f"{run_dir}: resuming the pretraining after {self.pretrain_state.describe()}",
+                    file=sys.stderr,
+                )
+            else:
+                print(
+                    f"{run_dir}: no checkpoint yet (the run stopped before its first one, written after "
+                    "the pretraining's first step or the first 100 episodes): starting over",
+                    file=sys.stderr,
+                )
         if resume and self.latest.exists():
             self.ckpt = load_checkpoint(self.latest)
             restore(self.ckpt, self.shared, self.optimizer, self.curriculum)
@@ -352,15 +364,18 @@ class _Run:
             self.curriculum._enter("hard")
 
     def pretrain(self, progress: bool, runner=None) -> None:
-        """The imitation (its episodes on ``runner``'s actors, if given), then a checkpoint of it
-        (``pretrained.pt``, and ``latest.pt``: a run killed from here on resumes A3C from these
-        weights)."""
+        """The imitation (its episodes on ``runner``'s actors, if given), resumable step by step from
+        ``RUN/pretrain/``, then a checkpoint of it (``pretrained.pt``, and ``latest.pt``: a run killed
+        from here on resumes A3C from these weights), and the steps are deleted."""
         keep = self.dir / "demos" if self.config.pretrain.replay_coef > 0 else None
-        self.pretrained = _pretrain(self.config, self.shared, progress, keep, runner)
+        self.pretrained = _pretrain(
+            self.config, self.shared, progress, keep, runner, self.pretrain_state.folder, self.resume
+        )
         self.elapsed0 = self.pretrained["seconds"]
         state = self._state(0, self.elapsed0)
         save_checkpoint(state, self.dir / "checkpoints" / "pretrained.pt")  # the imitation alone
         save_checkpoint(state, self.latest)
+        self.pretrain_state.clear()
 
     def _state(self, decisions: int, elapsed: float, final: bool = False) -> dict[str, Any]:
         return make_checkpoint(
@@ -583,7 +598,13 @@ def _summarise(run: _Run, workers: _Workers, monitor: _Monitor) -> TrainResult:
 
 
 def _pretrain(
-    config: TrainConfig, shared: NavNet, progress: bool, keep: Path | None, runner=None
+    config: TrainConfig,
+    shared: NavNet,
+    progress: bool,
+    keep: Path | None,
+    runner=None,
+    state_dir: Path | None = None,
+    resume: bool = False,
 ) -> dict[str, Any]:
     """Imitation of A* before the workers start, on as many torch threads as there will be workers."""
     from npc_sdk.train.imitation import pretrain
@@ -591,7 +612,9 @@ def _pretrain(
     threads = torch.get_num_threads()
     torch.set_num_threads(config.resolved_workers())
     try:
-        return pretrain(config, shared, progress=progress, keep=keep, runner=runner)
+        return pretrain(
+            config, shared, progress=progress, keep=keep, runner=runner, state_dir=state_dir, resume=resume
+        )
     finally:
         torch.set_num_threads(threads)
 

@@ -107,6 +107,87 @@ def test_a_run_pretrains_once_and_resumes_from_the_pretrained_weights(config, tm
         train(None, run, resume=True, progress=False)
 
 
+def test_a_stopped_pretraining_resumes_after_its_last_step_and_ends_as_an_unbroken_one(
+    config, tmp_path, monkeypatch
+):
+    import npc_sdk.train.imitation as imitation
+
+    torch.set_num_threads(1)
+    monkeypatch.setattr(imitation, "EXPERT_CHUNK", 3)  # 2 hard + 6 easy: steps of 2, 3, 3 episodes
+    c = config(dagger_rounds=2)
+
+    def fresh():
+        torch.manual_seed(0)
+        return NavNet(model_spec(c))
+
+    whole = fresh()
+    report = pretrain(c, whole, progress=False, state_dir=tmp_path / "whole")
+    assert report["episodes"] == 2 + 6 + 2 * 2
+    # Stopped in the first DAgger round's fit: the A* chunks and the cloning are saved (4 steps of 6).
+    fit, calls = imitation.fit, []
+
+    def stopping(*args, **kwargs):
+        calls.append(1)
+        if len(calls) == 2:
+            raise KeyboardInterrupt
+        return fit(*args, **kwargs)
+
+    monkeypatch.setattr(imitation, "fit", stopping)
+    folder = tmp_path / "stopped"
+    with pytest.raises(KeyboardInterrupt):
+        pretrain(c, fresh(), progress=False, state_dir=folder)
+    from npc_sdk.train.pretrain_state import PretrainState
+
+    assert PretrainState(folder).describe() == "4 of its 6 steps"
+    parts = sorted(f.name for f in folder.glob("part-*.npz"))
+    assert parts == ["part-001.npz", "part-002.npz", "part-003.npz"]
+    monkeypatch.setattr(imitation, "fit", fit)
+    (folder / "part-005.npz").write_bytes(b"a part newer than state.pt, from a stop mid-save")
+    resumed = fresh()
+    again = pretrain(c, resumed, progress=False, state_dir=folder, resume=True)
+    for k, v in whole.state_dict().items():
+        assert torch.equal(v, resumed.state_dict()[k]), k
+    timed = zip(report["fits"], again["fits"], strict=True)
+    assert again["fits"] == [{**f, "seconds": g["seconds"]} for f, g in timed]
+    assert again["teacher"] == report["teacher"] and again["rounds"] == report["rounds"]
+    # Another config's steps are refused, naming the file and field; a fresh start forgets them.
+    with pytest.raises(NpcSdkError, match=r"state\.pt: 6 of 6 steps saved, this config has 5 \(field 'of'\)"):
+        pretrain(config(dagger_rounds=1), fresh(), progress=False, state_dir=folder, resume=True)
+    (folder / "state.pt").write_bytes(b"broken")
+    with pytest.raises(NpcSdkError, match=r"state\.pt: the pretraining's saved steps cannot be read"):
+        pretrain(c, fresh(), progress=False, state_dir=folder, resume=True)
+    pretrain(c, fresh(), progress=False, state_dir=folder)
+    assert PretrainState(folder).describe() == "6 of its 6 steps"
+
+
+def test_a_run_stopped_in_its_pretraining_resumes_it_and_then_drops_its_steps(
+    config, tmp_path, monkeypatch, capsys
+):
+    import npc_sdk.train.imitation as imitation
+
+    fit = imitation.fit
+
+    def stopping(*args, **kwargs):
+        if len(args[1]) > 0 and stopping.calls == 1:  # the DAgger round's fit: A* and cloning are saved
+            raise KeyboardInterrupt
+        stopping.calls += 1
+        return fit(*args, **kwargs)
+
+    stopping.calls = 0
+    monkeypatch.setattr(imitation, "fit", stopping)
+    run = tmp_path / "run"
+    with pytest.raises(KeyboardInterrupt):
+        train(config(), run, progress=False)
+    assert "stopped during the pretraining, with 3 of its 4 steps saved" in capsys.readouterr().err
+    assert not (run / "checkpoints" / "latest.pt").exists()
+    monkeypatch.setattr(imitation, "fit", fit)
+    result = train(None, run, resume=True, progress=False)
+    assert f"{run}: resuming the pretraining after 3 of its 4 steps" in capsys.readouterr().err
+    assert result.stage == "done" and result.episodes == 8
+    assert load_checkpoint(run)["pretrain"]["episodes"] == 2 + 6 + 2
+    assert not (run / "pretrain" / "state.pt").exists() and not list((run / "pretrain").glob("part-*"))
+
+
 def test_replay_without_a_pretraining_is_a_config_error(config, tiny_config, tmp_path):
     c = config(hard_episodes=0, easy_episodes=0, replay_coef=1.0)
     with pytest.raises(

@@ -221,7 +221,7 @@ def test_resuming_a_run_killed_before_its_first_checkpoint_says_it_starts_over(t
 
 
 def test_sigterm_during_the_pretraining_stops_with_a_line_not_a_traceback(tmp_path):
-    """The pretraining has no checkpoint before its end: a stop there says what --resume does, exit 130."""
+    """A stop in the pretraining says how much of it is saved and what --resume does, exit 130."""
     import subprocess
     import sys
     import time
@@ -244,7 +244,7 @@ def test_sigterm_during_the_pretraining_stops_with_a_line_not_a_traceback(tmp_pa
         proc.kill()
     text = err.decode()
     assert proc.returncode == 130, text
-    assert f"{run}: stopped during the pretraining" in text and "--resume starts the pretraining over" in text
+    assert f"{run}: stopped during the pretraining, with " in text and "--resume goes on from there" in text
     assert "Traceback" not in text
     assert not (run / "checkpoints" / "latest.pt").exists()
 

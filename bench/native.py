@@ -5,7 +5,8 @@ For 1, 128 and 1,000 NPCs driven by the shipped route-guided policy it measures,
 - the level-2 frame (an ``update`` without a decision: sensors checked, every controller and
   animation player stepped) per NPC, in ``libnpc_sdk.so``'s native core (``npc_update`` through cffi
   in ABI mode, one call a frame) and in ``NpcGroup``;
-- the decision frame of the native core on its onnxruntime backend (``npc_group_create``: the C
+- the decision frame (every NPC deciding: phases 0, no stagger; ``bench/stagger.py`` times the
+  staggered frames) of the native core on its onnxruntime backend (``npc_group_create``: the C
   library of the onnxruntime wheel) against a raw ``session.run`` of the same model on the same
   batch: what the core adds to the network (observations, stacks, sampling, the frame's level 2).
 
@@ -90,6 +91,8 @@ def main() -> int:
             for k, p in enumerate(starts):
                 assert lib.npc_add(group, *p, 0.01 * k, *goal, idp) == 0
                 ids[k] = idp[0]
+                assert lib.npc_set_phase(group, idp[0], 0.0) == 0  # every NPC decides on one frame
+
             sensors = ffi.new("npc_sensors[]", n)
             outs = ffi.new("npc_output[]", n)
             images = [ffi.from_buffer("uint8_t[]", codes[k]) for k in range(n)]
@@ -114,7 +117,7 @@ def main() -> int:
             native_decision, native_between = _cycles(native_update, native_due, args.seconds)
 
             # The Python runtime.
-            py = NpcGroup(policy, greedy=False, seed=0)
+            py = NpcGroup(policy, greedy=False, seed=0, stagger=False)
             for k, p in enumerate(starts):
                 py.add(p, 0.01 * k, goal)
             plain = {i: {"position": starts[k], "support_height": 0.0} for k, i in enumerate(py.ids)}

@@ -50,6 +50,12 @@ def _best(fn, seconds: float = 1.0) -> float:
     return best
 
 
+def _due(group, deciding: bool) -> None:
+    """Make every NPC of ``group`` decide at its next update, or none (their decision clocks)."""
+    for npc in group._npcs.values():
+        npc.clock = group.interval if deciding else 0.0
+
+
 def _train_tiny(tmp: Path) -> Path:
     from npc_sdk.train.config import load_config
     from npc_sdk.train.trainer import train
@@ -111,7 +117,7 @@ def main() -> int:
                     net(tv, tl)
 
             torch_s = _best(eager)
-            group = NpcGroup(policy)
+            group = NpcGroup(policy, stagger=False)
             for k in range(n):
                 group.add((5.0 + k % 30, 5.0 + k // 30, 0.0), 0.01 * k, (60.0, 60.0, 0.0))
             codes = rng.integers(0, 9, (30, 30)).astype(np.uint8)
@@ -121,12 +127,12 @@ def main() -> int:
             }
 
             def decision_frame(g=group, s=sensors):
-                g._clock = g.interval  # force a decision frame: what this measures
+                _due(g, True)  # force a decision frame: what this measures
                 g.update(1 / 60, s)
 
             frame = _best(decision_frame)
-            group._clock = 0.0
-            between = _best(lambda g=group, s=sensors: (setattr(g, "_clock", 0.0), g.update(1 / 60, s)))
+            _due(group, False)
+            between = _best(lambda g=group, s=sensors: (_due(g, False), g.update(1 / 60, s)))
             # A host that runs the network itself: raw session.run on ready inputs, then the same frame
             # without a decision. Both sides then meet the caches the other work left, as in a game.
             ready = {
@@ -136,7 +142,7 @@ def main() -> int:
 
             def host_frame(g=group, s=sensors, f=ready):
                 policy.session.run(None, f)
-                g._clock = 0.0
+                _due(g, False)
                 g.update(1 / 60, s)
 
             host = _best(host_frame)

@@ -57,9 +57,9 @@ int main(int argc, char **argv) {
     }
     const double dt = 1.0 / 60.0;
     for (int f = 0; f < frames; f++) {
-        int32_t due = 0;
-        check(npc_decision_due(group, &due), "npc_decision_due");
-        for (int i = 0; i < n; i++) {
+        for (int i = 0; i < n; i++) { /* cast rays only for the NPCs that decide this frame */
+            int32_t due = 0;
+            check(npc_deciding(group, ids[i], &due), "npc_deciding");
             uint8_t *img = images + (size_t)i * NPC_IMAGE_SIZE * NPC_IMAGE_SIZE;
             for (int p = 0; p < NPC_IMAGE_SIZE * NPC_IMAGE_SIZE; p++) /* a synthetic view: ground below, */
                 img[p] = p < 450 ? (uint8_t)((p / 30 + f / 6 + i) % 3 == 0 ? 2 : 0) : 1; /* stripes above */

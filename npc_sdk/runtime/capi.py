@@ -69,6 +69,16 @@ def bind(ffi, lib) -> None:
             raise NpcSdkError("unknown npc_group handle (NULL, destroyed, or not from npc_group_create)")
         return _groups[key]
 
+    def npc_of(call: str, ptr, npc_id, *outs):
+        """The group of a per-NPC call, its out-parameters checked for NULL and the NPC id for
+        membership (NpcSdkError, so NPC_ERR_ARGUMENT, naming the call)."""
+        group = group_of(ptr)
+        if any(out == ffi.NULL for out in outs):
+            raise NpcSdkError(f"{call}: its out-parameters must not be NULL")
+        if int(npc_id) not in group.ids:
+            raise NpcSdkError(f"{call}: no NPC with id {npc_id} (ids: {group.ids})")
+        return group
+
     @ffi.def_extern()
     def npc_version():
         return _keep.setdefault("version", ffi.new("char[]", __version__.encode()))
@@ -141,6 +151,27 @@ def bind(ffi, lib) -> None:
 
     @ffi.def_extern()
     @_guard
+    def npc_deciding(ptr, npc_id, due_out):
+        group = npc_of("npc_deciding", ptr, npc_id, due_out)
+        due_out[0] = 1 if int(npc_id) in group.deciding() else 0
+        return NPC_OK
+
+    @ffi.def_extern()
+    @_guard
+    def npc_set_phase(ptr, npc_id, phase):
+        group = npc_of("npc_set_phase", ptr, npc_id)
+        group.set_phase(int(npc_id), float(phase))
+        return NPC_OK
+
+    @ffi.def_extern()
+    @_guard
+    def npc_phase(ptr, npc_id, phase_out):
+        group = npc_of("npc_phase", ptr, npc_id, phase_out)
+        phase_out[0] = group.phase(int(npc_id))
+        return NPC_OK
+
+    @ffi.def_extern()
+    @_guard
     def npc_update(ptr, dt, n, ids, sensors, outputs):
         group = group_of(ptr)
         if not (math.isfinite(dt) and 0.0 < dt <= 1.0):  # first, as the native core checks it
@@ -155,7 +186,7 @@ def bind(ffi, lib) -> None:
             return _fail(
                 NPC_ERR_ARGUMENT, f"npc_update: ids {asked} are not the group's NPCs {sorted(known)}"
             )
-        due = group.decision_due()
+        due = set(group.deciding())
         table = {}
         for i in range(n):
             s = sensors[i]
@@ -167,9 +198,9 @@ def bind(ffi, lib) -> None:
             if s.visual != ffi.NULL:
                 buf = ffi.buffer(s.visual, IMAGE_SIZE * IMAGE_SIZE)
                 entry["visual"] = np.frombuffer(buf, np.uint8).reshape(IMAGE_SIZE, IMAGE_SIZE).copy()
-            elif due:
+            elif int(ids[i]) in due:
                 return _fail(
-                    NPC_ERR_ARGUMENT, f"npc_update: NPC {ids[i]} needs a visual image on a decision frame"
+                    NPC_ERR_ARGUMENT, f"NPC {ids[i]}: this update decides, so sensors need its visual image"
                 )
             table[int(ids[i])] = entry
         result = group.update(float(dt), table)

@@ -37,6 +37,16 @@ NUM_OBJECT_CODES = len(OBJECT_CODES)
 SCALAR_FRAMES_UP_TO = 8
 """Decision frames of up to this many NPCs build their linear frames one by one (same numbers)."""
 
+PHASE_STEP = 0.6180339887498949
+"""Default decision phases (``spec/hosting.md``, "Staggered decisions"): NPC ``id`` gets
+``interval * ((id * PHASE_STEP) mod 1)``, the golden-ratio sequence, which spreads any number of NPCs
+evenly over the interval (and so over its frames) whatever the frame rate."""
+
+
+def default_phase(npc_id: int, interval: float) -> float:
+    """The decision phase an NPC gets by default: where in the decision interval it decides."""
+    return interval * math.fmod(npc_id * PHASE_STEP, 1.0)
+
 
 @dataclass
 class _Npc:
@@ -55,6 +65,13 @@ class _Npc:
     tracker: RouteTracker | None = field(default=None, repr=False)
     """Progress along the NPC's route (route-guided policies)."""
     route_features: RouteFeatures | None = field(default=None, repr=False)
+    phase: float = 0.0
+    """Where in the decision interval this NPC decides (s): after its first decision, its clock
+    starts at ``phase``, so it decides ``interval - phase`` later and then every interval."""
+    clock: float = 0.0
+    """Its decision clock: it decides when this reaches the interval."""
+    since: float = 0.0
+    """Seconds since its last decision (its blocked timer runs on these)."""
 
 
 @dataclass(frozen=True)
@@ -71,7 +88,7 @@ class NpcSensors:
     velocity: tuple[float, float] | None = None
     """The planar velocity the host's collisions left, when they changed it (m/s)."""
     visual: np.ndarray | None = field(default=None, repr=False)
-    """On decision frames (:meth:`NpcGroup.decision_due`): 30 x 30 integer object codes."""
+    """When this NPC decides this frame (:meth:`NpcGroup.deciding`): 30 x 30 integer object codes."""
 
     def as_dict(self) -> dict[str, object]:
         d: dict[str, object] = {
@@ -122,6 +139,8 @@ class NpcGroup:
         greedy: take the most likely command; otherwise sample from ``probs`` with ``seed``.
         seed: seed of the sampling generator (:class:`~npc_sdk.runtime.sampling.CommandSampler`, the
             same commands as the C runtime's from the same seed), an integer in [0, 2**64).
+        stagger: spread the NPCs' decisions over the interval (:func:`default_phase`), so that each
+            frame casts the images of a share of them; False: every NPC decides on the same frame.
     """
 
     def __init__(
@@ -132,8 +151,10 @@ class NpcGroup:
         *,
         greedy: bool = True,
         seed: int = 0,
+        stagger: bool = True,
     ) -> None:
         self.policy = policy
+        self.stagger = bool(stagger)
         c = policy.contract
         self.params = params or ControllerParams.from_dict(c.json("controller_params"), file=str(policy.path))
         self.graph = graph
@@ -152,7 +173,6 @@ class NpcGroup:
             c.frame_stack, c.animation_status, capacity=8, route=c.route is not None
         )
         self._next_id = 0
-        self._clock = self.interval  # the first update decides at once
 
     @classmethod
     def from_default_policy(
@@ -179,24 +199,54 @@ class NpcGroup:
         return self.route_params is not None
 
     def add(
-        self, position: Sequence[float], yaw: float, goal: Sequence[float], route: Route | None = None
+        self,
+        position: Sequence[float],
+        yaw: float,
+        goal: Sequence[float],
+        route: Route | None = None,
+        phase: float | None = None,
     ) -> int:
         """A new NPC at ``position`` (feet) facing ``yaw``, heading for ``goal``; returns its id.
 
         ``route`` (route-guided policies): the way to the goal, e.g. from the host's NavMesh path
-        query; without one, the straight line from ``position`` to ``goal``. A refused NPC (a bad
-        pose, goal or route) leaves the group as it was."""
+        query; without one, the straight line from ``position`` to ``goal``. ``phase``: where in the
+        decision interval it decides, seconds in [0, interval) (default :func:`default_phase` of its
+        id, or 0 without ``stagger``); it decides at its first update whatever the phase. A refused
+        NPC (a bad pose, goal, route or phase) leaves the group as it was."""
         episode = _episode("new NPC", position, yaw, goal, route)
         npc_id = self._next_id
+        if phase is None:
+            phase = default_phase(npc_id, self.interval) if self.stagger else 0.0
+        phase = self._check_phase(phase, "new NPC")
         self._next_id += 1
         ctl = CharacterController(self.params, self.graph)
         npc = _Npc(npc_id, (0.0, 0.0, 0.0), ctl, ProgressReward(self.alpha), row=len(self._rows))
+        npc.phase = phase
         if npc.row >= self._stack.capacity:
             self._stack.grow(2 * self._stack.capacity)
         self._npcs[npc_id] = npc
         self._rows.append(npc_id)
         self._start(npc, *episode)
         return npc_id
+
+    def _check_phase(self, phase: object, who: str) -> float:
+        x = _finite(phase, f"{who} phase")
+        if not 0 <= x < self.interval:
+            raise InputError(f"{who} phase is {x}, expected seconds in [0, {self.interval:g})")
+        return x
+
+    def phase(self, npc_id: int) -> float:
+        """Where in the decision interval ``npc_id`` decides (s)."""
+        return self._get(npc_id).phase
+
+    def set_phase(self, npc_id: int, phase: float) -> None:
+        """Move ``npc_id``'s decisions to ``phase`` seconds into the interval, from its next one on:
+        its clock moves by the change, so it decides as if it had had ``phase`` from the start."""
+        npc = self._get(npc_id)
+        phase = self._check_phase(phase, f"NPC {npc_id}")
+        if npc.started:
+            npc.clock += phase - npc.phase
+        npc.phase = phase
 
     def remove(self, npc_id: int) -> None:
         npc = self._get(npc_id)
@@ -231,7 +281,7 @@ class NpcGroup:
         npc.goal = g
         npc.reward.reset(math.dist(p, g))
         npc.command, npc.previous, npc.last_reward = -1, None, 0.0
-        npc.touch_wall, npc.started = False, False
+        npc.touch_wall, npc.started, npc.clock, npc.since = False, False, 0.0, 0.0
         npc.state = self.policy.initial_state(1)
 
     def set_route(
@@ -279,8 +329,16 @@ class NpcGroup:
     # -- the frame ---------------------------------------------------------------------------------
 
     def decision_due(self) -> bool:
-        """Whether the next :meth:`update` decides (so the host knows to cast the images first)."""
-        return self._clock >= self.interval - 1e-9 or any(not n.started for n in self._npcs.values())
+        """Whether the next :meth:`update` decides any NPC (:meth:`deciding` says which)."""
+        return any(self._due(n) for n in self._npcs.values())
+
+    def deciding(self) -> list[int]:
+        """The NPCs the next :meth:`update` decides, in row order: the ones whose sensors need a
+        ``visual`` image this frame (cast rays for these only)."""
+        return [i for i in self._rows if self._due(self._npcs[i])]
+
+    def _due(self, npc: _Npc) -> bool:
+        return not npc.started or npc.clock >= self.interval - 1e-9
 
     def update(self, dt: float, sensors: Mapping[int, Mapping[str, object]]) -> dict[int, NpcOutput]:
         """Advance every NPC by ``dt`` seconds.
@@ -289,7 +347,7 @@ class NpcGroup:
         after the host's physics), ``support_height``,
         ``touch_wall`` (bool, optional: a wall touched since the last frame), ``velocity`` (optional:
         the planar velocity the host's collisions left, when they changed it), and on decision frames
-        (:meth:`decision_due`) ``visual`` (30 x 30 integer object codes).
+        (:meth:`deciding`: the NPCs this update decides) ``visual`` (30 x 30 integer object codes).
         """
         if isinstance(dt, (bool, np.bool_)) or not isinstance(dt, (int, float, np.integer, np.floating)):
             raise InputError(f"dt is {dt!r}, expected seconds in (0, 1]")
@@ -303,24 +361,22 @@ class NpcGroup:
                 raise InputError(f"sensors lack NPC {npc_id}")
         for npc_id in sensors:
             self._get(npc_id)
-        deciding = self.decision_due()
+        deciding = self.deciding()
+        due = set(deciding)
         # Every input is checked before any state moves: a refused call changes nothing.
-        checked = {npc_id: _check_sensors(npc_id, sensors[npc_id], deciding) for npc_id in self._npcs}
+        checked = {npc_id: _check_sensors(npc_id, sensors[npc_id], npc_id in due) for npc_id in self._npcs}
         images = None
-        if deciding and self._rows:
+        if deciding:
             # One range check over every image (a per-NPC check cost 5 µs each on a decision frame).
-            images = np.array([checked[i][4] for i in self._rows])
+            images = np.array([checked[i][4] for i in deciding])
             if int(images.min()) < 0 or int(images.max()) > NUM_OBJECT_CODES - 1:
                 bad = np.flatnonzero(((images < 0) | (images > NUM_OBJECT_CODES - 1)).any(axis=(1, 2)))
-                i = self._rows[int(bad[0])]
+                i = deciding[int(bad[0])]
                 img = images[int(bad[0])]
                 raise InputError(
                     f"NPC {i} visual holds codes {int(img.min())}..{int(img.max())}, "
                     f"expected 0..{NUM_OBJECT_CODES - 1}"
                 )
-        elapsed = self._clock  # since the last decision: the blocked rule times it
-        if deciding:
-            self._clock = 0.0
         # Where the host's physics put each character, and what it touched.
         for npc_id, npc in self._npcs.items():
             p, v, _, touched, _ = checked[npc_id]
@@ -332,7 +388,7 @@ class NpcGroup:
                 npc.touch_wall = True
         decided = set()
         if images is not None:
-            decided = self._decide(images, elapsed)
+            decided = self._decide(deciding, images)
         out = {}
         for npc_id, npc in self._npcs.items():
             support = checked[npc_id][2]
@@ -355,19 +411,27 @@ class NpcGroup:
                     rf.blocked,
                     rf.blocked_at,
                 )
-        self._clock += dt
+        for npc in self._npcs.values():
+            npc.clock += dt
+            npc.since += dt
         return out
 
-    def _decide(self, images: np.ndarray, elapsed: float) -> set[int]:
-        """Decide every NPC: ``images`` holds their object codes in row order, checked already;
-        ``elapsed`` seconds passed since the last decision."""
-        npcs = [self._npcs[i] for i in self._rows]
+    def _decide(self, ids: list[int], images: np.ndarray) -> set[int]:
+        """Decide the NPCs ``ids`` (in row order): ``images`` holds their object codes, checked
+        already. Each one's blocked timer runs on the seconds since its own last decision."""
+        npcs = [self._npcs[i] for i in ids]
         n = len(npcs)
         c = self.policy.contract
-        # The frames go straight into the stack's newest slot (no intermediate arrays to copy).
-        self._stack.shift(slice(0, n))
-        visual = self._stack.visual[:n, -1]
-        visual_frames(images, out=visual)
+        every = n == len(self._rows)  # every row (no stagger, or a first frame): the stack's fast path
+        rows: slice | np.ndarray = slice(0, n) if every else np.array([m.row for m in npcs], np.intp)
+        self._stack.shift(rows)
+        if every:  # the frames go straight into the stack's newest slot (no arrays to copy)
+            visual = self._stack.visual[:n, -1]
+            visual_frames(images, out=visual)
+            newest = self._stack.linear[:n, -1]
+        else:
+            visual = visual_frames(images)
+            newest = np.zeros((n, self._stack.linear_size), np.float32)
         # Per NPC: plain Python lists (a numpy element write costs as much as the arithmetic).
         body_radius, body_height = self.params.body_radius, self.params.body_height
         positions, goals, yaw, reward = [], [], [], []
@@ -384,7 +448,7 @@ class NpcGroup:
                 npc.started = True
             positions.extend(pos)  # flat: numpy reads a flat list of floats 3x faster than tuples
             if npc.tracker is not None:  # route-guided: past the goal horizon, the route goal
-                npc.route_features = npc.tracker.update(pos, elapsed)
+                npc.route_features = npc.tracker.update(pos, npc.since)
                 goals.extend(npc.route_features.goal or npc.goal)
             else:
                 goals.extend(npc.goal)
@@ -395,7 +459,7 @@ class NpcGroup:
             touched.append(hit)
             previous.append(-1 if npc.previous is None else npc.previous)
             npc.touch_wall = False
-        linear = self._stack.linear[:n, -1, : self._paper_size]
+        linear = newest[:, : self._paper_size]
         if n <= SCALAR_FRAMES_UP_TO:  # numpy's per-call cost outweighs a few scalar frames
             for i in range(n):
                 linear_frame(
@@ -425,13 +489,17 @@ class NpcGroup:
                 out=linear,
             )
         if self.route_params is not None:
-            route_part = self._stack.linear[:n, -1, self._paper_size :]
+            route_part = newest[:, self._paper_size :]
             for i, npc in enumerate(npcs):
                 assert npc.route_features is not None  # updated with the goals above
                 pos = positions[3 * i : 3 * i + 3]
                 route_frame(npc.route_features, pos, yaw[i], self.route_params, out=route_part[i])
+        if not every:
+            self._stack.visual[rows, -1] = visual
+            self._stack.linear[rows, -1] = newest
+        fresh_set = set(fresh)
         for i in fresh:  # a new episode: its stack is padded with the first frame
-            self._stack.reset(i, visual[i], self._stack.linear[i, -1])
+            self._stack.reset(npcs[i].row, visual[i], newest[i])
         state = None
         if self.policy.recurrent:
             state = (
@@ -440,15 +508,16 @@ class NpcGroup:
             )
         # Inputs built here from validated sensors (codes in range, finite positions; the recurrent
         # state is the model's own finite output): no second scan of every value.
-        result = self.policy.run(
-            self._stack.visual[:n], self._stack.linear[:n].reshape(n, -1), state, check_values=False
-        )
+        stack_visual, stack_linear = self._stack.visual[rows], self._stack.linear[rows]
+        result = self.policy.run(stack_visual, stack_linear.reshape(n, -1), state, check_values=False)
         if self.greedy:
             commands = result["command"]
         else:
             commands = [self.sampler.sample(p) for p in result["probs"].tolist()]
         for i, (npc, command) in enumerate(zip(npcs, np.asarray(commands).tolist(), strict=True)):
             npc.command = npc.previous = int(command)
+            npc.clock = npc.phase if i in fresh_set else 0.0  # a first decision starts the phase
+            npc.since = 0.0
             if self.policy.recurrent:
                 npc.state = (result["h_out"][:, i : i + 1].copy(), result["c_out"][:, i : i + 1].copy())
         return {m.id for m in npcs}

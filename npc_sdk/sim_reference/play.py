@@ -76,7 +76,7 @@ def play(
         }
     dt = 1.0 / fps
     for frame in range(round(seconds * fps)):
-        due = group.decision_due()
+        due = set(group.deciding())  # rays for the NPCs deciding this frame only
         sensors = {}
         for i, n in npc.items():
             if n["done"]:
@@ -91,7 +91,7 @@ def play(
             }
             if n["resolved"] is not None:
                 s["velocity"] = n["resolved"]
-            if due:
+            if i in due:
                 goal = (*n["task"].goal, GOAL_RADIUS, GOAL_HEIGHT)
                 s["visual"] = sensor.cast((x, y, z + group.params.eye_height), yaw, goal, n["boxes"]).copy()
             sensors[i] = s

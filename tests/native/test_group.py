@@ -223,6 +223,56 @@ def test_blocked_equals_the_python_group(native, policy):
     assert lib.npc_route_blocked(c.g, 0, ffi.NULL, ffi.new("double[3]")) == lib.NPC_ERR_ARGUMENT
 
 
+def test_staggered_decisions_equal_the_python_group(native, policy):
+    """12 NPCs on their default phases, sampled: each frame the same NPCs decide, with the same
+    commands and poses, in C and in Python; only the deciding ones get an image. A phase set later
+    moves the next decision alike; out of range is refused in both."""
+    ffi, lib = native
+    py, c = NpcGroup(policy, greedy=False, seed=5), Hosted(native, policy, seed=5)
+    for g in (py, c):
+        for k in range(12):
+            g.add((3.0 + k, 3.0, 0.0), 0.1 * k, (20.0, 9.0, 0.0))
+    phase = ffi.new("double *")
+    assert lib.npc_phase(c.g, 7, phase) == 0 and phase[0] == py.phase(7)
+    rng = np.random.default_rng(2)
+    pos = {k: (3.0 + k, 3.0, 0.0) for k in range(12)}
+    counts = []
+    for frame in range(60):
+        if frame == 20:
+            py.set_phase(3, 0.09)
+            assert lib.npc_set_phase(c.g, 3, 0.09) == 0, c.error()
+        due = py.deciding()
+        flag = ffi.new("int32_t *")
+        assert [k for k in range(12) if lib.npc_deciding(c.g, k, flag) == 0 and flag[0]] == due
+        s = {
+            k: {"position": pos[k], "support_height": 0.0}
+            | ({"visual": rng.integers(0, 9, (30, 30)).astype(np.uint8)} if k in due else {})
+            for k in range(12)
+        }
+        want = py.update(1 / 60, s)
+        rc, got = c.update(1 / 60, s)
+        assert rc == 0, c.error()
+        for k in range(12):
+            assert (got[k].decided, got[k].command) == (want[k].decided, want[k].command), (frame, k)
+            assert (got[k].x, got[k].y, got[k].yaw) == pytest.approx(
+                (want[k].controller.x, want[k].controller.y, want[k].controller.yaw), abs=1e-9
+            )
+            pos[k] = (got[k].x, got[k].y, got[k].z)
+        counts.append(len(due))
+    assert counts[0] == 12 and max(counts[1:]) <= 4 and min(counts[1:]) >= 1
+    assert c.calls == sum(1 for n in counts if n)  # one policy call per frame with a decision
+    assert lib.npc_set_phase(c.g, 3, 0.1) == lib.NPC_ERR_RANGE
+    assert "NPC 3 phase is 0.1, expected seconds in [0, 0.1)" in c.error()
+    assert lib.npc_set_phase(c.g, 3, float("nan")) == lib.NPC_ERR_RANGE
+    assert lib.npc_deciding(c.g, 99, flag) == lib.NPC_ERR_ARGUMENT and "no NPC with id 99" in c.error()
+    assert lib.npc_phase(c.g, 0, ffi.NULL) == lib.NPC_ERR_ARGUMENT
+    # A deciding NPC without its image is refused, naming it, in both.
+    due = py.deciding()
+    s = {k: {"position": pos[k], "support_height": 0.0} for k in range(12)}
+    rc, _ = c.update(1 / 60, s)
+    assert rc == lib.NPC_ERR_ARGUMENT and f"NPC {due[0]}: this update decides" in c.error()
+
+
 @pytest.mark.parametrize("greedy", [False, True])
 def test_episodes_equal_the_python_group(native, policy, greedy):
     assert _episode(native, policy, seed=11, greedy=greedy) >= 2 * 50  # a decision every 0.1 s each

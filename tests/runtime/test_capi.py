@@ -152,8 +152,15 @@ def test_c_host_matches_the_python_runtime(built, policy_path):
     got = run.stdout.splitlines()
     assert len(got) == n * frames
     assert got == _python_reference(policy_path, n, frames)
-    decided = {int(line.split(",")[0]) for line in got if line.split(",")[3] == "1"}
-    assert decided == set(range(0, frames, 6))
+    # Staggered: NPC k decides at once, then ceil(6 - 60 * phase_k) frames later and every 6 frames
+    # (phases 0, 0.0618 and 0.0236 s).
+    rows = [ln.split(",") for ln in got]
+    decided = {k: [int(r[0]) for r in rows if r[1] == str(k) and r[3] == "1"] for k in range(n)}
+    assert decided == {
+        0: list(range(0, frames, 6)),
+        1: [0, *range(3, frames, 6)],
+        2: [0, *range(5, frames, 6)],
+    }
 
 
 def test_native_host_runs_128_npcs_without_python(built):

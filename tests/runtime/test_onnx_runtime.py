@@ -174,7 +174,7 @@ def _sensors(group, pose, visual=True):
 
 
 def test_group_decides_once_per_interval_and_keeps_the_command(tiny_exports):
-    g = NpcGroup(OnnxPolicy(tiny_exports["base"][1]), greedy=False, seed=1)
+    g = NpcGroup(OnnxPolicy(tiny_exports["base"][1]), greedy=False, seed=1, stagger=False)
     a = g.add((5.0, 5.0, 0.0), 0.0, (8.0, 5.0, 0.0))
     b = g.add((2.0, 2.0, 0.0), 1.0, (2.0, 6.0, 0.0))
     decided = []
@@ -194,6 +194,50 @@ def test_group_decides_once_per_interval_and_keeps_the_command(tiny_exports):
     assert g.ids == [b]
     with pytest.raises(InputError, match="no NPC with id 0"):
         g.reset(a, (0, 0, 0), 0.0, (1, 1, 0))
+
+
+def test_staggered_npcs_decide_once_per_interval_each_a_share_of_them_per_frame(tiny_exports):
+    """By default NPC k decides interval * frac(k * 0.618...) into the interval: after the first
+    frame, where every new NPC decides, 12 NPCs at 60 Hz decide 1 to 3 per frame over the 6 frames
+    (NPC k decides ceil(6 - 60 * phase) frames after its first decision, then every 6)."""
+    from npc_sdk.runtime.group import default_phase
+
+    g = NpcGroup(OnnxPolicy(tiny_exports["base"][1]), greedy=False, seed=1)
+    ids = [g.add((5.0, 5.0 + k, 0.0), 0.0, (8.0, 5.0, 0.0)) for k in range(12)]
+    assert [round(g.phase(i), 6) for i in ids[:4]] == [0.0, 0.061803, 0.023607, 0.085410]
+    assert g.phase(5) == default_phase(5, 0.1)
+    frames = []
+    for _frame in range(25):
+        due = g.deciding()
+        # Only the NPCs deciding this frame need an image; the others send none.
+        sensors = {
+            i: {"position": (5.0, 5.0 + i, 0.0), "support_height": 0.0}
+            | ({"visual": np.ones((30, 30), np.uint8)} if i in due else {})
+            for i in ids
+        }
+        out = g.update(1 / 60, sensors)
+        assert sorted(i for i in ids if out[i].decided) == due
+        frames.append(due)
+    assert frames[0] == ids
+    assert [len(f) for f in frames[1:7]] == [2, 2, 2, 1, 3, 2]
+    assert [len(f) for f in frames[7:13]] == [2, 2, 2, 1, 3, 2]
+    for i in ids:  # each one every 6 frames
+        seen = [k for k, f in enumerate(frames) if i in f]
+        assert seen[0] == 0 and set(np.diff(seen[1:])) == {6}, (i, seen)
+    # A deciding NPC without its image is refused, naming it; the group is unchanged.
+    due = g.deciding()
+    with pytest.raises(InputError, match=f"NPC {due[0]}: this update decides, so sensors need its visual"):
+        g.update(1 / 60, {i: {"position": (5.0, 5.0 + i, 0.0), "support_height": 0.0} for i in ids})
+    assert g.deciding() == due
+    # An explicit phase at add, and a new one later; out of range is refused.
+    k = g.add((1.0, 1.0, 0.0), 0.0, (2.0, 1.0, 0.0), phase=0.05)
+    assert g.phase(k) == 0.05
+    with pytest.raises(InputError, match=r"new NPC phase is 0.1, expected seconds in \[0, 0.1\)"):
+        g.add((1.0, 1.0, 0.0), 0.0, (2.0, 1.0, 0.0), phase=0.1)
+    with pytest.raises(InputError, match=r"NPC 0 phase is -0.01"):
+        g.set_phase(0, -0.01)
+    g.set_phase(0, 0.05)
+    assert g.phase(0) == 0.05
 
 
 def test_group_sampling_is_seeded(tiny_exports):
@@ -422,7 +466,8 @@ def test_play_command_and_example(tiny_exports, tmp_path, preset, capsys):
 def test_a_refused_call_changes_nothing(tiny_exports):
     """Two groups in lockstep; one of them also gets each failing call. Their outputs stay equal."""
     path = tiny_exports["base"][1]
-    a, b = NpcGroup(OnnxPolicy(path), greedy=False, seed=3), NpcGroup(OnnxPolicy(path), greedy=False, seed=3)
+    a = NpcGroup(OnnxPolicy(path), greedy=False, seed=3, stagger=False)
+    b = NpcGroup(OnnxPolicy(path), greedy=False, seed=3, stagger=False)
     for g in (a, b):
         g.add((5.0, 5.0, 0.0), 0.0, (8.0, 5.0, 0.0))
         g.add((2.0, 2.0, 0.0), 1.0, (2.0, 6.0, 0.0))

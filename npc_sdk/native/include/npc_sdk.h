@@ -29,6 +29,8 @@ extern "C" {
 #define NPC_LINK_DROP 3
 #define NPC_LINK_GAP_JUMP 4
 
+#define NPC_PHASE_STEP 0.6180339887498949 /* default decision phases: the golden-ratio sequence */
+
 typedef struct npc_group npc_group; /* opaque */
 
 /* What the host measured for one NPC this frame. */
@@ -37,7 +39,8 @@ typedef struct {
     double support_height;     /* highest walkable top at or below feet + step_height */
     int32_t touch_wall;        /* 1 if the body touched a wall since the last frame */
     const uint8_t *visual;     /* NPC_IMAGE_SIZE * NPC_IMAGE_SIZE object codes, row-major; needed on
-                                  frames where npc_decision_due() says 1, else may be NULL */
+                                  frames where npc_deciding() says 1 for this NPC, else may be NULL;
+                                  read during npc_update only */
 } npc_sensors;
 
 /* What one NPC does this frame. */
@@ -64,7 +67,16 @@ int npc_group_destroy(npc_group *group);
 int npc_add(npc_group *group, double x, double y, double z, double yaw, double goal_x, double goal_y,
             double goal_z, int32_t *id_out);
 int npc_remove(npc_group *group, int32_t id);
+/* 1 in *due_out when the next npc_update decides any NPC (npc_deciding says which). */
 int npc_decision_due(npc_group *group, int32_t *due_out);
+/* 1 in *due_out when the next npc_update decides NPC id: cast its image this frame. */
+int npc_deciding(npc_group *group, int32_t id, int32_t *due_out);
+/* Staggered decisions: NPC id decides phase seconds into each decision interval, phase in
+   [0, interval). npc_add gives NPC k interval * fmod(k * NPC_PHASE_STEP, 1) (spread over the
+   interval); every NPC decides at its first update whatever its phase. Phase 0 for all: every NPC
+   decides on the same frame. NPC_ERR_RANGE outside [0, interval). */
+int npc_set_phase(npc_group *group, int32_t id, double phase);
+int npc_phase(npc_group *group, int32_t id, double *phase_out);
 /* Advance all n NPCs (ids[i] with sensors[i]) by dt seconds; writes outputs[i] for ids[i]. n must be the
    group's NPC count. */
 int npc_update(npc_group *group, double dt, int32_t n, const int32_t *ids, const npc_sensors *sensors,

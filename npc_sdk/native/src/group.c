@@ -76,6 +76,10 @@ typedef struct {
     npc_route_tracker tracker;
     npc_route_features features;
     int has_features;
+    double phase; /* where in the decision interval it decides (s) */
+    double clock; /* its decision clock: it decides when this reaches the interval */
+    double since; /* seconds since its last decision (the blocked timer) */
+    int deciding; /* decides in the current call */
     /* a decision in the making */
     npc_reward next_reward;
     double next_last_reward;
@@ -86,7 +90,7 @@ typedef struct {
 struct npc_group {
     ctl_model model;
     npc_observation_spec spec;
-    double interval, clock;
+    double interval;
     npc_policy_fn policy;
     void *user;
     void (*release)(void *user);
@@ -99,6 +103,7 @@ struct npc_group {
     int id_capacity;
     unsigned *stamp; /* per row: the call that last named it (duplicate ids) */
     int *where;      /* per row: its index in the call's ids and sensors */
+    int *rows;       /* the rows deciding in the current call, in row order */
     unsigned calls;
     float *visual, *linear;           /* the frame stacks: rows x T x 900, rows x T x F */
     float *next_visual, *next_linear; /* the decision's inputs, swapped in once it is committed */
@@ -136,6 +141,7 @@ static void group_free(npc_group *g) {
     free(g->index_of);
     free(g->stamp);
     free(g->where);
+    free(g->rows);
     free(g->visual);
     free(g->linear);
     free(g->next_visual);
@@ -192,7 +198,6 @@ int group_create(const char *path, npc_policy_fn policy, void *user, void (*rele
     g->release = release;
     g->greedy = greedy != 0;
     npc_sampler_seed(&g->sampler, seed);
-    g->clock = g->interval; /* the first update decides at once */
     if (registry_add(g)) {
         group_free(g);
         return fail(NPC_ERR_INTERNAL, "npc_group_create: out of memory");
@@ -233,6 +238,8 @@ static int grow(npc_group *g) {
         int *w = realloc(g->where, (size_t)cap * sizeof *w);
         if (!w) return -1;
         g->where = w;
+        if (!(w = realloc(g->rows, (size_t)cap * sizeof *w))) return -1;
+        g->rows = w;
     }
     sizes[0] = sizes[2] = (size_t)cap * (size_t)t * PIXELS;
     sizes[1] = sizes[3] = (size_t)cap * (size_t)t * (size_t)f;
@@ -290,8 +297,12 @@ static int start(npc_group *g, slot *s, double x, double y, double z, double yaw
     s->command = s->previous = -1;
     s->last_reward = 0.0;
     s->touch_wall = s->started = 0;
+    s->clock = s->since = 0.0;
     return 0;
 }
+
+/* group.default_phase: the golden-ratio sequence spreads NPC ids evenly over the interval. */
+static double default_phase(int32_t id, double interval) { return interval * fmod((double)id * NPC_PHASE_STEP, 1.0); }
 
 int npc_add(npc_group *g, double x, double y, double z, double yaw, double gx, double gy, double gz, int32_t *id_out) {
     double goal[3];
@@ -319,6 +330,7 @@ int npc_add(npc_group *g, double x, double y, double z, double yaw, double gx, d
     goal[2] = gz;
     if (start(g, s, x, y, z, yaw, goal)) return fail(NPC_ERR_INTERNAL, "npc_add: out of memory");
     s->id = g->next_id++;
+    s->phase = default_phase(s->id, g->interval);
     g->index_of[s->id] = g->count++;
     *id_out = s->id;
     return ok();
@@ -352,12 +364,57 @@ int npc_remove(npc_group *g, int32_t id) {
     return ok();
 }
 
+static int slot_due(const npc_group *g, const slot *s) { return !s->started || s->clock >= g->interval - 1e-9; }
+
 static int due(const npc_group *g) {
     int i;
-    if (g->clock >= g->interval - 1e-9) return 1;
     for (i = 0; i < g->count; i++)
-        if (!g->slots[i].started) return 1;
+        if (slot_due(g, &g->slots[i])) return 1;
     return 0;
+}
+
+/* The slot of a per-NPC call `call`, or NULL with the calling thread's error set and its code in
+   *code: an unknown handle, a NULL out-parameter (when `needs_out`), an unknown id. */
+static slot *slot_arg(npc_group *g, int32_t id, int needs_out, const void *out, const char *call, int *code) {
+    slot *s;
+    *code = NPC_ERR_ARGUMENT;
+    if (!g || !registry_has(g, 0)) {
+        fail(NPC_ERR_ARGUMENT, "%s: unknown group handle (NULL, destroyed, or not from npc_group_create)", call);
+        return NULL;
+    }
+    if (needs_out && !out) {
+        fail(NPC_ERR_ARGUMENT, "%s: its out-parameter is NULL", call);
+        return NULL;
+    }
+    if (!(s = find(g, id))) fail(NPC_ERR_ARGUMENT, "%s: no NPC with id %d", call, (int)id);
+    return s;
+}
+
+int npc_deciding(npc_group *g, int32_t id, int32_t *due_out) {
+    int code;
+    slot *s = slot_arg(g, id, 1, due_out, "npc_deciding", &code);
+    if (!s) return code;
+    *due_out = slot_due(g, s);
+    return ok();
+}
+
+int npc_set_phase(npc_group *g, int32_t id, double phase) {
+    int code;
+    slot *s = slot_arg(g, id, 0, NULL, "npc_set_phase", &code);
+    if (!s) return code;
+    if (!(isfinite(phase) && phase >= 0.0 && phase < g->interval))
+        return fail(NPC_ERR_RANGE, "NPC %d phase is %g, expected seconds in [0, %g)", (int)id, phase, g->interval);
+    if (s->started) s->clock += phase - s->phase;
+    s->phase = phase;
+    return ok();
+}
+
+int npc_phase(npc_group *g, int32_t id, double *phase_out) {
+    int code;
+    slot *s = slot_arg(g, id, 1, phase_out, "npc_phase", &code);
+    if (!s) return code;
+    *phase_out = s->phase;
+    return ok();
 }
 
 int npc_decision_due(npc_group *g, int32_t *due_out) {
@@ -376,16 +433,17 @@ static void copy_frames(float *dst, const float *src, int t, size_t size, int st
                size * sizeof(float));
 }
 
-/* Build every NPC's decision inputs into next_visual/next_linear and the slots' next_* fields;
-   `elapsed` seconds passed since the last decision (the blocked rule times them). */
-static int build(npc_group *g, const npc_sensors *sensors, double elapsed) {
+/* Build the decision inputs of the `m` deciding rows (g->rows) into next_visual/next_linear, packed
+   in that order, and the slots' next_* fields; each slot's blocked timer runs on its own `since`. */
+static int build(npc_group *g, const npc_sensors *sensors, int m) {
     const npc_observation_spec *sp = &g->spec;
-    int t = sp->frame_stack, f = sp->linear_size, paper = f - (sp->route ? NPC_RT_ROUTE_SIZE : 0), i, k;
+    int t = sp->frame_stack, f = sp->linear_size, paper = f - (sp->route ? NPC_RT_ROUTE_SIZE : 0), i, j, k;
     size_t tv = (size_t)t * PIXELS, tl = (size_t)t * (size_t)f;
-    for (i = 0; i < g->count; i++) {
-        slot *s = &g->slots[i];
+    for (j = 0; j < m; j++) {
+        slot *s = &g->slots[i = g->rows[j]];
         const npc_sensors *sn = &sensors[g->where[i]];
-        float *v = g->next_visual + (size_t)i * tv, *l = g->next_linear + (size_t)i * tl;
+        float *v = g->next_visual + (size_t)j * tv, *l = g->next_linear + (size_t)j * tl;
+        double elapsed = s->started ? s->since : 0.0;
         float *vnew = v + (size_t)(t - 1) * PIXELS, *lnew = l + (size_t)(t - 1) * (size_t)f;
         double pos[3];
         const double *goal;
@@ -427,14 +485,15 @@ static int build(npc_group *g, const npc_sensors *sensors, double elapsed) {
 
 int npc_update(npc_group *g, double dt, int32_t n, const int32_t *ids, const npc_sensors *sensors,
                npc_output *outputs) {
-    int i, k, deciding;
+    int i, j, k, m;
     unsigned call;
     if (!g || !registry_has(g, 0)) return fail(NPC_ERR_ARGUMENT, "npc_update: unknown group handle (NULL, destroyed, or not from npc_group_create)");
     if (!(isfinite(dt) && dt > 0.0 && dt <= 1.0)) return fail(NPC_ERR_RANGE, "dt is %g, expected seconds in (0, 1]", dt);
     if (n != g->count) return fail(NPC_ERR_ARGUMENT, "npc_update: n is %d, the group has %d NPCs", (int)n, g->count);
     if (n > 0 && (!ids || !sensors || !outputs))
         return fail(NPC_ERR_ARGUMENT, "npc_update: NULL %s", !ids ? "ids" : (!sensors ? "sensors" : "outputs"));
-    deciding = due(g);
+    for (i = m = 0; i < g->count; i++)
+        if ((g->slots[i].deciding = slot_due(g, &g->slots[i])) != 0) g->rows[m++] = i;
     if ((call = ++g->calls) == 0) { /* the stamps wrapped around: start them again */
         memset(g->stamp, 0, (size_t)g->capacity * sizeof *g->stamp);
         call = g->calls = 1;
@@ -456,7 +515,7 @@ int npc_update(npc_group *g, double dt, int32_t n, const int32_t *ids, const npc
                         (int)ids[k], sn->support_height);
         if (sn->touch_wall != 0 && sn->touch_wall != 1)
             return fail(NPC_ERR_RANGE, "NPC %d touch_wall is %d, expected 0 or 1", (int)ids[k], (int)sn->touch_wall);
-        if (deciding) {
+        if (g->slots[row].deciding) {
             int p;
             if (!sn->visual)
                 return fail(NPC_ERR_ARGUMENT, "NPC %d: this update decides, so sensors need its visual image",
@@ -467,28 +526,26 @@ int npc_update(npc_group *g, double dt, int32_t n, const int32_t *ids, const npc
                                 (int)ids[k], (int)sn->visual[p], p, NPC_RT_NUM_CODES - 1);
         }
     }
-    if (deciding && g->count) {
-        float *swap;
-        if (build(g, sensors, g->clock)) return fail(NPC_ERR_INTERNAL, "npc_update: an observation could not be built");
-        if ((k = g->policy(g->user, g->count, g->next_visual, g->next_linear, g->probs)) != 0)
+    if (m) {
+        size_t tv = (size_t)g->spec.frame_stack * PIXELS, tl = (size_t)g->spec.frame_stack * (size_t)g->spec.linear_size;
+        if (build(g, sensors, m)) return fail(NPC_ERR_INTERNAL, "npc_update: an observation could not be built");
+        if ((k = g->policy(g->user, m, g->next_visual, g->next_linear, g->probs)) != 0)
             return fail(NPC_ERR_INTERNAL, "npc_update: the host's policy returned %d", k);
-        for (k = 0; k < 6 * g->count; k++)
+        for (k = 0; k < 6 * m; k++)
             if (!(g->probs[k] >= 0.0f) || !isfinite(g->probs[k]))
-                return fail(NPC_ERR_RANGE, "npc_update: the host's policy gave NPC row %d probability %g", k / 6,
-                            (double)g->probs[k]);
+                return fail(NPC_ERR_RANGE, "npc_update: the host's policy gave NPC row %d probability %g",
+                            g->rows[k / 6], (double)g->probs[k]);
         /* commit: from here on nothing fails */
-        swap = g->visual;
-        g->visual = g->next_visual;
-        g->next_visual = swap;
-        swap = g->linear;
-        g->linear = g->next_linear;
-        g->next_linear = swap;
-        for (i = 0; i < g->count; i++) {
-            slot *s = &g->slots[i];
-            const float *p = g->probs + 6 * i;
+        for (j = 0; j < m; j++) {
+            slot *s = &g->slots[i = g->rows[j]];
+            const float *p = g->probs + 6 * j;
             int command = g->greedy ? npc_greedy_command(p, 6) : npc_sample_command(&g->sampler, p, 6);
+            memcpy(g->visual + (size_t)i * tv, g->next_visual + (size_t)j * tv, tv * sizeof(float));
+            memcpy(g->linear + (size_t)i * tl, g->next_linear + (size_t)j * tl, tl * sizeof(float));
             s->reward = s->next_reward;
             s->last_reward = s->next_last_reward;
+            s->clock = s->started ? 0.0 : s->phase; /* a first decision starts the phase */
+            s->since = 0.0;
             s->started = 1;
             s->touch_wall = 0;
             if (g->spec.route) {
@@ -498,13 +555,9 @@ int npc_update(npc_group *g, double dt, int32_t n, const int32_t *ids, const npc
             }
             s->command = s->previous = command;
         }
-        g->clock = 0.0;
-    } else if (deciding) {
-        g->clock = 0.0;
-    } else {
-        for (i = 0; i < g->count; i++)
-            if (sensors[g->where[i]].touch_wall) g->slots[i].touch_wall = 1;
     }
+    for (i = 0; i < g->count; i++) /* the others hold a touch until their decision */
+        if (!g->slots[i].deciding && sensors[g->where[i]].touch_wall) g->slots[i].touch_wall = 1;
     for (i = 0; i < g->count; i++) {
         slot *s = &g->slots[i];
         const npc_sensors *sn = &sensors[g->where[i]];
@@ -518,7 +571,7 @@ int npc_update(npc_group *g, double dt, int32_t n, const int32_t *ids, const npc
         pos[2] = s->ctl.z;
         o->id = s->id;
         o->command = s->command;
-        o->decided = deciding;
+        o->decided = s->deciding;
         o->vx = s->ctl.vx;
         o->vy = s->ctl.vy;
         o->vz = s->ctl.vz;
@@ -533,7 +586,10 @@ int npc_update(npc_group *g, double dt, int32_t n, const int32_t *ids, const npc
         o->accepted_command = s->ctl.accepted_command;
         o->reached_goal = npc_touches_goal(pos, s->goal, g->model.params[P_RADIUS], g->model.params[P_HEIGHT]);
     }
-    g->clock += dt;
+    for (i = 0; i < g->count; i++) {
+        g->slots[i].clock += dt;
+        g->slots[i].since += dt;
+    }
     return ok();
 }
 

@@ -184,7 +184,9 @@ def test_route_page_constants_and_link_kinds():
     rows = table("route.md", "constant")
     names = [r["constant"] for r in rows]
     code = {
-        n for n in dir(contract) if n.startswith(("ROUTE_", "OFF_ROUTE_", "BLOCKED_")) and n != "ROUTE_FIELDS"
+        n
+        for n in dir(contract)
+        if n.startswith(("ROUTE_", "OFF_ROUTE_", "BLOCKED_", "STEP_RISE")) and n != "ROUTE_FIELDS"
     }
     assert len(names) == len(code) and set(names) == code
     for r in rows:

@@ -60,6 +60,28 @@ def route_metadata() -> dict[str, Any]:
     return {**RouteParams().to_dict(), "link_kinds": list(contract.LINK_KINDS)}
 
 
+ENVELOPE_KEYS = (
+    "scenes", "hard_max_distance", "hard_max_path", "max_decisions", "route_props", "random_obstacles",
+    "prop_layout", "prop_codes", "code_variation", "start_anywhere", "route_source", "route_replan",
+)  # fmt: skip
+"""The env settings that say where a policy has been trained (``training.envelope``)."""
+
+
+def training_envelope(config) -> dict[str, Any]:
+    """Where the policy was trained, as its model card states it: the scenes and their share, the
+    task distances, the props and their codes, the upper-floor starts, the route source."""
+    import dataclasses
+
+    env, curriculum = dataclasses.asdict(config.env), dataclasses.asdict(config.curriculum)
+    out = {"scene": env["scene"], "scene_share": env["scene_share"], **{k: env[k] for k in ENVELOPE_KEYS}}
+    return out | {k: curriculum[k] for k in ("upper_share", "hard_jump_share", "easy_review")}
+
+
+def _lstm(ckpt: dict[str, Any]) -> tuple[int, int] | None:
+    spec = ckpt["model_spec"]
+    return (int(spec["lstm_layers"]), int(spec["lstm_size"])) if spec["core"] == "lstm" else None
+
+
 def contract_metadata(ckpt: dict[str, Any]) -> dict[str, str]:
     """The metadata_props of an exported policy, from its checkpoint."""
     config = config_from_dict(ckpt["config"], file=ckpt.get("path"))
@@ -80,6 +102,7 @@ def contract_metadata(ckpt: dict[str, Any]) -> dict[str, str]:
         "decisions": int(ckpt["decisions"]),
         "seconds": round(float(ckpt["elapsed"]), 1),
         "scene": config.env.scene,
+        "envelope": training_envelope(config),
     }
     return {
         "contract_version": contract.CONTRACT_VERSION,
@@ -114,6 +137,7 @@ def contract_metadata(ckpt: dict[str, Any]) -> dict[str, str]:
         "model": json.dumps(ckpt["model_spec"]),
         "training": json.dumps(training),
         **({"route": json.dumps(route_metadata())} if route else {}),
+        "host": json.dumps(contract.host_layout(status, route, config.env.frame_stack, _lstm(ckpt))),
     }
 
 

@@ -10,7 +10,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-CONTRACT_VERSION = "1.3.0"
+CONTRACT_VERSION = "1.4.0"
 """Semantic version of the contract. A host refuses a model whose major version differs.
 
 1.1 adds the route-guided observation (the route fields after L_t, ``spec/route.md``) and the optional
@@ -19,7 +19,9 @@ CONTRACT_VERSION = "1.3.0"
 along its route. A 1.1 host refuses a model that carries it (an unknown route key); a 1.2 host reads a
 1.1 model's route without it as a horizon of 0, the goal itself. 1.3 adds the ``blocked`` route status
 (:data:`BLOCKED_PROGRESS`, :data:`BLOCKED_SECONDS`): a host-side output, nothing a model carries, so
-1.2 models load unchanged."""
+1.2 models load unchanged. 1.4 adds staggered decisions (a per-NPC decision phase, :data:`PHASE_STEP`)
+and the optional ``host`` metadata key (:func:`host_layout`): the observation's layout as data, for
+hosts that build it without the spec; nothing an older host must read, so 1.3 models load unchanged."""
 
 
 # ---------------------------------------------------------------------------------------------------
@@ -91,14 +93,16 @@ class ObjectCode:
 
 OBJECT_CODES: tuple[ObjectCode, ...] = (
     ObjectCode(0, "none", "nothing within range (sky)"),
-    ObjectCode(1, "ground", "the ground floor"),
-    ObjectCode(2, "wall", "walls and boxes"),
-    ObjectCode(3, "building", "buildings and towers"),
-    ObjectCode(4, "ramp", "ramps"),
-    ObjectCode(5, "stairs", "stairs"),
-    ObjectCode(6, "platform", "slabs, platforms and walkways"),
-    ObjectCode(7, "obstacle", "obstacles placed at random (test phase)"),
-    ObjectCode(8, "goal", "the goal"),
+    ObjectCode(1, "ground", "the ground floor (z = 0)"),
+    ObjectCode(2, "wall", "walls: fences, parapets, room walls of the level"),
+    ObjectCode(3, "building", "buildings and towers: solid blocks, their sides and roofs"),
+    ObjectCode(4, "ramp", "ramps, sides included"),
+    ObjectCode(5, "stairs", "stairs, risers and sides included"),
+    ObjectCode(6, "platform", "slabs, platforms and walkways, sides included"),
+    ObjectCode(
+        7, "obstacle", "props and characters the level does not bake: crates, barrels, other NPCs, the player"
+    ),
+    ObjectCode(8, "goal", "the goal proxy of this NPC"),
 )
 OBJECT_CODE_BY_NAME: dict[str, int] = {o.name: o.code for o in OBJECT_CODES}
 
@@ -117,26 +121,36 @@ REWARD_CLIP = 1.0
 
 @dataclass(frozen=True, slots=True)
 class LinearField:
-    """One field of the linear sensor, in order."""
+    """One field of the linear sensor, in order: its axes (``world``: x, y, z world axes, z up;
+    ``agent``: (forward, left, up) components; ``none``: a scalar or a one-hot) and how the host's
+    measurement becomes its floats (``value``, the formula of spec/observation.md's tables)."""
 
     name: str
     symbol: str
     size: int
     animation_status: bool = False
     """True for the fields of S_t, which the VAR1 configuration drops."""
+    frame: str = "none"
+    value: str = ""
 
 
 LINEAR_FIELDS: tuple[LinearField, ...] = (
-    LinearField("goal_direction", "d_t", 3),
-    LinearField("goal_distance", "D_t", 1),
-    LinearField("forward", "f_t", 3),
-    LinearField("goal_alignment", "δ_t", 1),
-    LinearField("grounded", "g_t", 1, animation_status=True),
-    LinearField("height", "h_t", 1, animation_status=True),
-    LinearField("touch_wall", "T_w", 1),
-    LinearField("touch_goal", "T_g", 1),
-    LinearField("previous_command", "a_{t-1}", NUM_COMMANDS),
-    LinearField("reward", "r_t", 1),
+    LinearField(
+        "goal_direction", "d_t", 3, frame="world", value="(G - P) / |G - P|; (0, 0, 0) when |G - P| = 0"
+    ),
+    LinearField("goal_distance", "D_t", 1, value="min(|G - P| / distance_scale, 1)"),
+    LinearField("forward", "f_t", 3, frame="world", value="(cos yaw, sin yaw, 0)"),
+    LinearField("goal_alignment", "δ_t", 1, value="dot(f_t, d_t)"),
+    LinearField("grounded", "g_t", 1, animation_status=True, value="1 on a floor, 0 in flight"),
+    LinearField("height", "h_t", 1, animation_status=True, value="clip(P.z / height_scale, 0, 1)"),
+    LinearField("touch_wall", "T_w", 1, value="1 if the body touched a wall since the last decision, else 0"),
+    LinearField("touch_goal", "T_g", 1, value="1 if the body touches the goal cylinder, else 0"),
+    LinearField(
+        "previous_command", "a_{t-1}", NUM_COMMANDS, value="one-hot of the previous command; zeros at start"
+    ),
+    LinearField(
+        "reward", "r_t", 1, value="clip(r, -reward_clip, reward_clip) of the previous decision; 0 at start"
+    ),
 )
 
 
@@ -184,18 +198,42 @@ go (the thing in its way stands between the NPC and it)."""
 BLOCKED_RADIUS = 1.5
 """A host plans the new route around a disc of this radius (m) about the blocked place: an area cost or
 excluded cells, as Detour's query filters do (the reference sim charges every cell in it)."""
+STEP_RISE = 0.1
+"""A link walked upwards by more than this (m) in all is ``step_up`` (one riser of at most the step
+height, or a flight of them); less is ``walk`` (spec/route.md, "Kinds say what the controller does")."""
 
 
 ROUTE_FIELDS: tuple[LinearField, ...] = (
-    LinearField("route_direction", "u_t", 3),
-    LinearField("route_distance", "e_t", 1),
-    LinearField("route_height", "z_t", 1),
-    LinearField("next_link", "k_t", NUM_LINK_KINDS),
-    LinearField("next_link_distance", "n_t", 1),
-    LinearField("next_link_bearing", "b_t", 2),
-    LinearField("next_link_reach", "m_t", 1),
-    LinearField("route_remaining", "s_t", 1),
-    LinearField("off_route", "o_t", 1),
+    LinearField(
+        "route_direction",
+        "u_t",
+        3,
+        frame="agent",
+        value="unit vector from P to the lookahead target; (0, 0, 0) on it",
+    ),
+    LinearField("route_distance", "e_t", 1, value="min(horizontal |target - P| / route.distance_scale, 1)"),
+    LinearField("route_height", "z_t", 1, value="clip((target.z - P.z) / route.height_scale, -1, 1)"),
+    LinearField("next_link", "k_t", NUM_LINK_KINDS, value="one-hot of the next link's kind (walk when none)"),
+    LinearField(
+        "next_link_distance", "n_t", 1, value="min(route metres to the link's start / route.link_horizon, 1)"
+    ),
+    LinearField(
+        "next_link_bearing",
+        "b_t",
+        2,
+        frame="agent",
+        value="horizontal unit vector (forward, left) from P to the link's end; (0, 0) on it",
+    ),
+    LinearField(
+        "next_link_reach", "m_t", 1, value="min(horizontal |link end - P| / route.distance_scale, 1)"
+    ),
+    LinearField(
+        "route_remaining",
+        "s_t",
+        1,
+        value="min(min(remaining route, route.goal_horizon) / route.remaining_scale, 1)",
+    ),
+    LinearField("off_route", "o_t", 1, value="1 when off the route, else 0"),
 )
 """The route fields a route-guided frame appends to L_t (spec/observation.md, "Route-guided")."""
 
@@ -220,6 +258,58 @@ def linear_offsets(animation_status: bool = True, route: bool = False) -> dict[s
         at += f.size
     return offsets
 
+
+def host_layout(
+    animation_status: bool, route: bool, frame_stack: int, lstm: tuple[int, int] | None = None
+) -> dict:
+    """The ``host`` metadata (contract 1.4): what a host in any language needs to build the
+    observation from the model file alone: the tensors in order, the stacking, the image's rays and
+    values, and each linear field's offset, axes and formula (spec/observation.md, spec/hosting.md).
+    ``lstm``: (layers, units) of a recurrent policy's state."""
+    size = linear_size(animation_status, route)
+    offsets = linear_offsets(animation_status, route)
+    inputs = [
+        {"name": TensorNames.VISUAL, "dtype": "float32", "shape": ["N", frame_stack, IMAGE_SIZE, IMAGE_SIZE]},
+        {"name": TensorNames.LINEAR, "dtype": "float32", "shape": ["N", frame_stack * size]},
+    ]
+    if lstm is not None:
+        inputs += [
+            {"name": name, "dtype": "float32", "shape": [lstm[0], "N", lstm[1]]}
+            for name in (TensorNames.H_IN, TensorNames.C_IN)
+        ]
+    outputs = TensorNames.OUTPUTS_FF if lstm is None else TensorNames.OUTPUTS_LSTM
+    return {
+        "axes": "right-handed, z up, metres; yaw in radians about +z from +x, counter-clockwise",
+        "inputs": inputs,
+        "outputs": list(outputs),
+        "stacking": {
+            "frames": frame_stack,
+            "order": "oldest first: slot T-1 is the newest frame",
+            "padding": "at an episode's start every slot holds its first frame",
+            "linear": "the T frames of F floats concatenated, oldest first",
+        },
+        "image": {
+            "codes": "integer object codes 0..8 (uint8 in the C ABI; the tensor holds code / 8)",
+            "row0": "top",
+            "col0": "left",
+            "ray": "f + u*tan(fov/2)*left + v*tan(fov/2)*up, u = 1 - 2(col + 0.5)/size, "
+            "v = 1 - 2(row + 0.5)/size, left = (-sin yaw, cos yaw, 0), up = (0, 0, 1)",
+            "origin": "the eyes: eye_height above the feet, the NPC's own body excluded",
+            "range": "max_range metres along the ray; nothing hit within it is code 0 (none)",
+        },
+        "agent_frame": "(c x + s y, -s x + c y, z) with c = cos yaw, s = sin yaw",
+        "linear_fields": [
+            {"name": f.name, "offset": offsets[f.name], "size": f.size, "frame": f.frame, "value": f.value}
+            for f in linear_fields(animation_status, route)
+        ],
+        "decisions": {"phase_step": PHASE_STEP, "phase": "interval * fmod(id * phase_step, 1)"},
+    }
+
+
+PHASE_STEP = 0.6180339887498949
+"""Default decision phases (contract 1.4, spec/hosting.md "Staggered decisions"): NPC ``id`` decides
+``interval * ((id * PHASE_STEP) mod 1)`` seconds into each decision interval, the golden-ratio
+sequence, which spreads any number of NPCs evenly over the interval whatever the frame rate."""
 
 FRAME_STACK_FF = 4
 """Frames stacked for the feed-forward presets (O_t holds L_{t-3..t} and I_{t-3..t})."""
@@ -295,6 +385,7 @@ METADATA_KEYS = (
 """Keys of the ONNX model's metadata_props; JSON values except the version, frame_stack, animation_status
 and decision_interval, which are plain text."""
 
-METADATA_OPTIONAL_KEYS = ("route",)
+METADATA_OPTIONAL_KEYS = ("route", "host")
 """Keys a model may carry: ``route`` (JSON: lookahead, link horizon, scales, off-route thresholds) makes
-it route-guided; a host without route tracking refuses it."""
+it route-guided; a host without route tracking refuses it. ``host`` (contract 1.4, JSON:
+:func:`host_layout`) states the observation's layout as data; a host may ignore it."""

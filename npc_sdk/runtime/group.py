@@ -19,7 +19,7 @@ import numpy as np
 
 from npc_sdk.anim_graph import AnimGraph
 from npc_sdk.errors import ContractError, InputError
-from npc_sdk.runtime.contract import IMAGE_SIZE, OBJECT_CODES, linear_size
+from npc_sdk.runtime.contract import IMAGE_SIZE, OBJECT_CODES, PHASE_STEP, linear_size
 from npc_sdk.runtime.controller import CharacterController, ControllerOutput, ControllerParams
 from npc_sdk.runtime.observation import BatchFrameStack, linear_frame, linear_frames, visual_frames
 from npc_sdk.runtime.policy import OnnxPolicy
@@ -36,11 +36,6 @@ NUM_OBJECT_CODES = len(OBJECT_CODES)
 
 SCALAR_FRAMES_UP_TO = 8
 """Decision frames of up to this many NPCs build their linear frames one by one (same numbers)."""
-
-PHASE_STEP = 0.6180339887498949
-"""Default decision phases (``spec/hosting.md``, "Staggered decisions"): NPC ``id`` gets
-``interval * ((id * PHASE_STEP) mod 1)``, the golden-ratio sequence, which spreads any number of NPCs
-evenly over the interval (and so over its frames) whatever the frame rate."""
 
 
 def default_phase(npc_id: int, interval: float) -> float:

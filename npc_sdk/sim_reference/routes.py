@@ -15,7 +15,7 @@ import math
 
 import numpy as np
 
-from npc_sdk.runtime.contract import BLOCKED_RADIUS, LINK_CODES
+from npc_sdk.runtime.contract import BLOCKED_RADIUS, LINK_CODES, STEP_RISE
 from npc_sdk.runtime.route import Route
 from npc_sdk.sim_reference.navgraph import WalkGraph
 from npc_sdk.sim_reference.world import Obstacle
@@ -35,8 +35,6 @@ ROUTE_EDGE_COST = 2.0
 """Metres added for each ledge cell on a route (as the A* follower plans): routes keep off edges."""
 ROUTE_TOLERANCE = 0.25
 """Metres a string-pulled route may stray from the cells it was planned through."""
-STEP_RISE = 0.1
-"""A rise between cells above this (m, up to the step height) is a ``step_up`` link; below, ``walk``."""
 
 
 def route_nodes(

@@ -40,6 +40,37 @@ def test_export_contract_and_parity(tiny_exports):
         assert report.max_abs_diff <= 1e-5
 
 
+def test_the_host_key_states_the_layout_a_host_builds_and_the_envelope_where_it_trained(tiny_exports):
+    """Contract 1.4: ``host`` gives the tensors as the graph has them, the stacking, the image rule
+    and each linear field's offset, axes and formula; ``training.envelope`` the training envelope."""
+    for preset, (_run, path, _report) in tiny_exports.items():
+        model = onnx.load(str(path))
+        meta = {p.key: p.value for p in model.metadata_props}
+        host = json.loads(meta["host"])
+        graph_inputs = {
+            i.name: [d.dim_param or d.dim_value for d in i.type.tensor_type.shape.dim]
+            for i in model.graph.input
+        }
+        assert [i["name"] for i in host["inputs"]] == list(graph_inputs)
+        for i in host["inputs"]:
+            fixed = [d for d in i["shape"] if isinstance(d, int)]
+            assert fixed == [d for d in graph_inputs[i["name"]] if isinstance(d, int) and d > 0], preset
+        assert host["outputs"] == [o.name for o in model.graph.output]
+        observation = json.loads(meta["observation"])
+        assert [(f["name"], f["offset"], f["size"]) for f in host["linear_fields"]] == [
+            (f["name"], f["offset"], f["size"]) for f in observation["linear_fields"]
+        ]
+        frames = {f["name"]: f["frame"] for f in host["linear_fields"]}
+        assert frames["goal_direction"] == frames["forward"] == "world" and frames["reward"] == "none"
+        assert all(f["value"] for f in host["linear_fields"])
+        assert host["stacking"]["frames"] == int(meta["frame_stack"])
+        assert host["decisions"]["phase_step"] == contract.PHASE_STEP
+        envelope = json.loads(meta["training"])["envelope"]
+        assert envelope["scene"] == json.loads(meta["training"])["scene"]
+        assert {"route_props", "prop_codes", "start_anywhere", "upper_share", "route_source"} <= set(envelope)
+        OnnxPolicy(path)  # a 1.4 model with the key loads
+
+
 def test_int8_variant(tiny_exports):
     _, _path, report = tiny_exports["base"]
     assert report.int8_bytes < report.bytes / 3

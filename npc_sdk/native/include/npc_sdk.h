@@ -59,7 +59,7 @@ typedef struct {
 } npc_output;
 
 const char *npc_version(void);           /* npc-sdk version, e.g. "0.1.0" */
-const char *npc_contract_version(void);  /* contract version, e.g. "1.3.0" */
+const char *npc_contract_version(void);  /* contract version, e.g. "1.4.0" */
 const char *npc_last_error(void);        /* why the last failing call failed ("" if none) */
 
 int npc_group_create(const char *model_path, int32_t greedy, uint64_t seed, npc_group **out);

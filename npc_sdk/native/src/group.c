@@ -128,7 +128,7 @@ static int ok(void) {
 }
 
 const char *npc_version(void) { return npc_runtime_version(); }
-const char *npc_contract_version(void) { return "1.3.0"; }
+const char *npc_contract_version(void) { return "1.4.0"; }
 const char *npc_last_error(void) { return last_error; }
 
 static void group_free(npc_group *g) {

@@ -41,6 +41,7 @@ commands:
   export RUN -o p.onnx      a trained policy as a self-describing ONNX model
   export-fmu -o ctl.fmu     the character controller as an FMI 2.0 co-simulation FMU
   build-capi -o DIR         the runtime as a C shared library, native or --python (spec/c_abi/npc_sdk.h)
+  vectors [--check]         write or replay the golden vectors of spec/vectors (recorded host frames)
   reproduce ...             train and test Table I and the A* baseline, write docs/results.md
 
 Run `npc-sdk COMMAND --help` for the options of each. Contracts: spec/ in the source tree.
@@ -495,6 +496,20 @@ def build_parser() -> argparse.ArgumentParser:
     )
     ex.set_defaults(func=_export)
 
+    vc = sub.add_parser(
+        "vectors",
+        help="write or replay the golden vectors (spec/vectors)",
+        description="Golden vectors (spec/vectors/README.md): recorded host frames in language-neutral "
+        "JSON for the controller, the observation, route tracking, sampling and a whole group, from "
+        "the Python reference runtime. Without --check, writes them into DIR (the group's from the "
+        "shipped policy, or --policy); with --check, replays DIR's vectors on this runtime and lists "
+        "every mismatch (exit 1 when there is one).",
+    )
+    vc.add_argument("-o", "--dir", default="spec/vectors", help="the folder (default spec/vectors)")
+    vc.add_argument("--policy", help="the .onnx policy the group's vectors record (default: the shipped one)")
+    vc.add_argument("--check", action="store_true", help="replay the vectors in DIR instead of writing")
+    vc.set_defaults(func=_vectors)
+
     bc = sub.add_parser(
         "build-capi",
         help="build the C ABI shared library",
@@ -832,6 +847,20 @@ def _play(args: argparse.Namespace) -> int:
         )
         print(f"{r['name']}: {state} ({len(r['obstacles'])} props on its route, {r['replans']} new routes)")
     print(f"{done} of {len(results)} NPCs reached their goal; wrote {out}")
+    return 0
+
+
+def _vectors(args: argparse.Namespace) -> int:
+    from npc_sdk.runtime.vectors import make_vectors, replay
+
+    if args.check:
+        errors = replay(args.dir)
+        for e in errors[:50]:
+            print(e, file=sys.stderr)
+        print(f"{args.dir}: {'every golden vector replays' if not errors else f'{len(errors)} mismatches'}")
+        return 1 if errors else 0
+    for path in make_vectors(args.dir, args.policy):
+        print(f"wrote {path} ({path.stat().st_size / 1024:.0f} KiB)")
     return 0
 
 

@@ -109,6 +109,12 @@ class AnimGraph:
     """The JSON document it came from, for embedding into models and FMUs."""
     source: str | None = None
 
+    @property
+    def event_names(self) -> tuple[str, ...]:
+        """The events' names, each once, in order of first appearance over the states in document
+        order: an event's id (``npc_output.events`` in the C ABI) is its index here."""
+        return tuple(dict.fromkeys(e.name for s in self.states for e in s.events))
+
     def state_index(self, name: str) -> int:
         """The id of the state called ``name``."""
         for i, s in enumerate(self.states):

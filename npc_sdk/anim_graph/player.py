@@ -33,6 +33,9 @@ class AnimFrame:
     time_in_state: float
     events: tuple[str, ...]
     """Events fired during the tick, in time order."""
+    previous_state: int = -1
+    """The state blended from while ``blend_weight`` < 1 (the index of ``previous_clip``'s state); -1
+    after."""
 
 
 def _vz_sign(vz: float) -> int:
@@ -142,6 +145,7 @@ class AnimPlayer:
             previous_clip=prev if self.blend_weight < 1.0 else None,
             time_in_state=self._time,
             events=self._events,
+            previous_state=self._previous if self._previous is not None and self.blend_weight < 1.0 else -1,
         )
 
     # -- the tick --------------------------------------------------------------------------------

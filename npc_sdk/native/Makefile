@@ -1,26 +1,36 @@
 # libnpc_runtime: C99, libc and libm only.
 #   make            builds $(O)/libnpc_runtime.so (O defaults to this folder)
 #   make sanitize   builds $(O)/libnpc_runtime_asan.so and the test drivers under ASan and UBSan
+#   make $(O)/vectors  the golden vector replay (vectors DIR)
 # Engine integrators can also compile src/*.c into their own build (include/ holds the header).
 CC ?= cc
 CFLAGS ?= -O2
 O ?= .
-WARN = -std=c99 -Wall -Wextra -Werror -pedantic
+WARN = -std=c99 -Wall -Wextra -Werror -pedantic -DNPC_BUILD
+# Only NPC_API functions leave the library: the core's internals (json_parse, ctl_step, ...) stay hidden.
+HIDE = -fvisibility=hidden
 SAN = -O1 -g -fno-omit-frame-pointer -fsanitize=address,undefined -fno-sanitize-recover=undefined
 SRC = src/json.c src/check.c src/anim.c src/controller.c src/observation.c src/route.c src/sampling.c src/group.c src/ort.c
 DEPS = $(SRC) $(wildcard src/*.h) include/npc_runtime.h
 
 $(O)/libnpc_runtime.so: $(DEPS)
-	$(CC) $(WARN) $(CFLAGS) -fPIC -shared -Iinclude -o $@ $(SRC) -lm
+	$(CC) $(WARN) $(CFLAGS) $(HIDE) -fPIC -shared -Iinclude -o $@ $(SRC) -lm
 
 $(O)/libnpc_runtime_asan.so: $(DEPS)
-	$(CC) $(WARN) $(SAN) -fPIC -shared -Iinclude -o $@ $(SRC) -lm
+	$(CC) $(WARN) $(SAN) $(HIDE) -fPIC -shared -Iinclude -o $@ $(SRC) -lm
 
 $(O)/conformance: $(DEPS) tests/conformance.c
 	$(CC) $(WARN) $(SAN) -Iinclude -Isrc -o $@ tests/conformance.c $(SRC) -lm
 
 $(O)/group_driver: $(DEPS) tests/group_driver.c
 	$(CC) $(WARN) $(SAN) -Iinclude -o $@ tests/group_driver.c $(SRC) -lm
+
+# The golden vector replay (spec/vectors): `vectors DIR` replays them on the core.
+$(O)/vectors: $(DEPS) tests/vectors.c
+	$(CC) $(WARN) $(CFLAGS) -Iinclude -Isrc -o $@ tests/vectors.c $(SRC) -lm
+
+$(O)/vectors_asan: $(DEPS) tests/vectors.c
+	$(CC) $(WARN) $(SAN) -Iinclude -Isrc -o $@ tests/vectors.c $(SRC) -lm
 
 # The controller FMU's binary (npc-sdk export-fmu --native writes GEN/fmu_variables.h first).
 FMI_INCLUDE ?= .
@@ -29,9 +39,9 @@ FMU_SRC = fmu/npc_fmu.c src/json.c src/check.c src/anim.c src/controller.c
 $(O)/NpcControllerNative.so: $(FMU_SRC) $(wildcard src/*.h) $(GEN)/fmu_variables.h
 	$(CC) $(WARN) $(CFLAGS) -fPIC -shared -fvisibility=hidden -Iinclude -Isrc -I$(GEN) -I$(FMI_INCLUDE) -o $@ $(FMU_SRC) -lm
 
-sanitize: $(O)/libnpc_runtime_asan.so $(O)/conformance $(O)/group_driver
+sanitize: $(O)/libnpc_runtime_asan.so $(O)/conformance $(O)/group_driver $(O)/vectors_asan
 
 clean:
-	rm -f $(O)/libnpc_runtime.so $(O)/libnpc_runtime_asan.so $(O)/conformance $(O)/group_driver
+	rm -f $(O)/libnpc_runtime.so $(O)/libnpc_runtime_asan.so $(O)/conformance $(O)/group_driver $(O)/vectors $(O)/vectors_asan
 
 .PHONY: sanitize clean

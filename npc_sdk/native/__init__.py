@@ -113,5 +113,5 @@ def cdef() -> str:
             elif s.startswith("#") or s in ('extern "C" {', "}") or not s:
                 continue
             else:
-                out.append(line)
+                out.append(line.replace("NPC_API ", ""))  # the export attribute is the compiler's
     return "\n".join(out) + "\n"

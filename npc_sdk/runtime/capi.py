@@ -26,6 +26,8 @@ HEADER = Path(__file__).resolve().parents[1] / "native" / "include" / "npc_sdk.h
 """The C ABI's header: it ships in the package (spec/c_abi/npc_sdk.h links to it)."""
 
 NPC_OK, NPC_ERR_ARGUMENT, NPC_ERR_RANGE, NPC_ERR_CONTRACT, NPC_ERR_IO, NPC_ERR_INTERNAL = range(6)
+NPC_MAX_EVENTS = 32
+"""Animation events listed per frame in ``npc_output`` (``NPC_MAX_EVENTS`` of npc_sdk.h)."""
 
 _groups: dict[int, Any] = {}
 _next = [1]
@@ -69,7 +71,7 @@ def bind(ffi, lib) -> None:
             raise NpcSdkError("unknown npc_group handle (NULL, destroyed, or not from npc_group_create)")
         return _groups[key]
 
-    def npc_of(call: str, ptr, npc_id, *outs):
+    def group_with_npc(call: str, ptr, npc_id, *outs):
         """The group of a per-NPC call, its out-parameters checked for NULL and the NPC id for
         membership (NpcSdkError, so NPC_ERR_ARGUMENT, naming the call)."""
         group = group_of(ptr)
@@ -132,6 +134,67 @@ def bind(ffi, lib) -> None:
         id_out[0] = group.add((x, y, z), yaw, (gx, gy, gz))
         return NPC_OK
 
+    def route_of(call: str, n, waypoints, kinds):
+        from npc_sdk.runtime.route import Route
+
+        if n < 2 or waypoints == ffi.NULL:
+            raise NpcSdkError(f"{call}: n is {n} (expected >= 2) or waypoints is NULL")
+        if n > 1_000_000:
+            raise InputError(f"{call}: n is {n}, expected at most 1000000 waypoints")
+        pts = np.frombuffer(ffi.buffer(waypoints, 8 * 3 * n), np.float64).reshape(n, 3).copy()
+        codes = None if kinds == ffi.NULL else np.frombuffer(ffi.buffer(kinds, 4 * n), np.int32).tolist()
+        return Route(pts, codes)
+
+    @ffi.def_extern()
+    @_guard
+    def npc_add_with_route(ptr, x, y, z, yaw, gx, gy, gz, n, waypoints, kinds, id_out):
+        group = group_of(ptr)
+        if id_out == ffi.NULL:
+            return _fail(NPC_ERR_ARGUMENT, "npc_add_with_route: id_out must not be NULL")
+        route = route_of("npc_add_with_route", n, waypoints, kinds)
+        if not group.route_guided:
+            raise ContractError("new NPC: the policy is not route-guided; it takes no route")
+        id_out[0] = group.add((x, y, z), yaw, (gx, gy, gz), route=route)
+        return NPC_OK
+
+    @ffi.def_extern()
+    @_guard
+    def npc_reset(ptr, npc_id, x, y, z, yaw, gx, gy, gz):
+        group = group_with_npc("npc_reset", ptr, npc_id)
+        group.reset(int(npc_id), (x, y, z), yaw, (gx, gy, gz))
+        return NPC_OK
+
+    def graph_name(call: str, ptr, index, kind: str, name_out):
+        group = group_of(ptr)
+        if name_out == ffi.NULL:
+            return _fail(NPC_ERR_ARGUMENT, f"{call}: name_out is NULL")
+        graph = group.anim_graph
+        names = {
+            "states": [st.name for st in graph.states],
+            "clips": [st.clip for st in graph.states],
+            "events": list(graph.event_names),
+        }[kind]
+        if not 0 <= int(index) < len(names):
+            return _fail(NPC_ERR_RANGE, f"{call}: {index} is out of range, expected 0..{len(names) - 1}")
+        key = (id(group), kind, int(index))
+        name_out[0] = _keep.setdefault(key, ffi.new("char[]", names[int(index)].encode()))
+        return NPC_OK
+
+    @ffi.def_extern()
+    @_guard
+    def npc_state_name(ptr, state, name_out):
+        return graph_name("npc_state_name", ptr, state, "states", name_out)
+
+    @ffi.def_extern()
+    @_guard
+    def npc_clip_name(ptr, state, name_out):
+        return graph_name("npc_clip_name", ptr, state, "clips", name_out)
+
+    @ffi.def_extern()
+    @_guard
+    def npc_event_name(ptr, event, name_out):
+        return graph_name("npc_event_name", ptr, event, "events", name_out)
+
     @ffi.def_extern()
     @_guard
     def npc_remove(ptr, npc_id):
@@ -152,21 +215,21 @@ def bind(ffi, lib) -> None:
     @ffi.def_extern()
     @_guard
     def npc_deciding(ptr, npc_id, due_out):
-        group = npc_of("npc_deciding", ptr, npc_id, due_out)
+        group = group_with_npc("npc_deciding", ptr, npc_id, due_out)
         due_out[0] = 1 if int(npc_id) in group.deciding() else 0
         return NPC_OK
 
     @ffi.def_extern()
     @_guard
     def npc_set_phase(ptr, npc_id, phase):
-        group = npc_of("npc_set_phase", ptr, npc_id)
+        group = group_with_npc("npc_set_phase", ptr, npc_id)
         group.set_phase(int(npc_id), float(phase))
         return NPC_OK
 
     @ffi.def_extern()
     @_guard
     def npc_phase(ptr, npc_id, phase_out):
-        group = npc_of("npc_phase", ptr, npc_id, phase_out)
+        group = group_with_npc("npc_phase", ptr, npc_id, phase_out)
         phase_out[0] = group.phase(int(npc_id))
         return NPC_OK
 
@@ -195,6 +258,10 @@ def bind(ffi, lib) -> None:
                 "support_height": s.support_height,
                 "touch_wall": bool(s.touch_wall),
             }
+            if s.has_velocity not in (0, 1):
+                return _fail(NPC_ERR_RANGE, f"NPC {ids[i]} has_velocity is {s.has_velocity}, expected 0 or 1")
+            if s.has_velocity:
+                entry["velocity"] = (s.vx, s.vy)
             if s.visual != ffi.NULL:
                 buf = ffi.buffer(s.visual, IMAGE_SIZE * IMAGE_SIZE)
                 entry["visual"] = np.frombuffer(buf, np.uint8).reshape(IMAGE_SIZE, IMAGE_SIZE).copy()
@@ -213,6 +280,12 @@ def bind(ffi, lib) -> None:
             o.x, o.y, o.z = c.x, c.y, c.z
             o.grounded, o.anim_state, o.anim_time = int(c.grounded), c.anim_state, c.anim_time
             o.accepted_command, o.reached_goal = c.accepted_command, int(r.reached_goal)
+            events = group.anim_graph.event_names
+            o.previous_state, o.blend_weight, o.event_count = c.previous_state, c.blend_weight, len(c.events)
+            for k in range(NPC_MAX_EVENTS):
+                o.events[k] = events.index(c.events[k]) if k < len(c.events) else -1
+            o.off_route, o.blocked, o.route_progress = int(r.off_route), int(r.blocked), r.route_progress
+            o.blocked_at[0], o.blocked_at[1], o.blocked_at[2] = r.blocked_at or (0.0, 0.0, 0.0)
         return NPC_OK
 
     @ffi.def_extern()
@@ -268,7 +341,14 @@ def _declarations() -> tuple[str, str]:
 
     text = re.sub(r"/\*.*?\*/", "", HEADER.read_text(), flags=re.S)
     body = text.split('extern "C" {', 1)[1].split("#ifdef __cplusplus", 1)[0]
-    code = "\n".join(ln for ln in body.splitlines() if ln.strip() and not ln.lstrip().startswith("#"))
+    keep = []
+    for ln in body.splitlines():
+        define = re.fullmatch(r"#define\s+(\w+)\s+\(?(-?\d+)\)?", ln.strip())
+        if define:
+            keep.append(f"#define {define[1]} {define[2]}")  # cffi reads plain integer macros
+        elif ln.strip() and not ln.lstrip().startswith("#"):
+            keep.append(ln.replace("NPC_API ", ""))  # the export attribute is the compiler's
+    code = "\n".join(keep)
     types = code[: code.index("const char *npc_version")]
     funcs = code[code.index("const char *npc_version") :]
     return types, funcs

@@ -190,6 +190,8 @@ class ControllerOutput:
     """Animation events fired during the call, in order."""
     ticks: int
     """Fixed ticks run by the call (0 when ``dt`` was shorter than what the accumulator lacked)."""
+    previous_state: int = -1
+    """The state blended from while ``blend_weight`` < 1 (``previous_clip``'s state), else -1."""
 
     @property
     def animation_status(self) -> tuple[bool, float]:
@@ -368,6 +370,7 @@ class CharacterController:
             previous_clip=frame.previous_clip,
             events=events,
             ticks=ticks,
+            previous_state=frame.previous_state,
         )
 
 

@@ -189,6 +189,16 @@ class NpcGroup:
         return list(self._npcs)
 
     @property
+    def anim_graph(self) -> AnimGraph:
+        """The animation graph the NPCs play: ``anim_state`` indexes its states, and an event's id
+        is its index in ``anim_graph.event_names``."""
+        if self.graph is None:
+            from npc_sdk.anim_graph import default_graph
+
+            self.graph = default_graph()
+        return self.graph
+
+    @property
     def route_guided(self) -> bool:
         """Whether the policy follows routes (give each NPC one with ``add``/``set_route``)."""
         return self.route_params is not None

@@ -425,8 +425,14 @@ def test_group_under_sanitizers(tmp_path):
     run = subprocess.run([str(driver), str(contract), "300"], capture_output=True, text=True, check=False)
     assert run.returncode == 0, run.stdout[-500:] + run.stderr
     lines = run.stdout.splitlines()
-    assert len(lines) == 301 and lines[-1] == "refused 7"
+    assert len(lines) == 301 and lines[-1] == "refused 12"
     commands = {int(c) for line in lines[:-1] for c in line.split()[1:5]}
+    words = {w for line in lines[:-1] for w in line.split()[8:]}  # clips and events by name
+    from npc_sdk.anim_graph import default_graph
+
+    graph = default_graph()
+    assert words <= {st.clip for st in graph.states} | set(graph.event_names)
+    assert "Idle" in words and "jump_impulse" in words and "land" in words
     assert len(commands) >= 3 and commands <= set(range(6))  # the policy's probabilities move them
     assert run.stderr == ""
 
@@ -480,3 +486,19 @@ def test_the_wheel_carries_every_native_source():
         if f.is_file() and "__pycache__" not in f.parts and f.suffix != ".py":
             rel = f.relative_to(source_dir().parent).as_posix()
             assert any(fnmatch.fnmatch(rel, p) for p in patterns), rel
+
+
+def test_the_native_core_replays_every_golden_vector(tmp_path):
+    """spec/vectors on the core, built with ASan and UBSan: the controller, the observation, route
+    tracking, sampling and a hosted group fed the recorded probabilities, every case equal."""
+    import subprocess
+
+    driver = build(tmp_path, sanitize=True).with_name("vectors_asan")
+    vectors = Path(__file__).resolve().parents[2] / "spec" / "vectors"
+    run = subprocess.run(
+        [str(driver), str(vectors), str(tmp_path)], capture_output=True, text=True, check=False
+    )
+    assert run.returncode == 0, run.stdout[-2000:] + run.stderr[-2000:]
+    passed = int(run.stdout.splitlines()[-1].split()[0])
+    assert run.stdout.splitlines()[-1] == f"{passed} passed, 0 failed" and passed >= 350
+    assert run.stderr == ""

@@ -50,32 +50,32 @@ typedef struct {
     int events[NPC_RT_MAX_EVENTS]; /* the first NPC_RT_MAX_EVENTS of them, as event ids */
 } npc_controller_state;
 
-const char *npc_runtime_version(void);
+NPC_API const char *npc_runtime_version(void);
 
 /* A controller from the contract document (`length` bytes of JSON text: an X.npc.json, or any
  * object with controller_params, anim_graph and commands), at rest at the origin. On failure *out
  * is NULL and `error` (may be NULL) holds the reason with the JSON path of the bad field. */
-int npc_controller_create(const char *contract_json, size_t length, npc_controller **out, char *error,
+NPC_API int npc_controller_create(const char *contract_json, size_t length, npc_controller **out, char *error,
                           size_t error_size);
-void npc_controller_destroy(npc_controller *controller);
-const char *npc_controller_error(const npc_controller *controller); /* "" when the last call succeeded */
+NPC_API void npc_controller_destroy(npc_controller *controller);
+NPC_API const char *npc_controller_error(const npc_controller *controller); /* "" when the last call succeeded */
 
 /* At rest, grounded, at the pose, in the graph's initial state (state filled when not NULL). */
-int npc_controller_reset(npc_controller *controller, double x, double y, double z, double yaw,
+NPC_API int npc_controller_reset(npc_controller *controller, double x, double y, double z, double yaw,
                          npc_controller_state *state);
 /* Advance by dt s in (0, 1] under command (0..5, or -1 for none) over the support height (m). */
-int npc_controller_step(npc_controller *controller, int command, double support_height, double dt,
+NPC_API int npc_controller_step(npc_controller *controller, int command, double support_height, double dt,
                         npc_controller_state *state);
 /* The host's resolved planar position, and velocity when `velocity` (2 doubles) is not NULL. */
-int npc_controller_sync_planar(npc_controller *controller, double x, double y, const double *velocity);
-int npc_controller_state_get(const npc_controller *controller, npc_controller_state *state);
+NPC_API int npc_controller_sync_planar(npc_controller *controller, double x, double y, const double *velocity);
+NPC_API int npc_controller_state_get(const npc_controller *controller, npc_controller_state *state);
 
 /* Names: a state's name and clip, an event id's name (NULL when out of range). */
-int npc_controller_state_count(const npc_controller *controller);
-const char *npc_controller_state_name(const npc_controller *controller, int state);
-const char *npc_controller_clip(const npc_controller *controller, int state);
-int npc_controller_event_count(const npc_controller *controller);
-const char *npc_controller_event_name(const npc_controller *controller, int event);
+NPC_API int npc_controller_state_count(const npc_controller *controller);
+NPC_API const char *npc_controller_state_name(const npc_controller *controller, int state);
+NPC_API const char *npc_controller_clip(const npc_controller *controller, int state);
+NPC_API int npc_controller_event_count(const npc_controller *controller);
+NPC_API const char *npc_controller_event_name(const npc_controller *controller, int event);
 
 /* ---- Observation (spec/observation.md, spec/route.md) and reward (spec/reward.md) ------------------
  * Built from the contract's observation, frame_stack, animation_status and route entries; the layout of
@@ -108,7 +108,7 @@ typedef struct {
 } npc_observation_spec;
 
 /* The observation spec of the contract document (same input as npc_controller_create). */
-int npc_observation_spec_load(const char *contract_json, size_t length, npc_observation_spec *out, char *error,
+NPC_API int npc_observation_spec_load(const char *contract_json, size_t length, npc_observation_spec *out, char *error,
                               size_t error_size);
 
 typedef struct {
@@ -120,9 +120,9 @@ typedef struct {
 } npc_linear_input;
 
 /* L_t without the route fields: linear_size - (route ? NPC_RT_ROUTE_SIZE : 0) floats into `out`. */
-int npc_linear_frame(const npc_observation_spec *spec, const npc_linear_input *input, float *out);
+NPC_API int npc_linear_frame(const npc_observation_spec *spec, const npc_linear_input *input, float *out);
 /* I_t: 900 object codes (row-major 30 x 30, each 0..8) to their values. Nothing is written on error. */
-int npc_visual_frame(const int *codes, float *out);
+NPC_API int npc_visual_frame(const int *codes, float *out);
 
 typedef struct npc_route npc_route; /* opaque: waypoints and link kinds, with their arc lengths */
 
@@ -151,27 +151,27 @@ typedef struct {
 } npc_route_tracker;
 
 /* `count` >= 2 waypoints (x, y, z each) and one link kind per waypoint (kinds[0] unused; NULL: walks). */
-int npc_route_create(int count, const double *waypoints, const int *kinds, npc_route **out, char *error,
+NPC_API int npc_route_create(int count, const double *waypoints, const int *kinds, npc_route **out, char *error,
                      size_t error_size);
-void npc_route_destroy(npc_route *route);
-double npc_route_length(const npc_route *route);
-void npc_route_tracker_reset(npc_route_tracker *tracker, const npc_route *route);
+NPC_API void npc_route_destroy(npc_route *route);
+NPC_API double npc_route_length(const npc_route *route);
+NPC_API void npc_route_tracker_reset(npc_route_tracker *tracker, const npc_route *route);
 /* Move the progress to the feet at (x, y, z) and give the features; `elapsed` seconds passed since the
    previous update (the blocked rule times them; 0 never blocks). */
-int npc_route_tracker_update(npc_route_tracker *tracker, const npc_observation_spec *spec, double x, double y,
+NPC_API int npc_route_tracker_update(npc_route_tracker *tracker, const npc_observation_spec *spec, double x, double y,
                              double z, double elapsed, npc_route_features *out);
 /* The NPC_RT_ROUTE_SIZE route fields of one frame, directions in the NPC's frame. */
-int npc_route_frame(const npc_observation_spec *spec, const npc_route_features *features, double x, double y,
+NPC_API int npc_route_frame(const npc_observation_spec *spec, const npc_route_features *features, double x, double y,
                     double z, double yaw, float *out);
 
 /* Eq. 2: R_t = max(min_{i<t} D_i - D_t, 0) - alpha + 100 T_g. */
 typedef struct {
     double alpha, best;
 } npc_reward;
-int npc_reward_reset(npc_reward *reward, double alpha, double distance);
-int npc_reward_step(npc_reward *reward, double distance, int touched_goal, double *out);
+NPC_API int npc_reward_reset(npc_reward *reward, double alpha, double distance);
+NPC_API int npc_reward_step(npc_reward *reward, double distance, int touched_goal, double *out);
 /* Whether the agent's cylinder (feet at agent, radius, height) overlaps the goal's (base at goal). */
-int npc_touches_goal(const double *agent, const double *goal, double radius, double height);
+NPC_API int npc_touches_goal(const double *agent, const double *goal, double radius, double height);
 
 /* ---- Command selection (spec/c_abi.md, "Sampling") ------------------------------------------------
  * SplitMix64 words; u = (word >> 11) * 2^-53; the command is the first k whose running sum of the
@@ -182,12 +182,12 @@ typedef struct {
     uint64_t state;
 } npc_sampler;
 
-void npc_sampler_seed(npc_sampler *sampler, uint64_t seed);
-uint64_t npc_sampler_next(npc_sampler *sampler);
+NPC_API void npc_sampler_seed(npc_sampler *sampler, uint64_t seed);
+NPC_API uint64_t npc_sampler_next(npc_sampler *sampler);
 /* A command drawn from `count` non-negative probabilities. */
-int npc_sample_command(npc_sampler *sampler, const float *probs, int count);
+NPC_API int npc_sample_command(npc_sampler *sampler, const float *probs, int count);
 /* The most likely command (the first of equal ones), as argmax. */
-int npc_greedy_command(const float *probs, int count);
+NPC_API int npc_greedy_command(const float *probs, int count);
 
 /* ---- The group (spec/c_abi/npc_sdk.h) with the host's own inference ------------------------------
  * npc_sdk.h's functions (npc_add, npc_update, npc_set_route, ...) run here on the native core. A group
@@ -199,7 +199,7 @@ int npc_greedy_command(const float *probs, int count);
 typedef int (*npc_policy_fn)(void *user, int32_t n, const float *visual, const float *linear, float *probs);
 
 /* A group from the contract document at `contract_path` (the X.npc.json beside an exported model). */
-int npc_group_create_hosted(const char *contract_path, npc_policy_fn policy, void *user, int32_t greedy,
+NPC_API int npc_group_create_hosted(const char *contract_path, npc_policy_fn policy, void *user, int32_t greedy,
                             uint64_t seed, npc_group **out);
 
 #ifdef __cplusplus

@@ -9,6 +9,21 @@
 
 #include <stdint.h>
 
+/* NPC_API marks the library's exported functions: everything else is hidden (-fvisibility=hidden),
+   so the core's internals never clash with an engine's symbols. The library's own build defines
+   NPC_BUILD; a Windows host importing the DLL does not. */
+#if defined(_WIN32)
+#if defined(NPC_BUILD)
+#define NPC_API __declspec(dllexport)
+#else
+#define NPC_API __declspec(dllimport)
+#endif
+#elif defined(__GNUC__)
+#define NPC_API __attribute__((visibility("default")))
+#else
+#define NPC_API
+#endif
+
 #ifdef __cplusplus
 extern "C" {
 #endif
@@ -30,6 +45,7 @@ extern "C" {
 #define NPC_LINK_GAP_JUMP 4
 
 #define NPC_PHASE_STEP 0.6180339887498949 /* default decision phases: the golden-ratio sequence */
+#define NPC_MAX_EVENTS 32 /* animation events listed per frame in npc_output; more are counted */
 
 typedef struct npc_group npc_group; /* opaque */
 
@@ -41,6 +57,9 @@ typedef struct {
     const uint8_t *visual;     /* NPC_IMAGE_SIZE * NPC_IMAGE_SIZE object codes, row-major; needed on
                                   frames where npc_deciding() says 1 for this NPC, else may be NULL;
                                   read during npc_update only */
+    int32_t has_velocity;      /* 1: vx, vy hold the planar velocity the host's collisions left this
+                                  frame (when they changed it; spec/observation.md); 0: none */
+    double vx, vy;             /* m/s, read when has_velocity is 1 */
 } npc_sensors;
 
 /* What one NPC does this frame. */
@@ -56,45 +75,67 @@ typedef struct {
     double anim_time;          /* normalised clip time, [0, 1] */
     int32_t accepted_command;  /* the command the controller executes */
     int32_t reached_goal;      /* 1 when the body touches the goal */
+    int32_t previous_state;    /* the state blended from (npc_state_name), -1 once the blend is done */
+    double blend_weight;       /* weight of anim_state's clip against previous_state's, 1 once blended */
+    int32_t event_count;       /* animation events fired this frame (footsteps, jump_impulse, land, ...) */
+    int32_t events[NPC_MAX_EVENTS]; /* the first NPC_MAX_EVENTS of them, as event ids (npc_event_name) */
+    int32_t off_route;         /* route-guided: off its route at the last decision: plan a new one */
+    int32_t blocked;           /* route-guided (1.3): stalled on its route at the last decision */
+    double route_progress;     /* route-guided: metres along the route at the last decision */
+    double blocked_at[3];      /* while blocked: the route's point it could not reach */
 } npc_output;
 
-const char *npc_version(void);           /* npc-sdk version, e.g. "0.1.0" */
-const char *npc_contract_version(void);  /* contract version, e.g. "1.4.0" */
-const char *npc_last_error(void);        /* why the last failing call failed ("" if none) */
+NPC_API const char *npc_version(void);           /* npc-sdk version, e.g. "0.1.0" */
+NPC_API const char *npc_contract_version(void);  /* contract version, e.g. "1.4.0" */
+NPC_API const char *npc_last_error(void);        /* why the last failing call failed ("" if none) */
 
-int npc_group_create(const char *model_path, int32_t greedy, uint64_t seed, npc_group **out);
-int npc_group_destroy(npc_group *group);
-int npc_add(npc_group *group, double x, double y, double z, double yaw, double goal_x, double goal_y,
+NPC_API int npc_group_create(const char *model_path, int32_t greedy, uint64_t seed, npc_group **out);
+NPC_API int npc_group_destroy(npc_group *group);
+NPC_API int npc_add(npc_group *group, double x, double y, double z, double yaw, double goal_x, double goal_y,
             double goal_z, int32_t *id_out);
-int npc_remove(npc_group *group, int32_t id);
+/* npc_add with its route (route-guided policies): n >= 2 waypoints and their kinds as npc_set_route
+   takes them. A refused route adds no NPC. */
+NPC_API int npc_add_with_route(npc_group *group, double x, double y, double z, double yaw, double goal_x, double goal_y,
+                       double goal_z, int32_t n, const double *waypoints, const int32_t *kinds, int32_t *id_out);
+NPC_API int npc_remove(npc_group *group, int32_t id);
+/* A new episode for NPC id: a new pose and goal, a fresh frame stack, reward and animation; its route
+   becomes the straight line to the goal until npc_set_route gives one. It decides at its next update. */
+NPC_API int npc_reset(npc_group *group, int32_t id, double x, double y, double z, double yaw, double goal_x,
+              double goal_y, double goal_z);
+/* Names from the group's animation graph: a state's name and its clip (from npc_output.anim_state or
+   previous_state), an event's name (from npc_output.events). *name_out points into the group: valid
+   until npc_group_destroy. NPC_ERR_RANGE for an index out of range. */
+NPC_API int npc_state_name(npc_group *group, int32_t state, const char **name_out);
+NPC_API int npc_clip_name(npc_group *group, int32_t state, const char **name_out);
+NPC_API int npc_event_name(npc_group *group, int32_t event, const char **name_out);
 /* 1 in *due_out when the next npc_update decides any NPC (npc_deciding says which). */
-int npc_decision_due(npc_group *group, int32_t *due_out);
+NPC_API int npc_decision_due(npc_group *group, int32_t *due_out);
 /* 1 in *due_out when the next npc_update decides NPC id: cast its image this frame. */
-int npc_deciding(npc_group *group, int32_t id, int32_t *due_out);
+NPC_API int npc_deciding(npc_group *group, int32_t id, int32_t *due_out);
 /* Staggered decisions: NPC id decides phase seconds into each decision interval, phase in
    [0, interval). npc_add gives NPC k interval * fmod(k * NPC_PHASE_STEP, 1) (spread over the
    interval); every NPC decides at its first update whatever its phase. Phase 0 for all: every NPC
    decides on the same frame. NPC_ERR_RANGE outside [0, interval). */
-int npc_set_phase(npc_group *group, int32_t id, double phase);
-int npc_phase(npc_group *group, int32_t id, double *phase_out);
+NPC_API int npc_set_phase(npc_group *group, int32_t id, double phase);
+NPC_API int npc_phase(npc_group *group, int32_t id, double *phase_out);
 /* Advance all n NPCs (ids[i] with sensors[i]) by dt seconds; writes outputs[i] for ids[i]. n must be the
    group's NPC count. */
-int npc_update(npc_group *group, double dt, int32_t n, const int32_t *ids, const npc_sensors *sensors,
+NPC_API int npc_update(npc_group *group, double dt, int32_t n, const int32_t *ids, const npc_sensors *sensors,
                npc_output *outputs);
 /* Route-guided policies (contract >= 1.1): give NPC id the route of n >= 2 waypoints (x, y, z triples,
    start first, goal last) with the kind of link into each (kinds[0] is not used; NULL: every link
    walks). Replaces its route; its progress is searched afresh at the next decision. An NPC added without
    a route follows the straight line to its goal. NPC_ERR_CONTRACT when the policy is not route-guided;
    a refused route leaves the old one. */
-int npc_set_route(npc_group *group, int32_t id, int32_t n, const double *waypoints, const int32_t *kinds);
+NPC_API int npc_set_route(npc_group *group, int32_t id, int32_t n, const double *waypoints, const int32_t *kinds);
 /* Where NPC id stands on its route at the last decision: 1 in *off_route_out when the host should plan a
    new route from where the NPC stands, and the metres along the route in *progress_out. */
-int npc_route_status(npc_group *group, int32_t id, int32_t *off_route_out, double *progress_out);
+NPC_API int npc_route_status(npc_group *group, int32_t id, int32_t *off_route_out, double *progress_out);
 /* Contract >= 1.3: 1 in *blocked_out when NPC id was on its route at the last decision but had gained
    less than 0.5 m of it in 4 s (pressed against something the route does not know); then where_out
    (3 doubles) gets the route's point it could not reach: plan a route that avoids it (an area cost
    within 1.5 m of it) and give it with npc_set_route. 0 and (0, 0, 0) otherwise. */
-int npc_route_blocked(npc_group *group, int32_t id, int32_t *blocked_out, double *where_out);
+NPC_API int npc_route_blocked(npc_group *group, int32_t id, int32_t *blocked_out, double *where_out);
 
 #ifdef __cplusplus
 }

@@ -515,6 +515,10 @@ int npc_update(npc_group *g, double dt, int32_t n, const int32_t *ids, const npc
                         (int)ids[k], sn->support_height);
         if (sn->touch_wall != 0 && sn->touch_wall != 1)
             return fail(NPC_ERR_RANGE, "NPC %d touch_wall is %d, expected 0 or 1", (int)ids[k], (int)sn->touch_wall);
+        if (sn->has_velocity != 0 && sn->has_velocity != 1)
+            return fail(NPC_ERR_RANGE, "NPC %d has_velocity is %d, expected 0 or 1", (int)ids[k], (int)sn->has_velocity);
+        if (sn->has_velocity && !(isfinite(sn->vx) && isfinite(sn->vy)))
+            return fail(NPC_ERR_RANGE, "NPC %d velocity is (%g, %g), expected finite numbers", (int)ids[k], sn->vx, sn->vy);
         if (g->slots[row].deciding) {
             int p;
             if (!sn->visual)
@@ -562,10 +566,16 @@ int npc_update(npc_group *g, double dt, int32_t n, const int32_t *ids, const npc
         slot *s = &g->slots[i];
         const npc_sensors *sn = &sensors[g->where[i]];
         npc_output *o = &outputs[g->where[i]];
+        npc_controller_state st;
         double pos[3];
         s->ctl.x = sn->x; /* where the host's physics put the character */
         s->ctl.y = sn->y;
+        if (sn->has_velocity) { /* and the planar velocity its collisions left */
+            s->ctl.vx = sn->vx;
+            s->ctl.vy = sn->vy;
+        }
         ctl_step(&s->ctl, s->command, sn->support_height, dt);
+        ctl_fill(&s->ctl, &st);
         pos[0] = s->ctl.x;
         pos[1] = s->ctl.y;
         pos[2] = s->ctl.z;
@@ -585,6 +595,14 @@ int npc_update(npc_group *g, double dt, int32_t n, const int32_t *ids, const npc
         o->anim_time = anim_player_normalized_time(&s->ctl.player);
         o->accepted_command = s->ctl.accepted_command;
         o->reached_goal = npc_touches_goal(pos, s->goal, g->model.params[P_RADIUS], g->model.params[P_HEIGHT]);
+        o->previous_state = st.previous_state;
+        o->blend_weight = st.blend_weight;
+        o->event_count = st.event_count;
+        for (k = 0; k < NPC_MAX_EVENTS; k++) o->events[k] = k < NPC_RT_MAX_EVENTS ? st.events[k] : -1;
+        o->off_route = s->has_features && s->features.off_route;
+        o->blocked = s->has_features && s->features.blocked;
+        o->route_progress = s->has_features ? s->features.progress : 0.0;
+        for (k = 0; k < 3; k++) o->blocked_at[k] = o->blocked ? s->features.blocked_at[k] : 0.0;
     }
     for (i = 0; i < g->count; i++) {
         g->slots[i].clock += dt;
@@ -593,27 +611,91 @@ int npc_update(npc_group *g, double dt, int32_t n, const int32_t *ids, const npc
     return ok();
 }
 
-int npc_set_route(npc_group *g, int32_t id, int32_t n, const double *waypoints, const int32_t *kinds) {
+/* A checked route for `who` (e.g. "NPC 3"): 0 and *out, or the failing code with the error set. */
+static int make_route(npc_group *g, const char *call, const char *who, int32_t n, const double *waypoints,
+                      const int32_t *kinds, npc_route **out) {
     char message[256];
-    npc_route *r;
-    slot *s;
     int rc;
-    if (!g || !registry_has(g, 0)) return fail(NPC_ERR_ARGUMENT, "npc_set_route: unknown group handle (NULL, destroyed, or not from npc_group_create)");
-    if (!(s = find(g, id))) return fail(NPC_ERR_ARGUMENT, "npc_set_route: no NPC with id %d", (int)id);
     if (n < 2 || !waypoints)
-        return fail(NPC_ERR_ARGUMENT, "npc_set_route: n is %d (expected >= 2) or waypoints is NULL", (int)n);
+        return fail(NPC_ERR_ARGUMENT, "%s: n is %d (expected >= 2) or waypoints is NULL", call, (int)n);
     if (n > NPC_RT_MAX_WAYPOINTS)
-        return fail(NPC_ERR_RANGE, "npc_set_route: n is %d, expected at most %d waypoints", (int)n, NPC_RT_MAX_WAYPOINTS);
-    if (!g->spec.route) return fail(NPC_ERR_CONTRACT, "NPC %d: the policy is not route-guided; it takes no route", (int)id);
-    rc = npc_route_create(n, waypoints, (const int *)kinds, &r, message, sizeof message);
-    if (rc) return fail(rc == NPC_RT_ERR_RANGE ? NPC_ERR_RANGE : NPC_ERR_INTERNAL, "npc_set_route: %s", message);
+        return fail(NPC_ERR_RANGE, "%s: n is %d, expected at most %d waypoints", call, (int)n, NPC_RT_MAX_WAYPOINTS);
+    if (!g->spec.route) return fail(NPC_ERR_CONTRACT, "%s: the policy is not route-guided; it takes no route", who);
+    rc = npc_route_create(n, waypoints, (const int *)kinds, out, message, sizeof message);
+    if (rc) return fail(rc == NPC_RT_ERR_RANGE ? NPC_ERR_RANGE : NPC_ERR_INTERNAL, "%s: %s", call, message);
+    return 0;
+}
+
+/* The slot follows route `r` from now on (it owns it); its flags clear until the next decision. */
+static void install_route(slot *s, npc_route *r) {
     npc_route_destroy(s->route);
     s->route = r;
     npc_route_tracker_reset(&s->tracker, r);
     s->features.off_route = s->features.blocked = 0; /* answered: clear until the next decision */
     memset(s->features.blocked_at, 0, sizeof s->features.blocked_at);
+}
+
+int npc_set_route(npc_group *g, int32_t id, int32_t n, const double *waypoints, const int32_t *kinds) {
+    char who[32];
+    npc_route *r;
+    slot *s;
+    int rc;
+    if (!g || !registry_has(g, 0)) return fail(NPC_ERR_ARGUMENT, "npc_set_route: unknown group handle (NULL, destroyed, or not from npc_group_create)");
+    if (!(s = find(g, id))) return fail(NPC_ERR_ARGUMENT, "npc_set_route: no NPC with id %d", (int)id);
+    snprintf(who, sizeof who, "NPC %d", (int)id);
+    if ((rc = make_route(g, "npc_set_route", who, n, waypoints, kinds, &r)) != 0) return rc;
+    install_route(s, r);
     return ok();
 }
+
+int npc_add_with_route(npc_group *g, double x, double y, double z, double yaw, double gx, double gy, double gz,
+                       int32_t n, const double *waypoints, const int32_t *kinds, int32_t *id_out) {
+    npc_route *r;
+    int rc;
+    if (!g || !registry_has(g, 0))
+        return fail(NPC_ERR_ARGUMENT, "npc_add_with_route: unknown group handle (NULL, destroyed, or not from npc_group_create)");
+    if ((rc = make_route(g, "npc_add_with_route", "new NPC", n, waypoints, kinds, &r)) != 0) return rc;
+    if ((rc = npc_add(g, x, y, z, yaw, gx, gy, gz, id_out)) != 0) {
+        npc_route_destroy(r);
+        return rc;
+    }
+    install_route(find(g, *id_out), r);
+    return ok();
+}
+
+int npc_reset(npc_group *g, int32_t id, double x, double y, double z, double yaw, double gx, double gy, double gz) {
+    double goal[3];
+    slot *s;
+    if (!g || !registry_has(g, 0)) return fail(NPC_ERR_ARGUMENT, "npc_reset: unknown group handle (NULL, destroyed, or not from npc_group_create)");
+    if (!(s = find(g, id))) return fail(NPC_ERR_ARGUMENT, "npc_reset: no NPC with id %d", (int)id);
+    if (!finite3(x, y, z)) return fail(NPC_ERR_RANGE, "NPC %d position is (%g, %g, %g), expected finite coordinates within 1e6 m", (int)id, x, y, z);
+    if (!finite3(gx, gy, gz)) return fail(NPC_ERR_RANGE, "NPC %d goal is (%g, %g, %g), expected finite coordinates within 1e6 m", (int)id, gx, gy, gz);
+    if (!isfinite(yaw)) return fail(NPC_ERR_RANGE, "NPC %d yaw is %g, expected a finite number", (int)id, yaw);
+    goal[0] = gx;
+    goal[1] = gy;
+    goal[2] = gz;
+    if (start(g, s, x, y, z, yaw, goal)) return fail(NPC_ERR_INTERNAL, "npc_reset: out of memory");
+    return ok();
+}
+
+/* A name of the group's graph: kind 0 a state's name, 1 its clip, 2 an event's name. */
+static int graph_name(npc_group *g, int32_t index, int kind, const char **name_out, const char *call) {
+    const anim_graph *graph;
+    int count;
+    if (!g || !registry_has(g, 0))
+        return fail(NPC_ERR_ARGUMENT, "%s: unknown group handle (NULL, destroyed, or not from npc_group_create)", call);
+    if (!name_out) return fail(NPC_ERR_ARGUMENT, "%s: name_out is NULL", call);
+    graph = &g->model.graph;
+    count = kind == 2 ? graph->event_name_count : graph->state_count;
+    if (index < 0 || index >= count)
+        return fail(NPC_ERR_RANGE, "%s: %d is out of range, expected 0..%d", call, (int)index, count - 1);
+    *name_out = kind == 2 ? graph->event_names[index] : (kind == 1 ? graph->states[index].clip : graph->states[index].name);
+    return ok();
+}
+
+int npc_state_name(npc_group *g, int32_t state, const char **name_out) { return graph_name(g, state, 0, name_out, "npc_state_name"); }
+int npc_clip_name(npc_group *g, int32_t state, const char **name_out) { return graph_name(g, state, 1, name_out, "npc_clip_name"); }
+int npc_event_name(npc_group *g, int32_t event, const char **name_out) { return graph_name(g, event, 2, name_out, "npc_event_name"); }
 
 int npc_route_status(npc_group *g, int32_t id, int32_t *off_route_out, double *progress_out) {
     slot *s;

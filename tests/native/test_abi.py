@@ -1,0 +1,49 @@
+"""The C ABI's one face: every function the headers declare is what the native library exports (and
+nothing else: its internals are hidden), what the Python build of the ABI defines, and the
+constants of the header are the Python contract's."""
+
+from __future__ import annotations
+
+import inspect
+import re
+import shutil
+import subprocess
+
+from npc_sdk.native import build, source_dir
+from npc_sdk.runtime import capi, contract
+
+HEADERS = ("npc_sdk.h", "npc_runtime.h")
+
+
+def _functions(name: str) -> set[str]:
+    text = (source_dir() / "include" / name).read_text(encoding="utf-8")
+    text = re.sub(r"/\*.*?\*/", "", text, flags=re.S)
+    return set(re.findall(r"^NPC_API [^;(]*?\b(npc_\w+)\(", text, flags=re.M))
+
+
+def test_the_library_exports_the_headers_functions_and_hides_the_rest(tmp_path):
+    nm = shutil.which("nm")
+    assert nm, "nm (binutils) is needed"
+    lib = build(tmp_path)
+    out = subprocess.run([nm, "-D", "--defined-only", str(lib)], capture_output=True, text=True, check=True)
+    exported = {line.split()[-1] for line in out.stdout.splitlines() if line.split()[-2] in "TtWw"}
+    declared = set().union(*(_functions(h) for h in HEADERS))
+    assert len(declared) >= 50
+    assert exported == declared, (sorted(exported - declared)[:10], sorted(declared - exported)[:10])
+
+
+def test_the_python_build_defines_every_function_of_npc_sdk_h():
+    defined = set(re.findall(r"^    def (npc_\w+)\(", inspect.getsource(capi.bind), flags=re.M))
+    assert defined == _functions("npc_sdk.h")
+
+
+def test_the_headers_constants_are_the_contracts():
+    header = (source_dir() / "include" / "npc_sdk.h").read_text(encoding="utf-8")
+    consts = dict(re.findall(r"#define (NPC_\w+) (\S+)", header))
+    assert float(consts["NPC_PHASE_STEP"]) == contract.PHASE_STEP
+    assert int(consts["NPC_MAX_EVENTS"]) == capi.NPC_MAX_EVENTS
+    assert int(consts["NPC_IMAGE_SIZE"]) == contract.IMAGE_SIZE
+    for code, kind in enumerate(contract.LINK_KINDS):
+        assert int(consts[f"NPC_LINK_{kind.upper()}"]) == code
+    group_c = (source_dir() / "src" / "group.c").read_text(encoding="utf-8")
+    assert f'npc_contract_version(void) {{ return "{contract.CONTRACT_VERSION}"; }}' in group_c

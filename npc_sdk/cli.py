@@ -521,6 +521,13 @@ def build_parser() -> argparse.ArgumentParser:
     )
     bc.add_argument("-o", "--output", required=True, metavar="DIR", help="output directory")
     bc.add_argument(
+        "--windows",
+        action="store_true",
+        help="cross-build the native core for Windows x64 with mingw-w64 instead: npc_sdk.dll, its "
+        "import library libnpc_sdk.dll.a, the headers and onnxruntime.dll (from onnxruntime's win_amd64 "
+        "wheel, fetched with pip); needs Debian's gcc-mingw-w64-x86-64-posix",
+    )
+    bc.add_argument(
         "--python",
         action="store_true",
         help="embed CPython and the Python runtime instead of the native core (needs cffi)",
@@ -893,6 +900,14 @@ def _export(args: argparse.Namespace) -> int:
 
 
 def _build_capi(args: argparse.Namespace) -> int:
+    if args.windows:
+        from npc_sdk.native.windows import build_capi_windows
+
+        lib = build_capi_windows(args.output)
+        print(
+            f"wrote {lib}, {lib.parent / 'libnpc_sdk.dll.a'}, {lib.parent / 'npc_sdk.h'} and onnxruntime.dll"
+        )
+        return 0
     if args.python:
         from npc_sdk.runtime.capi import build_capi
     else:

@@ -2,6 +2,7 @@
 #   make            builds $(O)/libnpc_runtime.so (O defaults to this folder)
 #   make sanitize   builds $(O)/libnpc_runtime_asan.so and the test drivers under ASan and UBSan
 #   make $(O)/vectors  the golden vector replay (vectors DIR)
+#   make windows    the Windows x64 DLL and drivers into $(O)/win64 (mingw-w64; wine64 runs them)
 # Engine integrators can also compile src/*.c into their own build (include/ holds the header).
 CC ?= cc
 CFLAGS ?= -O2
@@ -39,9 +40,28 @@ FMU_SRC = fmu/npc_fmu.c src/json.c src/check.c src/anim.c src/controller.c
 $(O)/NpcControllerNative.so: $(FMU_SRC) $(wildcard src/*.h) $(GEN)/fmu_variables.h
 	$(CC) $(WARN) $(CFLAGS) -fPIC -shared -fvisibility=hidden -Iinclude -Isrc -I$(GEN) -I$(FMI_INCLUDE) -o $@ $(FMU_SRC) -lm
 
+# Windows x64, cross-built with mingw-w64 (Debian's gcc-mingw-w64-x86-64-posix): the C ABI's DLL with
+# its import library, and the conformance and golden vector drivers, static (wine64 runs them).
+WINCC ?= x86_64-w64-mingw32-gcc-posix
+WIN = $(O)/win64
+WINFLAGS = -std=c99 -Wall -Wextra -Werror -pedantic -DNPC_BUILD -O2 -Iinclude -Isrc
+windows: $(WIN)/npc_sdk.dll $(WIN)/vectors.exe $(WIN)/conformance.exe
+
+$(WIN)/npc_sdk.dll: $(DEPS)
+	mkdir -p $(WIN)
+	$(WINCC) $(WINFLAGS) -shared -o $@ $(SRC) -static-libgcc -Wl,--out-implib,$(WIN)/libnpc_sdk.dll.a -Wl,-Bstatic -lpthread
+
+$(WIN)/vectors.exe: $(DEPS) tests/vectors.c
+	mkdir -p $(WIN)
+	$(WINCC) $(WINFLAGS) -o $@ tests/vectors.c $(SRC) -static -lpthread
+
+$(WIN)/conformance.exe: $(DEPS) tests/conformance.c
+	mkdir -p $(WIN)
+	$(WINCC) $(WINFLAGS) -o $@ tests/conformance.c $(SRC) -static -lpthread
+
 sanitize: $(O)/libnpc_runtime_asan.so $(O)/conformance $(O)/group_driver $(O)/vectors_asan
 
 clean:
 	rm -f $(O)/libnpc_runtime.so $(O)/libnpc_runtime_asan.so $(O)/conformance $(O)/group_driver $(O)/vectors $(O)/vectors_asan
 
-.PHONY: sanitize clean
+.PHONY: sanitize windows clean

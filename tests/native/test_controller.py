@@ -348,22 +348,11 @@ def test_handles_share_nothing_across_threads(native):
     assert results == expected
 
 
-def test_under_sanitizers(tmp_path):
+def test_under_sanitizers(tmp_path, conformance_script):
     """The conformance driver, built with ASan and UBSan, steps the same script as Python, and its
     refused calls change nothing."""
     driver = build(tmp_path / "san", sanitize=True)
-    contract = tmp_path / "contract.json"
-    contract.write_text(json.dumps(_contract()))
-    lines, py = ["reset 1.5 -2 0 0.3"], CharacterController(x=1.5, y=-2, z=0, yaw=0.3)
-    expected = []
-    for i in range(300):
-        command, support, dt = (i // 25) % 7 - 1, (0.0, 0.25, 0.5)[i // 100], (1 / 60, 0.05, 0.1)[i % 3]
-        lines.append(f"step {command} {support!r} {dt!r}")
-        expected.append(py.step(command, support, dt))
-        if i == 150:
-            lines.append("bad")
-    script = tmp_path / "script.txt"
-    script.write_text("\n".join(lines) + "\n")
+    contract, script, expected = conformance_script
     run = subprocess.run(
         [str(driver), str(contract), str(script)], capture_output=True, text=True, check=False
     )

@@ -203,3 +203,41 @@ def test_c_abi_errors_from_python(tmp_path, policy_path):
 
     assert capi._guard(lambda: (_ for _ in ()).throw(InputError("bad")))() == capi.NPC_ERR_RANGE
     assert capi._guard(lambda: (_ for _ in ()).throw(ContractError("old")))() == capi.NPC_ERR_CONTRACT
+
+
+@pytest.fixture(scope="module")
+def windows_host(tmp_path_factory):
+    """`npc-sdk build-capi --windows` and the example host cross-built against it with mingw-w64."""
+    from npc_sdk.native.windows import toolchain
+
+    cc, _ = toolchain()  # a clear error naming the packages to install when they are missing
+    capi = tmp_path_factory.mktemp("capi-windows")
+    assert main(["build-capi", "--windows", "-o", str(capi)]) == 0
+    assert {p.name for p in capi.iterdir()} >= {
+        "npc_sdk.dll",
+        "libnpc_sdk.dll.a",
+        "npc_sdk.h",
+        "onnxruntime.dll",
+    }
+    args = [cc, "-std=c99", "-O2", "-Wall", "-Wextra", "-Werror", f"-I{capi}", "-o", str(capi / "c_host.exe"),
+            str(ROOT / "examples" / "c_host" / "main.c"), f"-L{capi}", "-lnpc_sdk"]  # fmt: skip
+    subprocess.run(args, check=True, timeout=120)
+    return capi
+
+
+@pytest.mark.parametrize("which", ["base", "guided"])
+def test_the_windows_host_on_onnxruntime_dll_matches_the_python_runtime(windows_host, tiny_exports, which):
+    """The example host as a Windows program under wine64: npc_sdk.dll runs the model in
+    onnxruntime.dll (the win_amd64 wheel's) and gives the Python runtime's frames."""
+    from npc_sdk.native.windows import windows_path, wine
+
+    policy = tiny_exports[which][1]
+    for suffix in (".onnx", ".npc.json"):
+        shutil.copy2(policy.with_suffix("").with_suffix(suffix) if suffix == ".onnx" else
+                     policy.with_name(policy.stem + suffix), windows_host / f"{which}{suffix}")  # fmt: skip
+    n, frames = 3, 40
+    run = wine([str(windows_host / "c_host.exe"), f"{which}.onnx", str(n), str(frames)], windows_host)
+    assert run.returncode == 0, run.stdout[-1000:] + run.stderr[-2000:]
+    got = [line.rstrip("\r") for line in run.stdout.splitlines()]
+    assert got == _python_reference(policy, n, frames)
+    assert windows_path(windows_host).startswith("Z:\\")

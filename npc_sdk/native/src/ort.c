@@ -2,9 +2,16 @@
  * so the core links nothing but libc and libm and a game without onnxruntime never loads it.
  * Only the calls below are used; their places in the OrtApi table are those of onnxruntime's
  * published header (append-only since API 1), and the table is requested at NPC_ORT_API_VERSION:
- * an older library is refused by name. npc_group_create is npc_sdk.h's entry point on this backend. */
+ * an older library is refused by name. npc_group_create is npc_sdk.h's entry point on this backend.
+ * On Windows the library is onnxruntime.dll (LoadLibrary), and a model path goes to onnxruntime as
+ * UTF-16 (its ORTCHAR_T there is wchar_t). */
+#ifdef _WIN32
+#define WIN32_LEAN_AND_MEAN
+#include <windows.h>
+#else
 #define _POSIX_C_SOURCE 200809L
 #include <dlfcn.h>
+#endif
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
@@ -94,6 +101,33 @@ static void backend_free(ort_backend *b) {
     free(b);
 }
 
+#ifdef _WIN32
+#define DEFAULT_LIBRARY "onnxruntime.dll"
+static void *open_library(const char *path) { return (void *)LoadLibraryA(path); }
+static void *library_symbol(void *library, const char *name) {
+    FARPROC f = GetProcAddress((HMODULE)library, name);
+    void *p;
+    memcpy(&p, &f, sizeof p);
+    return p;
+}
+#else
+#define DEFAULT_LIBRARY "libonnxruntime.so"
+static void *open_library(const char *path) { return dlopen(path, RTLD_NOW | RTLD_LOCAL); }
+static void *library_symbol(void *library, const char *name) { return dlsym(library, name); }
+#endif
+
+/* onnxruntime's CreateSession takes an ORTCHAR_T path: char (UTF-8) on POSIX, wchar_t on Windows. */
+static OrtStatus *create_session(ort_backend *b, const char *path) {
+#ifdef _WIN32
+    typedef OrtStatus *(*create_session_w_fn)(const void *env, const wchar_t *path, const void *options, void **out);
+    wchar_t wide[1024];
+    if (!MultiByteToWideChar(CP_UTF8, 0, path, -1, wide, (int)(sizeof wide / sizeof wide[0]))) wide[0] = 0;
+    return CALL(b, CREATE_SESSION, create_session_w_fn)(b->env, wide, b->options, &b->session);
+#else
+    return CALL(b, CREATE_SESSION, create_session_fn)(b->env, path, b->options, &b->session);
+#endif
+}
+
 /* The library: NPC_ONNXRUNTIME names it, else the loader's search path. */
 static int load_library(ort_backend *b) {
     const char *named = getenv("NPC_ONNXRUNTIME");
@@ -105,16 +139,16 @@ static int load_library(ort_backend *b) {
     const void *api;
     if (named && *named) tries[n++] = named;
     else {
-        tries[n++] = "libonnxruntime.so";
+        tries[n++] = DEFAULT_LIBRARY;
         tries[n++] = "libonnxruntime.so.1";
     }
-    for (i = 0; i < n && !b->library; i++) b->library = dlopen(tries[i], RTLD_NOW | RTLD_LOCAL);
+    for (i = 0; i < n && !b->library; i++) b->library = open_library(tries[i]);
     if (!b->library) {
         snprintf(b->error, sizeof b->error, "onnxruntime's C library not found (%s); set NPC_ONNXRUNTIME to its path",
-                 named && *named ? named : "libonnxruntime.so");
+                 named && *named ? named : DEFAULT_LIBRARY);
         return -1;
     }
-    sym = dlsym(b->library, "OrtGetApiBase");
+    sym = library_symbol(b->library, "OrtGetApiBase");
     if (!sym) {
         snprintf(b->error, sizeof b->error, "%s has no OrtGetApiBase: not onnxruntime's C library", tries[i - 1]);
         return -1;
@@ -236,8 +270,7 @@ int npc_group_create(const char *model_path, int32_t greedy, uint64_t seed, npc_
         status_error(b, CALL(b, SET_INTER_OP_THREADS, set_threads_fn)(b->options, 1), "onnxruntime") ||
         status_error(b, CALL(b, CREATE_CPU_MEMORY_INFO, cpu_memory_info_fn)(0, 0, &b->memory), "onnxruntime"))
         goto internal;
-    if (status_error(b, CALL(b, CREATE_SESSION, create_session_fn)(b->env, model_path, b->options, &b->session),
-                     model_path)) {
+    if (status_error(b, create_session(b, model_path), model_path)) {
         rc = group_fail(NPC_ERR_IO, "%s", b->error); /* not a model onnxruntime can load */
         goto fail;
     }

@@ -541,12 +541,19 @@ def build_parser() -> argparse.ArgumentParser:
         "animation graph (pythonfmu). Inputs: command, ground_height; outputs: position, yaw, velocity, "
         "animation status and state; every controller parameter is an FMU parameter (spec/fmu.md). The "
         "FMU runs in the host's Python 3 (standard library only); with --native it is the native C core "
-        "(a Linux binary and its C sources; no Python), with the same variables.",
+        "(a Linux binary, with --win64 a Windows x64 one too, and its C sources; no Python), with the "
+        "same variables.",
     )
     fm.add_argument(
         "--native",
         action="store_true",
         help="build the FMU from the native C core (needs make, a C compiler and fmpy's FMI headers)",
+    )
+    fm.add_argument(
+        "--win64",
+        action="store_true",
+        help="with --native: also a Windows x64 binary, cross-built with mingw-w64 (Debian's "
+        "gcc-mingw-w64-x86-64-posix)",
     )
     fm.add_argument("-o", "--output", required=True, help="the .fmu file to write")
     fm.add_argument("--anim-graph", help="animation graph JSON (default: the shipped humanoid graph)")
@@ -919,12 +926,17 @@ def _build_capi(args: argparse.Namespace) -> int:
 
 
 def _export_fmu(args: argparse.Namespace) -> int:
+    if args.win64 and not args.native:
+        print("error: --win64 builds the native FMU's Windows binary: add --native", file=sys.stderr)
+        return 2
     if args.native:
-        from npc_sdk.export.fmu_native import build_native_fmu as build_fmu
+        from npc_sdk.export.fmu_native import build_native_fmu
+
+        out = build_native_fmu(args.output, args.anim_graph, dict(args.param), win64=args.win64)
     else:
         from npc_sdk.export.fmu import build_fmu
 
-    out = build_fmu(args.output, args.anim_graph, dict(args.param))
+        out = build_fmu(args.output, args.anim_graph, dict(args.param))
     print(f"wrote {out} ({out.stat().st_size / 1024:.0f} KiB)")
     return 0
 

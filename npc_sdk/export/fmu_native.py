@@ -54,8 +54,11 @@ def build_native_fmu(
     output: str | Path,
     graph: AnimGraph | str | Path | None = None,
     params: dict[str, float] | None = None,
+    win64: bool = False,
 ) -> Path:
-    """Build the native controller FMU at ``output`` (a ``.fmu`` path); arguments as ``build_fmu``."""
+    """Build the native controller FMU at ``output`` (a ``.fmu`` path); arguments as ``build_fmu``.
+    With ``win64``, it also carries a Windows x64 binary (``binaries/win64``), cross-built with
+    mingw-w64 (``npc_sdk.native.windows``)."""
     from npc_sdk.export.fmu import build_fmu
 
     out = Path(output)
@@ -115,6 +118,16 @@ def build_native_fmu(
         )
         if run.returncode != 0:
             raise NpcSdkError(f"building the native FMU failed:\n{run.stdout}{run.stderr}")
+        dll = stage / f"{MODEL_IDENTIFIER}.dll"
+        if win64:
+            from npc_sdk.native.windows import toolchain
+
+            cc, _ = toolchain()
+            args = [make, "-s", "-C", str(source_dir()), f"O={stage}", f"GEN={gen}", f"FMI_INCLUDE={fmi}",
+                    f"WINCC={cc}", str(dll)]  # fmt: skip
+            run = subprocess.run(args, capture_output=True, text=True, check=False)
+            if run.returncode != 0:
+                raise NpcSdkError(f"building the native FMU's win64 binary failed:\n{run.stdout}{run.stderr}")
         document = {
             "contract_version": contract.CONTRACT_VERSION,
             "controller_params": p.to_dict(),
@@ -131,6 +144,8 @@ def build_native_fmu(
         with zipfile.ZipFile(tmp_out, "w", zipfile.ZIP_DEFLATED) as z:
             z.writestr("modelDescription.xml", description)
             z.write(binary, f"binaries/linux64/{MODEL_IDENTIFIER}.so")
+            if win64:
+                z.write(dll, f"binaries/win64/{MODEL_IDENTIFIER}.dll")
             for rel in SOURCES:
                 z.write(source_dir() / rel, f"sources/{Path(rel).name}")
             z.write(gen / "fmu_variables.h", "sources/fmu_variables.h")

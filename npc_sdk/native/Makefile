@@ -40,6 +40,7 @@ FMU_SRC = fmu/npc_fmu.c src/json.c src/check.c src/anim.c src/controller.c
 $(O)/NpcControllerNative.so: $(FMU_SRC) $(wildcard src/*.h) $(GEN)/fmu_variables.h
 	$(CC) $(WARN) $(CFLAGS) -fPIC -shared -fvisibility=hidden -Iinclude -Isrc -I$(GEN) -I$(FMI_INCLUDE) -o $@ $(FMU_SRC) -lm
 
+
 # Windows x64, cross-built with mingw-w64 (Debian's gcc-mingw-w64-x86-64-posix): the C ABI's DLL with
 # its import library, and the conformance and golden vector drivers, static (wine64 runs them).
 WINCC ?= x86_64-w64-mingw32-gcc-posix
@@ -58,6 +59,17 @@ $(WIN)/vectors.exe: $(DEPS) tests/vectors.c
 $(WIN)/conformance.exe: $(DEPS) tests/conformance.c
 	mkdir -p $(WIN)
 	$(WINCC) $(WINFLAGS) -o $@ tests/conformance.c $(SRC) -static -lpthread
+
+# Its Windows x64 binary (mingw-w64), and a minimal FMI master to drive either binary in the tests.
+$(O)/NpcControllerNative.dll: $(FMU_SRC) $(wildcard src/*.h) $(GEN)/fmu_variables.h
+	$(WINCC) $(WINFLAGS) -shared -I$(GEN) -I$(FMI_INCLUDE) -o $@ $(FMU_SRC) -static-libgcc
+
+$(O)/fmu_master: tests/fmu_master.c
+	$(CC) $(WARN) $(CFLAGS) -I$(FMI_INCLUDE) -o $@ tests/fmu_master.c
+
+$(WIN)/fmu_master.exe: tests/fmu_master.c
+	mkdir -p $(WIN)
+	$(WINCC) $(WINFLAGS) -I$(FMI_INCLUDE) -o $@ tests/fmu_master.c -static
 
 sanitize: $(O)/libnpc_runtime_asan.so $(O)/conformance $(O)/group_driver $(O)/vectors_asan
 

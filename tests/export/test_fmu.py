@@ -423,3 +423,58 @@ def test_native_fmu_bad_parameters_fail_initialization(tmp_path, capfd):
     slave.doStep(currentCommunicationPoint=0.0, communicationStepSize=0.1)
     slave.terminate()
     slave.freeInstance()
+
+
+def test_the_native_fmus_win64_binary_under_wine_steps_as_its_linux64_binary(tmp_path):
+    """`export-fmu --native --win64`: the Windows x64 binary, driven by a minimal FMI master under
+    wine64, gives the same outputs as the Linux binary under the same master, and the in-process
+    controller's (within 1e-9)."""
+    import subprocess
+
+    from npc_sdk.export.fmu_native import _fmi_headers
+    from npc_sdk.native import source_dir
+    from npc_sdk.native.windows import toolchain, windows_path, wine
+
+    cc, _ = toolchain()  # a clear error naming the packages to install when they are missing
+    fmu = tmp_path / "ctl.fmu"
+    assert main(["export-fmu", "--native", "--win64", "-o", str(fmu)]) == 0
+    root = Path(extract(str(fmu), str(tmp_path / "unzipped")))
+    md = read_model_description(str(fmu))
+    vr = {v.name: v.valueReference for v in md.modelVariables}
+    outs = ["x", "y", "z", "yaw", "vx", "vy", "vz", "height", "anim_time"]
+    rows, py = [], CharacterController()
+    for k in range(240):
+        command, ground, h = (k // 20) % 7 - 1, (0.0, 0.25)[k // 120], (1 / 60, 0.05, 0.1)[k % 3]
+        rows.append(f"{command} {ground!r} {h!r}")
+        o = py.step(command, ground, h)
+    schedule = tmp_path / "schedule.txt"
+    schedule.write_text("\n".join(rows) + "\n")
+    build = tmp_path / "build"
+    build.mkdir()
+    make = [
+        "make",
+        "-s",
+        "-C",
+        str(source_dir()),
+        f"O={build}",
+        f"FMI_INCLUDE={_fmi_headers()}",
+        f"WINCC={cc}",
+    ]
+    subprocess.run([*make, str(build / "fmu_master"), str(build / "win64" / "fmu_master.exe")], check=True)
+    tail = [str(vr["command"]), str(vr["ground_height"]), *(str(vr[n]) for n in outs)]
+    resources = root / "resources"
+    linux = subprocess.run(
+        [str(build / "fmu_master"), str(root / "binaries" / "linux64" / f"{MODEL_IDENTIFIER}.so"), md.guid,
+         resources.as_uri(), str(schedule), *tail], capture_output=True, text=True, check=False,
+    )  # fmt: skip
+    assert linux.returncode == 0, linux.stderr
+    uri = "file:///" + windows_path(resources).replace("\\", "/")
+    dll = windows_path(root / "binaries" / "win64" / f"{MODEL_IDENTIFIER}.dll")
+    win = wine(
+        [str(build / "win64" / "fmu_master.exe"), dll, md.guid, uri, windows_path(schedule), *tail], tmp_path
+    )
+    assert win.returncode == 0, win.stdout[-500:] + win.stderr[-2000:]
+    got = [line.rstrip("\r") for line in win.stdout.splitlines()]
+    assert len(got) == 241 and got == linux.stdout.splitlines()
+    last = [float(v) for v in got[-1].split()]
+    assert last == pytest.approx([o.x, o.y, o.z, o.yaw, o.vx, o.vy, o.vz, o.height, o.anim_time], abs=1e-9)

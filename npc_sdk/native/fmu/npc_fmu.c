@@ -41,7 +41,8 @@ static void say(npc_fmu *f, fmi2Status status, const char *category, const char 
     f->cb.logger(f->cb.componentEnvironment, f->name, status, category, "%s", message);
 }
 
-/* "file:///a%20b/resources" (or file:/..., file://localhost/...) to "/a b/resources/contract.json" */
+/* "file:///a%20b/resources" (or file:/..., file://localhost/...) to "/a b/resources/contract.json";
+   on Windows "file:///C:/a/resources" to "C:/a/resources/contract.json" */
 static int contract_path(const char *uri, char *out, size_t size) {
     const char *p = uri;
     size_t k = 0;
@@ -49,6 +50,9 @@ static int contract_path(const char *uri, char *out, size_t size) {
     if (strncmp(p, "file://localhost/", 17) == 0) p += 16;
     else if (strncmp(p, "file:///", 8) == 0) p += 7;
     else if (strncmp(p, "file:/", 6) == 0) p += 5;
+#ifdef _WIN32
+    if (p[0] == '/' && p[1] && p[2] == ':') p++; /* file:///C:/dir is C:/dir */
+#endif
     for (; *p && k + 1 < size; p++) {
         if (p[0] == '%' && p[1] && p[2]) {
             char hex[3] = {p[1], p[2], 0};

@@ -29,6 +29,8 @@ __all__ = ["MODEL_IDENTIFIER", "build_native_fmu"]
 MODEL_IDENTIFIER = "NpcControllerNative"
 SOURCES = (
     "fmu/npc_fmu.c",
+    "src/error.c",
+    "src/error.h",
     "src/json.c",
     "src/json.h",
     "src/check.c",

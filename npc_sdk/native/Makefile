@@ -11,7 +11,7 @@ WARN = -std=c99 -Wall -Wextra -Werror -pedantic -DNPC_BUILD
 # Only NPC_API functions leave the library: the core's internals (json_parse, ctl_step, ...) stay hidden.
 HIDE = -fvisibility=hidden
 SAN = -O1 -g -fno-omit-frame-pointer -fsanitize=address,undefined -fno-sanitize-recover=undefined
-SRC = src/json.c src/check.c src/anim.c src/controller.c src/observation.c src/route.c src/sampling.c src/group.c src/ort.c
+SRC = src/error.c src/json.c src/check.c src/anim.c src/controller.c src/observation.c src/route.c src/sampling.c src/group.c src/ort.c
 DEPS = $(SRC) $(wildcard src/*.h) include/npc_runtime.h
 
 $(O)/libnpc_runtime.so: $(DEPS)
@@ -36,9 +36,9 @@ $(O)/vectors_asan: $(DEPS) tests/vectors.c
 # The controller FMU's binary (npc-sdk export-fmu --native writes GEN/fmu_variables.h first).
 FMI_INCLUDE ?= .
 GEN ?= .
-FMU_SRC = fmu/npc_fmu.c src/json.c src/check.c src/anim.c src/controller.c
+FMU_SRC = fmu/npc_fmu.c src/error.c src/json.c src/check.c src/anim.c src/controller.c
 $(O)/NpcControllerNative.so: $(FMU_SRC) $(wildcard src/*.h) $(GEN)/fmu_variables.h
-	$(CC) $(WARN) $(CFLAGS) -fPIC -shared -fvisibility=hidden -Iinclude -Isrc -I$(GEN) -I$(FMI_INCLUDE) -o $@ $(FMU_SRC) -lm
+	$(CC) $(WARN) $(CFLAGS) -DNPC_STATIC -fPIC -shared -fvisibility=hidden -Iinclude -Isrc -I$(GEN) -I$(FMI_INCLUDE) -o $@ $(FMU_SRC) -lm
 
 
 # Windows x64, cross-built with mingw-w64 (Debian's gcc-mingw-w64-x86-64-posix): the C ABI's DLL with
@@ -62,7 +62,7 @@ $(WIN)/conformance.exe: $(DEPS) tests/conformance.c
 
 # Its Windows x64 binary (mingw-w64), and a minimal FMI master to drive either binary in the tests.
 $(O)/NpcControllerNative.dll: $(FMU_SRC) $(wildcard src/*.h) $(GEN)/fmu_variables.h
-	$(WINCC) $(WINFLAGS) -shared -I$(GEN) -I$(FMI_INCLUDE) -o $@ $(FMU_SRC) -static-libgcc
+	$(WINCC) $(WINFLAGS) -DNPC_STATIC -shared -I$(GEN) -I$(FMI_INCLUDE) -o $@ $(FMU_SRC) -static-libgcc -Wl,-Bstatic -lpthread
 
 $(O)/fmu_master: tests/fmu_master.c
 	$(CC) $(WARN) $(CFLAGS) -I$(FMI_INCLUDE) -o $@ tests/fmu_master.c

@@ -115,11 +115,13 @@ def onnxruntime_dll(version: str | None = None) -> Path:
 
 
 def wine(args: list[str], cwd: str | Path, env: dict[str, str] | None = None, timeout: float = 600):
-    """Run a Windows program under wine64 (its own prefix in the cache, wine's chatter off)."""
+    """Run a Windows program under wine64 (its own prefix in the cache, wine's chatter off). The
+    Linux ``NPC_ONNXRUNTIME`` is not passed on (``env`` may give a Windows one)."""
     _, loader = toolchain()
     prefix = _cache() / "wine"
     prefix.mkdir(parents=True, exist_ok=True)
-    full = {**os.environ, "WINEPREFIX": str(prefix), "WINEDEBUG": "-all", **(env or {})}
+    inherited = {k: v for k, v in os.environ.items() if k != "NPC_ONNXRUNTIME"}  # a Linux path there
+    full = {**inherited, "WINEPREFIX": str(prefix), "WINEDEBUG": "-all", **(env or {})}
     return subprocess.run([loader, *args], cwd=cwd, env=full, capture_output=True, text=True, timeout=timeout)
 
 

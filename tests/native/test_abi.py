@@ -28,7 +28,7 @@ def test_the_library_exports_the_headers_functions_and_hides_the_rest(tmp_path):
     out = subprocess.run([nm, "-D", "--defined-only", str(lib)], capture_output=True, text=True, check=True)
     exported = {line.split()[-1] for line in out.stdout.splitlines() if line.split()[-2] in "TtWw"}
     declared = set().union(*(_functions(h) for h in HEADERS))
-    assert len(declared) >= 50
+    assert len(declared) >= 45
     assert exported == declared, (sorted(exported - declared)[:10], sorted(declared - exported)[:10])
 
 

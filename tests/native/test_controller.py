@@ -38,10 +38,10 @@ def native(tmp_path_factory):
 def _create(native, document: dict | bytes):
     ffi, lib = native
     text = document if isinstance(document, bytes) else json.dumps(document).encode()
-    out, err = ffi.new("npc_controller **"), ffi.new("char[512]")
-    rc = lib.npc_controller_create(text, len(text), out, err, 512)
-    if rc != lib.NPC_RT_OK:
-        return rc, ffi.string(err).decode()
+    out = ffi.new("npc_controller **")
+    rc = lib.npc_controller_create(text, len(text), out)
+    if rc != lib.NPC_OK:
+        return rc, ffi.string(lib.npc_last_error()).decode()
     return rc, ffi.gc(out[0], lib.npc_controller_destroy)
 
 
@@ -56,14 +56,20 @@ class Native:
 
     def step(self, command, support, dt):
         rc = self.lib.npc_controller_step(self.c, command, support, dt, self.s)
-        assert rc == 0, self.ffi.string(self.lib.npc_controller_error(self.c))
+        assert rc == 0, self.ffi.string(self.lib.npc_last_error())
         return self.s
 
     def events(self) -> tuple[str, ...]:
         return tuple(
-            self.ffi.string(self.lib.npc_controller_event_name(self.c, self.s.events[i])).decode()
+            _name(self.ffi, self.lib.npc_controller_event_name, self.c, self.s.events[i])
             for i in range(min(self.s.event_count, self.lib.NPC_RT_MAX_EVENTS))
         )
+
+
+def _name(ffi, query, handle, index) -> str | None:
+    """A name through its out-parameter (None for NPC_ERR_RANGE)."""
+    out = ffi.new("const char **")
+    return ffi.string(out[0]).decode() if query(handle, index, out) == 0 else None
 
 
 def _same(py, s, native: Native, where: str) -> None:
@@ -226,7 +232,7 @@ def _broken(path_and_value):
 )
 def test_a_broken_contract_names_the_field(native, change, message):
     rc, err = _create(native, _broken(change))
-    assert rc == native[1].NPC_RT_ERR_CONTRACT
+    assert rc == native[1].NPC_ERR_CONTRACT
     assert err.startswith(message), err
 
 
@@ -252,7 +258,7 @@ def test_graph_rules_as_in_python(native):
         doc = _contract()
         doc["anim_graph"] = graph
         rc, err = _create(native, doc)
-        assert rc == native[1].NPC_RT_ERR_CONTRACT and err.startswith(f"$.anim_graph.{path}:"), err
+        assert rc == native[1].NPC_ERR_CONTRACT and err.startswith(f"$.anim_graph.{path}:"), err
 
 
 @pytest.mark.parametrize(
@@ -274,7 +280,7 @@ def test_graph_rules_as_in_python(native):
 )
 def test_bad_json_is_refused_with_its_place(native, text, message):
     rc, err = _create(native, text)
-    assert rc == native[1].NPC_RT_ERR_CONTRACT
+    assert rc == native[1].NPC_ERR_CONTRACT
     assert message in err, err
 
 
@@ -287,8 +293,16 @@ def test_json_strings_and_numbers(native):
     rc, c = _create(native, text)
     assert rc == 0
     ffi, lib = native
-    assert ffi.string(lib.npc_controller_clip(c, 0)).decode() == doc["anim_graph"]["states"][0]["clip"]
-    assert lib.npc_controller_clip(c, 99) == ffi.NULL and lib.npc_controller_state_name(c, -1) == ffi.NULL
+    assert _name(ffi, lib.npc_controller_clip, c, 0) == doc["anim_graph"]["states"][0]["clip"]
+    assert _name(ffi, lib.npc_controller_clip, c, 99) is None
+    assert (
+        "npc_controller_clip: 99 is out of range, expected 0..11" in ffi.string(lib.npc_last_error()).decode()
+    )
+    assert _name(ffi, lib.npc_controller_state_name, c, -1) is None
+    count = ffi.new("int32_t *")
+    assert lib.npc_controller_state_count(c, count) == 0 and count[0] == 12
+    assert lib.npc_controller_event_count(c, count) == 0 and count[0] == 4
+    assert lib.npc_controller_state_count(c, ffi.NULL) == lib.NPC_ERR_ARGUMENT
 
 
 def test_refused_calls_change_nothing(native):
@@ -308,20 +322,17 @@ def test_refused_calls_change_nothing(native):
         lib.npc_controller_sync_planar(c.c, 0.0, math.inf, ffi.NULL),
         lib.npc_controller_sync_planar(c.c, 0.0, 0.0, ffi.new("double[2]", [math.nan, 0.0])),
     ]
-    assert refused == [lib.NPC_RT_ERR_RANGE] * len(refused)
-    assert b"dt outside (0, 1]" in ffi.string(lib.npc_controller_error(c.c)) or b"not finite" in ffi.string(
-        lib.npc_controller_error(c.c)
-    )
+    assert refused == [lib.NPC_ERR_RANGE] * len(refused)
+    assert ffi.string(lib.npc_last_error()) == b"npc_controller_sync_planar: the velocity is not finite"
     assert lib.npc_controller_state_get(c.c, c.s) == 0
     assert [getattr(c.s, f) for f in FIELDS] == before
     null = ffi.NULL
-    assert lib.npc_controller_step(null, 0, 0.0, 0.1, null) == lib.NPC_RT_ERR_ARGUMENT
-    assert lib.npc_controller_state_get(c.c, null) == lib.NPC_RT_ERR_ARGUMENT
-    assert (
-        lib.npc_controller_create(null, 0, ffi.new("npc_controller **"), null, 0) == lib.NPC_RT_ERR_ARGUMENT
-    )
+    assert lib.npc_controller_step(null, 0, 0.0, 0.1, null) == lib.NPC_ERR_ARGUMENT
+    assert lib.npc_controller_state_get(c.c, null) == lib.NPC_ERR_ARGUMENT
+    assert lib.npc_controller_create(null, 0, ffi.new("npc_controller **")) == lib.NPC_ERR_ARGUMENT
+    assert lib.npc_controller_destroy(null) == lib.NPC_OK
     c.step(0, 0.0, 0.1)
-    assert ffi.string(lib.npc_controller_error(c.c)) == b""
+    assert ffi.string(lib.npc_last_error()) == b""  # a call that succeeds clears the message
 
 
 def test_handles_share_nothing_across_threads(native):

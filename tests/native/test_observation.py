@@ -51,9 +51,9 @@ def native(tmp_path_factory):
 def _spec(native, doc: dict):
     ffi, lib = native
     text = json.dumps(doc).encode()
-    spec, err = ffi.new("npc_observation_spec *"), ffi.new("char[512]")
-    rc = lib.npc_observation_spec_load(text, len(text), spec, err, 512)
-    return rc, (spec if rc == 0 else ffi.string(err).decode())
+    spec = ffi.new("npc_observation_spec *")
+    rc = lib.npc_observation_spec_load(text, len(text), spec)
+    return rc, (spec if rc == 0 else ffi.string(lib.npc_last_error()).decode())
 
 
 def test_spec_from_the_shipped_contract(native):
@@ -119,7 +119,7 @@ def _edit(doc, path, value):
 )
 def test_a_contract_of_another_layout_is_refused(native, path, value, message):
     rc, err = _spec(native, _edit(_guided(), path, value))
-    assert rc == native[1].NPC_RT_ERR_CONTRACT
+    assert rc == native[1].NPC_ERR_CONTRACT
     assert err.startswith(message), err
 
 
@@ -160,37 +160,37 @@ def test_bad_linear_input_is_refused(native):
     inp = ffi.new("npc_linear_input *")
     out = ffi.new("float[]", 19)
     inp.previous_command = 6
-    assert lib.npc_linear_frame(spec, inp, out) == lib.NPC_RT_ERR_RANGE
+    assert lib.npc_linear_frame(spec, inp, out) == lib.NPC_ERR_RANGE
     inp.previous_command, inp.goal_y = -1, math.nan
-    assert lib.npc_linear_frame(spec, inp, out) == lib.NPC_RT_ERR_RANGE
-    assert lib.npc_linear_frame(spec, ffi.NULL, out) == lib.NPC_RT_ERR_ARGUMENT
+    assert lib.npc_linear_frame(spec, inp, out) == lib.NPC_ERR_RANGE
+    assert lib.npc_linear_frame(spec, ffi.NULL, out) == lib.NPC_ERR_ARGUMENT
+    assert ffi.string(lib.npc_last_error()) == b"npc_linear_frame: a NULL argument"
 
 
 def test_visual_frames_equal_python(native):
     ffi, lib = native
     codes = np.random.default_rng(0).integers(0, len(contract.OBJECT_CODES), (30, 30), dtype=np.int32)
     out = ffi.new("float[900]")
-    assert lib.npc_visual_frame(ffi.from_buffer("int[]", codes), out) == 0
+    assert lib.npc_visual_frame(ffi.from_buffer("int32_t[]", codes), out) == 0
     np.testing.assert_array_equal(
         np.frombuffer(ffi.buffer(out), np.float32).reshape(30, 30), visual_frames(codes[None])[0]
     )
     bad = codes.copy()
     bad[29, 29] = 9
     before = bytes(ffi.buffer(out))
-    assert lib.npc_visual_frame(ffi.from_buffer("int[]", bad), out) == lib.NPC_RT_ERR_RANGE
+    assert lib.npc_visual_frame(ffi.from_buffer("int32_t[]", bad), out) == lib.NPC_ERR_RANGE
     assert bytes(ffi.buffer(out)) == before  # nothing written
+    assert ffi.string(lib.npc_last_error()) == b"npc_visual_frame: pixel 899 holds code 9, expected 0..8"
 
 
 def _route(native, waypoints, kinds):
     ffi, lib = native
     w = np.ascontiguousarray(waypoints, np.float64)
     k = np.ascontiguousarray(kinds, np.int32)
-    out, err = ffi.new("npc_route **"), ffi.new("char[256]")
-    rc = lib.npc_route_create(
-        len(w), ffi.from_buffer("double[]", w), ffi.from_buffer("int[]", k), out, err, 256
-    )
+    out = ffi.new("npc_route **")
+    rc = lib.npc_route_create(len(w), ffi.from_buffer("double[]", w), ffi.from_buffer("int32_t[]", k), out)
     if rc:
-        return rc, ffi.string(err).decode()
+        return rc, ffi.string(lib.npc_last_error()).decode()
     return rc, ffi.gc(out[0], lib.npc_route_destroy)
 
 
@@ -245,8 +245,10 @@ def test_route_tracking_equals_python(native, route, walk, yaw, jump, horizon):
         ffi.new("npc_route_features *"),
         ffi.new("float[16]"),
     )
-    lib.npc_route_tracker_reset(tracker, r)
-    assert lib.npc_route_length(r) == pytest.approx(Route(pts, kinds).length, abs=1e-9)
+    assert lib.npc_route_tracker_reset(tracker, r) == 0
+    length = ffi.new("double *")
+    assert lib.npc_route_length(r, length) == 0
+    assert length[0] == pytest.approx(Route(pts, kinds).length, abs=1e-9)
     p = pts[0] + np.array([0.3, -0.2, 0.0])
     elapsed, blocked = 0.7, 0
     for i, step in enumerate([(0.0, 0.0, 0.0), *walk]):
@@ -287,7 +289,7 @@ def test_bad_routes_are_refused(native):
         (ok, [0, 0, 5], "route link kind 2 is 5, expected a code 0..4"),
     ):
         rc, err = _route(native, pts, kinds)
-        assert rc == lib.NPC_RT_ERR_RANGE and err == message
+        assert rc == lib.NPC_ERR_RANGE and err == message
 
 
 def test_reward_and_goal_touch_equal_python(native):
@@ -300,13 +302,14 @@ def test_reward_and_goal_touch_equal_python(native):
         touched = d < 1.0
         assert lib.npc_reward_step(rw, d, touched, out) == 0
         assert out[0] == py.step(d, touched)
-    assert lib.npc_reward_step(rw, -1.0, 0, out) == lib.NPC_RT_ERR_RANGE
-    assert lib.npc_reward_reset(rw, math.nan, 1.0) == lib.NPC_RT_ERR_RANGE
+    assert lib.npc_reward_step(rw, -1.0, 0, out) == lib.NPC_ERR_RANGE
+    assert lib.npc_reward_reset(rw, math.nan, 1.0) == lib.NPC_ERR_RANGE
     goal = (5.0, 5.0, 1.0)
     for _ in range(500):
         a = tuple(rng.uniform([4, 4, -1.5], [6.5, 6.5, 2.5]).tolist())
-        got = lib.npc_touches_goal(ffi.new("double[3]", a), ffi.new("double[3]", goal), 0.3, 1.8)
-        assert bool(got) == touches_goal(a, goal, 0.3, 1.8)
+        got = ffi.new("int32_t *")
+        assert lib.npc_touches_goal(ffi.new("double[3]", a), ffi.new("double[3]", goal), 0.3, 1.8, got) == 0
+        assert bool(got[0]) == touches_goal(a, goal, 0.3, 1.8)
 
 
 def test_sampling_equals_python(native):
@@ -318,11 +321,19 @@ def test_sampling_equals_python(native):
     rng = np.random.default_rng(4)
     for seed in (0, 7, 2**63 + 5, 2**64 - 1):
         s, py = ffi.new("npc_sampler *"), CommandSampler(seed)
-        lib.npc_sampler_seed(s, seed)
-        assert [lib.npc_sampler_next(s) for _ in range(5)] == [py.next_u64() for _ in range(5)]
+        word, command = ffi.new("uint64_t *"), ffi.new("int32_t *")
+        assert lib.npc_sampler_seed(s, seed) == 0
+        assert [lib.npc_sampler_next(s, word) or word[0] for _ in range(5)] == [
+            py.next_u64() for _ in range(5)
+        ]
         for _ in range(300):
             p = rng.dirichlet(np.full(6, 0.3)).astype(np.float32)
             p[rng.integers(6)] = 0.0
-            assert lib.npc_sample_command(s, ffi.from_buffer("float[]", p), 6) == py.sample(p.tolist())
+            assert lib.npc_sample_command(s, ffi.from_buffer("float[]", p), 6, command) == 0
+            assert command[0] == py.sample(p.tolist())
     tie = np.array([0.1, 0.4, 0.1, 0.4, 0.0, 0.0], np.float32)
-    assert lib.npc_greedy_command(ffi.from_buffer("float[]", tie), 6) == int(np.argmax(tie)) == 1
+    assert lib.npc_greedy_command(ffi.from_buffer("float[]", tie), 6, command) == 0
+    assert command[0] == int(np.argmax(tie)) == 1
+    bad = np.array([0.1, -0.4, 0.1, 0.4, 0.0, 0.0], np.float32)
+    assert lib.npc_greedy_command(ffi.from_buffer("float[]", bad), 6, command) == lib.NPC_ERR_RANGE
+    assert ffi.string(lib.npc_last_error()).startswith(b"npc_greedy_command: probability 1 is -0.4")

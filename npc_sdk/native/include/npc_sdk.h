@@ -1,8 +1,11 @@
 /* npc-sdk C ABI: run exported npc-sdk policies (the two-level loop of NpcGroup) from C and C++ hosts.
  *
- * Plain C99. Every function returns an int error code (NPC_OK on success); npc_last_error() tells why
- * the last call of this thread failed. Groups are opaque handles. Coordinates are metres, z is up,
- * angles are radians (yaw around +z from +x). See spec/c_abi.md and spec/commands.md.
+ * Plain C99. Every function but the three string queries returns an NPC_* status code (NPC_OK on
+ * success) and gives values through out-parameters (*_out, written only on success); a failing call
+ * changes nothing and npc_last_error() tells why, per thread. Parameters are [in] unless marked [out];
+ * pointers are borrowed for the call unless a comment says otherwise. Groups are opaque handles.
+ * Coordinates are metres, z is up (right-handed), angles are radians (yaw around +z from +x,
+ * counter-clockwise). See spec/c_abi.md ("Conventions"), spec/hosting.md and spec/commands.md.
  */
 #ifndef NPC_SDK_H
 #define NPC_SDK_H
@@ -11,8 +14,11 @@
 
 /* NPC_API marks the library's exported functions: everything else is hidden (-fvisibility=hidden),
    so the core's internals never clash with an engine's symbols. The library's own build defines
-   NPC_BUILD; a Windows host importing the DLL does not. */
-#if defined(_WIN32)
+   NPC_BUILD; a Windows host importing the DLL does not. NPC_STATIC (the FMU, which compiles the
+   sources into its own binary) exports none of them. */
+#if defined(NPC_STATIC)
+#define NPC_API
+#elif defined(_WIN32)
 #if defined(NPC_BUILD)
 #define NPC_API __declspec(dllexport)
 #else

@@ -5,6 +5,7 @@
 #include <string.h>
 
 #include "controller.h"
+#include "error.h"
 
 #define NUM_COMMANDS CTL_NUM_COMMANDS
 #define ERROR_SIZE 512
@@ -24,10 +25,9 @@ static const char *const COMMAND_NAMES[NUM_COMMANDS] = {"forward", "backward", "
 struct npc_controller {
     ctl_model model;
     ctl_state state;
-    char error[ERROR_SIZE];
 };
 
-const char *npc_runtime_version(void) { return "0.1.0"; }
+const char *runtime_version(void) { return "0.1.0"; }
 
 static double wrap(double a) {
     double r = fmod(a + NPC_PI, 2.0 * NPC_PI);
@@ -227,109 +227,113 @@ void ctl_step(ctl_state *c, int command, double support, double dt) {
 
 /* ---- npc_controller: one character with its own contract ---- */
 
-int npc_controller_create(const char *text, size_t length, npc_controller **out, char *error, size_t error_size) {
+int npc_controller_create(const char *text, size_t length, npc_controller **out) {
     json_value doc;
     checker c;
     npc_controller *ctl;
-    char local[ERROR_SIZE];
-    if (error && error_size) error[0] = '\0';
-    if (!out || !text) {
-        if (error && error_size) snprintf(error, error_size, "npc_controller_create: NULL %s", out ? "text" : "out");
-        return NPC_RT_ERR_ARGUMENT;
-    }
+    char message[ERROR_SIZE];
+    if (!out || !text) return npc_fail(NPC_ERR_ARGUMENT, "npc_controller_create: NULL %s", out ? "contract_json" : "out");
     *out = NULL;
-    c.error = error ? error : local;
-    c.error_size = error ? error_size : sizeof local;
-    if (json_parse(text, length, &doc, c.error, c.error_size)) return NPC_RT_ERR_CONTRACT;
+    message[0] = '\0';
+    c.error = message;
+    c.error_size = sizeof message;
+    if (json_parse(text, length, &doc, c.error, c.error_size)) return npc_fail(NPC_ERR_CONTRACT, "%s", message);
     ctl = calloc(1, sizeof *ctl);
     if (!ctl) {
         json_free(&doc);
-        check_fail(&c, "$", "out of memory", NULL);
-        return NPC_RT_ERR_INTERNAL;
+        return npc_fail(NPC_ERR_INTERNAL, "npc_controller_create: out of memory");
     }
     if (ctl_model_load(&c, &doc, &ctl->model)) {
         json_free(&doc);
         free(ctl);
-        return NPC_RT_ERR_CONTRACT;
+        return npc_fail(NPC_ERR_CONTRACT, "%s", message);
     }
     json_free(&doc);
     ctl_reset(&ctl->state, &ctl->model, 0.0, 0.0, 0.0, 0.0);
     *out = ctl;
-    return NPC_RT_OK;
+    return npc_ok();
 }
 
-void npc_controller_destroy(npc_controller *ctl) {
-    if (!ctl) return;
-    ctl_model_free(&ctl->model);
-    free(ctl);
-}
-
-const char *npc_controller_error(const npc_controller *ctl) { return ctl ? ctl->error : "NULL controller"; }
-
-static int refuse(npc_controller *ctl, int code, const char *what) {
-    snprintf(ctl->error, sizeof ctl->error, "%s", what);
-    return code;
+int npc_controller_destroy(npc_controller *ctl) {
+    if (ctl) {
+        ctl_model_free(&ctl->model);
+        free(ctl);
+    }
+    return npc_ok();
 }
 
 int npc_controller_state_get(const npc_controller *ctl, npc_controller_state *s) {
-    if (!ctl || !s) return NPC_RT_ERR_ARGUMENT;
+    if (!ctl || !s) return npc_fail(NPC_ERR_ARGUMENT, "npc_controller_state_get: a NULL argument");
     ctl_fill(&ctl->state, s);
-    return NPC_RT_OK;
+    return npc_ok();
 }
 
 int npc_controller_reset(npc_controller *ctl, double x, double y, double z, double yaw, npc_controller_state *s) {
-    if (!ctl) return NPC_RT_ERR_ARGUMENT;
+    if (!ctl) return npc_fail(NPC_ERR_ARGUMENT, "npc_controller_reset: controller is NULL");
     if (!isfinite(x) || !isfinite(y) || !isfinite(z) || !isfinite(yaw))
-        return refuse(ctl, NPC_RT_ERR_RANGE, "npc_controller_reset: the pose is not finite");
+        return npc_fail(NPC_ERR_RANGE, "npc_controller_reset: the pose is not finite");
     ctl_reset(&ctl->state, &ctl->model, x, y, z, yaw);
-    ctl->error[0] = '\0';
-    return s ? npc_controller_state_get(ctl, s) : NPC_RT_OK;
+    if (s) ctl_fill(&ctl->state, s);
+    return npc_ok();
 }
 
 int npc_controller_sync_planar(npc_controller *ctl, double x, double y, const double *velocity) {
-    if (!ctl) return NPC_RT_ERR_ARGUMENT;
+    if (!ctl) return npc_fail(NPC_ERR_ARGUMENT, "npc_controller_sync_planar: controller is NULL");
     if (!isfinite(x) || !isfinite(y))
-        return refuse(ctl, NPC_RT_ERR_RANGE, "npc_controller_sync_planar: the position is not finite");
+        return npc_fail(NPC_ERR_RANGE, "npc_controller_sync_planar: the position is not finite");
     if (velocity && (!isfinite(velocity[0]) || !isfinite(velocity[1])))
-        return refuse(ctl, NPC_RT_ERR_RANGE, "npc_controller_sync_planar: the velocity is not finite");
+        return npc_fail(NPC_ERR_RANGE, "npc_controller_sync_planar: the velocity is not finite");
     ctl->state.x = x;
     ctl->state.y = y;
     if (velocity) {
         ctl->state.vx = velocity[0];
         ctl->state.vy = velocity[1];
     }
-    ctl->error[0] = '\0';
-    return NPC_RT_OK;
+    return npc_ok();
 }
 
-int npc_controller_step(npc_controller *ctl, int command, double support, double dt, npc_controller_state *s) {
-    if (!ctl) return NPC_RT_ERR_ARGUMENT;
+int npc_controller_step(npc_controller *ctl, int32_t command, double support, double dt, npc_controller_state *s) {
+    if (!ctl) return npc_fail(NPC_ERR_ARGUMENT, "npc_controller_step: controller is NULL");
     if (command < NPC_RT_NO_COMMAND || command >= NUM_COMMANDS)
-        return refuse(ctl, NPC_RT_ERR_RANGE, "npc_controller_step: command out of range, expected -1..5");
-    if (!isfinite(support))
-        return refuse(ctl, NPC_RT_ERR_RANGE, "npc_controller_step: support_height is not finite");
+        return npc_fail(NPC_ERR_RANGE, "npc_controller_step: command is %d, expected -1..5", (int)command);
+    if (!isfinite(support)) return npc_fail(NPC_ERR_RANGE, "npc_controller_step: support_height is not finite");
     if (!(isfinite(dt) && dt > 0.0 && dt <= 1.0))
-        return refuse(ctl, NPC_RT_ERR_RANGE, "npc_controller_step: dt outside (0, 1] s");
+        return npc_fail(NPC_ERR_RANGE, "npc_controller_step: dt is %g, outside (0, 1] s", dt);
     ctl_step(&ctl->state, command, support, dt);
-    ctl->error[0] = '\0';
-    return s ? npc_controller_state_get(ctl, s) : NPC_RT_OK;
+    if (s) ctl_fill(&ctl->state, s);
+    return npc_ok();
 }
 
-int npc_controller_state_count(const npc_controller *ctl) { return ctl ? ctl->model.graph.state_count : 0; }
-
-const char *npc_controller_state_name(const npc_controller *ctl, int state) {
-    if (!ctl || state < 0 || state >= ctl->model.graph.state_count) return NULL;
-    return ctl->model.graph.states[state].name;
+/* A count or a name of the graph (kind 0 states, 1 clips, 2 events). */
+static int graph_query(const npc_controller *ctl, int kind, int32_t index, const char **name_out, int32_t *count_out,
+                       const char *call) {
+    const anim_graph *g;
+    int count;
+    if (!ctl || (!name_out && !count_out)) return npc_fail(NPC_ERR_ARGUMENT, "%s: a NULL argument", call);
+    g = &ctl->model.graph;
+    count = kind == 2 ? g->event_name_count : g->state_count;
+    if (count_out) {
+        *count_out = count;
+        return npc_ok();
+    }
+    if (index < 0 || index >= count)
+        return npc_fail(NPC_ERR_RANGE, "%s: %d is out of range, expected 0..%d", call, (int)index, count - 1);
+    *name_out = kind == 2 ? g->event_names[index] : (kind == 1 ? g->states[index].clip : g->states[index].name);
+    return npc_ok();
 }
 
-const char *npc_controller_clip(const npc_controller *ctl, int state) {
-    if (!ctl || state < 0 || state >= ctl->model.graph.state_count) return NULL;
-    return ctl->model.graph.states[state].clip;
+int npc_controller_state_count(const npc_controller *ctl, int32_t *count_out) {
+    return graph_query(ctl, 0, 0, NULL, count_out, "npc_controller_state_count");
 }
-
-int npc_controller_event_count(const npc_controller *ctl) { return ctl ? ctl->model.graph.event_name_count : 0; }
-
-const char *npc_controller_event_name(const npc_controller *ctl, int event) {
-    if (!ctl || event < 0 || event >= ctl->model.graph.event_name_count) return NULL;
-    return ctl->model.graph.event_names[event];
+int npc_controller_state_name(const npc_controller *ctl, int32_t state, const char **name_out) {
+    return graph_query(ctl, 0, state, name_out, NULL, "npc_controller_state_name");
+}
+int npc_controller_clip(const npc_controller *ctl, int32_t state, const char **name_out) {
+    return graph_query(ctl, 1, state, name_out, NULL, "npc_controller_clip");
+}
+int npc_controller_event_count(const npc_controller *ctl, int32_t *count_out) {
+    return graph_query(ctl, 2, 0, NULL, count_out, "npc_controller_event_count");
+}
+int npc_controller_event_name(const npc_controller *ctl, int32_t event, const char **name_out) {
+    return graph_query(ctl, 2, event, name_out, NULL, "npc_controller_event_name");
 }

@@ -40,5 +40,7 @@ int ctl_model_set_params(ctl_model *model, const double *params, char *error, si
 void ctl_reset(ctl_state *s, const ctl_model *model, double x, double y, double z, double yaw);
 void ctl_step(ctl_state *s, int command, double support, double dt);
 void ctl_fill(const ctl_state *s, npc_controller_state *out);
+/* The library's version (npc_version). */
+const char *runtime_version(void);
 
 #endif

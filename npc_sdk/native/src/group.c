@@ -13,17 +13,11 @@
 #include "controller.h"
 #include "group.h"
 #include "observation.h"
+#include "route.h"
+#include "sampling.h"
 
 #define PIXELS (NPC_RT_IMAGE_SIZE * NPC_RT_IMAGE_SIZE)
 #define ERROR_SIZE 512
-
-#if defined(__GNUC__) || defined(__clang__)
-#define THREAD_LOCAL __thread
-#else
-#define THREAD_LOCAL /* one message for all threads */
-#endif
-
-static THREAD_LOCAL char last_error[ERROR_SIZE];
 
 /* The live groups: a call with a handle that is not one of them (NULL, destroyed, or never made) is
  * refused instead of touching freed memory. */
@@ -110,31 +104,19 @@ struct npc_group {
     float *probs;                     /* rows x 6 */
 };
 
-#define fail group_fail
-
-int group_fail(int code, const char *fmt, ...) {
-    va_list ap;
-    va_start(ap, fmt);
-    vsnprintf(last_error, sizeof last_error, fmt, ap);
-    va_end(ap);
-    return code;
-}
+#define fail npc_fail
 
 const npc_observation_spec *group_spec(const npc_group *g) { return &g->spec; }
 
-static int ok(void) {
-    last_error[0] = '\0';
-    return NPC_OK;
-}
+#define ok npc_ok
 
-const char *npc_version(void) { return npc_runtime_version(); }
+const char *npc_version(void) { return runtime_version(); }
 const char *npc_contract_version(void) { return "1.4.0"; }
-const char *npc_last_error(void) { return last_error; }
 
 static void group_free(npc_group *g) {
     int i;
     if (!g) return;
-    for (i = 0; i < g->count; i++) npc_route_destroy(g->slots[i].route);
+    for (i = 0; i < g->count; i++) route_free(g->slots[i].route);
     if (g->release) g->release(g->user);
     ctl_model_free(&g->model);
     free(g->slots);
@@ -197,7 +179,7 @@ int group_create(const char *path, npc_policy_fn policy, void *user, void (*rele
     g->user = user;
     g->release = release;
     g->greedy = greedy != 0;
-    npc_sampler_seed(&g->sampler, seed);
+    g->sampler.state = seed;
     if (registry_add(g)) {
         group_free(g);
         return fail(NPC_ERR_INTERNAL, "npc_group_create: out of memory");
@@ -279,10 +261,10 @@ static int start(npc_group *g, slot *s, double x, double y, double z, double yaw
         w[1] = y;
         w[2] = z;
         memcpy(w + 3, goal, 3 * sizeof(double));
-        if (npc_route_create(2, w, NULL, &r, NULL, 0)) return -1;
-        npc_route_destroy(s->route);
+        if (route_new(2, w, NULL, &r, NULL, 0)) return -1;
+        route_free(s->route);
         s->route = r;
-        npc_route_tracker_reset(&s->tracker, r);
+        route_tracker_reset(&s->tracker, r);
         s->has_features = 0;
     }
     ctl_reset(&s->ctl, &g->model, x, y, z, yaw);
@@ -349,7 +331,7 @@ int npc_remove(npc_group *g, int32_t id) {
     if (!(s = find(g, id))) return fail(NPC_ERR_ARGUMENT, "npc_remove: no NPC with id %d", (int)id);
     row = g->index_of[id];
     last = g->count - 1;
-    npc_route_destroy(s->route);
+    route_free(s->route);
     if (row != last) { /* keep the rows packed: the last NPC takes the freed row */
         tv = (size_t)g->spec.frame_stack * PIXELS;
         tl = (size_t)g->spec.frame_stack * (size_t)g->spec.linear_size;
@@ -453,7 +435,7 @@ static int build(npc_group *g, const npc_sensors *sensors, int m) {
         pos[1] = sn->y;
         pos[2] = s->ctl.z;
         for (k = 0; k < PIXELS; k++) vnew[k] = (float)sn->visual[k] / (float)(NPC_RT_NUM_CODES - 1);
-        hit = npc_touches_goal(pos, s->goal, g->model.params[P_RADIUS], g->model.params[P_HEIGHT]);
+        hit = touches_goal(pos, s->goal, g->model.params[P_RADIUS], g->model.params[P_HEIGHT]);
         s->next_reward = s->reward;
         s->next_last_reward = s->last_reward;
         if (s->started) npc_reward_step(&s->next_reward, dist3(pos, s->goal), hit, &s->next_last_reward);
@@ -543,7 +525,7 @@ int npc_update(npc_group *g, double dt, int32_t n, const int32_t *ids, const npc
         for (j = 0; j < m; j++) {
             slot *s = &g->slots[i = g->rows[j]];
             const float *p = g->probs + 6 * j;
-            int command = g->greedy ? npc_greedy_command(p, 6) : npc_sample_command(&g->sampler, p, 6);
+            int command = g->greedy ? greedy_command(p, 6) : sample_command(&g->sampler, p, 6);
             memcpy(g->visual + (size_t)i * tv, g->next_visual + (size_t)j * tv, tv * sizeof(float));
             memcpy(g->linear + (size_t)i * tl, g->next_linear + (size_t)j * tl, tl * sizeof(float));
             s->reward = s->next_reward;
@@ -594,7 +576,7 @@ int npc_update(npc_group *g, double dt, int32_t n, const int32_t *ids, const npc
         o->anim_state = s->ctl.player.state;
         o->anim_time = anim_player_normalized_time(&s->ctl.player);
         o->accepted_command = s->ctl.accepted_command;
-        o->reached_goal = npc_touches_goal(pos, s->goal, g->model.params[P_RADIUS], g->model.params[P_HEIGHT]);
+        o->reached_goal = touches_goal(pos, s->goal, g->model.params[P_RADIUS], g->model.params[P_HEIGHT]);
         o->previous_state = st.previous_state;
         o->blend_weight = st.blend_weight;
         o->event_count = st.event_count;
@@ -621,16 +603,16 @@ static int make_route(npc_group *g, const char *call, const char *who, int32_t n
     if (n > NPC_RT_MAX_WAYPOINTS)
         return fail(NPC_ERR_RANGE, "%s: n is %d, expected at most %d waypoints", call, (int)n, NPC_RT_MAX_WAYPOINTS);
     if (!g->spec.route) return fail(NPC_ERR_CONTRACT, "%s: the policy is not route-guided; it takes no route", who);
-    rc = npc_route_create(n, waypoints, (const int *)kinds, out, message, sizeof message);
-    if (rc) return fail(rc == NPC_RT_ERR_RANGE ? NPC_ERR_RANGE : NPC_ERR_INTERNAL, "%s: %s", call, message);
+    rc = route_new(n, waypoints, kinds, out, message, sizeof message);
+    if (rc) return fail(rc == NPC_ERR_RANGE ? NPC_ERR_RANGE : NPC_ERR_INTERNAL, "%s: %s", call, message);
     return 0;
 }
 
 /* The slot follows route `r` from now on (it owns it); its flags clear until the next decision. */
 static void install_route(slot *s, npc_route *r) {
-    npc_route_destroy(s->route);
+    route_free(s->route);
     s->route = r;
-    npc_route_tracker_reset(&s->tracker, r);
+    route_tracker_reset(&s->tracker, r);
     s->features.off_route = s->features.blocked = 0; /* answered: clear until the next decision */
     memset(s->features.blocked_at, 0, sizeof s->features.blocked_at);
 }
@@ -656,7 +638,7 @@ int npc_add_with_route(npc_group *g, double x, double y, double z, double yaw, d
         return fail(NPC_ERR_ARGUMENT, "npc_add_with_route: unknown group handle (NULL, destroyed, or not from npc_group_create)");
     if ((rc = make_route(g, "npc_add_with_route", "new NPC", n, waypoints, kinds, &r)) != 0) return rc;
     if ((rc = npc_add(g, x, y, z, yaw, gx, gy, gz, id_out)) != 0) {
-        npc_route_destroy(r);
+        route_free(r);
         return rc;
     }
     install_route(find(g, *id_out), r);

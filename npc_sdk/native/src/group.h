@@ -8,7 +8,7 @@
 int group_create(const char *contract_path, npc_policy_fn policy, void *user, void (*release)(void *), int32_t greedy,
                  uint64_t seed, npc_group **out);
 const npc_observation_spec *group_spec(const npc_group *group);
-/* Sets the calling thread's npc_last_error() message and returns `code` ("" clears it). */
-int group_fail(int code, const char *fmt, ...);
+#include "error.h"
+#define group_fail npc_fail /* the one error channel (error.h) */
 
 #endif

@@ -5,6 +5,7 @@
 #include <string.h>
 
 #include "check.h"
+#include "error.h"
 #include "observation.h"
 #include "json.h"
 #include "npc_runtime.h"
@@ -155,30 +156,30 @@ fail:
     return -1;
 }
 
-int npc_observation_spec_load(const char *text, size_t length, npc_observation_spec *out, char *error,
-                              size_t error_size) {
+int npc_observation_spec_load(const char *text, size_t length, npc_observation_spec *out) {
     json_value doc;
     checker c;
-    char local[256];
+    char message[256];
     int rc;
-    if (!out || !text) return NPC_RT_ERR_ARGUMENT;
-    c.error = error ? error : local;
-    c.error_size = error ? error_size : sizeof local;
-    c.error[0] = '\0';
-    if (json_parse(text, length, &doc, c.error, c.error_size)) return NPC_RT_ERR_CONTRACT;
+    if (!out || !text) return npc_fail(NPC_ERR_ARGUMENT, "npc_observation_spec_load: NULL %s", out ? "contract_json" : "spec_out");
+    c.error = message;
+    c.error_size = sizeof message;
+    message[0] = '\0';
+    if (json_parse(text, length, &doc, c.error, c.error_size)) return npc_fail(NPC_ERR_CONTRACT, "%s", message);
     rc = obs_spec_load(&c, &doc, out);
     json_free(&doc);
-    return rc ? NPC_RT_ERR_CONTRACT : NPC_RT_OK;
+    return rc ? npc_fail(NPC_ERR_CONTRACT, "%s", message) : npc_ok();
 }
 
 int npc_linear_frame(const npc_observation_spec *spec, const npc_linear_input *in, float *f) {
     double dx, dy, dz, dist, fx, fy, r;
     int i, k;
-    if (!spec || !in || !f) return NPC_RT_ERR_ARGUMENT;
+    if (!spec || !in || !f) return npc_fail(NPC_ERR_ARGUMENT, "npc_linear_frame: a NULL argument");
     if (!isfinite(in->x) || !isfinite(in->y) || !isfinite(in->z) || !isfinite(in->goal_x) || !isfinite(in->goal_y) ||
         !isfinite(in->goal_z) || !isfinite(in->yaw) || !isfinite(in->reward))
-        return NPC_RT_ERR_RANGE;
-    if (in->previous_command < -1 || in->previous_command >= NUM_COMMANDS) return NPC_RT_ERR_RANGE;
+        return npc_fail(NPC_ERR_RANGE, "npc_linear_frame: the pose, goal, yaw or reward is not finite");
+    if (in->previous_command < -1 || in->previous_command >= NUM_COMMANDS)
+        return npc_fail(NPC_ERR_RANGE, "npc_linear_frame: previous_command is %d, expected -1..5", (int)in->previous_command);
     dx = in->goal_x - in->x;
     dy = in->goal_y - in->y;
     dz = in->goal_z - in->z;
@@ -213,39 +214,47 @@ int npc_linear_frame(const npc_observation_spec *spec, const npc_linear_input *i
     for (k = 0; k < NUM_COMMANDS; k++) f[i + 2 + k] = k == in->previous_command ? 1.0f : 0.0f;
     r = in->reward;
     f[i + 2 + NUM_COMMANDS] = (float)(r < -spec->reward_clip ? -spec->reward_clip : (r > spec->reward_clip ? spec->reward_clip : r));
-    return NPC_RT_OK;
+    return npc_ok();
 }
 
-int npc_visual_frame(const int *codes, float *out) {
+int npc_visual_frame(const int32_t *codes, float *out) {
     int k;
-    if (!codes || !out) return NPC_RT_ERR_ARGUMENT;
+    if (!codes || !out) return npc_fail(NPC_ERR_ARGUMENT, "npc_visual_frame: a NULL argument");
     for (k = 0; k < NPC_RT_IMAGE_SIZE * NPC_RT_IMAGE_SIZE; k++)
-        if (codes[k] < 0 || codes[k] >= NPC_RT_NUM_CODES) return NPC_RT_ERR_RANGE;
+        if (codes[k] < 0 || codes[k] >= NPC_RT_NUM_CODES)
+            return npc_fail(NPC_ERR_RANGE, "npc_visual_frame: pixel %d holds code %d, expected 0..8", k, (int)codes[k]);
     for (k = 0; k < NPC_RT_IMAGE_SIZE * NPC_RT_IMAGE_SIZE; k++) out[k] = (float)codes[k] / (float)(NPC_RT_NUM_CODES - 1);
-    return NPC_RT_OK;
+    return npc_ok();
 }
 
 int npc_reward_reset(npc_reward *rw, double alpha, double distance) {
-    if (!rw) return NPC_RT_ERR_ARGUMENT;
-    if (!(isfinite(alpha) && alpha >= 0.0) || !(isfinite(distance) && distance >= 0.0)) return NPC_RT_ERR_RANGE;
+    if (!rw) return npc_fail(NPC_ERR_ARGUMENT, "npc_reward_reset: reward is NULL");
+    if (!(isfinite(alpha) && alpha >= 0.0) || !(isfinite(distance) && distance >= 0.0))
+        return npc_fail(NPC_ERR_RANGE, "npc_reward_reset: alpha %g or distance %g is not a finite number >= 0", alpha, distance);
     rw->alpha = alpha;
     rw->best = distance;
-    return NPC_RT_OK;
+    return npc_ok();
 }
 
-int npc_reward_step(npc_reward *rw, double distance, int touched_goal, double *out) {
+int npc_reward_step(npc_reward *rw, double distance, int32_t touched_goal, double *out) {
     double progress;
-    if (!rw || !out) return NPC_RT_ERR_ARGUMENT;
-    if (!(isfinite(distance) && distance >= 0.0) || !isfinite(rw->best)) return NPC_RT_ERR_RANGE;
+    if (!rw || !out) return npc_fail(NPC_ERR_ARGUMENT, "npc_reward_step: a NULL argument");
+    if (!(isfinite(distance) && distance >= 0.0) || !isfinite(rw->best))
+        return npc_fail(NPC_ERR_RANGE, "npc_reward_step: distance %g is not a finite number >= 0", distance);
     progress = rw->best - distance;
     if (progress < 0.0) progress = 0.0;
     if (distance < rw->best) rw->best = distance;
     *out = progress - rw->alpha + (touched_goal ? GOAL_REWARD : 0.0);
-    return NPC_RT_OK;
+    return npc_ok();
 }
 
-int npc_touches_goal(const double *a, const double *g, double radius, double height) {
-    if (!a || !g) return 0;
+int touches_goal(const double *a, const double *g, double radius, double height) {
     if (hypot(a[0] - g[0], a[1] - g[1]) > GOAL_RADIUS + radius) return 0;
     return a[2] <= g[2] + GOAL_HEIGHT && g[2] <= a[2] + height;
+}
+
+int npc_touches_goal(const double *a, const double *g, double radius, double height, int32_t *out) {
+    if (!a || !g || !out) return npc_fail(NPC_ERR_ARGUMENT, "npc_touches_goal: a NULL argument");
+    *out = touches_goal(a, g, radius, height);
+    return npc_ok();
 }

@@ -4,7 +4,9 @@
 #include <stdlib.h>
 #include <string.h>
 
+#include "error.h"
 #include "npc_runtime.h"
+#include "route.h"
 
 enum { WALK, STEP_UP, JUMP_UP, DROP, GAP_JUMP };
 #define BEHIND 5.0        /* route._BEHIND */
@@ -14,7 +16,7 @@ enum { WALK, STEP_UP, JUMP_UP, DROP, GAP_JUMP };
 struct npc_route {
     int count;        /* M waypoints, M - 1 segments */
     double *pts;      /* 3 M */
-    int *kinds;       /* M */
+    int32_t *kinds;   /* M */
     double *cum;      /* M: arc length to each waypoint */
     double *lengths;  /* M - 1 */
     double *rows;     /* 7 (M - 1): ax ay az dx dy dz dxy2 */
@@ -24,7 +26,7 @@ struct npc_route {
 
 static int is_action(int kind) { return kind == JUMP_UP || kind == DROP || kind == GAP_JUMP; }
 
-int npc_route_create(int count, const double *w, const int *kinds, npc_route **out, char *error, size_t error_size) {
+int route_new(int count, const double *w, const int32_t *kinds, npc_route **out, char *error, size_t error_size) {
     npc_route *r;
     int i, n;
     char local[2];
@@ -35,34 +37,34 @@ int npc_route_create(int count, const double *w, const int *kinds, npc_route **o
     if (error_size) error[0] = '\0';
     if (!out || !w) {
         snprintf(error, error_size, "npc_route_create: NULL %s", out ? "waypoints" : "out");
-        return NPC_RT_ERR_ARGUMENT;
+        return NPC_ERR_ARGUMENT;
     }
     *out = NULL;
     if (count < 2 || count > NPC_RT_MAX_WAYPOINTS) {
         snprintf(error, error_size, "route of %d waypoints, expected 2..%d", count, NPC_RT_MAX_WAYPOINTS);
-        return NPC_RT_ERR_RANGE;
+        return NPC_ERR_RANGE;
     }
     for (i = 0; i < 3 * count; i++) {
         if (!isfinite(w[i])) {
             snprintf(error, error_size, "route waypoint %d is not finite", i / 3);
-            return NPC_RT_ERR_RANGE;
+            return NPC_ERR_RANGE;
         }
         if (fabs(w[i]) > NPC_RT_MAX_COORDINATE) {
             snprintf(error, error_size, "route waypoint %d lies beyond 1e6 m", i / 3);
-            return NPC_RT_ERR_RANGE;
+            return NPC_ERR_RANGE;
         }
     }
     for (i = 1; kinds && i < count; i++) {
         if (kinds[i] < 0 || kinds[i] >= NPC_RT_NUM_LINK_KINDS) {
             snprintf(error, error_size, "route link kind %d is %d, expected a code 0..4", i, kinds[i]);
-            return NPC_RT_ERR_RANGE;
+            return NPC_ERR_RANGE;
         }
     }
     n = count - 1;
     r = calloc(1, sizeof *r);
     if (r) {
         r->pts = malloc(3 * (size_t)count * sizeof(double));
-        r->kinds = malloc((size_t)count * sizeof(int));
+        r->kinds = malloc((size_t)count * sizeof(int32_t));
         r->cum = malloc((size_t)count * sizeof(double));
         r->lengths = malloc((size_t)n * sizeof(double));
         r->rows = malloc(7 * (size_t)n * sizeof(double));
@@ -70,9 +72,9 @@ int npc_route_create(int count, const double *w, const int *kinds, npc_route **o
         r->next_step = malloc((size_t)count * sizeof(int));
     }
     if (!r || !r->pts || !r->kinds || !r->cum || !r->lengths || !r->rows || !r->next_action || !r->next_step) {
-        npc_route_destroy(r);
+        route_free(r);
         snprintf(error, error_size, "npc_route_create: out of memory");
-        return NPC_RT_ERR_INTERNAL;
+        return NPC_ERR_INTERNAL;
     }
     r->count = count;
     memcpy(r->pts, w, 3 * (size_t)count * sizeof(double));
@@ -98,10 +100,21 @@ int npc_route_create(int count, const double *w, const int *kinds, npc_route **o
         r->next_step[i] = r->kinds[i + 1] == STEP_UP ? i : r->next_step[i + 1];
     }
     *out = r;
-    return NPC_RT_OK;
+    return NPC_OK;
 }
 
-void npc_route_destroy(npc_route *r) {
+int npc_route_create(int32_t count, const double *w, const int32_t *kinds, npc_route **out) {
+    char message[256];
+    int rc = route_new(count, w, kinds, out, message, sizeof message);
+    return rc ? npc_fail(rc, "%s", message) : npc_ok();
+}
+
+int npc_route_destroy(npc_route *r) {
+    route_free(r);
+    return npc_ok();
+}
+
+void route_free(npc_route *r) {
     if (!r) return;
     free(r->pts);
     free(r->kinds);
@@ -113,10 +126,19 @@ void npc_route_destroy(npc_route *r) {
     free(r);
 }
 
-double npc_route_length(const npc_route *r) { return r ? r->cum[r->count - 1] : 0.0; }
+int npc_route_length(const npc_route *r, double *length_out) {
+    if (!r || !length_out) return npc_fail(NPC_ERR_ARGUMENT, "npc_route_length: a NULL argument");
+    *length_out = r->cum[r->count - 1];
+    return npc_ok();
+}
 
-void npc_route_tracker_reset(npc_route_tracker *t, const npc_route *route) {
-    if (!t) return;
+int npc_route_tracker_reset(npc_route_tracker *t, const npc_route *route) {
+    if (!t || !route) return npc_fail(NPC_ERR_ARGUMENT, "npc_route_tracker_reset: a NULL argument");
+    route_tracker_reset(t, route);
+    return npc_ok();
+}
+
+void route_tracker_reset(npc_route_tracker *t, const npc_route *route) {
     t->route = route;
     t->segment = 0;
     t->progress = 0.0;
@@ -209,9 +231,11 @@ int npc_route_tracker_update(npc_route_tracker *tr, const npc_observation_spec *
     nearest nb;
     int nseg, last, j, m, fresh;
     double s;
-    if (!tr || !tr->route || !spec || !f) return NPC_RT_ERR_ARGUMENT;
-    if (!isfinite(x) || !isfinite(y) || !isfinite(z)) return NPC_RT_ERR_RANGE;
-    if (!(elapsed >= 0.0 && elapsed <= 1000.0)) return NPC_RT_ERR_RANGE;
+    if (!tr || !tr->route || !spec || !f) return npc_fail(NPC_ERR_ARGUMENT, "npc_route_tracker_update: a NULL argument");
+    if (!isfinite(x) || !isfinite(y) || !isfinite(z))
+        return npc_fail(NPC_ERR_RANGE, "npc_route_tracker_update: the position is not finite");
+    if (!(elapsed >= 0.0 && elapsed <= 1000.0))
+        return npc_fail(NPC_ERR_RANGE, "npc_route_tracker_update: elapsed is %g, expected seconds in [0, 1000]", elapsed);
     fresh = !tr->started;
     r = tr->route;
     nseg = r->count - 1;
@@ -271,16 +295,18 @@ int npc_route_tracker_update(npc_route_tracker *tr, const npc_observation_spec *
     }
     if (f->blocked) point_at(r, s + NPC_RT_BLOCKED_AHEAD, f->blocked_at);
     else f->blocked_at[0] = f->blocked_at[1] = f->blocked_at[2] = 0.0;
-    return NPC_RT_OK;
+    return npc_ok();
 }
 
 int npc_route_frame(const npc_observation_spec *spec, const npc_route_features *ft, double px, double py, double pz,
                     double yaw, float *f) {
     double c, s, dx, dy, dz, dist, ex, ey, reach, r;
     int i, k;
-    if (!spec || !ft || !f) return NPC_RT_ERR_ARGUMENT;
-    if (!isfinite(px) || !isfinite(py) || !isfinite(pz) || !isfinite(yaw)) return NPC_RT_ERR_RANGE;
-    if (ft->next_kind < 0 || ft->next_kind >= NPC_RT_NUM_LINK_KINDS) return NPC_RT_ERR_RANGE;
+    if (!spec || !ft || !f) return npc_fail(NPC_ERR_ARGUMENT, "npc_route_frame: a NULL argument");
+    if (!isfinite(px) || !isfinite(py) || !isfinite(pz) || !isfinite(yaw))
+        return npc_fail(NPC_ERR_RANGE, "npc_route_frame: the pose is not finite");
+    if (ft->next_kind < 0 || ft->next_kind >= NPC_RT_NUM_LINK_KINDS)
+        return npc_fail(NPC_ERR_RANGE, "npc_route_frame: next_kind is %d, expected 0..4", (int)ft->next_kind);
     c = cos(yaw);
     s = sin(yaw);
     dx = ft->target[0] - px;
@@ -318,5 +344,5 @@ int npc_route_frame(const npc_observation_spec *spec, const npc_route_features *
     r /= spec->remaining_scale;
     f[i + 4] = (float)(r < 1.0 ? r : 1.0);
     f[i + 5] = ft->off_route ? 1.0f : 0.0f;
-    return NPC_RT_OK;
+    return NPC_OK;
 }

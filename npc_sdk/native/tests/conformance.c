@@ -19,7 +19,7 @@ static void print_state(const npc_controller_state *s) {
 }
 
 int main(int argc, char **argv) {
-    char error[512], line[256], op[16];
+    char line[256], op[16];
     size_t length = 0;
     char *text;
     FILE *script;
@@ -34,10 +34,10 @@ int main(int argc, char **argv) {
         fprintf(stderr, "%s: cannot read\n", argv[1]);
         return 2;
     }
-    rc = npc_controller_create(text, length, &ctl, error, sizeof error);
+    rc = npc_controller_create(text, length, &ctl);
     free(text);
-    if (rc != NPC_RT_OK) {
-        printf("create error %d %s\n", rc, error);
+    if (rc != NPC_OK) {
+        printf("create error %d %s\n", rc, npc_last_error());
         return 0;
     }
     if (!(script = fopen(argv[2], "r"))) {
@@ -61,17 +61,17 @@ int main(int argc, char **argv) {
             memset(&before, 0, sizeof before);
             memset(&after, 0, sizeof after);
             npc_controller_state_get(ctl, &before);
-            if (npc_controller_step(ctl, 6, 0.0, 0.1, NULL) != NPC_RT_ERR_RANGE ||
-                npc_controller_step(ctl, -2, 0.0, 0.1, NULL) != NPC_RT_ERR_RANGE ||
-                npc_controller_step(ctl, 0, NAN, 0.1, NULL) != NPC_RT_ERR_RANGE ||
-                npc_controller_step(ctl, 0, 0.0, 0.0, NULL) != NPC_RT_ERR_RANGE ||
-                npc_controller_step(ctl, 0, 0.0, 1.5, NULL) != NPC_RT_ERR_RANGE ||
-                npc_controller_step(ctl, 0, 0.0, INFINITY, NULL) != NPC_RT_ERR_RANGE ||
-                npc_controller_reset(ctl, 0.0, NAN, 0.0, 0.0, NULL) != NPC_RT_ERR_RANGE ||
-                npc_controller_sync_planar(ctl, INFINITY, 0.0, NULL) != NPC_RT_ERR_RANGE ||
-                npc_controller_sync_planar(ctl, 0.0, 0.0, nan_v) != NPC_RT_ERR_RANGE ||
-                npc_controller_step(NULL, 0, 0.0, 0.1, NULL) != NPC_RT_ERR_ARGUMENT ||
-                npc_controller_state_get(ctl, NULL) != NPC_RT_ERR_ARGUMENT) {
+            if (npc_controller_step(ctl, 6, 0.0, 0.1, NULL) != NPC_ERR_RANGE ||
+                npc_controller_step(ctl, -2, 0.0, 0.1, NULL) != NPC_ERR_RANGE ||
+                npc_controller_step(ctl, 0, NAN, 0.1, NULL) != NPC_ERR_RANGE ||
+                npc_controller_step(ctl, 0, 0.0, 0.0, NULL) != NPC_ERR_RANGE ||
+                npc_controller_step(ctl, 0, 0.0, 1.5, NULL) != NPC_ERR_RANGE ||
+                npc_controller_step(ctl, 0, 0.0, INFINITY, NULL) != NPC_ERR_RANGE ||
+                npc_controller_reset(ctl, 0.0, NAN, 0.0, 0.0, NULL) != NPC_ERR_RANGE ||
+                npc_controller_sync_planar(ctl, INFINITY, 0.0, NULL) != NPC_ERR_RANGE ||
+                npc_controller_sync_planar(ctl, 0.0, 0.0, nan_v) != NPC_ERR_RANGE ||
+                npc_controller_step(NULL, 0, 0.0, 0.1, NULL) != NPC_ERR_ARGUMENT ||
+                npc_controller_state_get(ctl, NULL) != NPC_ERR_ARGUMENT) {
                 printf("bad call accepted\n");
                 break;
             }
@@ -82,7 +82,7 @@ int main(int argc, char **argv) {
             printf("script error: %s", line);
             break;
         }
-        if (rc != NPC_RT_OK)
+        if (rc != NPC_OK)
             printf("error %d\n", rc);
         else
             print_state(&s);

@@ -78,6 +78,14 @@ static void image(const char *digits, uint8_t *out) {
 
 /* ---- the controller ------------------------------------------------------------------------- */
 
+static const char *state_name(const npc_controller *c, int kind, int index) {
+    const char *name = NULL;
+    if (kind == 0) npc_controller_state_name(c, index, &name);
+    else if (kind == 1) npc_controller_clip(c, index, &name);
+    else npc_controller_event_name(c, index, &name);
+    return name;
+}
+
 static int compare_state(const char *where, const json_value *w, const npc_controller *c,
                          const npc_controller_state *s) {
     const json_value *events = get(w, "events");
@@ -99,28 +107,28 @@ static int compare_state(const char *where, const json_value *w, const npc_contr
     bad |= near(where, "accepted_command", num(w, "accepted_command"), s->accepted_command, 0);
     bad |= near(where, "anim_state", num(w, "anim_state"), s->anim_state, 0);
     bad |= near(where, "ticks", num(w, "ticks"), s->ticks, 0);
-    bad |= same_str(where, "anim_state_name", get(w, "anim_state_name"), npc_controller_state_name(c, s->anim_state));
-    bad |= same_str(where, "clip", get(w, "clip"), npc_controller_clip(c, s->anim_state));
+    bad |= same_str(where, "anim_state_name", get(w, "anim_state_name"), state_name(c, 0, s->anim_state));
+    bad |= same_str(where, "clip", get(w, "clip"), state_name(c, 1, s->anim_state));
     bad |= same_str(where, "previous_clip", get(w, "previous_clip"),
-                    s->previous_state < 0 ? NULL : npc_controller_clip(c, s->previous_state));
+                    s->previous_state < 0 ? NULL : state_name(c, 1, s->previous_state));
     bad |= near(where, "event count", (double)events->count, s->event_count, 0);
     for (k = 0; k < events->count && k < NPC_RT_MAX_EVENTS && (int)k < s->event_count; k++)
-        bad |= same_str(where, "event", &events->items[k], npc_controller_event_name(c, s->events[k]));
+        bad |= same_str(where, "event", &events->items[k], state_name(c, 2, s->events[k]));
     return bad;
 }
 
 static void controller(const char *dir) {
     json_value doc = load(dir, "controller.json");
     const json_value *contract = get(&doc, "contract"), *cases = get(&doc, "cases");
-    char error[512], where[160];
+    char where[160];
     size_t i, k;
     for (i = 0; i < cases->count; i++) {
         const json_value *c = &cases->items[i], *ops = get(c, "ops");
         npc_controller *ctl = NULL;
         npc_controller_state s;
         int bad = 0;
-        if (npc_controller_create(contract->string, strlen(contract->string), &ctl, error, sizeof error)) {
-            printf("controller.json: the contract is refused: %s\n", error);
+        if (npc_controller_create(contract->string, strlen(contract->string), &ctl)) {
+            printf("controller.json: the contract is refused: %s\n", npc_last_error());
             tally(1);
             continue;
         }
@@ -187,7 +195,8 @@ static void observation(const char *dir, const npc_observation_spec *base) {
     for (i = 0; i < visual->count; i++) {
         const json_value *want = get(&visual->items[i], "visual");
         uint8_t codes[900];
-        int ints[900], bad = 0;
+        int32_t ints[900];
+        int bad = 0;
         float out[900];
         image(get(&visual->items[i], "image")->string, codes);
         for (k = 0; k < 900; k++) ints[k] = codes[k];
@@ -213,12 +222,12 @@ static void route(const char *dir, const npc_observation_spec *base) {
     npc_route *r = NULL;
     npc_route_tracker tracker;
     double *points = malloc(3 * w->count * sizeof(double));
-    int *codes = malloc(w->count * sizeof(int));
-    char error[256], where[64];
+    int32_t *codes = malloc(w->count * sizeof(int32_t));
+    char where[64];
     size_t i, k;
     for (i = 0; i < w->count; i++) {
         vec3(&w->items[i], points + 3 * i);
-        codes[i] = (int)kinds->items[i].number;
+        codes[i] = (int32_t)kinds->items[i].number;
     }
     spec.lookahead = num(params, "lookahead");
     spec.link_horizon = num(params, "link_horizon");
@@ -228,8 +237,8 @@ static void route(const char *dir, const npc_observation_spec *base) {
     spec.off_route_distance = num(params, "off_route_distance");
     spec.off_route_height = num(params, "off_route_height");
     spec.goal_horizon = num(params, "goal_horizon");
-    if (npc_route_create((int)w->count, points, codes, &r, error, sizeof error)) {
-        printf("route.json: the route is refused: %s\n", error);
+    if (npc_route_create((int32_t)w->count, points, codes, &r)) {
+        printf("route.json: the route is refused: %s\n", npc_last_error());
         tally(1);
         return;
     }
@@ -285,7 +294,8 @@ static void sampling(const char *dir) {
         int bad = 0;
         npc_sampler_seed(&s, strtoull(words->keys[i], NULL, 10));
         for (k = 0; k < list->count; k++) {
-            uint64_t want = strtoull(list->items[k].string, NULL, 16), got = npc_sampler_next(&s);
+            uint64_t want = strtoull(list->items[k].string, NULL, 16), got = 0;
+            npc_sampler_next(&s, &got);
             if (want != got) {
                 if (shown++ < 40) printf("sampling.json seed %s word %zu: 0x%016" PRIX64 "\n", words->keys[i], k, got);
                 bad = 1;
@@ -297,8 +307,10 @@ static void sampling(const char *dir) {
     for (i = 0; i < draws->count; i++) {
         const json_value *p = get(&draws->items[i], "probs");
         float probs[6];
+        int32_t command = -1;
         for (k = 0; k < 6; k++) probs[k] = (float)p->items[k].number;
-        tally(near("sampling.json draw", "command", num(&draws->items[i], "command"), npc_sample_command(&s, probs, 6), 0));
+        npc_sample_command(&s, probs, 6, &command);
+        tally(near("sampling.json draw", "command", num(&draws->items[i], "command"), command, 0));
     }
     json_free(&doc);
 }
@@ -443,7 +455,6 @@ int main(int argc, char **argv) {
     json_value gdoc;
     const json_value *contract;
     npc_observation_spec spec;
-    char error[256];
     if (argc < 2 || argc > 3) {
         fprintf(stderr, "usage: vectors DIR [WORK_DIR]\n");
         return 2;
@@ -452,8 +463,8 @@ int main(int argc, char **argv) {
     work = argc == 3 ? argv[2] : ".";
     gdoc = load(dir, "group.json");
     contract = get(&gdoc, "contract");
-    if (npc_observation_spec_load(contract->string, strlen(contract->string), &spec, error, sizeof error)) {
-        printf("group.json: the contract is refused: %s\n", error);
+    if (npc_observation_spec_load(contract->string, strlen(contract->string), &spec)) {
+        printf("group.json: the contract is refused: %s\n", npc_last_error());
         return 1;
     }
     controller(dir);

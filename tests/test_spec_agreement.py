@@ -193,11 +193,13 @@ def test_route_page_constants_and_link_kinds():
         assert _num(r["value"]) == getattr(contract, r["constant"]), r["constant"]
     kinds = table("route.md", "code")
     assert [(int(r["code"]), r["kind"]) for r in kinds] == list(enumerate(contract.LINK_KINDS))
-    header = (SPEC / "c_abi" / "npc_sdk.h").read_text()
+    header = (SPEC / "c_abi" / "npc_sdk.h").read_text() + (
+        SPEC.parent / "npc_sdk" / "native" / "include" / "npc_contract.h"
+    ).read_text()
     for r in kinds:
         assert f"#define {r['C constant']} {r['code']}" in header
-    runtime = (SPEC.parent / "npc_sdk" / "native" / "include" / "npc_runtime.h").read_text()
+    runtime = (SPEC.parent / "npc_sdk" / "native" / "include" / "npc_contract.h").read_text()
     for name in ("BLOCKED_PROGRESS", "BLOCKED_SECONDS", "BLOCKED_AHEAD"):  # the native core's copy
         want = getattr(contract, name)
-        got = re.search(rf"#define NPC_RT_{name} (\S+)", runtime)
+        got = re.search(rf"#define NPC_{name} (\S+)", runtime)
         assert got and float(got[1]) == want, name

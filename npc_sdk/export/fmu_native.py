@@ -41,6 +41,7 @@ SOURCES = (
     "src/controller.h",
     "include/npc_runtime.h",
     "include/npc_sdk.h",
+    "include/npc_contract.h",
 )
 
 

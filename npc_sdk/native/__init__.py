@@ -81,7 +81,7 @@ def build_capi(out_dir: str | Path) -> Path:
         tmp_dest = out / ".libnpc_sdk.so.tmp"
         shutil.copy2(lib, tmp_dest)
         tmp_dest.replace(dest)
-    for name in ("npc_sdk.h", HEADER):
+    for name in ("npc_sdk.h", HEADER, "npc_contract.h"):
         shutil.copy2(source_dir() / "include" / name, out / name)
     ort = onnxruntime_library()
     lines = [
@@ -102,7 +102,7 @@ def cdef() -> str:
     their integer ``#define`` constants and prototypes, without include guards, includes and the
     C++ wrapper."""
     out = []
-    for name in ("npc_sdk.h", HEADER):
+    for name in ("npc_contract.h", "npc_sdk.h", HEADER):
         text = (source_dir() / "include" / name).read_text(encoding="utf-8")
         text = re.sub(r"/\*.*?\*/", "", text, flags=re.S)
         for line in text.splitlines():

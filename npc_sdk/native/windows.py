@@ -74,7 +74,7 @@ def build_capi_windows(out_dir: str | Path) -> Path:
         for name in ("npc_sdk.dll", "libnpc_sdk.dll.a"):
             shutil.copy2(win / name, out / f".{name}.tmp")
             (out / f".{name}.tmp").replace(out / name)
-    for name in ("npc_sdk.h", HEADER):
+    for name in ("npc_sdk.h", HEADER, "npc_contract.h"):
         shutil.copy2(source_dir() / "include" / name, out / name)
     for dll in onnxruntime_dll().parent.glob("*.dll"):
         shutil.copy2(dll, out / dll.name)

@@ -392,6 +392,7 @@ def build_capi(out_dir: str | Path) -> Path:
         dest = out / "libnpc_sdk.so"
         shutil.copy2(built, dest)
     shutil.copy2(HEADER, out / "npc_sdk.h")
+    shutil.copy2(HEADER.with_name("npc_contract.h"), out / "npc_contract.h")
     (out / "npc_sdk_env.sh").write_text(
         "# Source this before running a host linked with libnpc_sdk.so: the embedded Python needs its\n"
         "# standard library and the environment where npc-sdk, numpy and onnxruntime are installed.\n"

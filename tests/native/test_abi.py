@@ -38,12 +38,20 @@ def test_the_python_build_defines_every_function_of_npc_sdk_h():
 
 
 def test_the_headers_constants_are_the_contracts():
-    header = (source_dir() / "include" / "npc_sdk.h").read_text(encoding="utf-8")
+    header = "".join(
+        (source_dir() / "include" / h).read_text(encoding="utf-8") for h in ("npc_sdk.h", "npc_contract.h")
+    )
     consts = dict(re.findall(r"#define (NPC_\w+) (\S+)", header))
     assert float(consts["NPC_PHASE_STEP"]) == contract.PHASE_STEP
     assert int(consts["NPC_MAX_EVENTS"]) == capi.NPC_MAX_EVENTS
     assert int(consts["NPC_IMAGE_SIZE"]) == contract.IMAGE_SIZE
     for code, kind in enumerate(contract.LINK_KINDS):
         assert int(consts[f"NPC_LINK_{kind.upper()}"]) == code
-    group_c = (source_dir() / "src" / "group.c").read_text(encoding="utf-8")
-    assert f'npc_contract_version(void) {{ return "{contract.CONTRACT_VERSION}"; }}' in group_c
+    assert consts["NPC_CONTRACT_VERSION"] == f'"{contract.CONTRACT_VERSION}"'
+
+
+def test_the_generated_contract_header_is_current():
+    """npc_contract.h is what `python -m npc_sdk.native.constants` writes from the Python contract."""
+    from npc_sdk.native.constants import HEADER_PATH, render
+
+    assert HEADER_PATH.read_text(encoding="utf-8") == render(), "run python -m npc_sdk.native.constants"

@@ -84,18 +84,18 @@ NPC_API int npc_controller_event_name(const npc_controller *controller, int32_t 
  * the linear frame is checked against observation.linear_fields. No call below allocates but
  * npc_route_create. */
 
-#define NPC_RT_IMAGE_SIZE 30
-#define NPC_RT_NUM_CODES 9       /* object codes 0..8; a code's value is code / 8 */
-#define NPC_RT_NUM_LINK_KINDS 5  /* walk, step_up, jump_up, drop, gap_jump */
+#define NPC_RT_IMAGE_SIZE NPC_IMAGE_SIZE
+#define NPC_RT_NUM_CODES NPC_NUM_CODES /* object codes 0..8; a code's value is code / 8 */
+#define NPC_RT_NUM_LINK_KINDS NPC_NUM_LINK_KINDS /* walk, step_up, jump_up, drop, gap_jump */
 #define NPC_RT_ROUTE_SIZE 16     /* the route fields after L_t */
 #define NPC_RT_MAX_LINEAR 64     /* room for one linear frame */
 #define NPC_RT_MAX_WAYPOINTS 1000000
 #define NPC_RT_MAX_COORDINATE 1e6 /* positions, goals, heights and waypoints lie within this (m) */
 /* The blocked rule (contract 1.3, spec/route.md): less than BLOCKED_PROGRESS m of route progress in
    BLOCKED_SECONDS s while on the route; the blocked place lies BLOCKED_AHEAD m on from the progress. */
-#define NPC_RT_BLOCKED_PROGRESS 0.5
-#define NPC_RT_BLOCKED_SECONDS 4.0
-#define NPC_RT_BLOCKED_AHEAD 1.0
+#define NPC_RT_BLOCKED_PROGRESS NPC_BLOCKED_PROGRESS
+#define NPC_RT_BLOCKED_SECONDS NPC_BLOCKED_SECONDS
+#define NPC_RT_BLOCKED_AHEAD NPC_BLOCKED_AHEAD
 
 typedef struct {
     int32_t frame_stack;      /* T */

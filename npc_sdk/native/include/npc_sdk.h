@@ -41,16 +41,12 @@ extern "C" {
 #define NPC_ERR_IO 4       /* a file that cannot be read */
 #define NPC_ERR_INTERNAL 5 /* anything else; npc_last_error() has the details */
 
-#define NPC_IMAGE_SIZE 30
+/* The contract's constants, generated from the Python source: NPC_CONTRACT_VERSION, the commands
+   (NPC_COMMAND_*), object codes (NPC_CODE_*), NPC_IMAGE_SIZE, the link kinds of a route waypoint
+   (NPC_LINK_*), the controller parameters with defaults and ranges, the route constants and
+   NPC_PHASE_STEP, the default decision phases' step. */
+#include "npc_contract.h"
 
-/* Kinds of the link that leads to a route waypoint (spec/route.md). */
-#define NPC_LINK_WALK 0
-#define NPC_LINK_STEP_UP 1
-#define NPC_LINK_JUMP_UP 2
-#define NPC_LINK_DROP 3
-#define NPC_LINK_GAP_JUMP 4
-
-#define NPC_PHASE_STEP 0.6180339887498949 /* default decision phases: the golden-ratio sequence */
 #define NPC_MAX_EVENTS 32 /* animation events listed per frame in npc_output; more are counted */
 
 typedef struct npc_group npc_group; /* opaque */

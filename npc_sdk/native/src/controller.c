@@ -11,16 +11,13 @@
 #define ERROR_SIZE 512
 #define NPC_PI 3.14159265358979323846 /* math.pi */
 
-static const char *const PARAM_NAMES[] = {"tick", "walk_speed", "turn_rate", "gravity", "jump_height",
-                                          "jump_forward_height", "jump_forward_speed", "step_height",
-                                          "ground_snap", "body_radius", "body_height", "eye_height", NULL};
+/* The parameters in the enum's order, each in (lo, hi]: ControllerParams' names and ranges, from the
+   generated npc_contract.h. */
+static const char *const PARAM_NAMES[P_COUNT + 1] = {NPC_PARAM_NAMES_LIST, NULL};
+static const double PARAM_LO[P_COUNT] = NPC_PARAM_LO;
+static const double PARAM_HI[P_COUNT] = NPC_PARAM_HI;
 
-/* Each parameter lies in (lo, hi]: ControllerParams' ranges (a test holds the two equal). */
-static const double PARAM_LO[P_COUNT] = {1e-4, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0};
-static const double PARAM_HI[P_COUNT] = {0.1, 20.0, 50.0, 100.0, 10.0, 10.0, 30.0, 2.0, 2.0, 5.0, 10.0, 10.0};
-
-static const char *const COMMAND_NAMES[NUM_COMMANDS] = {"forward", "backward", "turn_left", "turn_right", "jump",
-                                                        "jump_forward"};
+static const char *const COMMAND_NAMES[NUM_COMMANDS] = NPC_COMMAND_NAMES;
 
 struct npc_controller {
     ctl_model model;

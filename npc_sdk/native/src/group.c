@@ -111,7 +111,7 @@ const npc_observation_spec *group_spec(const npc_group *g) { return &g->spec; }
 #define ok npc_ok
 
 const char *npc_version(void) { return runtime_version(); }
-const char *npc_contract_version(void) { return "1.4.0"; }
+const char *npc_contract_version(void) { return NPC_CONTRACT_VERSION; }
 
 static void group_free(npc_group *g) {
     int i;

@@ -10,6 +10,7 @@ NPC's controller and animation player turn the command into velocity, yaw rate a
 
 from __future__ import annotations
 
+import copy
 import dataclasses
 import math
 from collections.abc import Mapping, Sequence
@@ -148,6 +149,10 @@ class NpcGroup:
         seed: int = 0,
         stagger: bool = True,
     ) -> None:
+        if not isinstance(policy, OnnxPolicy) and not hasattr(policy, "contract"):
+            raise InputError(
+                f"policy is {policy!r}, expected an OnnxPolicy (e.g. NpcGroup(OnnxPolicy('policy.onnx')))"
+            )
         self.policy = policy
         self.stagger = bool(stagger)
         c = policy.contract
@@ -219,6 +224,7 @@ class NpcGroup:
         id, or 0 without ``stagger``); it decides at its first update whatever the phase. A refused
         NPC (a bad pose, goal, route or phase) leaves the group as it was."""
         episode = _episode("new NPC", position, yaw, goal, route)
+        self._check_route(route, "new NPC")
         npc_id = self._next_id
         if phase is None:
             phase = default_phase(npc_id, self.interval) if self.stagger else 0.0
@@ -233,6 +239,12 @@ class NpcGroup:
         self._rows.append(npc_id)
         self._start(npc, *episode)
         return npc_id
+
+    def _check_route(self, route: Route | None, who: str) -> None:
+        if route is not None and self.route_params is None:
+            raise ContractError(
+                f"{who}: the policy {self.policy.path} is not route-guided; it takes no route"
+            )
 
     def _check_phase(self, phase: object, who: str) -> float:
         x = _finite(phase, f"{who} phase")
@@ -275,7 +287,9 @@ class NpcGroup:
         """Start a new episode for ``npc_id``: new pose and goal (and route), fresh stack, state and
         reward."""
         npc = self._get(npc_id)
-        self._start(npc, *_episode(f"NPC {npc_id}", position, yaw, goal, route))
+        episode = _episode(f"NPC {npc_id}", position, yaw, goal, route)
+        self._check_route(route, f"NPC {npc_id}")
+        self._start(npc, *episode)
 
     def _start(self, npc: _Npc, p, yaw: float, g, route: Route | None) -> None:
         """Begin ``npc``'s episode from checked values (:func:`_episode`)."""
@@ -300,6 +314,10 @@ class NpcGroup:
         if self.route_params is None:
             raise ContractError(
                 f"NPC {npc_id}: the policy {self.policy.path} is not route-guided; it takes no route"
+            )
+        if isinstance(waypoints, Route) and kinds is not None:
+            raise InputError(
+                f"NPC {npc_id}: set_route takes a Route, or waypoints and kinds, not a Route and kinds"
             )
         route = waypoints if isinstance(waypoints, Route) else Route(waypoints, kinds)
         npc.tracker = RouteTracker(route, self.route_params)
@@ -382,6 +400,11 @@ class NpcGroup:
                     f"NPC {i} visual holds codes {int(img.min())}..{int(img.max())}, "
                     f"expected 0..{NUM_OBJECT_CODES - 1}"
                 )
+        # The decision is built on copies and committed only once the model has answered: a model
+        # that fails (NaN, a command out of range) leaves the group as it was.
+        decided = set()
+        if images is not None:
+            decided = self._decide(deciding, images, checked)
         # Where the host's physics put each character, and what it touched.
         for npc_id, npc in self._npcs.items():
             p, v, _, touched, _ = checked[npc_id]
@@ -389,11 +412,8 @@ class NpcGroup:
                 npc.controller.sync_planar(p[0], p[1])
             else:
                 npc.controller.sync_planar(p[0], p[1], v[0], v[1])
-            if touched:
+            if touched and npc_id not in decided:  # held until its decision, which takes it
                 npc.touch_wall = True
-        decided = set()
-        if images is not None:
-            decided = self._decide(deciding, images)
         out = {}
         for npc_id, npc in self._npcs.items():
             support = checked[npc_id][2]
@@ -421,49 +441,63 @@ class NpcGroup:
             npc.since += dt
         return out
 
-    def _decide(self, ids: list[int], images: np.ndarray) -> set[int]:
-        """Decide the NPCs ``ids`` (in row order): ``images`` holds their object codes, checked
-        already. Each one's blocked timer runs on the seconds since its own last decision."""
+    def _decide(self, ids: list[int], images: np.ndarray, checked: dict) -> set[int]:
+        """Decide the NPCs ``ids`` (in row order): ``images`` holds their object codes and ``checked``
+        every NPC's checked sensors. The new frames, rewards and route progress are built on copies;
+        they replace the old ones only once the model has answered. Each blocked timer runs on the
+        seconds since the NPC's own last decision."""
         npcs = [self._npcs[i] for i in ids]
         n = len(npcs)
         c = self.policy.contract
-        every = n == len(self._rows)  # every row (no stagger, or a first frame): the stack's fast path
+        stack = self._stack
+        every = n == len(self._rows)  # every row (no stagger, or a first frame): the spare buffers
         rows: slice | np.ndarray = slice(0, n) if every else np.array([m.row for m in npcs], np.intp)
-        self._stack.shift(rows)
-        if every:  # the frames go straight into the stack's newest slot (no arrays to copy)
-            visual = self._stack.visual[:n, -1]
-            visual_frames(images, out=visual)
-            newest = self._stack.linear[:n, -1]
+        spare_visual, spare_linear = stack._spare
+        if every:
+            new_visual, new_linear = spare_visual[:n], spare_linear[:n]
         else:
-            visual = visual_frames(images)
-            newest = np.zeros((n, self._stack.linear_size), np.float32)
+            new_visual = np.empty((n, *stack.visual.shape[1:]), np.float32)
+            new_linear = np.empty((n, *stack.linear.shape[1:]), np.float32)
+        new_visual[:, :-1] = stack.visual[rows, 1:]
+        new_linear[:, :-1] = stack.linear[rows, 1:]
+        visual = new_visual[:, -1]
+        visual_frames(images, out=visual)
+        newest = new_linear[:, -1]
         # Per NPC: plain Python lists (a numpy element write costs as much as the arithmetic).
         body_radius, body_height = self.params.body_radius, self.params.body_height
         positions, goals, yaw, reward = [], [], [], []
         grounded, touch_wall, touched, previous = [], [], [], []
+        rewards, trackers, features, last = [], [], [], []
         fresh = []
         for i, npc in enumerate(npcs):
             ctl = npc.controller
-            pos = (ctl.x, ctl.y, ctl.z)
+            p = checked[npc.id][0]
+            pos = (p[0], p[1], ctl.z)  # the host's planar position, the controller's height
             hit = touches_goal(pos, npc.goal, body_radius, body_height)
+            rw = copy.copy(npc.reward)
             if npc.started:
-                npc.last_reward = npc.reward.step(math.dist(pos, npc.goal), hit)
+                last.append(rw.step(math.dist(pos, npc.goal), hit))
             else:
                 fresh.append(i)
-                npc.started = True
+                last.append(npc.last_reward)
+            rewards.append(rw)
             positions.extend(pos)  # flat: numpy reads a flat list of floats 3x faster than tuples
             if npc.tracker is not None:  # route-guided: past the goal horizon, the route goal
-                npc.route_features = npc.tracker.update(pos, npc.since)
-                goals.extend(npc.route_features.goal or npc.goal)
+                tr = copy.copy(npc.tracker)
+                rf = tr.update(pos, npc.since)
+                trackers.append(tr)
+                features.append(rf)
+                goals.extend(rf.goal or npc.goal)
             else:
+                trackers.append(None)
+                features.append(None)
                 goals.extend(npc.goal)
             yaw.append(ctl.yaw)
-            reward.append(npc.last_reward)
+            reward.append(last[-1])
             grounded.append(ctl.grounded)
-            touch_wall.append(npc.touch_wall)
+            touch_wall.append(npc.touch_wall or checked[npc.id][3])
             touched.append(hit)
             previous.append(-1 if npc.previous is None else npc.previous)
-            npc.touch_wall = False
         linear = newest[:, : self._paper_size]
         if n <= SCALAR_FRAMES_UP_TO:  # numpy's per-call cost outweighs a few scalar frames
             for i in range(n):
@@ -495,16 +529,12 @@ class NpcGroup:
             )
         if self.route_params is not None:
             route_part = newest[:, self._paper_size :]
-            for i, npc in enumerate(npcs):
-                assert npc.route_features is not None  # updated with the goals above
+            for i in range(n):
                 pos = positions[3 * i : 3 * i + 3]
-                route_frame(npc.route_features, pos, yaw[i], self.route_params, out=route_part[i])
-        if not every:
-            self._stack.visual[rows, -1] = visual
-            self._stack.linear[rows, -1] = newest
-        fresh_set = set(fresh)
+                route_frame(features[i], pos, yaw[i], self.route_params, out=route_part[i])
         for i in fresh:  # a new episode: its stack is padded with the first frame
-            self._stack.reset(npcs[i].row, visual[i], newest[i])
+            new_visual[i] = visual[i]
+            new_linear[i] = newest[i]
         state = None
         if self.policy.recurrent:
             state = (
@@ -512,14 +542,28 @@ class NpcGroup:
                 np.concatenate([m.state[1] for m in npcs], axis=1),
             )
         # Inputs built here from validated sensors (codes in range, finite positions; the recurrent
-        # state is the model's own finite output): no second scan of every value.
-        stack_visual, stack_linear = self._stack.visual[rows], self._stack.linear[rows]
-        result = self.policy.run(stack_visual, stack_linear.reshape(n, -1), state, check_values=False)
+        # state is the model's own finite output): no second scan of every value. The model's
+        # outputs are checked (NaN, commands out of range: ContractError) before anything is kept.
+        result = self.policy.run(new_visual, new_linear.reshape(n, -1), state, check_values=False)
         if self.greedy:
-            commands = result["command"]
+            commands = np.asarray(result["command"]).tolist()
         else:
-            commands = [self.sampler.sample(p) for p in result["probs"].tolist()]
-        for i, (npc, command) in enumerate(zip(npcs, np.asarray(commands).tolist(), strict=True)):
+            probs = result["probs"].tolist()
+            commands = [self.sampler.sample(p) for p in probs]
+        # Commit.
+        if every:  # the spare buffers hold the new stacks: swap them in
+            stack._spare = (stack.visual, stack.linear)
+            stack.visual, stack.linear = spare_visual, spare_linear
+        else:
+            stack.visual[rows] = new_visual
+            stack.linear[rows] = new_linear
+        fresh_set = set(fresh)
+        for i, (npc, command) in enumerate(zip(npcs, commands, strict=True)):
+            npc.reward, npc.last_reward = rewards[i], last[i]
+            if trackers[i] is not None:
+                npc.tracker, npc.route_features = trackers[i], features[i]
+            npc.touch_wall = False
+            npc.started = True
             npc.command = npc.previous = int(command)
             npc.clock = npc.phase if i in fresh_set else 0.0  # a first decision starts the phase
             npc.since = 0.0
@@ -559,7 +603,9 @@ def _check_sensors(npc_id: int, s: object, deciding: bool):
     if abs(support) > MAX_COORDINATE:
         raise InputError(f"NPC {npc_id} support_height is {support}, expected |z| <= {MAX_COORDINATE:g} m")
     touched = s.get("touch_wall", False)
-    if not isinstance(touched, (bool, np.bool_)) and touched not in (0, 1):
+    if isinstance(touched, np.ndarray) and touched.shape == ():
+        touched = touched.item()
+    if not isinstance(touched, (bool, np.bool_, int, np.integer)) or touched not in (0, 1):
         raise InputError(f"NPC {npc_id} touch_wall is {touched!r}, expected a bool")
     img = None
     if deciding:

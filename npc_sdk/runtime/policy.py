@@ -26,6 +26,7 @@ from npc_sdk.runtime.contract import (
     linear_size,
 )
 from npc_sdk.runtime.route import RouteParams
+from npc_sdk.validation import parse_json_text
 
 __all__ = ["OnnxPolicy", "PolicyContract"]
 
@@ -70,6 +71,12 @@ class OnnxPolicy:
     def __init__(self, path: str | Path, threads: int = 1, *, route_support: bool = True) -> None:
         import onnxruntime as ort
 
+        if not isinstance(path, (str, Path)) or not str(path):
+            raise ContractError(f"model path is {path!r}, expected the path of a .onnx file")
+        if isinstance(threads, bool) or not isinstance(threads, int) or not 1 <= threads <= 256:
+            raise InputError(
+                f"threads is {threads!r}, expected an integer in 1..256 (onnxruntime intra-op threads)"
+            )
         self.path = Path(path)
         if not self.path.exists():
             raise ContractError(f"{self.path}: no such model file")
@@ -90,12 +97,21 @@ class OnnxPolicy:
                 f"{self.path}: contract version {version} is incompatible with this runtime's "
                 f"{CONTRACT_VERSION} (major versions differ); re-export the policy with a matching npc-sdk"
             )
-        try:
-            model = json.loads(meta["model"])
-            observation = json.loads(meta["observation"])
-            route_meta = json.loads(meta["route"]) if "route" in meta else None
-        except json.JSONDecodeError as e:
+        try:  # strict JSON, as every other document: duplicate keys, NaN and Infinity are refused
+            model = parse_json_text(meta["model"])
+            observation = parse_json_text(meta["observation"])
+            route_meta = parse_json_text(meta["route"]) if "route" in meta else None
+        except ValueError as e:
             raise ContractError(f"{self.path}: metadata is not valid JSON ({e})") from None
+        if (
+            not isinstance(observation, dict)
+            or isinstance(observation.get("linear_size"), bool)
+            or not isinstance(observation.get("linear_size"), int)
+        ):
+            raise ContractError(
+                f"{self.path}: metadata observation is {meta['observation'][:80]!r}, expected an object "
+                "with an integer linear_size"
+            )
         frame_stack, interval = self._checked_numbers(meta, model)
         route = None
         if route_meta is not None:
@@ -188,9 +204,11 @@ class OnnxPolicy:
             ("anim_graph", lambda d: parse_graph(d, file="anim_graph")),
         ):
             try:
-                parse(json.loads(meta[key]))
-            except json.JSONDecodeError as e:
+                document = parse_json_text(meta[key])
+            except ValueError as e:
                 raise ContractError(f"{self.path}: metadata {key}: not valid JSON ({e})") from None
+            try:
+                parse(document)
             except (NpcSdkError, TypeError) as e:  # the error names the field: "{key}: $.path: ..."
                 raise ContractError(f"{self.path}: metadata {e}") from None
         return frame_stack, interval

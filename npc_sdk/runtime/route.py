@@ -143,6 +143,8 @@ class Route:
         if kinds is None:
             codes = np.zeros(m, np.int8)
         else:
+            if isinstance(kinds, (str, bytes)) or not hasattr(kinds, "__iter__"):
+                raise InputError(f"route kinds is {kinds!r}, expected one link kind per waypoint")
             kinds = list(kinds)
             if len(kinds) != m:
                 raise InputError(
@@ -186,6 +188,12 @@ class Route:
         """The same route with fewer waypoints: each run of ``walk`` links is string-pulled
         (Douglas-Peucker, ``tolerance`` metres in 3-D), the way a NavMesh path keeps only its corners.
         Every waypoint at the end of another kind of link is kept."""
+        if (
+            isinstance(tolerance, bool)
+            or not isinstance(tolerance, (int, float))
+            or not 0 <= tolerance <= 1e6
+        ):
+            raise InputError(f"route tolerance is {tolerance!r}, expected metres in [0, 1e6]")
         keep = np.zeros(len(self.waypoints), bool)
         keep[0] = keep[-1] = True
         keep[1:][self.kinds[1:] != WALK] = True

@@ -36,7 +36,7 @@ class Hosted:
 
     def __init__(self, native, policy, greedy=False, seed=0, contract=None):
         self.ffi, self.lib = native
-        self.policy, self.calls, self.fail = policy, 0, 0
+        self.policy, self.calls, self.fail, self.zero = policy, 0, 0, False
         t, f = policy.contract.frame_stack, policy.contract.linear_size
 
         @self.ffi.callback("npc_policy_fn")
@@ -44,6 +44,9 @@ class Hosted:
             self.calls += 1
             if self.fail:
                 return self.fail
+            if self.zero:  # a broken host model: every probability 0
+                self.ffi.memmove(probs, bytes(4 * 6 * n), 4 * 6 * n)
+                return 0
             v = np.frombuffer(self.ffi.buffer(visual, 4 * n * t * 900), np.float32).reshape(n, t, 30, 30)
             lin = np.frombuffer(self.ffi.buffer(linear, 4 * n * t * f), np.float32).reshape(n, t * f)
             out = self.policy.run(v, lin)["probs"].astype(np.float32)
@@ -502,3 +505,17 @@ def test_the_native_core_replays_every_golden_vector(tmp_path):
     passed = int(run.stdout.splitlines()[-1].split()[0])
     assert run.stdout.splitlines()[-1] == f"{passed} passed, 0 failed" and passed >= 350
     assert run.stderr == ""
+
+
+def test_a_hosted_policy_of_zero_probabilities_is_refused(native, policy):
+    """All-zero probabilities from the host's model are a refused update (NPC_ERR_RANGE), not command 0."""
+    lib = native[1]
+    c = Hosted(native, policy)
+    c.add((3.0, 3.0, 0.0), 0.0, (9.0, 3.0, 0.0))
+    c.zero = True
+    s = {0: {"position": (3.0, 3.0, 0.0), "support_height": 0.0, "visual": np.ones((30, 30), np.uint8)}}
+    rc, _ = c.update(1 / 60, s)
+    assert rc == lib.NPC_ERR_RANGE and "NPC row 0 probabilities that sum to 0" in c.error()
+    c.zero = False
+    rc, out = c.update(1 / 60, s)  # the refused frame changed nothing: this one decides as the first
+    assert rc == 0 and out[0].decided == 1

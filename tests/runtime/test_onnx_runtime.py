@@ -81,6 +81,9 @@ def test_policy_refuses_another_major_version(tiny_exports, tmp_path):
         ("anim_graph", '{"format": "x"}', r"metadata anim_graph: \$\.version: is missing"),
         ("anim_graph", "[", r"metadata anim_graph: not valid JSON"),
         ("model", '{"core": "gru"}', r"metadata model is \{'core': 'gru'\}"),
+        ("observation", "[]", r"metadata observation is '\[\]', expected an object with an integer linear_size"),
+        ("model", '{"core": "ff", "core": "lstm"}', r"metadata is not valid JSON \(duplicate key 'core'"),
+        ("controller_params", '{"gravity": NaN}', r"metadata controller_params: not valid JSON"),
     ],
 )
 def test_metadata_that_would_not_run_is_refused_at_load(tiny_exports, tmp_path, key, value, message):
@@ -508,3 +511,102 @@ def test_a_refused_call_changes_nothing(tiny_exports):
         for i in a.ids:
             assert (oa[i].command, oa[i].decided) == (ob[i].command, ob[i].decided)
             assert oa[i].controller == ob[i].controller
+
+
+def test_a_model_that_fails_changes_nothing(tiny_exports):
+    """A model answering NaN (or a command out of range) is refused with ContractError, and the group
+    is as it was: its twin, which never saw the failing call, gives the same frames after it."""
+    from npc_sdk.errors import ContractError
+
+    path = tiny_exports["guided"][1]
+    a, b = (NpcGroup(OnnxPolicy(path), greedy=False, seed=3) for _ in range(2))
+    for g in (a, b):
+        for k in range(3):
+            g.add((5.0 + k, 5.0, 0.0), 0.3 * k, (12.0, 9.0, 0.0))
+    rng = np.random.default_rng(1)
+
+    def sensors(g, frame):
+        return {
+            i: {
+                "position": (5.0 + i + 0.01 * frame, 5.0, 0.0),
+                "support_height": 0.0,
+                "touch_wall": frame % 4 == 0,
+            }
+            | ({"visual": rng.integers(0, 9, (30, 30)).astype(np.uint8)} if i in g.deciding() else {})
+            for i in g.ids
+        }
+
+    real = b.policy.session.run
+    for frame in range(30):
+        state = rng.bit_generator.state
+        sa = sensors(a, frame)
+        rng.bit_generator.state = state
+        sb = sensors(b, frame)
+        if frame in (8, 13) and b.decision_due():
+            for bad in ("nan", "command"):
+
+                def broken(names, feeds, bad=bad):
+                    out = real(names, feeds)
+                    k = [n.name for n in b.policy.session.get_outputs()]
+                    if bad == "nan":
+                        out[k.index("probs")][:] = np.nan
+                    else:
+                        out[k.index("command")][:] = 7
+                    return out
+
+                b.policy.session.run = broken
+                with pytest.raises(ContractError, match=r"NaN or infinite|command outside"):
+                    b.update(1 / 60, sb)
+                b.policy.session.run = real
+        oa, ob = a.update(1 / 60, sa), b.update(1 / 60, sb)
+        for i in a.ids:
+            assert (oa[i].command, oa[i].decided, oa[i].controller) == (
+                ob[i].command,
+                ob[i].decided,
+                ob[i].controller,
+            )
+            assert (oa[i].off_route, oa[i].route_progress) == (ob[i].off_route, ob[i].route_progress)
+
+
+def test_bad_constructor_arguments_and_routes_are_refused_with_a_line(tiny_exports):
+    from npc_sdk.runtime.route import Route
+
+    base = tiny_exports["base"][1]
+    with pytest.raises(InputError, match="policy is None, expected an OnnxPolicy"):
+        NpcGroup(None)
+    with pytest.raises(InputError, match=r"policy is 'x\.onnx', expected an OnnxPolicy"):
+        NpcGroup("x.onnx")
+    with pytest.raises(ContractError, match="model path is None"):
+        OnnxPolicy(None)
+    for threads in ("2", -1, 0, True):
+        with pytest.raises(InputError, match=r"threads is .*, expected an integer in 1\.\.256"):
+            OnnxPolicy(base, threads=threads)
+    w = [(0.0, 0.0, 0.0), (1.0, 0.0, 0.0)]
+    with pytest.raises(InputError, match="route kinds is 3"):
+        Route(w, kinds=3)
+    for tol in ("a", math.nan, -1):
+        with pytest.raises(InputError, match="route tolerance is"):
+            Route(w).simplified(tol)
+    g = NpcGroup(OnnxPolicy(base))
+    with pytest.raises(ContractError, match=r"new NPC: the policy .* is not route-guided; it takes no route"):
+        g.add((0, 0, 0), 0.0, (5, 0, 0), route=Route(w))
+    i = g.add((0, 0, 0), 0.0, (5, 0, 0))
+    with pytest.raises(ContractError, match=rf"NPC {i}: the policy .* is not route-guided"):
+        g.reset(i, (0, 0, 0), 0.0, (5, 0, 0), route=Route(w))
+    img = np.zeros((30, 30), np.uint8)
+    with pytest.raises(InputError, match="NPC 0 touch_wall is array"):
+        g.update(
+            1 / 60,
+            {
+                i: {
+                    "position": (0, 0, 0),
+                    "support_height": 0.0,
+                    "touch_wall": np.array([1, 0]),
+                    "visual": img,
+                }
+            },
+        )
+    guided = NpcGroup(OnnxPolicy(tiny_exports["guided"][1]))
+    k = guided.add((0, 0, 0), 0.0, (5, 0, 0))
+    with pytest.raises(InputError, match="set_route takes a Route, or waypoints and kinds"):
+        guided.set_route(k, Route(w), kinds=[0, 0])

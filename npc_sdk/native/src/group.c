@@ -521,6 +521,13 @@ int npc_update(npc_group *g, double dt, int32_t n, const int32_t *ids, const npc
             if (!(g->probs[k] >= 0.0f) || !isfinite(g->probs[k]))
                 return fail(NPC_ERR_RANGE, "npc_update: the host's policy gave NPC row %d probability %g",
                             g->rows[k / 6], (double)g->probs[k]);
+        for (j = 0; j < m; j++) {
+            double total = 0.0;
+            for (k = 0; k < 6; k++) total += (double)g->probs[6 * j + k];
+            if (!(total > 0.0))
+                return fail(NPC_ERR_RANGE, "npc_update: the host's policy gave NPC row %d probabilities that sum to 0",
+                            g->rows[j]);
+        }
         /* commit: from here on nothing fails */
         for (j = 0; j < m; j++) {
             slot *s = &g->slots[i = g->rows[j]];

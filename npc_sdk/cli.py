@@ -651,7 +651,21 @@ def _scene_render(args: argparse.Namespace) -> int:
     return 0
 
 
+def _sigterm_interrupts() -> None:
+    """SIGTERM (`kill PID`) stops a command as Ctrl-C does, from its first line on: a clean line and
+    exit 130, never a bare -15 (the trainer installs its own graceful handlers later)."""
+    import signal
+    import threading
+
+    def interrupt(signum, frame):
+        raise KeyboardInterrupt(f"signal {signum}")
+
+    if threading.current_thread() is threading.main_thread():
+        signal.signal(signal.SIGTERM, interrupt)
+
+
 def _train(args: argparse.Namespace) -> int:
+    _sigterm_interrupts()
     from npc_sdk.train.config import load_config
     from npc_sdk.train.trainer import train
 

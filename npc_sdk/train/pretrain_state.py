@@ -35,7 +35,8 @@ class PretrainState:
         self.path = self.folder / "state.pt"
 
     def clear(self) -> None:
-        """Forget earlier steps (a pretraining that starts over)."""
+        """Forget earlier steps (a pretraining that starts over); the folder exists afterwards."""
+        self.folder.mkdir(parents=True, exist_ok=True)
         if self.folder.is_dir():
             for f in self.folder.iterdir():
                 if f.name == "state.pt" or (f.name.startswith("part-") and f.suffix == ".npz"):

@@ -27,6 +27,7 @@ import json
 import multiprocessing as mp
 import os
 import queue as queue_mod
+import shutil
 import signal
 import sys
 import threading
@@ -375,7 +376,7 @@ class _Run:
         state = self._state(0, self.elapsed0)
         save_checkpoint(state, self.dir / "checkpoints" / "pretrained.pt")  # the imitation alone
         save_checkpoint(state, self.latest)
-        self.pretrain_state.clear()
+        shutil.rmtree(self.pretrain_state.folder, ignore_errors=True)  # its steps are in the checkpoint now
 
     def _state(self, decisions: int, elapsed: float, final: bool = False) -> dict[str, Any]:
         return make_checkpoint(

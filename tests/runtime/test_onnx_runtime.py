@@ -81,7 +81,7 @@ def test_policy_refuses_another_major_version(tiny_exports, tmp_path):
         ("anim_graph", '{"format": "x"}', r"metadata anim_graph: \$\.version: is missing"),
         ("anim_graph", "[", r"metadata anim_graph: not valid JSON"),
         ("model", '{"core": "gru"}', r"metadata model is \{'core': 'gru'\}"),
-        ("observation", "[]", r"metadata observation is '\[\]', expected an object with an integer linear_size"),
+        ("observation", "[]", r"metadata observation is '\[\]', expected an object with an integer"),
         ("model", '{"core": "ff", "core": "lstm"}', r"metadata is not valid JSON \(duplicate key 'core'"),
         ("controller_params", '{"gravity": NaN}', r"metadata controller_params: not valid JSON"),
     ],

@@ -185,7 +185,7 @@ def test_a_run_stopped_in_its_pretraining_resumes_it_and_then_drops_its_steps(
     assert f"{run}: resuming the pretraining after 3 of its 4 steps" in capsys.readouterr().err
     assert result.stage == "done" and result.episodes == 8
     assert load_checkpoint(run)["pretrain"]["episodes"] == 2 + 6 + 2
-    assert not (run / "pretrain" / "state.pt").exists() and not list((run / "pretrain").glob("part-*"))
+    assert not (run / "pretrain").exists()  # its steps are in the checkpoint now
 
 
 def test_replay_without_a_pretraining_is_a_config_error(config, tiny_config, tmp_path):

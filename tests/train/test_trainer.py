@@ -234,10 +234,10 @@ def test_sigterm_during_the_pretraining_stops_with_a_line_not_a_traceback(tmp_pa
     cmd += ["--workers", "1", "--out", str(run), "--no-progress"]
     proc = subprocess.Popen(cmd, stderr=subprocess.PIPE)
     try:
-        deadline = time.monotonic() + 60
-        while time.monotonic() < deadline and not (run / "config.json").exists():
-            time.sleep(0.2)
-        time.sleep(3.0)  # well into the A* episodes
+        deadline = time.monotonic() + 120
+        while time.monotonic() < deadline and not (run / "pretrain").is_dir():  # the pretraining began,
+            time.sleep(0.1)  # after its stop handlers were in place: no race with a busy machine
+        time.sleep(0.5)
         proc.send_signal(signal.SIGTERM)
         _, err = proc.communicate(timeout=60)
     finally:

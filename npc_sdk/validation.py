@@ -62,6 +62,10 @@ class FieldChecker:
     def string(self, value: Any, path: str) -> str:
         if not isinstance(value, str) or not value:
             raise self.fail(path, f"is {describe(value)}", "a non-empty string")
+        try:
+            value.encode("utf-8")
+        except UnicodeEncodeError:
+            raise self.fail(path, "holds a lone surrogate (\\ud800-\\udfff)", "UTF-8 text") from None
         return value
 
     def boolean(self, value: Any, path: str) -> bool:

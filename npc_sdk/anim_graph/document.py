@@ -172,7 +172,7 @@ def _parse_condition(c: FieldChecker, raw: Any, path: str) -> Condition:
         names = c.array(d["command"], f"{path}.command", non_empty=True)
         codes = []
         for k, n in enumerate(names):
-            if n not in COMMAND_NAMES:
+            if not isinstance(n, str) or n not in COMMAND_NAMES:
                 raise c.fail(
                     f"{path}.command[{k}]",
                     f"unknown command {n!r}",
@@ -184,7 +184,7 @@ def _parse_condition(c: FieldChecker, raw: Any, path: str) -> Condition:
         commands = frozenset(codes)
     vz_sign = None
     if "vz_sign" in d:
-        if d["vz_sign"] not in VZ_SIGNS:
+        if not isinstance(d["vz_sign"], str) or d["vz_sign"] not in VZ_SIGNS:
             raise c.fail(
                 f"{path}.vz_sign", f"is {describe(d['vz_sign'])}", '"negative", "zero" or "positive"'
             )

@@ -166,13 +166,13 @@ class _SceneParser:
 
     def code(self, d: Mapping, path: str, default: str) -> int:
         name = d.get("code", default)
-        if name not in OBJECT_CODE_BY_NAME or name in ("none", "ground", "goal"):
+        if not isinstance(name, str) or name not in OBJECT_CODE_BY_NAME or name in ("none", "ground", "goal"):
             kinds = "one of wall, building, ramp, stairs, platform, obstacle"
             raise self.c.fail(f"{path}.code", f"is {describe(name)}", kinds)
         return OBJECT_CODE_BY_NAME[name]
 
     def up(self, d: Mapping, path: str) -> str:
-        if d["up"] not in DIRECTIONS:
+        if not isinstance(d["up"], str) or d["up"] not in DIRECTIONS:
             raise self.c.fail(f"{path}.up", f"is {describe(d['up'])}", '"+x", "-x", "+y" or "-y"')
         return d["up"]
 
@@ -190,6 +190,8 @@ class _SceneParser:
             )
         t = raw["type"]
         common = ("type", "id", "code")
+        if "id" in raw:
+            c.string(raw["id"], f"{path}.id")
         if t == "slab":
             d = c.obj(raw, path, ("footprint", "top", "thickness"), common)
             top = self.z(d["top"], f"{path}.top")
@@ -264,10 +266,10 @@ class _SceneParser:
         """A ramp or stairs outside side ``side`` of building ``b``, rising from the ground to its roof."""
         c = self.c
         d = c.obj(raw, path, ("type", "side", "offset", "width", "length"), ("steps", "code"))
-        if d["type"] not in ("ramp", "stairs"):
+        if not isinstance(d["type"], str) or d["type"] not in ("ramp", "stairs"):
             raise c.fail(f"{path}.type", f"is {describe(d['type'])}", '"ramp" or "stairs"')
         side = d["side"]
-        if side not in DIRECTIONS:
+        if not isinstance(side, str) or side not in DIRECTIONS:
             raise c.fail(f"{path}.side", f"is {describe(side)}", '"+x", "-x", "+y" or "-y"')
         off = c.number(d["offset"], f"{path}.offset", 0.0)
         w = c.number(d["width"], f"{path}.width", 0.0)

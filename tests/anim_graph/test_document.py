@@ -160,6 +160,16 @@ def test_minimal_document_compiles(tmp_path):
         (lambda d: d.update(format="other"), "$.format", "is the string 'other'"),
         (lambda d: d.update(version=2), "$.version", "is the number 2"),
         (lambda d: d.update(version=True), "$.version", "is a boolean"),
+        (
+            lambda d: d["transitions"][0]["conditions"].update(command=[["forward"]]),
+            "$.transitions[0].conditions.command[0]",
+            "unknown command ['forward']",
+        ),
+        (
+            lambda d: d["transitions"][0]["conditions"].update(vz_sign=["up"]),
+            "$.transitions[0].conditions.vz_sign",
+            "is an array",
+        ),
     ],
 )
 def test_bad_documents_name_the_field(document_error, mutate, path, fragment):

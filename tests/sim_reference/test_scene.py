@@ -110,6 +110,16 @@ def _bad(doc, document_error):
         (lambda d: d.update(spawns=[]), "$.spawns", "is an array"),
         (lambda d: d["spawns"][0].update(max=[50, 8]), "$.spawns[0].max[0]", "is 50"),
         (lambda d: d.update(format="other"), "$.format", "is the string 'other'"),
+        # Hardening, round 3: what a TypeError reached the user with, and what was accepted silently.
+        (lambda d: d["objects"][0].update(code=["wall"]), "$.objects[0].code", "is an array"),
+        (lambda d: d["objects"][3].update(up=["+x"]), "$.objects[3].up", "is an array"),
+        (
+            lambda d: d["objects"][8]["access"][0].update(side={"x": 1}),
+            "$.objects[8].access[0].side",
+            "is an object",
+        ),
+        (lambda d: d["objects"][0].update(id=""), "$.objects[0].id", "is an empty string"),
+        (lambda d: d["metadata"].update(name="a\ud800"), "$.metadata.name", "holds a lone surrogate"),
     ],
 )
 def test_bad_scenes(document_error, mutate, path, fragment):

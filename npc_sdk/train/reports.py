@@ -8,17 +8,33 @@ from pathlib import Path
 
 from npc_sdk.errors import NpcSdkError
 
-__all__ = ["plot_runs", "read_metrics"]
+__all__ = ["plot_runs", "read_metrics", "read_table"]
 
 
 def read_metrics(run: str | Path) -> list[dict[str, str]]:
     """The rows of a run's metrics.csv."""
     p = Path(run) / "metrics.csv"
+    if not p.exists():
+        raise NpcSdkError(f"{p}: no metrics here; expected a run directory made by npc-sdk train")
+    return read_table(p, ("episode",))
+
+
+def read_table(path: Path, columns: tuple[str, ...]) -> list[dict[str, str]]:
+    """The rows of a CSV file the trainer wrote, with ``columns`` among its headers; an unreadable,
+    binary or foreign file is an NpcSdkError naming it (the run's other files are untouched)."""
     try:
-        with p.open(newline="") as f:
-            return list(csv.DictReader(f))
-    except FileNotFoundError as e:
-        raise NpcSdkError(f"{p}: no metrics here; expected a run directory made by npc-sdk train") from e
+        with path.open(newline="", encoding="utf-8") as f:
+            reader = csv.DictReader(f)
+            rows = list(reader)
+            header = reader.fieldnames or []
+    except UnicodeDecodeError as e:
+        raise NpcSdkError(f"{path}: not a CSV table of npc-sdk train (byte {e.start} is not UTF-8)") from None
+    except (OSError, csv.Error) as e:
+        raise NpcSdkError(f"{path}: cannot be read as a CSV table ({e})") from None
+    missing = [c for c in columns if c not in header]
+    if missing:
+        raise NpcSdkError(f"{path}: not a table of npc-sdk train (no column {missing[0]!r})")
+    return rows
 
 
 def _stage_marks(run: Path) -> dict[str, int]:

@@ -123,8 +123,16 @@ class _Metrics:
         self.path = path
         rows = []
         if keep_until is not None and path.exists():
-            with path.open(newline="") as f:
-                rows = [r for r in csv.DictReader(f) if int(r["episode"]) <= keep_until]
+            from npc_sdk.train.reports import read_table
+
+            for r in read_table(path, ("episode",)):
+                try:
+                    if int(r["episode"]) <= keep_until:
+                        rows.append(r)
+                except (TypeError, ValueError):
+                    raise NpcSdkError(
+                        f"{path}: episode {r['episode']!r} is not a number (a damaged table?)"
+                    ) from None
         tmp = path.with_name(f".{path.name}.tmp{os.getpid()}")
         with tmp.open("w", newline="") as f:
             w = csv.DictWriter(f, METRICS_COLUMNS)
@@ -148,7 +156,10 @@ def _cut_losses(path: Path, columns: tuple[str, ...], keep_until: int | None) ->
     header = "decisions,episodes," + ",".join(columns) + "\n"
     rows: list[str] = []
     if keep_until is not None and path.exists():
-        lines = path.read_text().splitlines(keepends=True)
+        try:
+            lines = path.read_text(encoding="utf-8").splitlines(keepends=True)
+        except UnicodeDecodeError:
+            lines = []  # not the trainer's table: started afresh
         if lines and lines[0] == header:
             rows = [ln for ln in lines[1:] if ln.count(",") and int(ln.split(",")[1]) <= keep_until]
     atomic_write_text(path, header + "".join(rows))

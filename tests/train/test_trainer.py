@@ -281,3 +281,23 @@ def test_init_fine_tunes_from_an_exported_policy_or_a_run(tiny_exports, tmp_path
         initial_weights(tiny_exports["base"][2].int8_path)
     with pytest.raises(NpcSdkError, match=r"none\.onnx: no such policy file"):
         initial_weights(tmp_path / "none.onnx")
+
+
+def test_a_binary_metrics_table_is_refused_naming_it(tiny, tmp_path, capsys):
+    """A metrics.csv that is not the trainer's (binary, another table) stops --resume and plot with
+    one line naming the file, instead of a UnicodeDecodeError."""
+    from npc_sdk.cli import main
+    from npc_sdk.errors import NpcSdkError
+
+    run = tmp_path / "run"
+    train(tiny(4), run, progress=False)
+    (run / "metrics.csv").write_bytes(b"\xff\xfe\x00binary")
+    with pytest.raises(NpcSdkError, match=r"metrics\.csv: not a CSV table of npc-sdk train \(byte 0"):
+        train(None, run, resume=True, progress=False)
+    assert main(["plot", str(run), "-o", str(tmp_path / "p.png")]) == 1
+    assert "metrics.csv: not a CSV table of npc-sdk train" in capsys.readouterr().err
+    (run / "metrics.csv").write_text("a,b\n1,2\n")
+    with pytest.raises(
+        NpcSdkError, match=r"metrics\.csv: not a table of npc-sdk train \(no column 'episode'\)"
+    ):
+        train(None, run, resume=True, progress=False)

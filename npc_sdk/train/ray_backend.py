@@ -51,6 +51,7 @@ except ImportError as e:  # the backend is an extra: npc-sdk[ray]
         "the Ray backend needs ray: pip install 'npc-sdk[ray]' (ray, version pinned in constraints.txt)"
     ) from e
 
+from npc_sdk.errors import NpcSdkError
 from npc_sdk.train.a3c import Worker, apply_gradients, worker_seeds
 from npc_sdk.train.curriculum import STAGES
 from npc_sdk.train.models import ModelSpec, NavNet
@@ -169,12 +170,42 @@ class RolloutActor:
         return data.arrays(), wins, lengths
 
 
+CONNECT_TIMEOUT = 10.0
+"""Seconds ``--address`` is given to answer before training starts (a TCP connect to its port)."""
+
+
+def check_address(address: str) -> None:
+    """``--address`` as Ray takes it (``HOST:PORT``, ``ray://HOST:PORT``, ``auto``), and reachable:
+    a clear error naming it, instead of Ray's ValueError or a connect that does not end."""
+    import socket
+
+    if address in ("auto", "local"):
+        return
+    target = address[len("ray://") :] if address.startswith("ray://") else address
+    host, sep, port = target.rpartition(":")
+    if not sep or not host or not port.isdigit() or not 0 < int(port) < 65536:
+        raise NpcSdkError(
+            f"--address {address!r}: expected HOST:PORT (e.g. 10.0.0.5:6379), ray://HOST:PORT or auto"
+        )
+    octets = host.split(".")
+    if all(o.isdigit() for o in octets) and (len(octets) != 4 or any(int(o) > 255 for o in octets)):
+        raise NpcSdkError(f"--address {address!r}: {host} is not an IPv4 address")
+    try:
+        socket.create_connection((host, int(port)), timeout=CONNECT_TIMEOUT).close()
+    except OSError as e:
+        raise NpcSdkError(
+            f"--address {address}: the Ray cluster cannot be reached ({e.strerror or e}) within "
+            f"{CONNECT_TIMEOUT:g} s: start it there with `ray start --head --port {port}`, or check it"
+        ) from None
+
+
 def start_ray(address: str | None, workers: int) -> bool:
     """Connect to the cluster at ``address``, or start a local instance with a CPU per worker. True
     when this call started it (and the caller shuts it down)."""
     if ray.is_initialized():
         return False
     if address:
+        check_address(address)
         ray.init(address=address, log_to_driver=False)
     else:
         ray.init(num_cpus=workers, include_dashboard=False, log_to_driver=False)

@@ -99,8 +99,24 @@ class TrainingError(NpcSdkError):
 def restore(
     ckpt: dict[str, Any], shared: NavNet, optimizer: torch.optim.Optimizer, curriculum: Curriculum
 ) -> None:
-    """Load a checkpoint's model, shared optimizer statistics and curriculum in place."""
-    shared.load_state_dict(ckpt["model"])
+    """Load a checkpoint's model, shared optimizer statistics and curriculum in place; a checkpoint of
+    another network than the run's config.json builds is a ConfigError naming both."""
+    spec = ckpt.get("model_spec")
+    if spec is not None and spec != shared.spec.to_dict():
+        raise ConfigError(
+            f"holds a network {spec}, but config.json builds {shared.spec.to_dict()}",
+            file=ckpt.get("path", "checkpoint"),
+            path="$.model",
+            expected="the config the run was started with",
+        )
+    try:
+        shared.load_state_dict(ckpt["model"])
+    except RuntimeError as e:  # torch's size mismatch, reported on many lines
+        raise ConfigError(
+            f"its weights do not fit the network of config.json ({str(e).splitlines()[0]})",
+            file=ckpt.get("path", "checkpoint"),
+            path="$.model",
+        ) from None
     load_shared_optimizer_state(optimizer, ckpt["optimizer"])
     curriculum.load_state_dict(ckpt["curriculum"])
 

@@ -225,3 +225,21 @@ def test_the_pretraining_plays_on_the_actors(tiny_config, tmp_path):
     # The teacher's episodes are the same tasks, split over the actors: the same labelled states.
     assert a["teacher"] == b["teacher"] and a["fits"][0]["samples"] == b["fits"][0]["samples"]
     assert b["episodes"] == 3 + 2 + 2 and b["rounds"][0]["samples"] > b["teacher"]["samples"]
+
+
+def test_a_bad_or_unreachable_address_is_one_line_not_a_hang():
+    """--address is checked before Ray is asked: a malformed one and a port nothing listens on (on
+    this machine) are refused with a line naming them (a connect has a timeout: no hang)."""
+    import pytest
+
+    from npc_sdk.errors import NpcSdkError
+    from npc_sdk.train.ray_backend import check_address
+
+    for bad, message in (
+        ("nonsense", "expected HOST:PORT"),
+        ("256.0.0.1:1", "256.0.0.1 is not an IPv4 address"),
+        ("10.0.0.5:99999", "expected HOST:PORT"),
+        ("127.0.0.1:1", "the Ray cluster cannot be reached"),
+    ):
+        with pytest.raises(NpcSdkError, match=message):
+            check_address(bad)

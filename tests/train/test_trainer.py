@@ -301,3 +301,19 @@ def test_a_binary_metrics_table_is_refused_naming_it(tiny, tmp_path, capsys):
         NpcSdkError, match=r"metrics\.csv: not a table of npc-sdk train \(no column 'episode'\)"
     ):
         train(None, run, resume=True, progress=False)
+
+
+def test_resuming_with_a_config_of_another_network_names_both(tiny, tmp_path):
+    """config.json edited to an LSTM after an ff run: --resume says the checkpoint holds another
+    network, naming both, instead of torch's size-mismatch lines."""
+    run = tmp_path / "run"
+    train(tiny(4), run, progress=False)
+    cfg = json.loads((run / "config.json").read_text())
+    cfg["model"]["core"] = "lstm"
+    cfg["env"]["frame_stack"] = 8
+    (run / "config.json").write_text(json.dumps(cfg))
+    with pytest.raises(
+        ConfigError,
+        match=r"latest\.pt: \$\.model: holds a network .*'core': 'ff'.*config\.json builds .*'core': 'lstm'",
+    ):
+        train(None, run, resume=True, progress=False)

@@ -48,6 +48,15 @@ Run `npc-sdk COMMAND --help` for the options of each. Contracts: spec/ in the so
 """
 
 
+class _DefaultsHelp(argparse.ArgumentDefaultsHelpFormatter):
+    """Shows each option's default, except where it has none (no "(default: None)")."""
+
+    def _get_help_string(self, action):
+        if action.default is None or action.default is argparse.SUPPRESS:
+            return action.help
+        return super()._get_help_string(action)
+
+
 def _command_list(text: str) -> list[int]:
     from npc_sdk.runtime.contract import COMMAND_CODES
 
@@ -105,7 +114,7 @@ def build_parser() -> argparse.ArgumentParser:
         description="Hold each command of a schedule for --hold seconds on flat ground, stepping the "
         "character controller every --dt seconds, and print the timeline of animation state, "
         "height and velocity (or plot it with --plot).",
-        formatter_class=argparse.ArgumentDefaultsHelpFormatter,
+        formatter_class=_DefaultsHelp,
     )
     s.add_argument(
         "--commands",
@@ -155,7 +164,7 @@ def build_parser() -> argparse.ArgumentParser:
         "gates, a courtyard, a rampart walk, a tower), terraces (terraces and a quay with drops, gaps to "
         "jump), jumpstairs (platforms reached only by 0.3 m jump stairs). KIND:SEED names the same "
         "level wherever a scene is asked for.",
-        formatter_class=argparse.ArgumentDefaultsHelpFormatter,
+        formatter_class=_DefaultsHelp,
     )
     g.add_argument(
         "--kind",
@@ -190,7 +199,7 @@ def build_parser() -> argparse.ArgumentParser:
         description="Write a top-down PNG of a scene: heights as colours, walls, ramps and stairs outlined. "
         "With --episode, overlay an episode in the style of Fig. 11: red walking, blue jumps, the goal "
         "green; the picture is then cropped around the episode unless --full.",
-        formatter_class=argparse.ArgumentDefaultsHelpFormatter,
+        formatter_class=_DefaultsHelp,
     )
     r.add_argument("scene", help="scene JSON, or a bundled scene name: city, playground")
     r.add_argument(
@@ -451,7 +460,7 @@ def build_parser() -> argparse.ArgumentParser:
         "a new one. Writes one zoomed panel per NPC (its route, walk, jumps, props, goal, whether it "
         "arrived). Without POLICY.onnx it plays the policy that ships in npc_sdk/policies. Needs the train "
         "extra (the reference sim).",
-        formatter_class=argparse.ArgumentDefaultsHelpFormatter,
+        formatter_class=_DefaultsHelp,
     )
     pa.add_argument("policy", nargs="?", help="an exported policy (default: the shipped route-guided one)")
     pa.add_argument(
@@ -467,7 +476,12 @@ def build_parser() -> argparse.ArgumentParser:
         help="longest play (s), (0, 3600]",
     )
     pa.add_argument("--difficulty", choices=DIFFICULTIES, default="hard", help="their tasks")
-    pa.add_argument("--props", type=_bounded_int(0, 20), default=3, help="props on each route")
+    pa.add_argument(
+        "--props",
+        type=_bounded_int(0, 20),
+        default=3,
+        help="props on each route, up to (fewer where it has no room)",
+    )
     pa.add_argument(
         "--seed", type=_bounded_int(0, 2**32 - 1), default=0, help="seed of the tasks and sampling"
     )
@@ -712,7 +726,7 @@ def _train(args: argparse.Namespace) -> int:
     elif r.interrupted:
         state = f"stopped after --max-minutes in stage {r.stage}, continue with --resume"
     else:
-        state = f"stage {r.stage}"
+        state = "the curriculum finished" if r.stage == "done" else f"stage {r.stage}"
     print(
         f"{r.run_dir}: {r.episodes} episodes in {r.seconds / 60:.1f} min, {state}, "
         f"moving-average success {r.success_rate:.2f}"
@@ -873,7 +887,11 @@ def _play(args: argparse.Namespace) -> int:
             if r["success"]
             else f"{r['distance']:.1f} m from its goal after {args.seconds:g} s"
         )
-        print(f"{r['name']}: {state} ({len(r['obstacles'])} props on its route, {r['replans']} new routes)")
+        props, replans = len(r["obstacles"]), r["replans"]
+        print(
+            f"{r['name']}: {state} ({props} prop{'' if props == 1 else 's'} on its route, "
+            f"{replans} new route{'' if replans == 1 else 's'})"
+        )
     print(f"{done} of {len(results)} NPCs reached their goal; wrote {out}")
     return 0
 

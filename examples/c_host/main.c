@@ -3,7 +3,7 @@
  * the route does not know stands at x = 4.2 before the NPCs; one stalled there is blocked on its route
  * (npc_route_blocked), and the host gives it a route around the crate.
  *
- *   make CAPI=../../build/capi && . ../../build/capi/npc_sdk_env.sh && ./c_host policy.onnx 4 120
+ *   make CAPI=../../build/capi && . ../../build/capi/npc_sdk_env.sh && ./c_host ../../npc_sdk/policies/guided.onnx 4 120
  */
 #include <math.h>
 #include <stdio.h>
@@ -56,6 +56,7 @@ int main(int argc, char **argv) {
         }
     }
     const double dt = 1.0 / 60.0;
+    printf("frame,id,command,decided,x,y,z,yaw,anim_state\n");
     for (int f = 0; f < frames; f++) {
         for (int i = 0; i < n; i++) { /* cast rays only for the NPCs that decide this frame */
             int32_t due = 0;

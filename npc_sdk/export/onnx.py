@@ -22,6 +22,7 @@ import onnx
 import torch
 from torch import nn
 
+from npc_sdk import __version__
 from npc_sdk.anim_graph import default_graph
 from npc_sdk.errors import NpcSdkError
 from npc_sdk.io import atomic_write, atomic_write_text
@@ -290,6 +291,7 @@ def export_policy(
     for key, value in meta.items():
         model.metadata_props.add(key=key, value=value)
     model.producer_name = "npc-sdk"
+    model.producer_version = __version__  # npc-sdk's, not the exporter's torch
     onnx.checker.check_model(model, full_check=True)
     atomic_write(out, lambda tmp: onnx.save(model, str(tmp)))
     diff = verify_parity(net, out, seed=seed)

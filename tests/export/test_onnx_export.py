@@ -22,6 +22,9 @@ def test_export_contract_and_parity(tiny_exports):
         meta = {p.key: p.value for p in model.metadata_props}
         assert set(METADATA_KEYS) <= set(meta)
         assert meta["contract_version"] == contract.CONTRACT_VERSION
+        from npc_sdk import __version__
+
+        assert (model.producer_name, model.producer_version) == ("npc-sdk", __version__)
         assert json.loads(meta["commands"]) == [
             {"code": c.code, "name": c.name, "action_vector": list(c.action_vector)}
             for c in contract.COMMANDS

@@ -16,6 +16,8 @@ from npc_sdk.runtime.group import NpcGroup
 from npc_sdk.runtime.policy import OnnxPolicy
 
 ROOT = Path(__file__).resolve().parents[2]
+HEADER = "frame,id,command,decided,x,y,z,yaw,anim_state"
+"""The first line of the example host's CSV."""
 
 
 @pytest.fixture(scope="module")
@@ -124,7 +126,7 @@ def test_c_host_follows_routes_like_the_python_runtime(built, guided_path):
     assert run.returncode == 0, run.stderr
     assert "no route guidance" not in run.stderr
     assert MESSAGES[built[2]]["route"] in run.stderr
-    assert run.stdout.splitlines() == _python_reference(guided_path, n, frames)
+    assert run.stdout.splitlines() == [HEADER, *_python_reference(guided_path, n, frames)]
     group_status = [line for line in run.stderr.splitlines() if line.startswith("route of NPC")]
     assert len(group_status) == n and all("off_route 0" in line for line in group_status)
 
@@ -136,7 +138,7 @@ def test_c_host_answers_blocked_like_the_python_runtime(built, guided_path):
     run = _run_host(built, guided_path, n, frames)
     assert run.returncode == 0, run.stderr
     lines, blocks = _python_reference(guided_path, n, frames, with_blocks=True)
-    assert run.stdout.splitlines() == lines
+    assert run.stdout.splitlines() == [HEADER, *lines]
     said = [line.split(": a route")[0] for line in run.stderr.splitlines() if " blocked at " in line]
     assert said == blocks and len(blocks) >= 1
 
@@ -149,8 +151,8 @@ def test_c_host_matches_the_python_runtime(built, policy_path):
     assert MESSAGES[built[2]]["guidance"] in run.stderr
     assert MESSAGES[built[2]]["dt"] in run.stderr
     assert "NULL pointers, unknown ids and wrong sizes rejected" in run.stderr
-    got = run.stdout.splitlines()
-    assert len(got) == n * frames
+    header, *got = run.stdout.splitlines()
+    assert header == HEADER and len(got) == n * frames
     assert got == _python_reference(policy_path, n, frames)
     # Staggered: NPC k decides at once, then ceil(6 - 60 * phase_k) frames later and every 6 frames
     # (phases 0, 0.0618 and 0.0236 s).
@@ -176,7 +178,8 @@ def test_native_host_runs_128_npcs_without_python(built):
         assert "python" not in ldd.lower() and "libc.so" in ldd
     run = _run_host(built, shipped(), 128, 30, LD_DEBUG="libs")
     assert run.returncode == 0, run.stderr[-2000:]
-    assert len(run.stdout.splitlines()) == 128 * 30
+    header, *rows = run.stdout.splitlines()
+    assert header == HEADER and len(rows) == 128 * 30
     loaded = [
         Path(line.split("calling init:")[1].strip()).name
         for line in run.stderr.splitlines()
@@ -184,7 +187,7 @@ def test_native_host_runs_128_npcs_without_python(built):
     ]
     assert any(name.startswith("libonnxruntime") for name in loaded)
     assert not any(name.startswith("libpython") for name in loaded), loaded
-    assert len({line.split(",")[2] for line in run.stdout.splitlines()}) >= 3  # the policy's commands vary
+    assert len({line.split(",")[2] for line in rows}) >= 3  # the policy's commands vary
 
 
 def test_c_abi_errors_from_python(tmp_path, policy_path):
@@ -239,5 +242,5 @@ def test_the_windows_host_on_onnxruntime_dll_matches_the_python_runtime(windows_
     run = wine([str(windows_host / "c_host.exe"), f"{which}.onnx", str(n), str(frames)], windows_host)
     assert run.returncode == 0, run.stdout[-1000:] + run.stderr[-2000:]
     got = [line.rstrip("\r") for line in run.stdout.splitlines()]
-    assert got == _python_reference(policy, n, frames)
+    assert got == [HEADER, *_python_reference(policy, n, frames)]
     assert windows_path(windows_host).startswith("Z:\\")

@@ -75,6 +75,11 @@ class Timeline:
         return [r.time for r in self.rows if name in r.events]
 
 
+MAX_FRAMES = 1_000_000
+"""The most frames one timeline steps (about 4.6 hours at 60 Hz; a frame of 1e-7 s held 600 s would
+be 6e9 of them)."""
+
+
 def simulate_schedule(
     commands: Sequence[int],
     *,
@@ -100,6 +105,14 @@ def simulate_schedule(
         raise InputError(f"hold is {hold}, expected seconds > 0")
     if not (math.isfinite(dt) and 0 < dt <= 1):
         raise InputError(f"dt is {dt}, expected seconds in (0, 1]")
+    if not (math.isfinite(tail) and tail >= 0):
+        raise InputError(f"tail is {tail}, expected seconds >= 0")
+    frames = len(commands) * max(1, round(hold / dt)) + round(tail / dt)
+    if frames > MAX_FRAMES:
+        raise InputError(
+            f"{len(commands)} commands held {hold:g} s and a tail of {tail:g} s at frames of {dt:g} s are "
+            f"{frames:,} frames, more than {MAX_FRAMES:,}: use a longer --dt or a shorter --hold"
+        )
     ctl = CharacterController(params, graph)
     ground = support or (lambda x, y: 0.0)
     frames_per_command = max(1, round(hold / dt))

@@ -210,3 +210,14 @@ def test_params_validation():
     p = ControllerParams.from_dict({"jump_height": 0.8})
     assert p.jump_speed == pytest.approx(math.sqrt(2 * 9.81 * 0.8))
     assert ControllerParams.from_dict(p.to_dict()) == p
+
+
+def test_a_timeline_of_too_many_frames_is_refused_not_run():
+    """`anim simulate --dt 1e-7 --hold 600` would step 6e9 frames: refused with the count instead."""
+    from npc_sdk.errors import InputError
+
+    with pytest.raises(InputError, match=r"6,000,000,000 frames, more than 1,000,000"):
+        simulate_schedule([0], hold=600, dt=1e-7)
+    with pytest.raises(InputError, match="tail is -1"):
+        simulate_schedule([0], hold=0.5, dt=0.02, tail=-1)
+    assert len(simulate_schedule([0], hold=0.5, dt=0.02).rows) == 25

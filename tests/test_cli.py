@@ -216,6 +216,10 @@ def test_scene_bounds_and_the_envs_own_checks(tmp_path, capsys):
     assert main(["scene", "validate", str(f)]) == 1
     err = capsys.readouterr().err
     assert f"{f}: $.spawns[0]: holds no open ground" in err
+    # npc-sdk train runs the same checks on a scene file before any worker starts: one line naming it.
+    args = ["train", "--scene", str(f), "--out", str(tmp_path / "run"), "--episodes", "2", "--no-progress"]
+    assert main(args) == 1
+    assert f"npc-sdk: error: {f}: $.spawns[0]: holds no open ground" in capsys.readouterr().err
     doc["spawns"] = doc["spawns"][1:]
     f.write_text(json.dumps(doc))
     assert main(["scene", "validate", str(f)]) == 0

@@ -14,6 +14,7 @@ Export and evaluation read checkpoints through this module alone, without the mu
 
 from __future__ import annotations
 
+import re
 from pathlib import Path
 from typing import Any
 
@@ -82,8 +83,15 @@ def load_checkpoint(path: str | Path) -> dict[str, Any]:
         ckpt = torch.load(p, weights_only=True, map_location="cpu")
     except FileNotFoundError as e:
         raise NpcSdkError(f"{p}: no checkpoint there (train first, or pass a run directory)") from e
-    except Exception as e:
-        raise NpcSdkError(f"{p}: not a readable npc-sdk checkpoint ({e})") from e
+    except Exception as e:  # torch explains itself over several lines: say what the file is instead
+        with p.open("rb") as f:
+            zipped = f.read(4) == b"PK\x03\x04"  # what torch.save writes
+        text = str(e)
+        found = re.search(r"WeightsUnpickler error: ([^.]*)", text)  # the reason, in torch's long text
+        lines = [ln.strip() for ln in text.strip().splitlines() if ln.strip()]
+        why = "not a file torch.save wrote" if not zipped else (found[1] if found else (lines or ["?"])[0])
+        why += "" if not zipped or not found else "; it holds objects other than tensors and plain data"
+        raise NpcSdkError(f"{p}: not a readable npc-sdk checkpoint ({why})") from None
     if not isinstance(ckpt, dict) or ckpt.get("format") != CHECKPOINT_FORMAT:
         found = ckpt.get("format") if isinstance(ckpt, dict) else None
         raise NpcSdkError(f"{p}: not an npc-sdk checkpoint (format {found!r})")

@@ -317,3 +317,19 @@ def test_resuming_with_a_config_of_another_network_names_both(tiny, tmp_path):
         match=r"latest\.pt: \$\.model: holds a network .*'core': 'ff'.*config\.json builds .*'core': 'lstm'",
     ):
         train(None, run, resume=True, progress=False)
+
+
+def test_a_garbage_checkpoint_is_one_line_naming_the_file_and_what_it_is(tmp_path):
+    from npc_sdk.errors import NpcSdkError
+    from npc_sdk.train.checkpoint import load_checkpoint
+
+    junk = tmp_path / "junk.pt"
+    junk.write_bytes(b"garbage bytes")
+    with pytest.raises(NpcSdkError) as e:
+        load_checkpoint(junk)
+    assert str(e.value) == f"{junk}: not a readable npc-sdk checkpoint (not a file torch.save wrote)"
+    evil = tmp_path / "evil.pt"
+    torch.save({"f": print}, evil)
+    with pytest.raises(NpcSdkError) as e:
+        load_checkpoint(evil)
+    assert "\n" not in str(e.value) and "Unsupported global: GLOBAL print" in str(e.value)

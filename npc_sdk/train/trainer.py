@@ -235,7 +235,42 @@ def train(
         raise NpcSdkError("an address is for the ray backend: add --backend ray")
     started = time.perf_counter()
     run_dir = Path(run_dir)
-    config = _resolve_config(config, run_dir, resume)
+    config = _resolve_config(config, run_dir, resume)  # checks everything, writes nothing
+    lock = _lock_run(run_dir)  # one process per run directory; held until this call returns
+    try:
+        return _train_locked(
+            config, run_dir, resume, progress, max_seconds, env_factory, backend, address, started
+        )
+    finally:
+        lock.close()
+
+
+def _lock_run(run_dir: Path):
+    """An exclusive lock on ``RUN/.lock`` (flock: the kernel drops it when its process ends, so a
+    killed run never blocks its --resume); a second process gets a clear error naming the first."""
+    import fcntl
+
+    run_dir.mkdir(parents=True, exist_ok=True)
+    f = (run_dir / ".lock").open("a+")
+    try:
+        fcntl.flock(f, fcntl.LOCK_EX | fcntl.LOCK_NB)
+    except OSError:
+        f.seek(0)
+        holder = f.read().strip() or "?"
+        f.close()
+        raise NpcSdkError(
+            f"{run_dir}: another npc-sdk train (pid {holder}) is using this run directory: wait for it "
+            "to end (or stop it), or give another --out"
+        ) from None
+    f.seek(0)
+    f.truncate()
+    f.write(str(os.getpid()))
+    f.flush()
+    return f
+
+
+def _train_locked(config, run_dir, resume, progress, max_seconds, env_factory, backend, address, started):
+    """:func:`train`'s body, with the run directory locked and the config resolved."""
     ray_backend = _import_ray_backend() if backend == "ray" else None
     run_dir.mkdir(parents=True, exist_ok=True)
     (run_dir / "checkpoints").mkdir(exist_ok=True)

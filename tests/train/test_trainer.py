@@ -333,3 +333,35 @@ def test_a_garbage_checkpoint_is_one_line_naming_the_file_and_what_it_is(tmp_pat
     with pytest.raises(NpcSdkError) as e:
         load_checkpoint(evil)
     assert "\n" not in str(e.value) and "Unsupported global: GLOBAL print" in str(e.value)
+
+
+def test_one_process_per_run_directory_and_a_killed_one_does_not_block_its_resume(tmp_path):
+    """Two `npc-sdk train` on one --out: the second stops at once with a line naming the first's pid;
+    after the first is killed (SIGKILL: no cleanup), --resume takes the directory."""
+    import subprocess
+    import sys
+    import time
+
+    run = tmp_path / "run"
+    cfg = tmp_path / "slow.json"
+    cfg.write_text(json.dumps({"env": {"max_decisions": 40}, "curriculum": {"max_episodes": 100000}}))
+    cmd = [sys.executable, "-m", "npc_sdk.cli", "train", "--config", str(cfg), "--scene", "playground"]
+    cmd += ["--workers", "1", "--out", str(run), "--no-progress"]
+    first = subprocess.Popen(cmd, stderr=subprocess.DEVNULL, stdout=subprocess.DEVNULL)
+    try:
+        deadline = time.monotonic() + 120
+        while time.monotonic() < deadline and not (run / "config.json").exists():
+            time.sleep(0.1)
+        second = subprocess.run(cmd, capture_output=True, text=True, timeout=120, check=False)
+        assert second.returncode == 1, second.stderr
+        assert f"{run}: another npc-sdk train (pid {first.pid}) is using this run directory" in second.stderr
+        resumed = [*cmd[:4], "--out", str(run), "--resume", "--no-progress", "--max-minutes", "0.05"]
+        busy = subprocess.run(resumed, capture_output=True, text=True, timeout=120, check=False)
+        assert busy.returncode == 1 and "is using this run directory" in busy.stderr
+    finally:
+        first.kill()
+        first.wait(timeout=60)
+    resumed = [sys.executable, "-m", "npc_sdk.cli", "train", "--out", str(run), "--resume", "--no-progress"]
+    again = subprocess.run([*resumed, "--max-minutes", "0.05"], capture_output=True, text=True, timeout=300)
+    assert again.returncode == 0, again.stderr[-2000:]
+    assert "is using this run directory" not in again.stderr

@@ -47,6 +47,7 @@ def render() -> str:
         "/* Object codes of the visual sensor (spec/observation.md). */",
         *(f"#define NPC_CODE_{o.name.upper()} {o.code}" for o in contract.OBJECT_CODES),
         f"#define NPC_NUM_CODES {len(contract.OBJECT_CODES)}",
+        "#define NPC_CODE_NAMES {" + ", ".join(f'"{o.name}"' for o in contract.OBJECT_CODES) + "}",
         f"#define NPC_IMAGE_SIZE {contract.IMAGE_SIZE}",
         "",
         "/* Route link kinds (spec/route.md). */",

@@ -416,6 +416,28 @@ def test_bad_contracts_are_refused(native, policy, tmp_path):
     assert (
         lib.npc_group_create_hosted(str(bad).encode(), ffi.NULL, ffi.NULL, 0, 0, out) == lib.NPC_ERR_ARGUMENT
     )
+    # The sidecar is checked as OnnxPolicy checks metadata: its version, its code table, its strings.
+    for change, message in (
+        (
+            lambda d: d.update(contract_version="1.4.0\u00ff"),
+            "$.contract_version: is not a version MAJOR.MINOR.PATCH",
+        ),
+        (
+            lambda d: d.update(contract_version="1.x"),
+            "$.contract_version: is not a version MAJOR.MINOR.PATCH",
+        ),
+        (lambda d: d.update(object_codes=d["object_codes"][:3]), "$.object_codes: has 3 codes"),
+        (
+            lambda d: d["object_codes"][2].update(name="obstacle"),
+            "$.object_codes[2].name: names another code",
+        ),
+        (lambda d: d["training"].update(scene="x" * (2 << 20)), "a string longer than 1 MiB"),
+    ):
+        doc = json.loads(policy_path().with_name("guided.npc.json").read_text())
+        change(doc)
+        bad.write_text(json.dumps(doc))
+        assert lib.npc_group_create_hosted(str(bad).encode(), cb, ffi.NULL, 0, 0, out) == lib.NPC_ERR_CONTRACT
+        assert message in ffi.string(lib.npc_last_error()).decode(), message
 
 
 def test_group_under_sanitizers(tmp_path):

@@ -27,6 +27,7 @@
 #define NPC_CODE_OBSTACLE 7
 #define NPC_CODE_GOAL 8
 #define NPC_NUM_CODES 9
+#define NPC_CODE_NAMES {"none", "ground", "wall", "building", "ramp", "stairs", "platform", "obstacle", "goal"}
 #define NPC_IMAGE_SIZE 30
 
 /* Route link kinds (spec/route.md). */

@@ -100,6 +100,7 @@ static int parse_string(parser *p, char **out) {
         end++;
     }
     if (end >= p->n) return fail(p, "unterminated string");
+    if (end - start > JSON_MAX_STRING) return fail(p, "a string longer than 1 MiB");
     buf = malloc(end - start + 1);
     if (!buf) return fail(p, "out of memory");
     while (p->i < end) {

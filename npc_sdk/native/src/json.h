@@ -17,6 +17,7 @@ typedef struct json_value {
 } json_value;
 
 #define JSON_MAX_DEPTH 64
+#define JSON_MAX_STRING (1024 * 1024) /* bytes of one string: a contract holds names, not data */
 
 /* Parse `length` bytes of `text` into `*out` (free it with json_free). Returns 0, or -1 with a
  * message naming the line and column in `error` (of `error_size` bytes). */

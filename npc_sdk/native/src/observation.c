@@ -68,6 +68,29 @@ static int check_layout(checker *c, const json_value *fields, const npc_observat
     return 0;
 }
 
+/* The object-code table: exactly this runtime's codes, in order (spec/observation.md). */
+static int check_codes(checker *c, const json_value *codes) {
+    static const char *const names[] = NPC_CODE_NAMES;
+    char at[64];
+    size_t k;
+    const char *name;
+    double code;
+    if (check_array(c, codes, "$.object_codes", 1)) return -1;
+    if (codes->count != NPC_NUM_CODES) {
+        char why[64];
+        snprintf(why, sizeof why, "has %d codes", (int)codes->count);
+        return check_fail(c, "$.object_codes", why, "the 9 object codes 0..8 of spec/observation.md");
+    }
+    for (k = 0; k < codes->count; k++) {
+        snprintf(at, sizeof at, "$.object_codes[%d].code", (int)k);
+        if (check_number(c, json_get(&codes->items[k], "code"), at, (double)k, (double)k, 0, &code)) return -1;
+        snprintf(at, sizeof at, "$.object_codes[%d].name", (int)k);
+        if (check_string(c, json_get(&codes->items[k], "name"), at, &name)) return -1;
+        if (strcmp(name, names[k]) != 0) return check_fail(c, at, "names another code", names[k]);
+    }
+    return 0;
+}
+
 int obs_spec_load(checker *cp, const json_value *doc, npc_observation_spec *out) {
     static const char *const obs_required[] = {"linear_size", "distance_scale", "height_scale", "reward_clip",
                                                "alpha", "linear_fields", NULL};
@@ -84,10 +107,19 @@ int obs_spec_load(checker *cp, const json_value *doc, npc_observation_spec *out)
         goto fail;
     }
     if (check_string(&c, json_get(doc, "contract_version"), "$.contract_version", &version)) goto fail;
-    if (sscanf(version, "%d.%d", &major, &minor) != 2 || major != 1) {
+    {
+        int patch = -1, used = 0;
+        if (strlen(version) > 32 || sscanf(version, "%d.%d.%d%n", &major, &minor, &patch, &used) != 3 ||
+            used != (int)strlen(version) || major < 0 || minor < 0 || patch < 0) {
+            check_fail(&c, "$.contract_version", "is not a version MAJOR.MINOR.PATCH", "1.x.y");
+            goto fail;
+        }
+    }
+    if (major != 1) {
         check_fail(&c, "$.contract_version", "is a major version this runtime does not read", "1.x.y");
         goto fail;
     }
+    if (check_codes(&c, json_get(doc, "object_codes"))) goto fail;
     obs = json_get(doc, "observation");
     if (check_object(&c, obs, "$.observation", obs_required, obs_allowed)) goto fail;
     if (check_number(&c, json_get(doc, "frame_stack"), "$.frame_stack", 1, 64, 0, &x)) goto fail;

@@ -587,6 +587,14 @@ def _anim_validate(args: argparse.Namespace) -> int:
     from npc_sdk.anim_graph import load_graph
 
     g = load_graph(args.file)
+    if not g.accepts_commands():
+        names = ", ".join(g.states[i].name for i in g.reachable())
+        print(
+            f"npc-sdk: error: {args.file}: no state the graph reaches ({names}) is interruptible, so it "
+            'never accepts a command: make one of them "interruptible": true',
+            file=sys.stderr,
+        )
+        return 1
     print(f"OK: {args.file}: graph {g.name!r}, {len(g.states)} states, {len(g.transitions)} transitions")
     return 0
 

@@ -320,3 +320,28 @@ def test_scene_generate_a_level_kind_and_render_its_floors(tmp_path, capsys):
     assert png.stat().st_size > 10_000
     assert main(["scene", "render", "compound:2", "--floors", "--episode", "greedy", "-o", str(png)]) == 2
     assert "--floors draws no episode" in capsys.readouterr().err
+
+
+def test_anim_validate_says_when_a_graph_never_accepts_a_command(tmp_path, capsys):
+    """Every state locked and 1e-9 s long, cycling on `finished`: the document is valid, but no
+    command is ever accepted, and `anim validate` says so (exit 1)."""
+    states = [
+        {"name": n, "clip": n.upper(), "duration": 1e-9, "loop": False, "interruptible": False} for n in "ab"
+    ]
+    doc = {
+        "format": "npc-sdk/anim-graph",
+        "version": 1,
+        "name": "stuck",
+        "initial": "a",
+        "states": states,
+        "transitions": [
+            {"from": "a", "to": "b", "conditions": {"finished": True}},
+            {"from": "b", "to": "a", "conditions": {"finished": True}},
+        ],
+    }
+    f = tmp_path / "stuck.json"
+    f.write_text(json.dumps(doc))
+    assert main(["anim", "validate", str(f)]) == 1
+    assert f"{f}: no state the graph reaches (a, b) is interruptible, so it never accepts a command" in (
+        capsys.readouterr().err
+    )

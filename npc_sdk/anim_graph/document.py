@@ -128,6 +128,21 @@ class AnimGraph:
             t for t in self.transitions if t.target != index and (t.sources is None or index in t.sources)
         )
 
+    def reachable(self) -> list[int]:
+        """The states the player can reach from the initial one, by any sequence of transitions."""
+        seen, todo = {self.initial}, [self.initial]
+        while todo:
+            for t in self.outgoing(todo.pop()):
+                if t.target not in seen:
+                    seen.add(t.target)
+                    todo.append(t.target)
+        return sorted(seen)
+
+    def accepts_commands(self) -> bool:
+        """Whether some state the player can reach is interruptible: otherwise no command is ever
+        accepted (an NPC driven by it never moves by its policy)."""
+        return any(self.states[i].interruptible for i in self.reachable())
+
     def to_json(self) -> str:
         """The document as compact JSON text."""
         return json.dumps(self.document, separators=(",", ":"), sort_keys=False)

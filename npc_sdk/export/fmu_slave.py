@@ -18,9 +18,12 @@ from pythonfmu import DefaultExperiment, Fmi2Causality, Fmi2Slave, Fmi2Variabili
 from pythonfmu.enums import Fmi2Initial, Fmi2Status
 
 from npc_sdk.anim_graph import parse_graph
-from npc_sdk.errors import NpcSdkError
+from npc_sdk.errors import InputError, NpcSdkError
 from npc_sdk.runtime.contract import CONTRACT_VERSION, NO_COMMAND, NUM_COMMANDS
 from npc_sdk.runtime.controller import CharacterController, ControllerParams
+
+MAX_COORDINATE = 1e6
+"""Positions and heights beyond this many metres are refused, as the runtime refuses them."""
 
 GRAPH_RESOURCE = "anim_graph.json"
 PARAMS_RESOURCE = "params.json"
@@ -184,6 +187,10 @@ class NpcController(Fmi2Slave):
 
     def exit_initialization_mode(self) -> None:
         try:
+            for name in ("x0", "y0", "z0", "yaw0"):
+                value = float(getattr(self, name))
+                if not (math.isfinite(value) and abs(value) <= MAX_COORDINATE):
+                    raise InputError(f"parameter {name} is {value}, expected a finite number within 1e6")
             params = ControllerParams(
                 **{f.name: float(getattr(self, f.name)) for f in fields(ControllerParams)}
             )
@@ -233,8 +240,10 @@ class NpcController(Fmi2Slave):
         if not NO_COMMAND <= command < NUM_COMMANDS:
             self.log(f"input command is {command}: expected -1..{NUM_COMMANDS - 1}", Fmi2Status.error)
             return False
-        if not math.isfinite(ground):
-            self.log(f"input ground_height is {ground}: expected a finite height (m)", Fmi2Status.error)
+        if not (math.isfinite(ground) and abs(ground) <= MAX_COORDINATE):
+            self.log(
+                f"input ground_height is {ground}: expected a finite height within 1e6 m", Fmi2Status.error
+            )
             return False
         try:
             self._publish(self._ctl.step(command, ground, h))

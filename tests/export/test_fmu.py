@@ -203,6 +203,10 @@ def test_invalid_inputs_return_an_error_status_with_a_logged_message(fmu, capfd)
     with pytest.raises(FMICallException):
         slave2.doStep(currentCommunicationPoint=0.0, communicationStepSize=0.02)
     assert "input ground_height is nan" in capfd.readouterr().out
+    slave2.setReal([vr2["ground_height"]], [1e308])  # finite, but beyond the runtime's 1e6 m
+    with pytest.raises(FMICallException):
+        slave2.doStep(currentCommunicationPoint=0.0, communicationStepSize=0.02)
+    assert "input ground_height is 1e+308: expected a finite height within 1e6 m" in capfd.readouterr().out
     for s in (slave, slave2):
         s.terminate()
         s.freeInstance()
@@ -414,7 +418,11 @@ def test_native_fmu_bad_parameters_fail_initialization(tmp_path, capfd):
     with pytest.raises(FMICallException, match="status 3"):  # fmi2Error
         slave.exitInitializationMode()
     assert "bad parameters: parameter gravity is -1, expected a number in (0, 100]" in capfd.readouterr().out
-    slave.setReal([vr["gravity"]], [9.81])
+    slave.setReal([vr["gravity"], vr["x0"]], [9.81, 1e300])  # finite, but beyond the runtime's 1e6 m
+    with pytest.raises(FMICallException, match="status 3"):
+        slave.exitInitializationMode()
+    assert "the initial pose is not finite or lies beyond 1e6" in capfd.readouterr().out
+    slave.setReal([vr["x0"]], [0.0])
     slave.exitInitializationMode()  # corrected: it goes on
     with pytest.raises(FMICallException):
         slave.setReal([vr["walk_speed"]], [2.0])  # fixed after initialization
@@ -478,3 +486,22 @@ def test_the_native_fmus_win64_binary_under_wine_steps_as_its_linux64_binary(tmp
     assert len(got) == 241 and got == linux.stdout.splitlines()
     last = [float(v) for v in got[-1].split()]
     assert last == pytest.approx([o.x, o.y, o.z, o.yaw, o.vx, o.vy, o.vz, o.height, o.anim_time], abs=1e-9)
+
+
+def test_python_fmu_refuses_an_initial_pose_beyond_1e6_m(tmp_path, capfd):
+    """x0 = 1e300 is finite but beyond the runtime's 1e6 m: logged at initialisation, every step refused."""
+    f = str(build_fmu(tmp_path / "python.fmu"))
+    md = read_model_description(f)
+    vr = {v.name: v.valueReference for v in md.modelVariables}
+    ident = md.coSimulation.modelIdentifier
+    slave = FMU2Slave(guid=md.guid, unzipDirectory=extract(f), modelIdentifier=ident, instanceName="far")
+    slave.instantiate(loggingOn=True)
+    slave.setupExperiment(startTime=0.0)
+    slave.enterInitializationMode()
+    slave.setReal([vr["x0"]], [1e300])
+    slave.exitInitializationMode()
+    assert "parameter x0 is 1e+300, expected a finite number within 1e6" in capfd.readouterr().out
+    with pytest.raises(FMICallException, match="status 2"):
+        slave.doStep(currentCommunicationPoint=0.0, communicationStepSize=0.1)
+    slave.terminate()
+    slave.freeInstance()

@@ -148,8 +148,8 @@ fmi2Status fmi2ExitInitializationMode(fmi2Component c) {
         return fmi2Error;
     }
     for (i = 0; i < 4; i++) {
-        if (!isfinite(f->pose0[i])) {
-            say(f, fmi2Error, "logStatusError", "bad parameters: the initial pose is not finite");
+        if (!isfinite(f->pose0[i]) || fabs(f->pose0[i]) > NPC_RT_MAX_COORDINATE) {
+            say(f, fmi2Error, "logStatusError", "bad parameters: the initial pose is not finite or lies beyond 1e6");
             return fmi2Error;
         }
     }
@@ -307,8 +307,8 @@ static fmi2Status do_step(npc_fmu *f, fmi2Real t, fmi2Real h) {
         say(f, fmi2Error, "logStatusError", "input command is %d: expected -1..5", f->command);
         return fmi2Discard;
     }
-    if (!isfinite(f->ground)) {
-        say(f, fmi2Error, "logStatusError", "input ground_height is %g: expected a finite height (m)", f->ground);
+    if (!isfinite(f->ground) || fabs(f->ground) > NPC_RT_MAX_COORDINATE) {
+        say(f, fmi2Error, "logStatusError", "input ground_height is %g: expected a finite height within 1e6 m", f->ground);
         return fmi2Discard;
     }
     if (h > 1.0) {

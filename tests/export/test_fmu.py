@@ -167,6 +167,20 @@ def test_baked_parameters_and_start_values(tmp_path):
     assert r[-1]["x"] == pytest.approx(5.0) and r[-1]["y"] == pytest.approx(1.0 - 1.0 / 60, abs=0.02)
 
 
+def _initializing(fmu, name: str):
+    """An instance of ``fmu`` in its initialisation mode (parameters may be set), and the value
+    references by name."""
+    f = str(fmu)
+    md = read_model_description(f)
+    vr = {v.name: v.valueReference for v in md.modelVariables}
+    ident = md.coSimulation.modelIdentifier
+    slave = FMU2Slave(guid=md.guid, unzipDirectory=extract(f), modelIdentifier=ident, instanceName=name)
+    slave.instantiate(loggingOn=True)
+    slave.setupExperiment(startTime=0.0)
+    slave.enterInitializationMode()
+    return slave, vr
+
+
 def _instance(fmu, name="a"):
     md = read_model_description(fmu)
     unzipdir = extract(fmu)
@@ -385,14 +399,7 @@ def test_a_master_stops_at_the_last_good_step_after_a_refused_one(fmu):
 def test_python_fmu_bad_parameters_refuse_every_step(tmp_path, capfd):
     """pythonfmu makes an exception at initialisation fatal; the Python FMU logs the bad parameter
     instead and refuses each step with it (fmi2Discard), so the instance stays usable."""
-    f = str(build_fmu(tmp_path / "python.fmu"))
-    md = read_model_description(f)
-    vr = {v.name: v.valueReference for v in md.modelVariables}
-    ident = md.coSimulation.modelIdentifier
-    slave = FMU2Slave(guid=md.guid, unzipDirectory=extract(f), modelIdentifier=ident, instanceName="bad")
-    slave.instantiate(loggingOn=True)
-    slave.setupExperiment(startTime=0.0)
-    slave.enterInitializationMode()
+    slave, vr = _initializing(build_fmu(tmp_path / "python.fmu"), "bad")
     slave.setReal([vr["gravity"]], [-1.0])
     slave.exitInitializationMode()  # not fatal
     assert "$.gravity: is -1.0 (expected a number in (0, 100] m/s^2)" in capfd.readouterr().out
@@ -490,14 +497,7 @@ def test_the_native_fmus_win64_binary_under_wine_steps_as_its_linux64_binary(tmp
 
 def test_python_fmu_refuses_an_initial_pose_beyond_1e6_m(tmp_path, capfd):
     """x0 = 1e300 is finite but beyond the runtime's 1e6 m: logged at initialisation, every step refused."""
-    f = str(build_fmu(tmp_path / "python.fmu"))
-    md = read_model_description(f)
-    vr = {v.name: v.valueReference for v in md.modelVariables}
-    ident = md.coSimulation.modelIdentifier
-    slave = FMU2Slave(guid=md.guid, unzipDirectory=extract(f), modelIdentifier=ident, instanceName="far")
-    slave.instantiate(loggingOn=True)
-    slave.setupExperiment(startTime=0.0)
-    slave.enterInitializationMode()
+    slave, vr = _initializing(build_fmu(tmp_path / "python.fmu"), "far")
     slave.setReal([vr["x0"]], [1e300])
     slave.exitInitializationMode()
     assert "parameter x0 is 1e+300, expected a finite number within 1e6" in capfd.readouterr().out

@@ -69,6 +69,16 @@ def rows() -> list[tuple[str, str, str, str]]:
                 cmd,
             )
         )  # fmt: skip
+    st = _load("stagger.json")
+    if st:
+        cmd = f"bench/stagger.py --npcs {st['npcs']} --seconds {st['frames'] // 60}"
+        for core in ("python", "native"):
+            one, spread = st[f"{core}_one_frame"], st[f"{core}_staggered"]
+            out.append((
+                f"staggered decisions: worst host frame of {st['npcs']} NPCs, {core} (one frame -> staggered)",
+                f"{one['worst_frame_ms']:.1f} -> {spread['worst_frame_ms']:.1f} ms ({st[f'{core}_worst_frame_ratio']}x)",
+                "(lower)", cmd,
+            ))  # fmt: skip
     nat = _load("native.json")
     if nat:
         b, cmd = nat["budget"], _cmd(nat, "bench/native.py --seconds 4")

@@ -449,17 +449,9 @@ class NpcGroup:
         npcs = [self._npcs[i] for i in ids]
         n = len(npcs)
         c = self.policy.contract
-        stack = self._stack
-        every = n == len(self._rows)  # every row (no stagger, or a first frame): the spare buffers
+        every = n == len(self._rows)  # every row (no stagger, or a first frame): the stack's fast path
         rows: slice | np.ndarray = slice(0, n) if every else np.array([m.row for m in npcs], np.intp)
-        spare_visual, spare_linear = stack._spare
-        if every:
-            new_visual, new_linear = spare_visual[:n], spare_linear[:n]
-        else:
-            new_visual = np.empty((n, *stack.visual.shape[1:]), np.float32)
-            new_linear = np.empty((n, *stack.linear.shape[1:]), np.float32)
-        new_visual[:, :-1] = stack.visual[rows, 1:]
-        new_linear[:, :-1] = stack.linear[rows, 1:]
+        new_visual, new_linear = self._stack.staged(rows)  # kept by commit once the model answered
         visual = new_visual[:, -1]
         visual_frames(images, out=visual)
         newest = new_linear[:, -1]
@@ -551,12 +543,7 @@ class NpcGroup:
             probs = result["probs"].tolist()
             commands = [self.sampler.sample(p) for p in probs]
         # Commit.
-        if every:  # the spare buffers hold the new stacks: swap them in
-            stack._spare = (stack.visual, stack.linear)
-            stack.visual, stack.linear = spare_visual, spare_linear
-        else:
-            stack.visual[rows] = new_visual
-            stack.linear[rows] = new_linear
+        self._stack.commit(rows, new_visual, new_linear)
         fresh_set = set(fresh)
         for i, (npc, command) in enumerate(zip(npcs, commands, strict=True)):
             npc.reward, npc.last_reward = rewards[i], last[i]

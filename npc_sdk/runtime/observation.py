@@ -212,9 +212,9 @@ class BatchFrameStack:
     Rows are agents. A reset fills every slot of a row with its first frame (padding by repetition);
     a push shifts the rows' frames one slot towards the oldest and writes the newest last.
 
-    ``visual`` and ``linear`` are attributes to read afresh after each shift: shifting the leading
-    rows (``slice(0, n)``, what a batched decision does) writes into a second pair of arrays and swaps
-    them in, one non-overlapping copy (4x faster than shifting in place, which numpy does slot by slot).
+    ``visual`` and ``linear`` are attributes to read afresh after each shift or commit: the leading
+    rows (``slice(0, n)``, what a batched decision does) are staged in a second pair of arrays and
+    swapped in (:meth:`staged`, :meth:`commit`).
     """
 
     def __init__(
@@ -256,20 +256,41 @@ class BatchFrameStack:
 
     def shift(self, rows: slice | np.ndarray) -> None:
         """Move the rows' frames one slot towards the oldest; the newest slot is then to be written."""
-        if isinstance(rows, slice) and rows.start in (None, 0) and rows.step in (None, 1):
+        self.commit(rows, *self.staged(rows))
+
+    def staged(self, rows: slice | np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The rows' stacks with their frames moved one slot towards the oldest, the newest slot to
+        be written, and the stack itself unchanged until :meth:`commit`: a decision builds its
+        inputs here and keeps them only once the model has answered. The leading rows
+        (``slice(0, n)``, what a batched decision does) are staged in the spare pair of arrays (one
+        non-overlapping copy, 4x faster than shifting in place, which numpy does slot by slot);
+        other rows in new arrays."""
+        if self._leading(rows):
             n = min(self.capacity if rows.stop is None else rows.stop, self.capacity)
-            visual, linear = self._spare
-            visual[:n, :-1] = self.visual[:n, 1:]
-            linear[:n, :-1] = self.linear[:n, 1:]
-            visual[n:] = self.visual[n:]  # the other rows keep their frames
-            linear[n:] = self.linear[n:]
+            visual, linear = self._spare[0][:n], self._spare[1][:n]
+        else:
+            visual = np.empty((len(rows), *self.visual.shape[1:]), np.float32)
+            linear = np.empty((len(rows), *self.linear.shape[1:]), np.float32)
+        visual[:, :-1] = self.visual[rows, 1:]
+        linear[:, :-1] = self.linear[rows, 1:]
+        return visual, linear
+
+    def commit(self, rows: slice | np.ndarray, visual: np.ndarray, linear: np.ndarray) -> None:
+        """Keep the rows' stacks that :meth:`staged` gave (their newest slots written since)."""
+        if self._leading(rows):  # the spare arrays hold them: swap them in, the other rows kept
+            n = len(visual)
+            spare_visual, spare_linear = self._spare
+            spare_visual[n:] = self.visual[n:]
+            spare_linear[n:] = self.linear[n:]
             self._spare = (self.visual, self.linear)
-            self.visual, self.linear = visual, linear
-            return
-        # Other rows: slot by slot (a single overlapping assignment would copy the rows to a temporary).
-        for t in range(self.frames - 1):
-            self.visual[rows, t] = self.visual[rows, t + 1]
-            self.linear[rows, t] = self.linear[rows, t + 1]
+            self.visual, self.linear = spare_visual, spare_linear
+        else:
+            self.visual[rows] = visual
+            self.linear[rows] = linear
+
+    @staticmethod
+    def _leading(rows: slice | np.ndarray) -> bool:
+        return isinstance(rows, slice) and rows.start in (None, 0) and rows.step in (None, 1)
 
     def move(self, src: int, dst: int) -> None:
         """Copy row ``src`` onto row ``dst`` (to keep rows packed when an agent leaves)."""

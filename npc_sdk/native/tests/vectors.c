@@ -39,6 +39,20 @@ static int near(const char *where, const char *field, double want, double got, d
     return mismatch(where, field, want, got);
 }
 
+/* The pose and velocity of a recorded state or output against the core's. */
+static int near_pose(const char *where, const json_value *w, double x, double y, double z, double yaw, double vx,
+                     double vy, double vz) {
+    int bad = 0;
+    bad |= near(where, "x", num(w, "x"), x, tol);
+    bad |= near(where, "y", num(w, "y"), y, tol);
+    bad |= near(where, "z", num(w, "z"), z, tol);
+    bad |= near(where, "yaw", num(w, "yaw"), yaw, tol);
+    bad |= near(where, "vx", num(w, "vx"), vx, tol);
+    bad |= near(where, "vy", num(w, "vy"), vy, tol);
+    bad |= near(where, "vz", num(w, "vz"), vz, tol);
+    return bad;
+}
+
 static int same_str(const char *where, const char *field, const json_value *want, const char *got) {
     if (want->type == JSON_NULL && got == NULL) return 0;
     if (want->type == JSON_STRING && got && strcmp(want->string, got) == 0) return 0;
@@ -92,13 +106,7 @@ static int compare_state(const char *where, const json_value *w, const npc_contr
     int bad = 0;
     size_t k;
     bad |= near(where, "time", num(w, "time"), s->time, tol);
-    bad |= near(where, "x", num(w, "x"), s->x, tol);
-    bad |= near(where, "y", num(w, "y"), s->y, tol);
-    bad |= near(where, "z", num(w, "z"), s->z, tol);
-    bad |= near(where, "yaw", num(w, "yaw"), s->yaw, tol);
-    bad |= near(where, "vx", num(w, "vx"), s->vx, tol);
-    bad |= near(where, "vy", num(w, "vy"), s->vy, tol);
-    bad |= near(where, "vz", num(w, "vz"), s->vz, tol);
+    bad |= near_pose(where, w, s->x, s->y, s->z, s->yaw, s->vx, s->vy, s->vz);
     bad |= near(where, "yaw_rate", num(w, "yaw_rate"), s->yaw_rate, tol);
     bad |= near(where, "height", num(w, "height"), s->height, tol);
     bad |= near(where, "anim_time", num(w, "anim_time"), s->anim_time, tol);
@@ -423,13 +431,7 @@ static void group(const char *dir, const char *work, const char *contract, const
             const npc_output *o = &outs[k];
             bad |= near(where, "command", num(w, "command"), o->command, 0);
             bad |= near(where, "decided", flag(w, "decided"), o->decided, 0);
-            bad |= near(where, "x", num(w, "x"), o->x, tol);
-            bad |= near(where, "y", num(w, "y"), o->y, tol);
-            bad |= near(where, "z", num(w, "z"), o->z, tol);
-            bad |= near(where, "yaw", num(w, "yaw"), o->yaw, tol);
-            bad |= near(where, "vx", num(w, "vx"), o->vx, tol);
-            bad |= near(where, "vy", num(w, "vy"), o->vy, tol);
-            bad |= near(where, "vz", num(w, "vz"), o->vz, tol);
+            bad |= near_pose(where, w, o->x, o->y, o->z, o->yaw, o->vx, o->vy, o->vz);
             bad |= near(where, "grounded", flag(w, "grounded"), o->grounded, 0);
             bad |= near(where, "anim_state", num(w, "anim_state"), o->anim_state, 0);
             bad |= near(where, "anim_time", num(w, "anim_time"), o->anim_time, tol);

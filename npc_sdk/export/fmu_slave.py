@@ -160,6 +160,11 @@ class NpcController(Fmi2Slave):
         """Why the parameters were refused at initialisation (None when they were not)."""
         self._time: float | None = None
         """Where the next step must start: the end of the last one (None before the first)."""
+        self._initialized = False
+        """Past fmi2ExitInitializationMode: the fixed parameters may no longer change."""
+        self._call_error: str | None = None
+        """A bad fmi2Set* call (an unknown value reference, a variable of another type, an output, a
+        fixed parameter after initialisation): every later step is refused with it until fmi2Reset."""
 
     def to_xml(self, model_options=None):
         root = super().to_xml(model_options or {})
@@ -185,7 +190,47 @@ class NpcController(Fmi2Slave):
         path = Path(self.resources) / GRAPH_RESOURCE
         return parse_graph(json.loads(path.read_text()), file=GRAPH_RESOURCE) if path.exists() else None
 
+    # pythonfmu turns any exception from a setter into fmi2Fatal, which ends every instance of the FMU;
+    # a bad call is the master's error (fmi2Error in the standard, as the native FMU returns). So the
+    # setters check every reference before they take a value, log the error (status fmi2Error in the
+    # logger) and take nothing of the call; the instance then refuses every step (fmi2Discard) with
+    # that reason, as the standard asks of an instance after fmi2Error, until fmi2Reset.
+
+    def set_real(self, vrs, values) -> None:
+        if self._settable(vrs, Real, "fmi2SetReal", "a Real"):
+            super().set_real(vrs, values)
+
+    def set_integer(self, vrs, values) -> None:
+        if self._settable(vrs, Integer, "fmi2SetInteger", "an Integer"):
+            super().set_integer(vrs, values)
+
+    def set_boolean(self, vrs, values) -> None:
+        self._settable(vrs, None, "fmi2SetBoolean", "a Boolean")
+
+    def set_string(self, vrs, values) -> None:
+        self._settable(vrs, None, "fmi2SetString", "a String")
+
+    def _settable(self, vrs, kind, call: str, type_name: str) -> bool:
+        """Whether every reference of ``vrs`` names a variable of ``kind`` that may be set now; if not,
+        the error is logged and kept (the call takes nothing)."""
+        for vr in vrs:
+            var = self.vars.get(vr)
+            if var is None or kind is None or not isinstance(var, kind):
+                what = "no variable" if var is None else f"{var.name}, not {type_name} variable"
+                why = f"value reference {vr} is {what}"
+            elif var.causality == Fmi2Causality.output:
+                why = f"{var.name} (value reference {vr}) is an output: it may not be set"
+            elif self._initialized and var.causality == Fmi2Causality.parameter:
+                why = f"{var.name} (value reference {vr}) is a fixed parameter: set it before initialization"
+            else:
+                continue
+            self._call_error = f"{call}: {why}; the instance refuses every step until fmi2Reset"
+            self.log(self._call_error, Fmi2Status.error)
+            return False
+        return True
+
     def exit_initialization_mode(self) -> None:
+        self._initialized = True
         try:
             for name in ("x0", "y0", "z0", "yaw0"):
                 value = float(getattr(self, name))
@@ -222,6 +267,9 @@ class NpcController(Fmi2Slave):
         pythonfmu reports a False return as fmi2Discard and a raised exception as fmi2Fatal, which would
         leave the instance unusable; refusing the step lets the host correct the input and retry.
         """
+        if self._call_error is not None:
+            self.log(self._call_error, Fmi2Status.error)
+            return False
         if self._ctl is None:
             self.log(self._bad or "do_step before initialization", Fmi2Status.error)
             return False

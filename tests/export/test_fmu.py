@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import math
+import re
 import zipfile
 from pathlib import Path
 
@@ -505,3 +506,46 @@ def test_python_fmu_refuses_an_initial_pose_beyond_1e6_m(tmp_path, capfd):
         slave.doStep(currentCommunicationPoint=0.0, communicationStepSize=0.1)
     slave.terminate()
     slave.freeInstance()
+
+
+@pytest.mark.parametrize(
+    "call, message",
+    [
+        (lambda s, vr: s.setReal([999], [1.0]), "value reference 999 is (no variable|not a Real)"),
+        (lambda s, vr: s.setInteger([vr["ground_height"]], [1]), "not an Integer"),
+        (lambda s, vr: s.setReal([vr["x"]], [5.0]), "(x .value reference \\d+. is an output|not a Real)"),
+        (lambda s, vr: s.setReal([vr["gravity"]], [3.0]), "fixed"),
+    ],
+    ids=["unknown", "wrong-type", "output", "fixed-after-init"],
+)
+def test_a_bad_set_call_is_an_error_not_fatal_and_changes_nothing(fmu, call, message, capfd):
+    """A bad fmi2Set* call (unknown reference, another type, an output, a fixed parameter after
+    initialisation) takes nothing and is an error, not fmi2Fatal: the native FMU returns fmi2Error;
+    the Python FMU (pythonfmu makes any exception fatal) logs it at status error and refuses every
+    later step with it. Either way fmi2Reset brings the instance back, and other instances go on."""
+    slave, vr = _instance(fmu, "bad-call")
+    other, vr2 = _instance(fmu, "other")
+    before = slave.getReal([vr["x"], vr["gravity"]])
+    if _native(fmu):
+        with pytest.raises(FMICallException, match="status 3"):  # fmi2Error
+            call(slave, vr)
+    else:
+        call(slave, vr)  # the call returns; its error is logged and kept
+        with pytest.raises(FMICallException, match="status 2"):  # every step refused (fmi2Discard)
+            slave.doStep(currentCommunicationPoint=0.0, communicationStepSize=0.1)
+    out = capfd.readouterr().out
+    assert re.search(message, out), out
+    assert slave.getReal([vr["x"], vr["gravity"]]) == before  # the call took nothing
+    other.setInteger([vr2["command"]], [0])
+    other.doStep(currentCommunicationPoint=0.0, communicationStepSize=0.1)  # not fatal for the others
+    assert other.getReal([vr2["x"]])[0] > 0
+    slave.reset()
+    slave.setupExperiment(startTime=0.0)
+    slave.enterInitializationMode()
+    slave.exitInitializationMode()
+    slave.setInteger([vr["command"]], [0])
+    slave.doStep(currentCommunicationPoint=0.0, communicationStepSize=0.1)  # usable again after reset
+    assert slave.getReal([vr["x"]])[0] > before[0]
+    for s in (slave, other):
+        s.terminate()
+        s.freeInstance()

@@ -316,6 +316,60 @@ def test_onnxruntime_backend_errors(native, policy, tmp_path):
     assert int8.add((1.0, 1.0, 0.0), 0.0, (5.0, 1.0, 0.0)) == 0
 
 
+def test_a_sidecar_beside_another_model_is_refused_by_shape(native, policy, tmp_path):
+    """npc_group_create checks the model's declared inputs and output against its sidecar: a
+    frame_stack of 8 or 2 beside the 4-frame model is refused at creation with both shapes named,
+    not at the first decision; so is a model whose linear input is wider than the sidecar says."""
+    import json
+    import shutil
+
+    import onnx
+    from onnx import TensorProto, helper, numpy_helper
+
+    ffi, lib = native
+    out = ffi.new("npc_group **")
+    OnOnnxruntime(native, policy)  # sets NPC_ONNXRUNTIME
+    model = tmp_path / "other.onnx"
+    shutil.copy(policy_path(), model)
+    doc = json.loads(policy_path().with_name("guided.npc.json").read_text())
+    frames, linear = doc["frame_stack"], doc["observation"]["linear_size"]
+    for other in (8, 2):
+        (tmp_path / "other.npc.json").write_text(json.dumps(dict(doc, frame_stack=other)))
+        assert lib.npc_group_create(str(model).encode(), 0, 0, out) == lib.NPC_ERR_CONTRACT
+        text = ffi.string(lib.npc_last_error()).decode()
+        message = (
+            f'input "visual" is float[-1, {frames}, 30, 30], the sidecar contract says '
+            f"float[-1, {other}, 30, 30]"
+        )
+        assert str(model) in text and message in text, text
+        assert out[0] == ffi.NULL
+    # a model whose linear input is 5 wider than the sidecar's 4 frames of linear_size
+    wide = frames * linear + 5
+    graph = helper.make_graph(
+        [
+            helper.make_node("MatMul", ["linear", "w"], ["logits"]),
+            helper.make_node("Softmax", ["logits"], ["probs"]),
+        ],
+        "wide",
+        [
+            helper.make_tensor_value_info("visual", TensorProto.FLOAT, ["n", frames, 30, 30]),
+            helper.make_tensor_value_info("linear", TensorProto.FLOAT, ["n", wide]),
+        ],
+        [helper.make_tensor_value_info("probs", TensorProto.FLOAT, ["n", 6])],
+        [numpy_helper.from_array(np.zeros((wide, 6), np.float32), "w")],
+    )
+    onnx.save(helper.make_model(graph, opset_imports=[helper.make_opsetid("", 17)]), model)
+    (tmp_path / "other.npc.json").write_text(json.dumps(doc))
+    assert lib.npc_group_create(str(model).encode(), 0, 0, out) == lib.NPC_ERR_CONTRACT
+    text = ffi.string(lib.npc_last_error()).decode()
+    message = f'input "linear" is float[-1, {wide}], the sidecar contract says float[-1, {frames * linear}]'
+    assert message in text, text
+    shutil.copy(policy_path(), model)
+    (tmp_path / "other.npc.json").write_text(json.dumps(doc))  # the right sidecar: accepted
+    assert lib.npc_group_create(str(model).encode(), 0, 0, out) == lib.NPC_OK
+    lib.npc_group_destroy(out[0])
+
+
 def test_a_failed_update_changes_nothing(native, policy):
     c = Hosted(native, policy, seed=3)
     a = c.add((10.0, 10.0, 0.0), 0.0, (20.0, 10.0, 0.0))

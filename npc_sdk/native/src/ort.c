@@ -39,10 +39,16 @@ enum {
     SET_INTER_OP_THREADS = 25,
     SESSION_GET_INPUT_COUNT = 30,
     SESSION_GET_OUTPUT_COUNT = 31,
+    SESSION_GET_INPUT_TYPE_INFO = 33,
+    SESSION_GET_OUTPUT_TYPE_INFO = 34,
     SESSION_GET_INPUT_NAME = 36,
     SESSION_GET_OUTPUT_NAME = 37,
     CREATE_TENSOR_WITH_DATA = 49,
     GET_TENSOR_MUTABLE_DATA = 51,
+    CAST_TYPE_INFO_TO_TENSOR_INFO = 55,
+    GET_TENSOR_ELEMENT_TYPE = 60,
+    GET_DIMENSIONS_COUNT = 61,
+    GET_DIMENSIONS = 62,
     CREATE_CPU_MEMORY_INFO = 69,
     ALLOCATOR_FREE = 76,
     GET_DEFAULT_ALLOCATOR = 78,
@@ -51,6 +57,7 @@ enum {
     RELEASE_MEMORY_INFO = 94,
     RELEASE_SESSION = 95,
     RELEASE_VALUE = 96,
+    RELEASE_TYPE_INFO = 98,
     RELEASE_SESSION_OPTIONS = 100
 };
 
@@ -71,12 +78,18 @@ typedef OrtStatus *(*cpu_memory_info_fn)(int allocator_type, int mem_type, void 
 typedef OrtStatus *(*allocator_free_fn)(void *allocator, void *p);
 typedef OrtStatus *(*default_allocator_fn)(void **out);
 typedef void (*release_fn)(void *);
+typedef OrtStatus *(*type_info_fn)(const void *session, size_t index, void **out);
+typedef OrtStatus *(*cast_tensor_info_fn)(const void *type_info, const void **out);
+typedef OrtStatus *(*element_type_fn)(const void *info, int *out);
+typedef OrtStatus *(*dims_count_fn)(const void *info, size_t *out);
+typedef OrtStatus *(*dims_fn)(const void *info, int64_t *values, size_t count);
 
 typedef struct {
     void *library;
     const ort_fn *api;
     void *env, *options, *session, *memory;
     int frames, linear_size;
+    size_t probs_index; /* where "probs" is among the model's outputs */
     char error[256];
 } ort_backend;
 
@@ -185,6 +198,7 @@ static int check_names(ort_backend *b, int inputs) {
             else failed = 1;
         } else if (strcmp(name, "probs") == 0) {
             found = 1;
+            b->probs_index = k;
         }
         CALL(b, ALLOCATOR_FREE, allocator_free_fn)(allocator, name);
     }
@@ -197,6 +211,58 @@ static int check_names(ort_backend *b, int inputs) {
         return 1;
     }
     return 0;
+}
+
+/* The shape of input (or output) ``index`` as the model declares it: a float tensor of ``want_n``
+ * dimensions whose fixed sizes are ``want`` (a size of -1 in either is free: the batch). 0 when it
+ * matches, 1 (b->error says why) when not, -1 when onnxruntime fails. */
+static int check_shape(ort_backend *b, int input, size_t index, const char *name, const int64_t *want, size_t want_n) {
+    void *info = NULL;
+    const void *tensor = NULL;
+    int64_t dims[8];
+    size_t n = 0, k;
+    int type = 0, rc = -1;
+    char got[64] = "", need[64] = ""; /* with the name capped, the message fits b->error */
+    if (status_error(b, CALL(b, input ? SESSION_GET_INPUT_TYPE_INFO : SESSION_GET_OUTPUT_TYPE_INFO, type_info_fn)(
+                            b->session, index, &info), "onnxruntime"))
+        return -1;
+    if (status_error(b, CALL(b, CAST_TYPE_INFO_TO_TENSOR_INFO, cast_tensor_info_fn)(info, &tensor), "onnxruntime"))
+        goto done;
+    if (!tensor) { /* a sequence or a map, not a tensor */
+        snprintf(b->error, sizeof b->error, "the model's %s \"%.16s\" is not a tensor", input ? "input" : "output", name);
+        rc = 1;
+        goto done;
+    }
+    if (status_error(b, CALL(b, GET_TENSOR_ELEMENT_TYPE, element_type_fn)(tensor, &type), "onnxruntime") ||
+        status_error(b, CALL(b, GET_DIMENSIONS_COUNT, dims_count_fn)(tensor, &n), "onnxruntime"))
+        goto done;
+    if (n <= 8 && status_error(b, CALL(b, GET_DIMENSIONS, dims_fn)(tensor, dims, n), "onnxruntime")) goto done;
+    rc = 0;
+    if (type != 1 || n != want_n) rc = 1; /* ONNX_TENSOR_ELEMENT_DATA_TYPE_FLOAT */
+    for (k = 0; !rc && k < n; k++)
+        if (dims[k] >= 0 && want[k] >= 0 && dims[k] != want[k]) rc = 1;
+    if (rc) {
+        for (k = 0; k < n && k < 8; k++)
+            snprintf(got + strlen(got), sizeof got - strlen(got), "%s%lld", k ? ", " : "", (long long)dims[k]);
+        for (k = 0; k < want_n; k++)
+            snprintf(need + strlen(need), sizeof need - strlen(need), "%s%lld", k ? ", " : "", (long long)want[k]);
+        snprintf(b->error, sizeof b->error, "the model's %s \"%.16s\" is %s[%s], the sidecar contract says float[%s] (-1: any)",
+                 input ? "input" : "output", name, type == 1 ? "float" : "a non-float tensor ", got, need);
+    }
+done:
+    CALL(b, RELEASE_TYPE_INFO, release_fn)(info); /* tensor belongs to info */
+    return rc;
+}
+
+/* The model's inputs and output against the sidecar's frame_stack and linear_size: a sidecar beside
+ * another model is refused here, not at the first decision. */
+static int check_shapes(ort_backend *b) {
+    const int64_t visual[4] = {-1, b->frames, 30, 30}, linear[2] = {-1, (int64_t)b->frames * b->linear_size};
+    const int64_t probs[2] = {-1, 6};
+    int rc;
+    if ((rc = check_shape(b, 1, 0, "visual", visual, 4)) != 0) return rc;
+    if ((rc = check_shape(b, 1, 1, "linear", linear, 2)) != 0) return rc;
+    return check_shape(b, 0, b->probs_index, "probs", probs, 2);
 }
 
 static int ort_policy(void *user, int32_t n, const float *visual, const float *linear, float *probs) {
@@ -274,7 +340,7 @@ int npc_group_create(const char *model_path, int32_t greedy, uint64_t seed, npc_
         rc = group_fail(NPC_ERR_IO, "%s", b->error); /* not a model onnxruntime can load */
         goto fail;
     }
-    if ((rc = check_names(b, 1)) != 0 || (rc = check_names(b, 0)) != 0) {
+    if ((rc = check_names(b, 1)) != 0 || (rc = check_names(b, 0)) != 0 || (rc = check_shapes(b)) != 0) {
         rc = group_fail(rc < 0 ? NPC_ERR_INTERNAL : NPC_ERR_CONTRACT, "%s: %s", model_path, b->error);
         goto fail;
     }

@@ -243,7 +243,8 @@ def build_parser() -> argparse.ArgumentParser:
         metavar="POLICY_OR_RUN",
         help="fine-tune: start from this policy's weights (an exported .onnx, e.g. "
         "npc_sdk/policies/guided.onnx, a checkpoint or a run directory) instead of from scratch; the "
-        "pretraining is skipped and the curriculum starts at its hard stage. With --scene, the run "
+        "pretraining is skipped (unless the config's pretrain.after_init is true: then it runs on top of "
+        "these weights) and the curriculum starts at its hard stage. With --scene, the run "
         "trains on that scene alone (a user's level): npc-sdk train --init POLICY --scene my_level.json "
         "--max-minutes 20",
     )

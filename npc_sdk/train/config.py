@@ -230,6 +230,11 @@ class PretrainConfig:
     """The teacher keeps to the episode's route where it is free: metres of cost per metre of distance
     from it for each cell its path enters (``AStarAgent.route_weight``). 0: the cheapest path, wherever
     it runs."""
+    after_init: bool = False
+    """With ``init`` (``npc-sdk train --init``), run this imitation on top of the given weights too (its
+    A* episodes, cloning and DAgger rounds start from them; the labelled states are replayed as
+    ``replay_coef`` says) rather than skipping it: a policy carried on to a new training mix. Off: a
+    fine-tune goes straight to A3C."""
 
     @property
     def enabled(self) -> bool:

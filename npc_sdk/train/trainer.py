@@ -279,10 +279,11 @@ def _train_locked(config, run_dir, resume, progress, max_seconds, env_factory, b
     started_ray = ray_backend is not None and ray_backend.start_ray(address, config.resolved_workers())
     try:
         actors = ray_backend.start_actors(run, env_factory) if ray_backend is not None else None
-        if run.ckpt is None and config.pretrain.enabled and not config.init:
+        imitate = config.pretrain.enabled and (not config.init or config.pretrain.after_init)
+        if run.ckpt is None and imitate:
             _pretrain_or_stop(run, progress, None if actors is None else ray_backend.RayEpisodes(actors))
         replay = None
-        if config.pretrain.replay_coef > 0 and not config.init:
+        if config.pretrain.replay_coef > 0 and imitate:
             from npc_sdk.train.demos import load_replay
 
             replay = load_replay(run_dir / "demos")  # memory-mapped: the forked workers share its pages

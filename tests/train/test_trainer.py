@@ -283,6 +283,38 @@ def test_init_fine_tunes_from_an_exported_policy_or_a_run(tiny_exports, tmp_path
         initial_weights(tmp_path / "none.onnx")
 
 
+def test_init_with_after_init_imitates_on_top_of_the_given_weights(tiny_exports, tmp_path):
+    """pretrain.after_init: an --init run plays its A* episodes and DAgger rounds from the given
+    weights (the first DAgger round's network is the policy's, moved only by the cloning), keeps the
+    labelled states for the replay, and reports the imitation in its checkpoint; the curriculum still
+    starts at its hard stage."""
+    from npc_sdk.cli import main
+    from npc_sdk.train.checkpoint import initial_weights, load_checkpoint
+
+    _, onnx_path, _ = tiny_exports["guided"]
+    cfg = tmp_path / "carry.json"
+    pre = {"after_init": True, "hard_episodes": 2, "easy_episodes": 1, "epochs": 1}
+    pre |= {"dagger_rounds": 1, "dagger_episodes": 1, "replay_coef": 1.0}
+    cfg.write_text(json.dumps({"pretrain": pre}))
+    out = tmp_path / "carried"
+    argv = ["train", "--init", str(onnx_path), "--config", str(cfg), "--scene", "playground"]
+    argv += ["--out", str(out), "--episodes", "2", "--workers", "1", "--no-progress"]
+    assert main(argv) == 0
+    ckpt = load_checkpoint(out)
+    report = ckpt["pretrain"]
+    assert report["episodes"] == 4 and report["samples"] > 0 and len(report["rounds"]) == 1
+    assert ckpt["curriculum"]["stage_started"].get("hard") == 0
+    assert (out / "demos").is_dir()
+    _, start = initial_weights(onnx_path)
+    _, imitated = initial_weights(out / "checkpoints" / "pretrained.pt")
+    assert set(start) == set(imitated)
+    moved = [k for k in start if not torch.equal(start[k], imitated[k])]
+    assert moved, "the imitation left the given weights as they were"
+    # the fits moved the policy a little from where it started, not to a fresh network
+    drift = max(float((start[k] - imitated[k]).abs().max()) for k in start)
+    assert 0 < drift < 0.5
+
+
 def test_a_binary_metrics_table_is_refused_naming_it(tiny, tmp_path, capsys):
     """A metrics.csv that is not the trainer's (binary, another table) stops --resume and plot with
     one line naming the file, instead of a UnicodeDecodeError."""

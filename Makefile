@@ -31,7 +31,7 @@ format: $(STAMP)
 	$(VENV)/bin/ruff check --fix .
 
 # The main job on the embedded default scene. First the product: the route-guided policy that ships in
-# the package sends 6 NPCs to hard goals across the city through the runtime, 3 props on each route
+# the package sends 6 NPCs to hard goals across the city through the runtime, up to 3 props on each route
 # (demo-out/play.png, one zoomed panel per NPC). Then a short training run of the paper's base preset
 # (progress bar), its test phase next to the A* baseline on the same episodes, the training curve, its
 # ONNX export; the city with a scripted episode; the two-level controller's jump timeline. About 2.5

@@ -1,0 +1,35 @@
+"""README's Python snippets run as written: each in a fresh namespace, in its own directory."""
+
+from __future__ import annotations
+
+import re
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parent.parent
+SNIPPETS = re.findall(r"^```python\n(.*?)^```", (ROOT / "README.md").read_text(encoding="utf-8"), re.M | re.S)
+
+
+def test_the_readme_has_its_snippets():
+    assert len(SNIPPETS) >= 5
+    assert any("NpcGroup.from_default_policy()" in s for s in SNIPPETS)
+
+
+@pytest.mark.parametrize("code", SNIPPETS, ids=[f"snippet{i}" for i in range(len(SNIPPETS))])
+def test_a_readme_snippet_runs_as_written(code, tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    namespace: dict[str, object] = {"__name__": "readme"}
+    exec(compile(code, "README.md", "exec"), namespace)  # the README's own code
+    names = set(namespace)
+    if "group" in names and "npc" in names:  # an NPC was added: the group knows it
+        group, npc = namespace["group"], namespace["npc"]
+        assert group.route_status(npc)[1] >= 0.0
+    if "obs" in names:  # the gymnasium snippet: the shapes its comment gives
+        said = re.search(r'"visual": (\(.*?\)), "linear": (\(.*?\))', code)
+        obs = namespace["obs"]
+        assert str(obs["visual"].shape) == said[1] and str(obs["linear"].shape) == said[2], said
+    if "out" in names and "frame" in names and "c" in names:  # the game loop ran and moved the NPC
+        start = namespace["corners"][0]
+        feet = namespace["feet"]
+        assert ((feet[0] - start[0]) ** 2 + (feet[1] - start[1]) ** 2) ** 0.5 > 1.0, feet

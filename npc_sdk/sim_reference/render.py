@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import itertools
 from collections.abc import Sequence
 from pathlib import Path
 
@@ -69,12 +70,30 @@ def draw_map(fig, ax, scene: Scene, hf: Heightfield, colorbar: bool = True):
     norm = PowerNorm(0.45, vmin=0.0, vmax=max(scene.height, 1.0))
     im = ax.imshow(top, origin="lower", extent=extent, cmap="viridis", norm=norm)
     if colorbar:
-        fig.colorbar(im, ax=ax, label="top surface height (m, power scale 0.45)", shrink=0.8)
-    for name, colour in (("wall", "black"), ("ramp", "orange"), ("stairs", "magenta")):
+        fig.colorbar(im, ax=ax, label=HEIGHT_LABEL, shrink=0.8)
+    for name, colour in OUTLINES:
         mask = (code == C[name]).astype(float)
         if mask.any():
             ax.contour(mask, levels=[0.5], colors=[colour], linewidths=0.6, origin="lower", extent=extent)
     return im
+
+
+HEIGHT_LABEL = "top surface height (m, power scale 0.45)"
+OUTLINES = (("wall", "black"), ("ramp", "orange"), ("stairs", "magenta"))
+
+
+def _outlined(hf: Heightfield) -> set[str]:
+    """The object kinds :func:`draw_map` outlines on this heightfield (those on its top surface)."""
+    from npc_sdk.runtime.contract import OBJECT_CODE_BY_NAME as C
+
+    _, code = _top_surface(hf)
+    return {name for name, _ in OUTLINES if (code == C[name]).any()}
+
+
+def _route_effects():
+    from matplotlib import patheffects
+
+    return [patheffects.Stroke(linewidth=2.4, foreground="black", alpha=0.6), patheffects.Normal()]
 
 
 def _draw_trajectory(plt, ax, tr: dict, label: str | None = None) -> None:
@@ -84,7 +103,9 @@ def _draw_trajectory(plt, ax, tr: dict, label: str | None = None) -> None:
         ax.plot(route[:, 0], route[:, 1], ls=":", color="cyan", lw=0.9, alpha=0.7)
     if tr.get("route") is not None:
         route = np.asarray(tr["route"], float)
-        ax.plot(route[:, 0], route[:, 1], ls="--", color="white", lw=1.2, alpha=0.9)
+        ax.plot(
+            route[:, 0], route[:, 1], ls="--", color="white", lw=1.2, alpha=0.9, path_effects=_route_effects()
+        )
     pts = np.asarray([p[:3] for p in tr["points"]], float)
     grounded = [bool(p[4]) for p in tr["points"]]
     for i in range(1, len(pts)):
@@ -102,24 +123,45 @@ def _draw_trajectory(plt, ax, tr: dict, label: str | None = None) -> None:
         ax.add_patch(plt.Rectangle((o.x0, o.y0), o.x1 - o.x0, o.y1 - o.y0, color="crimson", alpha=0.8))
 
 
-def _legend_handles(routes: bool, replanned: bool = False):
+def _legend_handles(trajectories: Sequence[dict], hf: Heightfield):
+    """Legend entries for what the picture shows: a jump only if one happened, props only if placed,
+    the outlines of the kinds on the map, the routes if any were given."""
     from matplotlib.lines import Line2D
     from matplotlib.patches import Patch
 
-    handles = [
-        Line2D([], [], color="red", label="walking"),
-        Line2D([], [], color="blue", label="jump / fall"),
-        Line2D([], [], marker="o", ls="", color="white", mec="black", label="start"),
-        Line2D([], [], marker="*", ls="", color="limegreen", mec="black", ms=11, label="goal"),
-        Patch(color="crimson", alpha=0.8, label="obstacle / prop"),
-        Line2D([], [], color="orange", lw=0.8, label="ramp outline"),
-        Line2D([], [], color="magenta", lw=0.8, label="stairs outline"),
-        Line2D([], [], color="black", lw=0.8, label="wall outline"),
+    walked = flew = False
+    for tr in trajectories:
+        grounded = [bool(p[4]) for p in tr["points"]]
+        pairs = [a and b for a, b in itertools.pairwise(grounded)]
+        walked, flew = walked or any(pairs), flew or not all(pairs)
+    handles = []
+    if any(tr.get("route") is not None for tr in trajectories):
+        handles.append(
+            Line2D(
+                [],
+                [],
+                color="white",
+                ls="--",
+                path_effects=_route_effects(),
+                label="route (baked before the props)",
+            )
+        )
+    if any(tr.get("replanned") for tr in trajectories):
+        handles.append(Line2D([], [], color="cyan", ls=":", label="route planned again (off_route)"))
+    if walked:
+        handles.append(Line2D([], [], color="red", label="walking"))
+    if flew:
+        handles.append(Line2D([], [], color="blue", label="jump / fall"))
+    handles.append(Line2D([], [], marker="o", ls="", color="white", mec="black", label="start"))
+    handles.append(Line2D([], [], marker="*", ls="", color="limegreen", mec="black", ms=11, label="goal"))
+    if any(tr.get("obstacles") for tr in trajectories):
+        handles.append(Patch(color="crimson", alpha=0.8, label="obstacle / prop"))
+    outlined = _outlined(hf)
+    handles += [
+        Line2D([], [], color=colour, lw=0.8, label=f"{name} outline")
+        for name, colour in OUTLINES
+        if name in outlined
     ]
-    if routes:
-        handles.insert(0, Line2D([], [], color="grey", ls="--", label="route (baked before the props)"))
-    if replanned:
-        handles.insert(1, Line2D([], [], color="cyan", ls=":", label="route planned again (off_route)"))
     return handles
 
 
@@ -151,10 +193,8 @@ def render_scene(
     ax.set_ylabel("y (m)")
     ax.set_title(title or f"{scene.name}: {scene.width:g} x {scene.depth:g} x {scene.height:g} m")
     if trajectories:
-        routes = any(tr.get("route") is not None for tr in trajectories)
-        replanned = any(tr.get("replanned") for tr in trajectories)
         ax.legend(
-            handles=_legend_handles(routes, replanned),
+            handles=_legend_handles(trajectories, hf),
             loc="upper left",
             bbox_to_anchor=(1.25, 1.0),
             fontsize=8,
@@ -227,7 +267,7 @@ def render_trips(
     fig, axes = plt.subplots(rows, cols, figsize=(4.6 * cols + 2.2, 4.4 * rows), squeeze=False)
     for k, tr in enumerate(trips):
         ax = axes[k // cols][k % cols]
-        draw_map(fig, ax, scene, hf, colorbar=False)
+        image = draw_map(fig, ax, scene, hf, colorbar=False)  # one scale: every panel shares the bar
         name = tr.get("name", f"NPC {k}")
         _draw_trajectory(plt, ax, tr, label=name)
         x0, y0, x1, y1 = fit_view([{**tr, "points": [*tr["points"], *(tr.get("route") or [])]}], pad)
@@ -247,12 +287,15 @@ def render_trips(
         ax.tick_params(labelsize=7)
     for k in range(n, rows * cols):
         axes[k // cols][k % cols].axis("off")
-    routes = any(tr.get("route") is not None for tr in trips)
-    replanned = any(tr.get("replanned") for tr in trips)
-    fig.legend(handles=_legend_handles(routes, replanned), loc="center right", fontsize=8)
+    margin = 2.0 / (4.6 * cols + 2.2)  # the right-hand strip: the legend over the height colour bar
+    fig.legend(handles=_legend_handles(trips, hf), loc="upper right", fontsize=8)
     if title:
         fig.suptitle(title)
-    fig.tight_layout(rect=(0, 0, 1 - 2.0 / (4.6 * cols + 2.2), 1))
+    fig.tight_layout(rect=(0, 0, 1 - margin, 1))
+    cax = fig.add_axes((1 - margin + 0.015, 0.06, 0.018, 0.32))
+    fig.colorbar(image, cax=cax, label=HEIGHT_LABEL)
+    cax.tick_params(labelsize=7)
+    cax.yaxis.label.set_size(8)
     out = _save(fig, path)
     plt.close(fig)
     return out

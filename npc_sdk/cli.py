@@ -484,6 +484,14 @@ def build_parser() -> argparse.ArgumentParser:
         help="props on each route, up to (fewer where it has no room)",
     )
     pa.add_argument(
+        "--prop-layout",
+        choices=PROP_LAYOUTS,
+        default="route",
+        help="where the props stand, as for eval (choke: doorways, corridors, stair and ramp feet; "
+        "choke_cluster: choke points and clusters, the hand-authored suite's test; block: a cluster that "
+        "shuts the route's way, so the NPC is blocked and the host plans around it)",
+    )
+    pa.add_argument(
         "--seed", type=_bounded_int(0, 2**32 - 1), default=0, help="seed of the tasks and sampling"
     )
     pa.add_argument("-o", "--output", default="play.png", help="PNG to write")
@@ -880,7 +888,16 @@ def _play(args: argparse.Namespace) -> int:
             f"npc-sdk play runs the reference sim, which needs the train extra ({e.name} is missing): "
             "pip install 'npc-sdk[train]'"
         ) from None
-    results = play(args.policy, args.scene, args.npcs, args.seconds, args.seed, args.difficulty, args.props)
+    results = play(
+        args.policy,
+        args.scene,
+        args.npcs,
+        args.seconds,
+        args.seed,
+        args.difficulty,
+        args.props,
+        prop_layout=args.prop_layout,
+    )
     scene = load_scene(args.scene)
     done = sum(r["success"] for r in results)
     out = render_trips(
@@ -896,10 +913,12 @@ def _play(args: argparse.Namespace) -> int:
             if r["success"]
             else f"{r['distance']:.1f} m from its goal after {args.seconds:g} s"
         )
-        props, replans = len(r["obstacles"]), r["replans"]
+        props, replans, blocked = len(r["obstacles"]), r["replans"], r["blocked"]
         print(
-            f"{r['name']}: {state} ({props} prop{'' if props == 1 else 's'} on its route, "
-            f"{replans} new route{'' if replans == 1 else 's'})"
+            f"{r['name']}: {state} ({props} prop{'' if props == 1 else 's'} on its way, "
+            f"{replans} new route{'' if replans == 1 else 's'}"
+            + (f", {blocked} of them around a place it was blocked at" if blocked else "")
+            + ")"
         )
     print(f"{done} of {len(results)} NPCs reached their goal; wrote {out}")
     return 0

@@ -30,8 +30,11 @@ def play(
     difficulty: str = "hard",
     props: int = 3,
     fps: int = 60,
+    prop_layout: str = "route",
 ) -> list[dict]:
-    """Run ``npcs`` NPCs until each reached its goal or ``seconds`` passed; one record per NPC."""
+    """Run ``npcs`` NPCs until each reached its goal or ``seconds`` passed; one record per NPC.
+    ``prop_layout`` says where the props stand (``task_params.PROP_LAYOUTS``: e.g. ``choke`` in
+    doorways and at stair feet, ``block`` a cluster that shuts the route's way)."""
     from npc_sdk.runtime.contract import GOAL_HEIGHT, GOAL_RADIUS
     from npc_sdk.runtime.group import NpcGroup
     from npc_sdk.runtime.policy import OnnxPolicy
@@ -50,7 +53,7 @@ def play(
         group = NpcGroup(OnnxPolicy(policy_path), greedy=False, seed=seed)
     graph = WalkGraph.from_world(world, group.params)
     guided = group.route_guided
-    sampler = TaskSampler(graph, routes=guided, props=props if guided else 0)
+    sampler = TaskSampler(graph, routes=guided, props=props if guided else 0, prop_layout=prop_layout)
     rng = np.random.default_rng(seed)
     sensor = RaySensor(world.heightfield)
     npc = {}

@@ -466,6 +466,34 @@ def test_play_command_and_example(tiny_exports, tmp_path, preset, capsys):
         assert (tmp_path / "example.png").exists() and "of 3 NPCs reached their goal" in run.stdout
 
 
+def test_play_places_the_props_as_its_layout_says(tiny_exports, capsys):
+    """--prop-layout reaches the task sampler: the props play stands are the sampler's for that layout
+    and seed, and choke props differ from props strewn along the route."""
+    from npc_sdk.sim_reference.navgraph import WalkGraph
+    from npc_sdk.sim_reference.play import play
+    from npc_sdk.sim_reference.scene import load_scene
+    from npc_sdk.sim_reference.tasks import TaskSampler
+    from npc_sdk.sim_reference.world import World
+
+    path = str(tiny_exports["guided"][1])
+    office = str(Path(__file__).resolve().parents[2] / "bench" / "levels" / "office.json")
+    runs = {
+        lay: play(path, office, npcs=2, seconds=0.1, seed=4, prop_layout=lay) for lay in ["route", "choke"]
+    }
+    params = NpcGroup(OnnxPolicy(path)).params
+    graph = WalkGraph.from_world(World.from_scene(load_scene(office)), params)
+    for lay, results in runs.items():
+        sampler = TaskSampler(graph, routes=True, props=3, prop_layout=lay)
+        rng = np.random.default_rng(4)
+        for r in results:
+            task = sampler.sample(rng, "hard")
+            assert r["obstacles"] == list(task.obstacles) and len(task.obstacles) > 0
+    assert [r["obstacles"] for r in runs["route"]] != [r["obstacles"] for r in runs["choke"]]
+    with pytest.raises(SystemExit):
+        main(["play", path, "--prop-layout", "doorway"])
+    assert "invalid choice: 'doorway'" in capsys.readouterr().err
+
+
 def test_a_refused_call_changes_nothing(tiny_exports):
     """Two groups in lockstep; one of them also gets each failing call. Their outputs stay equal."""
     path = tiny_exports["base"][1]

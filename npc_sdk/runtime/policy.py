@@ -28,7 +28,7 @@ from npc_sdk.runtime.contract import (
 from npc_sdk.runtime.route import RouteParams
 from npc_sdk.validation import parse_json_text
 
-__all__ = ["OnnxPolicy", "PolicyContract"]
+__all__ = ["OnnxPolicy", "PolicyContract", "contract_from_metadata"]
 
 
 @dataclass(frozen=True)
@@ -56,6 +56,110 @@ def _major(version: str) -> int:
         return int(version.split(".")[0])
     except ValueError:
         return -1
+
+
+def contract_from_metadata(meta: dict[str, str], path: str, *, route_support: bool = True) -> PolicyContract:
+    """The contract that a model's metadata strings (``spec/onnx.md``) carry, each field checked: a bad
+    one is a ContractError naming ``path`` and the field. ``OnnxPolicy`` reads it from the model; a
+    golden-vector replay from the model's ``X.npc.json`` sidecar."""
+    missing = [k for k in METADATA_KEYS if k not in meta]
+    if missing:
+        raise ContractError(f"{path}: not an npc-sdk policy (metadata lacks {', '.join(missing)})")
+    version = meta["contract_version"]
+    if _major(version) != _major(CONTRACT_VERSION):
+        raise ContractError(
+            f"{path}: contract version {version} is incompatible with this runtime's "
+            f"{CONTRACT_VERSION} (major versions differ); re-export the policy with a matching npc-sdk"
+        )
+    try:  # strict JSON, as every other document: duplicate keys, NaN and Infinity are refused
+        model = parse_json_text(meta["model"])
+        observation = parse_json_text(meta["observation"])
+        route_meta = parse_json_text(meta["route"]) if "route" in meta else None
+    except ValueError as e:
+        raise ContractError(f"{path}: metadata is not valid JSON ({e})") from None
+    if (
+        not isinstance(observation, dict)
+        or isinstance(observation.get("linear_size"), bool)
+        or not isinstance(observation.get("linear_size"), int)
+    ):
+        raise ContractError(
+            f"{path}: metadata observation is {meta['observation'][:80]!r}, expected an object "
+            "with an integer linear_size"
+        )
+    frame_stack, interval = _checked_numbers(meta, model, path)
+    route = None
+    if route_meta is not None:
+        if not route_support:
+            raise ContractError(
+                f"{path}: a route-guided policy (contract {version}, metadata 'route'); this "
+                "host has no route tracking: give it routes (npc_sdk.runtime.route, contract >= 1.1) "
+                "or use a policy without route guidance"
+            )
+        kinds = route_meta.pop("link_kinds", list(LINK_KINDS)) if isinstance(route_meta, dict) else None
+        if kinds != list(LINK_KINDS):
+            raise ContractError(
+                f"{path}: metadata route.link_kinds is {kinds!r}, expected {list(LINK_KINDS)}"
+            )
+        route = RouteParams.from_dict(route_meta, file=path)
+    contract = PolicyContract(
+        version=version,
+        frame_stack=frame_stack,
+        linear_size=int(observation["linear_size"]),
+        animation_status=meta["animation_status"] == "true",
+        decision_interval=interval,
+        recurrent=model["core"] == "lstm",
+        lstm_layers=int(model.get("lstm_layers", 1)),
+        lstm_size=int(model.get("lstm_size", 128)),
+        metadata=meta,
+        route=route,
+    )
+    expected_size = linear_size(contract.animation_status, route is not None)
+    if contract.linear_size != expected_size:
+        raise ContractError(
+            f"{path}: metadata observation.linear_size is {contract.linear_size}, expected "
+            f"{expected_size} for animation_status={contract.animation_status} and "
+            f"route={'yes' if route is not None else 'no'}"
+        )
+    return contract
+
+
+def _checked_numbers(meta: dict[str, str], model: object, path: str) -> tuple[int, float]:
+    """frame_stack and decision_interval from the metadata, and the controller parameters and
+    animation graph it carries, each checked: a bad one is a ContractError naming the field."""
+    from npc_sdk.anim_graph import parse_graph
+    from npc_sdk.errors import NpcSdkError
+    from npc_sdk.runtime.controller import ControllerParams
+
+    try:
+        frame_stack = int(meta["frame_stack"])
+    except ValueError:
+        frame_stack = 0
+    if not 1 <= frame_stack <= 64:
+        raise ContractError(f"{path}: metadata frame_stack is {meta['frame_stack']!r}, expected 1..64")
+    try:
+        interval = float(meta["decision_interval"])
+    except ValueError:
+        interval = math.nan
+    if not (math.isfinite(interval) and 0 < interval <= 10):
+        raise ContractError(
+            f"{path}: metadata decision_interval is {meta['decision_interval']!r}, "
+            "expected seconds in (0, 10]"
+        )
+    if not isinstance(model, dict) or model.get("core") not in ("ff", "lstm"):
+        raise ContractError(f"{path}: metadata model is {model!r}, expected an object with core ff or lstm")
+    for key, parse in (
+        ("controller_params", lambda d: ControllerParams.from_dict(d, file="controller_params")),
+        ("anim_graph", lambda d: parse_graph(d, file="anim_graph")),
+    ):
+        try:
+            document = parse_json_text(meta[key])
+        except ValueError as e:
+            raise ContractError(f"{path}: metadata {key}: not valid JSON ({e})") from None
+        try:
+            parse(document)
+        except (NpcSdkError, TypeError) as e:  # the error names the field: "{key}: $.path: ..."
+            raise ContractError(f"{path}: metadata {e}") from None
+    return frame_stack, interval
 
 
 class OnnxPolicy:
@@ -88,64 +192,8 @@ class OnnxPolicy:
         except Exception as e:  # onnxruntime raises its own exception types for unreadable models
             raise ContractError(f"{self.path}: not a loadable ONNX model ({e})") from e
         meta = dict(self.session.get_modelmeta().custom_metadata_map)
-        missing = [k for k in METADATA_KEYS if k not in meta]
-        if missing:
-            raise ContractError(f"{self.path}: not an npc-sdk policy (metadata lacks {', '.join(missing)})")
-        version = meta["contract_version"]
-        if _major(version) != _major(CONTRACT_VERSION):
-            raise ContractError(
-                f"{self.path}: contract version {version} is incompatible with this runtime's "
-                f"{CONTRACT_VERSION} (major versions differ); re-export the policy with a matching npc-sdk"
-            )
-        try:  # strict JSON, as every other document: duplicate keys, NaN and Infinity are refused
-            model = parse_json_text(meta["model"])
-            observation = parse_json_text(meta["observation"])
-            route_meta = parse_json_text(meta["route"]) if "route" in meta else None
-        except ValueError as e:
-            raise ContractError(f"{self.path}: metadata is not valid JSON ({e})") from None
-        if (
-            not isinstance(observation, dict)
-            or isinstance(observation.get("linear_size"), bool)
-            or not isinstance(observation.get("linear_size"), int)
-        ):
-            raise ContractError(
-                f"{self.path}: metadata observation is {meta['observation'][:80]!r}, expected an object "
-                "with an integer linear_size"
-            )
-        frame_stack, interval = self._checked_numbers(meta, model)
-        route = None
-        if route_meta is not None:
-            if not route_support:
-                raise ContractError(
-                    f"{self.path}: a route-guided policy (contract {version}, metadata 'route'); this "
-                    "host has no route tracking: give it routes (npc_sdk.runtime.route, contract >= 1.1) "
-                    "or use a policy without route guidance"
-                )
-            kinds = route_meta.pop("link_kinds", list(LINK_KINDS)) if isinstance(route_meta, dict) else None
-            if kinds != list(LINK_KINDS):
-                raise ContractError(
-                    f"{self.path}: metadata route.link_kinds is {kinds!r}, expected {list(LINK_KINDS)}"
-                )
-            route = RouteParams.from_dict(route_meta, file=str(self.path))
-        self.contract = PolicyContract(
-            version=version,
-            frame_stack=frame_stack,
-            linear_size=int(observation["linear_size"]),
-            animation_status=meta["animation_status"] == "true",
-            decision_interval=interval,
-            recurrent=model["core"] == "lstm",
-            lstm_layers=int(model.get("lstm_layers", 1)),
-            lstm_size=int(model.get("lstm_size", 128)),
-            metadata=meta,
-            route=route,
-        )
-        expected_size = linear_size(self.contract.animation_status, route is not None)
-        if self.contract.linear_size != expected_size:
-            raise ContractError(
-                f"{self.path}: metadata observation.linear_size is {self.contract.linear_size}, expected "
-                f"{expected_size} for animation_status={self.contract.animation_status} and "
-                f"route={'yes' if route is not None else 'no'}"
-            )
+        self.contract = contract_from_metadata(meta, str(self.path), route_support=route_support)
+        frame_stack = self.contract.frame_stack
         expected_in = TensorNames.INPUTS_LSTM if self.contract.recurrent else TensorNames.INPUTS_FF
         expected_out = TensorNames.OUTPUTS_LSTM if self.contract.recurrent else TensorNames.OUTPUTS_FF
         names_in = tuple(i.name for i in self.session.get_inputs())
@@ -170,48 +218,6 @@ class OnnxPolicy:
                     f"{frame_stack}, linear_size {self.contract.linear_size}) asks for (N, "
                     f"{', '.join(map(str, dims))})"
                 )
-
-    def _checked_numbers(self, meta: dict[str, str], model: object) -> tuple[int, float]:
-        """frame_stack and decision_interval from the metadata, and the controller parameters and
-        animation graph it carries, each checked: a bad one is a ContractError naming the field."""
-        from npc_sdk.anim_graph import parse_graph
-        from npc_sdk.errors import NpcSdkError
-        from npc_sdk.runtime.controller import ControllerParams
-
-        try:
-            frame_stack = int(meta["frame_stack"])
-        except ValueError:
-            frame_stack = 0
-        if not 1 <= frame_stack <= 64:
-            raise ContractError(
-                f"{self.path}: metadata frame_stack is {meta['frame_stack']!r}, expected 1..64"
-            )
-        try:
-            interval = float(meta["decision_interval"])
-        except ValueError:
-            interval = math.nan
-        if not (math.isfinite(interval) and 0 < interval <= 10):
-            raise ContractError(
-                f"{self.path}: metadata decision_interval is {meta['decision_interval']!r}, "
-                "expected seconds in (0, 10]"
-            )
-        if not isinstance(model, dict) or model.get("core") not in ("ff", "lstm"):
-            raise ContractError(
-                f"{self.path}: metadata model is {model!r}, expected an object with core ff or lstm"
-            )
-        for key, parse in (
-            ("controller_params", lambda d: ControllerParams.from_dict(d, file="controller_params")),
-            ("anim_graph", lambda d: parse_graph(d, file="anim_graph")),
-        ):
-            try:
-                document = parse_json_text(meta[key])
-            except ValueError as e:
-                raise ContractError(f"{self.path}: metadata {key}: not valid JSON ({e})") from None
-            try:
-                parse(document)
-            except (NpcSdkError, TypeError) as e:  # the error names the field: "{key}: $.path: ..."
-                raise ContractError(f"{self.path}: metadata {e}") from None
-        return frame_stack, interval
 
     @property
     def recurrent(self) -> bool:

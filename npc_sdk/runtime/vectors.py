@@ -332,28 +332,10 @@ class _RecordedPolicy:
     group replay needs of the model. ``record`` (an OnnxPolicy) runs the real model instead."""
 
     def __init__(self, sidecar: dict[str, Any], path: str, probs=None, record=None) -> None:
-        from npc_sdk.runtime.policy import PolicyContract
+        from npc_sdk.runtime.policy import contract_from_metadata
 
-        meta = _metadata(sidecar)
-        model = json.loads(meta["model"])
-        route = None
-        if "route" in meta:
-            r = json.loads(meta["route"])
-            r.pop("link_kinds", None)
-            route = RouteParams.from_dict(r, file=path)
-        self.contract = PolicyContract(
-            version=meta["contract_version"],
-            frame_stack=int(meta["frame_stack"]),
-            linear_size=int(json.loads(meta["observation"])["linear_size"]),
-            animation_status=meta["animation_status"] == "true",
-            decision_interval=float(meta["decision_interval"]),
-            recurrent=False,
-            lstm_layers=int(model.get("lstm_layers", 1)),
-            lstm_size=int(model.get("lstm_size", 128)),
-            metadata=meta,
-            route=route,
-        )
-        if model["core"] != "ff":
+        self.contract = contract_from_metadata(_metadata(sidecar), path)
+        if self.contract.recurrent:
             raise NpcSdkError(f"{path}: golden vectors of the group take a feed-forward policy")
         self.path, self.recurrent = Path(path), False
         self._probs, self._record = probs, record

@@ -46,8 +46,7 @@ def test_the_benchmark_tables_are_the_results_json():
         ("runtime", summary.runtime_block()),
         ("ray", summary.ray_block()),
     ):
-        if block is None:  # no results yet: the markers stand empty
-            block = ""
+        assert block is not None, f"bench/results/ holds no {name} results: the {name} table has no source"
         inside = page.split(f"<!-- {name} -->", 1)[1].split(f"<!-- /{name} -->", 1)[0]
         assert inside.strip() == block.strip(), (
             f"run .venv/bin/python bench/summary.py --write docs/benchmarks.md ({name})"

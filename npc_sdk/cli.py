@@ -15,7 +15,7 @@ from npc_sdk import __version__
 from npc_sdk.errors import NpcSdkError
 from npc_sdk.task_params import DIFFICULTIES, PROP_LAYOUTS, ROUTE_SOURCES
 from npc_sdk.train.config import EVAL_AGENTS as AGENTS
-from npc_sdk.train.config import PRESETS, TABLE_I_PRESETS, TRAIN_BACKENDS, CurriculumConfig
+from npc_sdk.train.config import PRESETS, TABLE_I_PRESETS, TRAIN_BACKENDS, CurriculumConfig, bound
 
 LEVEL_KINDS = ("rooms", "compound", "terraces", "jumpstairs")
 """The level generators ``scene generate --kind`` offers (``sim_reference.levels.LEVEL_KINDS``)."""
@@ -182,7 +182,7 @@ def build_parser() -> argparse.ArgumentParser:
         help="scene height in metres (tallest tower), [5, 200]",
     )
     g.add_argument(
-        "--seed", type=_bounded_int(0, 2**32 - 1), default=7, help="random seed (the bundled city uses 7)"
+        "--seed", type=_bounded_int(0, bound("seed")), default=7, help="random seed (the bundled city uses 7)"
     )
     g.add_argument("-o", "--output", required=True, help="scene JSON file to write")
     g.set_defaults(func=_scene_generate)
@@ -205,7 +205,9 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument(
         "--episode", help="an episode record JSON, or a built-in agent to play one: greedy, random"
     )
-    r.add_argument("--seed", type=_bounded_int(0, 2**32 - 1), default=0, help="seed of the played episode")
+    r.add_argument(
+        "--seed", type=_bounded_int(0, bound("seed")), default=0, help="seed of the played episode"
+    )
     r.add_argument(
         "--difficulty", choices=("easy", "hard"), default="hard", help="task of the played episode"
     )
@@ -257,7 +259,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     t.add_argument(
         "--workers",
-        type=_bounded_int(1, 256),
+        type=_bounded_int(1, bound("workers")),
         help="rollout workers: processes or Ray actors (default: one per core)",
     )
     t.add_argument(
@@ -272,8 +274,12 @@ def build_parser() -> argparse.ArgumentParser:
         help="with --backend ray: the cluster to join, auto or HOST:PORT of its head (default: start a "
         "local Ray with a CPU per worker)",
     )
-    t.add_argument("--episodes", type=_bounded_int(1, 10**7), help="episode budget (default: the preset's)")
-    t.add_argument("--seed", type=_bounded_int(0, 2**31 - 1), help="run seed (default 0)")
+    t.add_argument(
+        "--episodes",
+        type=_bounded_int(1, bound("max_episodes")),
+        help="episode budget (default: the preset's)",
+    )
+    t.add_argument("--seed", type=_bounded_int(0, bound("seed")), help="run seed (default 0)")
     t.add_argument("--out", default="runs/base", help="run directory (default: runs/base)")
     t.add_argument(
         "--resume", action="store_true", help="continue the run in --out from its latest checkpoint"
@@ -318,7 +324,7 @@ def build_parser() -> argparse.ArgumentParser:
         help=f"{_SCENE} (default: the run's; the city for astar)",
     )
     e.add_argument("--episodes", type=_bounded_int(1, 10**5), default=100, help="test episodes (default 100)")
-    e.add_argument("--seed", type=_bounded_int(0, 2**31 - 1), default=0, help="test seed (default 0)")
+    e.add_argument("--seed", type=_bounded_int(0, bound("seed")), default=0, help="test seed (default 0)")
     e.add_argument(
         "--difficulty",
         choices=DIFFICULTIES,
@@ -333,11 +339,14 @@ def build_parser() -> argparse.ArgumentParser:
         help="decision cap per episode (default: the run's, 500; 20000 for trips: their time limit decides)",
     )
     e.add_argument(
-        "--obstacles", type=_bounded_int(0, 64), default=8, help="random obstacles per episode (default 8)"
+        "--obstacles",
+        type=_bounded_int(0, bound("random_obstacles")),
+        default=8,
+        help="random obstacles per episode (default 8)",
     )
     e.add_argument(
         "--props",
-        type=_bounded_int(0, 20),
+        type=_bounded_int(0, bound("route_props")),
         help="props placed on each episode's route, unknown to the route (default: 3 for a route-guided "
         "policy, else 0)",
     )
@@ -420,7 +429,9 @@ def build_parser() -> argparse.ArgumentParser:
         help=f"{_SCENE} (default: the city)",
     )
     rp.add_argument(
-        "--workers", type=_bounded_int(1, 256), help="worker processes per run (default: one per core)"
+        "--workers",
+        type=_bounded_int(1, bound("workers")),
+        help="worker processes per run (default: one per core)",
     )
     rp.add_argument(
         "--test-episodes",
@@ -479,7 +490,7 @@ def build_parser() -> argparse.ArgumentParser:
     pa.add_argument("--difficulty", choices=DIFFICULTIES, default="hard", help="their tasks")
     pa.add_argument(
         "--props",
-        type=_bounded_int(0, 20),
+        type=_bounded_int(0, bound("route_props")),
         default=3,
         help="props on each route, up to (fewer where it has no room)",
     )
@@ -492,7 +503,7 @@ def build_parser() -> argparse.ArgumentParser:
         "shuts the route's way, so the NPC is blocked and the host plans around it)",
     )
     pa.add_argument(
-        "--seed", type=_bounded_int(0, 2**32 - 1), default=0, help="seed of the tasks and sampling"
+        "--seed", type=_bounded_int(0, bound("seed")), default=0, help="seed of the tasks and sampling"
     )
     pa.add_argument("-o", "--output", default="play.png", help="PNG to write")
     pa.set_defaults(func=_play)

@@ -133,12 +133,32 @@ def test_the_epilog_lists_every_subcommand():
     assert listed == set(sub.choices)
 
 
+def test_a_flag_and_its_config_field_share_their_bound(capsys):
+    """--seed, --props, --workers, --obstacles and --episodes refuse what their config fields refuse."""
+    from npc_sdk.train.config import bound
+
+    for argv, key in (
+        (["eval", "--agent", "astar", "--seed"], "seed"),
+        (["play", "--seed"], "seed"),
+        (["scene", "generate", "-o", "x.json", "--seed"], "seed"),
+        (["eval", "--agent", "astar", "--props"], "route_props"),
+        (["eval", "--agent", "astar", "--obstacles"], "random_obstacles"),
+        (["train", "--workers"], "workers"),
+        (["train", "--episodes"], "max_episodes"),
+    ):
+        with pytest.raises(SystemExit) as e:
+            main([*argv, str(bound(key) + 1)])
+        assert e.value.code == 2
+        lo = 1 if key in ("workers", "max_episodes") else 0
+        assert f"is outside [{lo}, {bound(key)}]" in capsys.readouterr().err, argv
+
+
 def test_play_refuses_bad_flag_values(capsys):
     cases = {
         ("--npcs", "0"): "0 is outside [1, 64]",
         ("--npcs", "x"): "'x' is not an integer",
-        ("--seed", "-1"): "-1 is outside [0, 4294967295]",
-        ("--props", "99"): "99 is outside [0, 20]",
+        ("--seed", "-1"): "-1 is outside [0, 2147483647]",
+        ("--props", "99"): "99 is outside [0, 16]",
     }
     for flags, message in cases.items():
         with pytest.raises(SystemExit) as e:
@@ -153,7 +173,7 @@ def test_play_refuses_bad_flag_values(capsys):
         (["scene", "generate", "--size", "40", "-o", "x.json"], "40 is outside [80, 1000]"),
         (["scene", "generate", "--size", "nan", "-o", "x.json"], "nan is outside [80, 1000]"),
         (["scene", "generate", "--size", "20000", "-o", "x.json"], "20000 is outside [80, 1000]"),
-        (["scene", "generate", "--seed", "-1", "-o", "x.json"], "-1 is outside [0, 4294967295]"),
+        (["scene", "generate", "--seed", "-1", "-o", "x.json"], "-1 is outside [0, 2147483647]"),
         (["eval", "--agent", "astar", "--episodes", "0"], "0 is outside [1, 100000]"),
         (["eval", "--agent", "astar", "--episodes", "-1"], "-1 is outside [1, 100000]"),
         (["train", "--max-minutes", "nan"], "nan is outside (0, 1e+06]"),

@@ -412,6 +412,12 @@ _MAX = {
 number for reals)."""
 
 
+def bound(key: str) -> int | float:
+    """The largest value of config field ``key`` (``_MAX``): the CLI's flags that set one share it, so a
+    flag and its config field refuse the same values."""
+    return _MAX[key]
+
+
 _MAY_BE_EMPTY = {"init"}
 """String fields whose empty value means "none" (``init``: from scratch)."""
 _MAX_LIST = 64

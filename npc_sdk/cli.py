@@ -1012,22 +1012,27 @@ def _export_fmu(args: argparse.Namespace) -> int:
     return 0
 
 
-_EXTRAS = {
-    "torch": "train",
-    "onnx": "train",
-    "onnxscript": "train",
-    "gymnasium": "train",
-    "pymunk": "train",
-    "numba": "train",
-    "matplotlib": "train",
-    "tqdm": "train",
-    "yaml": "train",
-    "pythonfmu": "fmu",
-    "fmpy": "fmu",
-    "cffi": "capi",
-    "ray": "ray",
-}
-"""The pyproject extra that brings each package a command may need (the runtime needs none of them)."""
+_DISTRIBUTIONS = {"yaml": "pyyaml"}
+"""Imported modules whose distribution has another name."""
+
+
+def _extra_of(module: str) -> str:
+    """The pyproject extra that brings ``module`` (the package's own metadata says; ``all`` when none
+    does, or when the metadata is missing, as in a source tree that was never installed)."""
+    import importlib.metadata
+    import re
+
+    wanted = _DISTRIBUTIONS.get(module, module).lower().replace("_", "-")
+    try:
+        requires = importlib.metadata.requires("npc-sdk") or []
+    except importlib.metadata.PackageNotFoundError:
+        return "all"
+    for req in requires:
+        name = re.match(r"[A-Za-z0-9_.-]+", req)
+        extra = re.search(r"""extra\s*==\s*["']([^"']+)["']""", req)
+        if name and extra and name.group(0).lower().replace("_", "-") == wanted and extra.group(1) != "all":
+            return extra.group(1)
+    return "all"
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -1049,7 +1054,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         print(f"npc-sdk: error: {where}: cannot be written or read: {e.strerror or e}", file=sys.stderr)
         return 1
     except ModuleNotFoundError as e:  # a base install (pip install npc-sdk) running a training-side command
-        extra = _EXTRAS.get((e.name or "").split(".")[0], "all")
+        extra = _extra_of((e.name or "").split(".")[0])
         print(
             f"npc-sdk: error: {args.command} needs {e.name}, which is not installed: "
             f"pip install 'npc-sdk[{extra}]'",

@@ -289,6 +289,20 @@ def test_a_base_install_names_the_extra(tmp_path):
     )
 
 
+def test_the_extra_named_is_the_one_the_package_metadata_lists():
+    """The extra named for a missing module comes from the installed package's requirements."""
+    import importlib.metadata
+
+    from npc_sdk.cli import _extra_of
+
+    for req in importlib.metadata.requires("npc-sdk"):
+        if 'extra == "' in req and 'extra == "all"' not in req and 'extra == "dev"' not in req:
+            name = req.split(";")[0].split(">")[0].split("=")[0].strip()
+            module = {"pyyaml": "yaml"}.get(name, name)
+            assert _extra_of(module) == req.split('extra == "')[1].rstrip('"'), req
+    assert (_extra_of("yaml"), _extra_of("cffi"), _extra_of("not_a_module")) == ("train", "capi", "all")
+
+
 def test_the_help_lists_every_subcommand():
     """The epilog of `npc-sdk --help` names every subcommand (and every scene and anim one)."""
     from npc_sdk.cli import EPILOG, build_parser

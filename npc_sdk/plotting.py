@@ -11,7 +11,7 @@ from npc_sdk.io import atomic_write
 if TYPE_CHECKING:
     from npc_sdk.runtime.timeline import Timeline
 
-__all__ = ["moving_average", "plot_success_curves", "plot_timeline", "pyplot"]
+__all__ = ["moving_average", "plot_success_curves", "plot_timeline", "pyplot", "save_figure"]
 
 
 def pyplot() -> Any:
@@ -31,7 +31,7 @@ def pyplot() -> Any:
 PICTURE_SUFFIXES = (".png", ".svg", ".pdf", ".jpg", ".jpeg")
 
 
-def _save(fig: Any, path: str | Path) -> Path:
+def save_figure(fig: Any, path: str | Path) -> Path:
     """Write a figure atomically: to a temporary name, then rename."""
     out = Path(path)
     if not out.is_dir() and out.suffix.lower() not in PICTURE_SUFFIXES:
@@ -79,7 +79,7 @@ def plot_timeline(timeline: Timeline, path: str | Path, title: str = "npc-sdk an
     handles = [plt.Rectangle((0, 0), 1, 1, color=colour[s]) for s in states]
     ax_s.legend(handles, states, loc="upper center", bbox_to_anchor=(0.5, -0.45), ncol=6, fontsize=8)
     fig.tight_layout()
-    out = _save(fig, path)
+    out = save_figure(fig, path)
     plt.close(fig)
     return out
 
@@ -125,6 +125,6 @@ def plot_success_curves(
     ax.set_title(title)
     ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize=8, borderaxespad=0.0)
     fig.tight_layout()
-    out = _save(fig, path)
+    out = save_figure(fig, path)
     plt.close(fig)
     return out

@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
+import hashlib
 import math
+from collections import OrderedDict
 from pathlib import Path
 from typing import Any, ClassVar
 
@@ -69,27 +71,45 @@ def host_coding(rng: np.random.Generator) -> np.ndarray:
     return table
 
 
-_WORLDS: dict[tuple, tuple[World, WalkGraph]] = {}
-_NAVMESHES: dict[tuple, object] = {}
+_CACHE_SIZE = 32
+"""Worlds (and NavMeshes) a process keeps, the least recently used dropped first: more than a training
+config's scenes list usually holds (a dropped one is rebuilt from the on-disk heightfield cache)."""
+_WORLDS: OrderedDict[tuple, tuple[World, WalkGraph]] = OrderedDict()
+_NAVMESHES: OrderedDict[tuple, object] = OrderedDict()
+
+
+def _scene_key(scene: Scene) -> str:
+    """A scene's identity: the digest of its JSON, not the JSON itself (a city's is megabytes)."""
+    return hashlib.sha256(scene.to_json().encode("utf-8")).hexdigest()
+
+
+def _cached(table: OrderedDict, key: tuple, build):
+    if key in table:
+        table.move_to_end(key)
+    else:
+        table[key] = build()
+        while len(table) > _CACHE_SIZE:
+            table.popitem(last=False)
+    return table[key]
 
 
 def _navmesh(scene: Scene, graph: WalkGraph):
     """One Recast NavMesh per scene and body in a process (read-only, shared by envs)."""
     from npc_sdk.sim_reference.recast import RecastNavMesh
 
-    key = (scene.to_json(), graph.body_radius, graph.body_height, graph.step_height)
-    if key not in _NAVMESHES:
-        _NAVMESHES[key] = RecastNavMesh(scene, graph)
-    return _NAVMESHES[key]
+    key = (_scene_key(scene), graph.body_radius, graph.body_height, graph.step_height)
+    return _cached(_NAVMESHES, key, lambda: RecastNavMesh(scene, graph))
 
 
 def _world(scene: Scene, params: ControllerParams, cache: bool) -> tuple[World, WalkGraph]:
     """One world and walk graph per scene and body size in a process (read-only, shared by envs)."""
-    key = (scene.to_json(), params.body_height, params.step_height, params.jump_height, cache)
-    if key not in _WORLDS:
+
+    def build() -> tuple[World, WalkGraph]:
         world = World.from_scene(scene, cache=cache)
-        _WORLDS[key] = (world, WalkGraph.from_world(world, params))
-    return _WORLDS[key]
+        return world, WalkGraph.from_world(world, params)
+
+    key = (_scene_key(scene), params.body_height, params.step_height, params.jump_height, cache)
+    return _cached(_WORLDS, key, build)
 
 
 class NavEnv(gym.Env):

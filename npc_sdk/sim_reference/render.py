@@ -8,7 +8,7 @@ from pathlib import Path
 
 import numpy as np
 
-from npc_sdk.plotting import _save, pyplot
+from npc_sdk.plotting import pyplot, save_figure
 from npc_sdk.runtime.contract import OBJECT_CODES
 from npc_sdk.sim_reference.scene import Scene
 from npc_sdk.sim_reference.world import Heightfield, Obstacle
@@ -200,7 +200,7 @@ def render_scene(
             fontsize=8,
         )
     fig.tight_layout()
-    out = _save(fig, path)
+    out = save_figure(fig, path)
     plt.close(fig)
     return out
 
@@ -239,7 +239,7 @@ def render_floors(scene: Scene, graph, path: str | Path, *, title: str | None = 
         ax.set_aspect("equal")
     fig.suptitle(title or f"{scene.name}: {scene.width:g} x {scene.depth:g} x {scene.height:g} m")
     fig.tight_layout()
-    out = _save(fig, path)
+    out = save_figure(fig, path)
     plt.close(fig)
     return out
 
@@ -296,6 +296,6 @@ def render_trips(
     fig.colorbar(image, cax=cax, label=HEIGHT_LABEL)
     cax.tick_params(labelsize=7)
     cax.yaxis.label.set_size(8)
-    out = _save(fig, path)
+    out = save_figure(fig, path)
     plt.close(fig)
     return out

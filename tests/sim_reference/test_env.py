@@ -195,3 +195,25 @@ def test_time_limit_follows_the_shortest_path():
     off = make(time_limit_factor=0, max_decisions=77)
     off.reset(seed=0, options={"task": Task("easy", (3.0, 5.0, 0.0), 0.0, (6.0, 5.0, 0.0), 3.0)})
     assert off.decision_limit == 77
+
+
+def test_the_world_cache_keeps_the_most_recent_worlds_only(monkeypatch):
+    """The per-process world cache is keyed by a digest of the scene, not its JSON, and drops the least
+    recently used world beyond its size."""
+    from npc_sdk.runtime.controller import ControllerParams
+    from npc_sdk.sim_reference import env as env_module
+    from npc_sdk.sim_reference.scene import load_scene
+
+    monkeypatch.setattr(env_module, "_CACHE_SIZE", 2)
+    monkeypatch.setattr(env_module, "_WORLDS", type(env_module._WORLDS)())
+    params = ControllerParams()
+    scenes = [load_scene(f"rooms:{s}") for s in (1, 2, 3)]
+    first = env_module._world(scenes[0], params, cache=True)
+    assert env_module._world(scenes[0], params, cache=True) is first  # a hit
+    env_module._world(scenes[1], params, cache=True)
+    env_module._world(scenes[0], params, cache=True)  # scenes[0] most recent again
+    env_module._world(scenes[2], params, cache=True)  # drops scenes[1]
+    keys = [k[0] for k in env_module._WORLDS]
+    assert len(keys) == 2 and all(len(k) == 64 for k in keys)
+    assert keys == [env_module._scene_key(scenes[0]), env_module._scene_key(scenes[2])]
+    assert env_module._world(scenes[0], params, cache=True) is first

@@ -63,3 +63,23 @@ def test_the_config_and_the_task_defaults_import_without_the_simulation():
         "print(TABLE_I_PRESETS, npc_sdk.task_params.TASK_DEFAULTS.easy_radius)\n"
     )
     assert _printed(code) == "('base', 'var1', 'var2', 'var3') 4.5"
+
+
+def test_the_lazy_runtime_names_are_declared_for_type_checkers():
+    """npc_sdk.runtime serves some names on first use; its TYPE_CHECKING block imports the same names
+    from the same modules, so IDEs and type checkers see them, and each resolves to that object."""
+    import ast
+    import importlib
+    from pathlib import Path
+
+    import npc_sdk.runtime as runtime
+
+    tree = ast.parse(Path(runtime.__file__).read_text(encoding="utf-8"))
+    block = next(
+        n for n in tree.body if isinstance(n, ast.If) and getattr(n.test, "id", "") == "TYPE_CHECKING"
+    )
+    declared = {a.name: imp.module for imp in block.body for a in imp.names}
+    assert declared == runtime._LAZY
+    for name, module in declared.items():
+        assert getattr(runtime, name) is getattr(importlib.import_module(module), name)
+        assert name in runtime.__all__

@@ -7,6 +7,8 @@
   loop for many NPCs (``NpcGroup.from_default_policy()`` plays the shipped route-guided policy).
 """
 
+from typing import TYPE_CHECKING
+
 from npc_sdk.runtime.contract import COMMANDS, CONTRACT_VERSION, LINK_KINDS, NO_COMMAND, NUM_COMMANDS
 from npc_sdk.runtime.controller import CharacterController, ControllerOutput, ControllerParams
 
@@ -22,6 +24,12 @@ _LAZY = {
 }
 """Names imported on first use: they need numpy, and the controller FMU carries this package with the
 standard library alone."""
+
+if TYPE_CHECKING:  # what IDEs and type checkers see of the lazy names (the same objects)
+    from npc_sdk.runtime.group import NpcGroup, NpcOutput, NpcSensors
+    from npc_sdk.runtime.policy import OnnxPolicy
+    from npc_sdk.runtime.route import Route, RouteParams, RouteTracker
+    from npc_sdk.runtime.sampling import CommandSampler
 
 
 def __getattr__(name: str):

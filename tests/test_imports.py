@@ -83,3 +83,55 @@ def test_the_lazy_runtime_names_are_declared_for_type_checkers():
     for name, module in declared.items():
         assert getattr(runtime, name) is getattr(importlib.import_module(module), name)
         assert name in runtime.__all__
+
+
+def _import_graph() -> dict[str, set[str]]:
+    """Each npc_sdk module's imports of other npc_sdk modules, at any depth of the module (a lazy import
+    in a function counts; a TYPE_CHECKING block does not)."""
+    import ast
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parent.parent
+    paths = {}
+    for p in (root / "npc_sdk").rglob("*.py"):
+        name = ".".join(p.relative_to(root).with_suffix("").parts).removesuffix(".__init__")
+        paths[name] = p
+    graph = {}
+    for name, p in paths.items():
+        tree = ast.parse(p.read_text(encoding="utf-8"))
+        skipped = {
+            id(n)
+            for block in ast.walk(tree)
+            if isinstance(block, ast.If) and getattr(block.test, "id", "") == "TYPE_CHECKING"
+            for n in ast.walk(block)
+        }
+        out = set()
+        for n in ast.walk(tree):
+            if id(n) in skipped:
+                continue
+            if isinstance(n, ast.ImportFrom) and n.module and n.level == 0:
+                out |= {
+                    f"{n.module}.{a.name}" if f"{n.module}.{a.name}" in paths else n.module for a in n.names
+                }
+            elif isinstance(n, ast.Import):
+                out |= {a.name for a in n.names}
+        graph[name] = {m for m in out if m in paths and m != name}
+    return graph
+
+
+def test_no_module_of_the_package_imports_itself_through_others():
+    """No import circle, lazy imports included: each module's imports reach back to it nowhere."""
+    graph = _import_graph()
+    assert "npc_sdk.sim_reference.scene_doc" in graph["npc_sdk.sim_reference.generator"]  # the graph is read
+    circles = []
+    for start in graph:
+        seen, todo = set(), list(graph[start])
+        while todo:
+            m = todo.pop()
+            if m == start:
+                circles.append(start)
+                break
+            if m not in seen:
+                seen.add(m)
+                todo.extend(graph[m])
+    assert circles == []

@@ -12,37 +12,10 @@ from typing import Any
 
 import numpy as np
 
-from npc_sdk.sim_reference.scene import FORMAT, VERSION
+from npc_sdk.sim_reference.scene_doc import box as _box
+from npc_sdk.sim_reference.scene_doc import document as _doc
 
 __all__ = ["city_document", "playground_document"]
-
-
-def _doc(
-    name: str, size: float, height: float, seed: int | None, objects: list, spawns: list, desc: str
-) -> dict:
-    meta: dict[str, Any] = {"name": name, "size": [size, size], "height": height}
-    if seed is not None:
-        meta["seed"] = seed
-    return {
-        "format": FORMAT,
-        "version": VERSION,
-        "description": desc,
-        "metadata": meta,
-        "ground": {"z": 0},
-        "objects": objects,
-        "spawns": spawns,
-    }
-
-
-def _box(x0, y0, x1, y1, top, bottom=0.0, kind="box", code=None, ident=None) -> dict:
-    d: dict[str, Any] = {"type": kind, "footprint": [[x0, y0], [x1, y0], [x1, y1], [x0, y1]], "top": top}
-    if bottom:
-        d["bottom"] = bottom
-    if code:
-        d["code"] = code
-    if ident:
-        d["id"] = ident
-    return d
 
 
 def playground_document() -> dict:

@@ -28,7 +28,8 @@ from typing import Any
 
 import numpy as np
 
-from npc_sdk.sim_reference.generator import _box, _doc
+from npc_sdk.sim_reference.scene_doc import box as _box
+from npc_sdk.sim_reference.scene_doc import document as _doc
 
 __all__ = [
     "JUMP_RISERS",

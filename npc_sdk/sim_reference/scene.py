@@ -18,6 +18,7 @@ from typing import Any
 
 from npc_sdk.errors import SceneError
 from npc_sdk.runtime.contract import OBJECT_CODE_BY_NAME
+from npc_sdk.sim_reference.scene_doc import FORMAT, VERSION
 from npc_sdk.validation import FieldChecker, describe, read_json_document
 
 __all__ = [
@@ -31,8 +32,6 @@ __all__ = [
     "parse_scene",
 ]
 
-FORMAT = "npc-sdk/scene"
-VERSION = 1
 DIRECTIONS = {"+x": (1.0, 0.0), "-x": (-1.0, 0.0), "+y": (0.0, 1.0), "-y": (0.0, -1.0)}
 BUNDLED = {"city": "city.json", "playground": "playground.json"}
 

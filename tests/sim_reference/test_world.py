@@ -151,7 +151,7 @@ def test_cache_is_memory_mapped_and_identical(tmp_path):
 
 def _standard_stairs_scene(riser: float, tread: float, steps: int):
     """A building whose roof a flight of stairs reaches: ``steps`` risers of ``riser`` m on ``tread`` m."""
-    from npc_sdk.sim_reference.generator import _doc
+    from npc_sdk.sim_reference.scene_doc import document as _doc
 
     top = riser * steps
     objects = [

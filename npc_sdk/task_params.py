@@ -9,7 +9,24 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-__all__ = ["DIFFICULTIES", "PROP_CODES", "PROP_LAYOUTS", "ROUTE_SOURCES", "TASK_DEFAULTS", "TaskParams"]
+__all__ = [
+    "DEFAULT_MAX_DECISIONS",
+    "DEFAULT_TICKS_PER_DECISION",
+    "DEFAULT_TIME_LIMIT_FACTOR",
+    "DIFFICULTIES",
+    "PROP_CODES",
+    "PROP_LAYOUTS",
+    "ROUTE_SOURCES",
+    "TASK_DEFAULTS",
+    "TaskParams",
+]
+
+DEFAULT_TICKS_PER_DECISION = 6
+"""Physics ticks a command is repeated for (paper Fig. 7's k): 6 x 1/60 s = one decision every 0.1 s."""
+DEFAULT_MAX_DECISIONS = 500
+"""Decisions before truncation: 50 s of play, over twice the time a 30 m hard task needs at walking speed."""
+DEFAULT_TIME_LIMIT_FACTOR = 3.0
+"""Truncate sooner: after this many times the decisions the shortest path needs, plus 5 s (0: off)."""
 
 DIFFICULTIES = ("easy", "hard", "trip", "upper")
 """Task difficulties: the curriculum's two, ``trip`` (an open-world trip, a test condition) and

@@ -37,14 +37,16 @@ from npc_sdk.sim_reference.routes import plan_route
 from npc_sdk.sim_reference.scene import Scene, load_scene
 from npc_sdk.sim_reference.tasks import DIFFICULTIES, Task, TaskSampler
 from npc_sdk.sim_reference.world import World
-from npc_sdk.task_params import ROUTE_SOURCES, TASK_DEFAULTS
+from npc_sdk.task_params import (
+    DEFAULT_MAX_DECISIONS,
+    DEFAULT_TICKS_PER_DECISION,
+    DEFAULT_TIME_LIMIT_FACTOR,
+    ROUTE_SOURCES,
+    TASK_DEFAULTS,
+)
 
 __all__ = ["DEFAULT_TICKS_PER_DECISION", "HOST_CODINGS", "NavEnv", "host_coding"]
 
-DEFAULT_TICKS_PER_DECISION = 6
-"""Physics ticks a command is repeated for (paper Fig. 7's k): 6 x 1/60 s = one decision every 0.1 s."""
-DEFAULT_MAX_DECISIONS = 500
-"""Decisions before truncation: 50 s of play, over twice the time a 30 m hard task needs at walking speed."""
 
 HOST_CODINGS = (
     {"platform": "building"},
@@ -249,7 +251,7 @@ class NavEnv(gym.Env):
         hard_max_path: float = TASK_DEFAULTS.hard_max_path,
         easy_on_structures: float = TASK_DEFAULTS.easy_on_structures,
         hard_jump_share: float = TASK_DEFAULTS.hard_jump_share,
-        time_limit_factor: float = 3.0,
+        time_limit_factor: float = DEFAULT_TIME_LIMIT_FACTOR,
         path_distance: bool = False,
         route: bool = False,
         route_props: int = 0,

@@ -19,7 +19,15 @@ from typing import Any
 from npc_sdk.errors import ConfigError
 from npc_sdk.io import atomic_write_text
 from npc_sdk.runtime.contract import DEFAULT_ALPHA, DEFAULT_MAX_RANGE, FRAME_STACK_FF, FRAME_STACK_LSTM
-from npc_sdk.task_params import PROP_CODES, PROP_LAYOUTS, ROUTE_SOURCES, TASK_DEFAULTS
+from npc_sdk.task_params import (
+    DEFAULT_MAX_DECISIONS,
+    DEFAULT_TICKS_PER_DECISION,
+    DEFAULT_TIME_LIMIT_FACTOR,
+    PROP_CODES,
+    PROP_LAYOUTS,
+    ROUTE_SOURCES,
+    TASK_DEFAULTS,
+)
 from npc_sdk.validation import FieldChecker, describe, parse_json_text
 
 __all__ = [
@@ -48,11 +56,11 @@ class EnvConfig:
     """T, frames stacked in the observation (4 for FF, 8 for LSTM presets)."""
     animation_status: bool = True
     """Include S_t = (g_t, h_t) in the observation (False for VAR1)."""
-    ticks_per_decision: int = 6
+    ticks_per_decision: int = DEFAULT_TICKS_PER_DECISION
     """Physics ticks of 1/60 s a command is repeated for (one decision every 0.1 s)."""
-    max_decisions: int = 500
+    max_decisions: int = DEFAULT_MAX_DECISIONS
     """Decisions before an episode is truncated."""
-    time_limit_factor: float = 3.0
+    time_limit_factor: float = DEFAULT_TIME_LIMIT_FACTOR
     """Truncate sooner: after this many times the decisions the shortest path needs, plus 5 s (0: off)."""
     alpha: float = DEFAULT_ALPHA
     """Per-decision penalty of Eq. 2."""

@@ -167,3 +167,29 @@ def test_the_guided_preset_is_the_shipped_policys_recipe():
 
     path = resources.files("npc_sdk.policies").joinpath("guided-train.json")
     assert asdict(load_config(str(path), "guided")) == asdict(PRESETS["guided"])
+
+
+def test_the_env_config_defaults_are_the_envs():
+    """Each EnvConfig field that NavEnv also takes has NavEnv's default (one source: task_params,
+    runtime.contract), so a config that leaves a field out trains the env as built by hand."""
+    import dataclasses
+    import inspect
+
+    from npc_sdk.sim_reference.env import NavEnv
+    from npc_sdk.train.config import EnvConfig
+
+    env_defaults = {
+        k: p.default
+        for k, p in inspect.signature(NavEnv.__init__).parameters.items()
+        if p.default is not p.empty
+    }
+    shared = [f.name for f in dataclasses.fields(EnvConfig) if f.name in env_defaults]
+    for name in ("ticks_per_decision", "max_decisions", "time_limit_factor", "alpha", "max_range"):
+        assert name in shared
+    config = EnvConfig()
+
+    def value(v):  # a config holds lists where the env takes tuples
+        return tuple(v) if isinstance(v, list) else v
+
+    mismatched = {n: getattr(config, n) for n in shared if value(getattr(config, n)) != env_defaults[n]}
+    assert mismatched == {}

@@ -156,11 +156,17 @@ def collect_expert_seeds(
     return wins
 
 
-def choose(net: NavNet, obs: dict[str, np.ndarray], greedy: bool, generator: torch.Generator) -> int:
-    """The network's command for one observation: its most likely one, or one sampled."""
+def choose(
+    net: NavNet, obs: dict[str, np.ndarray], greedy: bool, generator: torch.Generator, state=None
+) -> tuple[int, object]:
+    """The network's command for one observation (its most likely one, or one sampled) and its next
+    recurrent state: pass it back with the episode's next observation (None for a feed-forward net,
+    and at an episode's start)."""
     with torch.no_grad():
-        logits, _, _ = net(torch.from_numpy(obs["visual"])[None], torch.from_numpy(obs["linear"])[None])
-    return int(select_commands(logits, greedy, generator)[0])
+        logits, _, state = net(
+            torch.from_numpy(obs["visual"])[None], torch.from_numpy(obs["linear"])[None], state
+        )
+    return int(select_commands(logits, greedy, generator)[0]), state
 
 
 def play(net: NavNet, env, episodes: int, seed0: int, **options) -> dict[str, float]:
@@ -194,9 +200,9 @@ def play_seeds(
         obs, info = env.reset(seed=seed, options={"difficulty": difficulty})
         if teacher is not None:
             teacher.reset()
-        done, n = False, 0
+        done, n, state = False, 0, None
         while not done:
-            command = choose(net, obs, greedy, generator)
+            command, state = choose(net, obs, greedy, generator, state)
             if teacher is not None:
                 label = teacher.label()
                 if label is not None:

@@ -286,3 +286,38 @@ def test_make_teacher_is_the_pretrain_sections_teacher():
     assert (t.field, t.turn_tolerance, t.smooth, t.route_weight) == (True, 0.3, True, 0.5)
     d = make_teacher(env, PretrainConfig())
     assert (d.turn_tolerance, d.smooth, d.route_weight) == (0.2, False, 0.0)
+
+
+def test_choose_carries_a_recurrent_state_from_one_decision_to_the_next():
+    """choose() hands back the LSTM's state; fed back, the net decides as one stepped by hand does, and
+    a feed-forward net has none."""
+    from npc_sdk.train.imitation import choose
+    from npc_sdk.train.models import ModelSpec
+
+    torch.manual_seed(0)
+    rng = np.random.default_rng(0)
+    obs = [
+        {
+            "visual": rng.integers(0, 9, (8, 30, 30)).astype(np.float32),
+            "linear": rng.normal(size=8 * 19).astype(np.float32),
+        }
+        for _ in range(3)
+    ]
+    lstm = NavNet(ModelSpec(frames=8, linear_size=19, core="lstm", lstm_size=16))
+    state, by_hand = None, None
+    for o in obs:
+        _, state = choose(lstm, o, True, torch.Generator().manual_seed(0), state)
+        with torch.no_grad():
+            _, _, by_hand = lstm(
+                torch.from_numpy(o["visual"])[None], torch.from_numpy(o["linear"])[None], by_hand
+            )
+    assert all(torch.equal(a, b) for a, b in zip(state, by_hand, strict=True))
+    with torch.no_grad():
+        _, _, fresh = lstm(
+            torch.from_numpy(obs[-1]["visual"])[None], torch.from_numpy(obs[-1]["linear"])[None]
+        )
+    assert not torch.equal(state[0], fresh[0])  # the state of three steps is not that of one
+    ff = NavNet(ModelSpec(frames=4, linear_size=19))
+    four = {"visual": obs[0]["visual"][:4], "linear": obs[0]["linear"][: 4 * 19]}
+    command, none = choose(ff, four, True, torch.Generator().manual_seed(0))
+    assert none is None and 0 <= command < 6

@@ -82,7 +82,7 @@ def cosimulate(
 
 
 def plot(records: list[dict], out: str | Path, scene: str = "playground") -> Path:
-    from npc_sdk.plotting import _save, pyplot
+    from npc_sdk.plotting import pyplot, save_figure
     from npc_sdk.sim_reference.render import draw_map
     from npc_sdk.sim_reference.scene import load_scene
     from npc_sdk.sim_reference.world import World
@@ -132,7 +132,7 @@ def plot(records: list[dict], out: str | Path, scene: str = "playground") -> Pat
     handles = [plt.Rectangle((0, 0), 1, 1, color=cmap(i % 20)) for i in range(len(names))]
     anim.legend(handles, names, loc="upper center", bbox_to_anchor=(0.5, -0.5), ncol=5, fontsize=8)
     fig.tight_layout()
-    path = _save(fig, out)
+    path = save_figure(fig, out)
     plt.close(fig)
     return path
 

@@ -23,7 +23,7 @@ from torch import nn
 
 from npc_sdk.errors import NpcSdkError
 from npc_sdk.train.demos import decode_visual
-from npc_sdk.train.models import NavNet, select_commands
+from npc_sdk.train.models import ModelSpec, NavNet, select_commands
 
 __all__ = [
     "Rollout",
@@ -282,18 +282,20 @@ class Worker:
     batch-1 pass of the base network is bound by reading its 11 MB of weights, so k envs cost little
     more than one. Each update then covers k rollouts of ``n_steps``. ``difficulty`` is a callable
     giving the curriculum's current stage. The worker process runs :meth:`step` until told to stop;
-    tests drive it directly.
+    tests drive it directly. A Ray actor passes no ``shared`` network, only the ``spec`` of the one it
+    plays: the learner sends it the weights of each rollout (``compute(sync=False)``).
     """
 
     def __init__(
         self,
         env,
-        shared: NavNet,
-        optimizer: torch.optim.Optimizer,
+        shared: NavNet | None,
+        optimizer: torch.optim.Optimizer | None,
         config,
         seed: int,
         difficulty,
         replay=None,
+        spec: ModelSpec | None = None,
     ) -> None:
         self.envs = list(env) if isinstance(env, (list, tuple)) else [env]
         self.replay = replay
@@ -304,7 +306,9 @@ class Worker:
         self.optimizer = optimizer
         self.a = config.a3c
         self.difficulty = difficulty
-        self.local = NavNet(shared.spec)
+        if shared is None and spec is None:
+            raise ValueError("a Worker needs the shared network, or the spec of the one it plays (Ray)")
+        self.local = NavNet(shared.spec if shared is not None else spec)
         self.review = config.curriculum.easy_review
         self.upper = config.curriculum.upper_share
         self.gen = torch.Generator().manual_seed(seed)
@@ -370,6 +374,10 @@ class Worker:
         per parameter; None when nothing was played). The Ray backend's actors return it to a learner;
         they write the learner's weights into :attr:`local` themselves and pass ``sync=False``."""
         if sync:
+            if self.shared is None:
+                raise ValueError(
+                    "a Worker without a shared network is given its weights: compute(sync=False)"
+                )
             self.local.load_state_dict(self.shared.state_dict())
         state = self.state
         state0 = None if state is None else (state[0].detach().clone(), state[1].detach().clone())

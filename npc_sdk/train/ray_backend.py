@@ -95,7 +95,7 @@ class RolloutActor:
         cfg = config_from_dict(config)
         torch.set_num_threads(cfg.a3c.torch_threads)
         self.rank, self.seed, self.config = rank, seed, cfg
-        self.model = NavNet(model_spec(cfg))  # the Worker's template: it plays its own copy, ``local``
+        self.spec = model_spec(cfg)  # the network the Worker plays (``local``): the learner sends its weights
         torch.manual_seed(seed)
         build = env_factory or make_env
         self.envs = [build(cfg) for _ in range(cfg.a3c.envs_per_worker)]
@@ -108,7 +108,7 @@ class RolloutActor:
     def _worker(self) -> Worker:
         if self.worker is None:
             self.worker = Worker(
-                self.envs, self.model, None, self.config, self.seed, lambda: self.stage, self.replay
+                self.envs, None, None, self.config, self.seed, lambda: self.stage, self.replay, spec=self.spec
             )
         return self.worker
 

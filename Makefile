@@ -32,26 +32,39 @@ format: $(STAMP)
 
 # The main job on the embedded default scene. First the product: the route-guided policy that ships in
 # the package sends 6 NPCs to hard goals across the city through the runtime, up to 3 props on each route
-# (demo-out/play.png, one zoomed panel per NPC). Then a short training run of the paper's base preset
-# (progress bar), its test phase next to the A* baseline on the same episodes, the training curve, its
-# ONNX export; the city with a scripted episode; the two-level controller's jump timeline. About 2.5
-# minutes on 2 cores once .venv exists (2 min 24 s measured). The full trainings:
+# (demo-out/play.png, one zoomed panel per NPC), then 6 NPCs through the hand-authored office level with
+# crates in its doorways and corridors (demo-out/play_office.png). Its test phase on 30 office episodes
+# next to A* on the same stale route and A* that knows the props (demo-out/test_success.png, two episode
+# pictures in demo-out/eval_guided/). Then a short training run of the paper's base preset (progress
+# bar), its test phase next to A*, its training curve and ONNX export (demo-out/base_*); the city map;
+# the two-level controller's jump timeline. 3.5 min on 2 cores once .venv exists (README, "The two
+# commands", says where the time goes).
+# The full trainings:
 #   .venv/bin/npc-sdk train --preset guided --out runs/guided   (the shipped policy's recipe)
 #   .venv/bin/npc-sdk train --preset base --out runs/base       (the paper's; resumable with --resume)
 DEMO_EPISODES ?= 300
+DEMO_LEVEL ?= bench/levels/office.json
+DEMO_PROPS := --difficulty hard --props 3 --obstacles 0 --prop-layout choke_cluster --scene $(DEMO_LEVEL)
 demo: $(STAMP)
 	@mkdir -p $(DEMO_OUT)
 	$(VENV)/bin/npc-sdk play --npcs 6 --seconds 60 -o $(DEMO_OUT)/play.png
-	rm -rf $(DEMO_OUT)/run
-	$(VENV)/bin/npc-sdk train --preset base --episodes $(DEMO_EPISODES) --max-minutes 3 --out $(DEMO_OUT)/run
-	$(VENV)/bin/npc-sdk eval $(DEMO_OUT)/run --episodes 30 --difficulty easy --render 2 --out $(DEMO_OUT)/eval
-	$(VENV)/bin/npc-sdk eval --agent astar --episodes 30 --difficulty easy --out $(DEMO_OUT)/eval_astar
-	$(VENV)/bin/npc-sdk plot $(DEMO_OUT)/run -o $(DEMO_OUT)/training_success.png
-	$(VENV)/bin/npc-sdk plot $(DEMO_OUT)/eval $(DEMO_OUT)/eval_astar -o $(DEMO_OUT)/test_success.png
-	$(VENV)/bin/npc-sdk export $(DEMO_OUT)/run -o $(DEMO_OUT)/policy.onnx
+	$(VENV)/bin/npc-sdk play --scene $(DEMO_LEVEL) --prop-layout choke_cluster --npcs 6 --seconds 90 \
+		-o $(DEMO_OUT)/play_office.png
+	$(VENV)/bin/npc-sdk eval npc_sdk/policies/guided.onnx --episodes 30 $(DEMO_PROPS) --render 2 \
+		--out $(DEMO_OUT)/eval_guided
+	$(VENV)/bin/npc-sdk eval --agent astar-stale --episodes 30 $(DEMO_PROPS) --out $(DEMO_OUT)/eval_astar_stale
+	$(VENV)/bin/npc-sdk eval --agent astar --episodes 30 $(DEMO_PROPS) --out $(DEMO_OUT)/eval_astar
+	$(VENV)/bin/npc-sdk plot $(DEMO_OUT)/eval_guided $(DEMO_OUT)/eval_astar_stale $(DEMO_OUT)/eval_astar \
+		-o $(DEMO_OUT)/test_success.png
+	rm -rf $(DEMO_OUT)/base_run
+	$(VENV)/bin/npc-sdk train --preset base --episodes $(DEMO_EPISODES) --max-minutes 3 --out $(DEMO_OUT)/base_run
+	$(VENV)/bin/npc-sdk eval $(DEMO_OUT)/base_run --episodes 30 --difficulty easy --render 2 \
+		--out $(DEMO_OUT)/base_eval
+	$(VENV)/bin/npc-sdk eval --agent astar --episodes 30 --difficulty easy --out $(DEMO_OUT)/base_eval_astar
+	$(VENV)/bin/npc-sdk plot $(DEMO_OUT)/base_run -o $(DEMO_OUT)/base_training_success.png
+	$(VENV)/bin/npc-sdk plot $(DEMO_OUT)/base_eval $(DEMO_OUT)/base_eval_astar -o $(DEMO_OUT)/base_test_success.png
+	$(VENV)/bin/npc-sdk export $(DEMO_OUT)/base_run -o $(DEMO_OUT)/base_policy.onnx
 	$(VENV)/bin/npc-sdk scene render city -o $(DEMO_OUT)/city.png
-	$(VENV)/bin/npc-sdk scene render city --episode greedy --difficulty hard --seed 3 \
-		-o $(DEMO_OUT)/episode_scripted.png --save-episode $(DEMO_OUT)/episode_scripted.json
 	$(VENV)/bin/npc-sdk anim simulate --commands 0,0,4,0,5,2,2,0 --hold 0.6 --dt 0.02 \
 		--plot $(DEMO_OUT)/anim_timeline.png --summary
 	@echo "demo outputs in $(DEMO_OUT)/"

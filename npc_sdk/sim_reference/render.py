@@ -98,7 +98,7 @@ def _route_effects():
 
 def _draw_trajectory(plt, ax, tr: dict, label: str | None = None) -> None:
     """One episode: its route (dashed), the walk (red) and jumps (blue), start, goal and boxes."""
-    for later in tr.get("replanned") or ():  # routes planned again on off_route, as a host does
+    for later in tr.get("replanned") or ():  # routes planned again on off_route or blocked, as a host does
         route = np.asarray(later, float)
         ax.plot(route[:, 0], route[:, 1], ls=":", color="cyan", lw=0.9, alpha=0.7)
     if tr.get("route") is not None:
@@ -147,7 +147,9 @@ def _legend_handles(trajectories: Sequence[dict], hf: Heightfield):
             )
         )
     if any(tr.get("replanned") for tr in trajectories):
-        handles.append(Line2D([], [], color="cyan", ls=":", label="route planned again (off_route)"))
+        handles.append(
+            Line2D([], [], color="cyan", ls=":", label="route planned again (off_route or blocked)")
+        )
     if walked:
         handles.append(Line2D([], [], color="red", label="walking"))
     if flew:

@@ -35,7 +35,9 @@ def test_the_legend_lists_a_jump_and_props_only_when_they_happened(playground):
     jump["obstacles"] = [Obstacle(2.0, 6.0, 2.5, 6.5, 0.0, 1.0)]
     labels = _labels([walk, jump], hf)
     assert {"jump / fall", "obstacle / prop", "route (baked before the props)"} <= set(labels)
-    assert "route planned again (off_route)" not in labels
+    assert "route planned again (off_route or blocked)" not in labels
+    replanned = {**jump, "replanned": [[(2, 5, 0), (4, 5, 0)]]}
+    assert "route planned again (off_route or blocked)" in _labels([walk, replanned], hf)
 
 
 def test_the_outlines_in_the_legend_are_the_kinds_on_the_map(playground):

@@ -58,22 +58,24 @@ def _top_surface(hf: Heightfield) -> tuple[np.ndarray, np.ndarray]:
     return top, code
 
 
-def draw_map(fig, ax, scene: Scene, hf: Heightfield, colorbar: bool = True):
+def draw_map(fig, ax, scene: Scene, hf: Heightfield, colorbar: bool = True, surface=None):
     """Draw the scene on ``ax``: heights as colours (a power scale, so low roofs and steps stay
-    visible) and outlines of walls, ramps and stairs; with ``colorbar``, its bar beside ``ax``."""
+    visible) and outlines of walls, ramps and stairs; with ``colorbar``, its bar beside ``ax``.
+    ``surface`` is ``_top_surface(hf)`` when the caller has it (a picture of several panels)."""
     from matplotlib.colors import PowerNorm
 
     from npc_sdk.runtime.contract import OBJECT_CODE_BY_NAME as C
 
-    top, code = _top_surface(hf)
+    top, code = surface if surface is not None else _top_surface(hf)
     extent = (0, hf.nx * hf.cell, 0, hf.ny * hf.cell)
     norm = PowerNorm(0.45, vmin=0.0, vmax=max(scene.height, 1.0))
     im = ax.imshow(top, origin="lower", extent=extent, cmap="viridis", norm=norm)
     if colorbar:
         fig.colorbar(im, ax=ax, label=HEIGHT_LABEL, shrink=0.8)
+    outlined = _outlined(code)
     for name, colour in OUTLINES:
-        mask = (code == C[name]).astype(float)
-        if mask.any():
+        if name in outlined:
+            mask = (code == C[name]).astype(float)
             ax.contour(mask, levels=[0.5], colors=[colour], linewidths=0.6, origin="lower", extent=extent)
     return im
 
@@ -82,11 +84,10 @@ HEIGHT_LABEL = "top surface height (m, power scale 0.45)"
 OUTLINES = (("wall", "black"), ("ramp", "orange"), ("stairs", "magenta"))
 
 
-def _outlined(hf: Heightfield) -> set[str]:
-    """The object kinds :func:`draw_map` outlines on this heightfield (those on its top surface)."""
+def _outlined(code: np.ndarray) -> set[str]:
+    """The object kinds :func:`draw_map` outlines on a top surface's codes (those present there)."""
     from npc_sdk.runtime.contract import OBJECT_CODE_BY_NAME as C
 
-    _, code = _top_surface(hf)
     return {name for name, _ in OUTLINES if (code == C[name]).any()}
 
 
@@ -123,9 +124,9 @@ def _draw_trajectory(plt, ax, tr: dict, label: str | None = None) -> None:
         ax.add_patch(plt.Rectangle((o.x0, o.y0), o.x1 - o.x0, o.y1 - o.y0, color="crimson", alpha=0.8))
 
 
-def _legend_handles(trajectories: Sequence[dict], hf: Heightfield):
+def _legend_handles(trajectories: Sequence[dict], outlined: set[str]):
     """Legend entries for what the picture shows: a jump only if one happened, props only if placed,
-    the outlines of the kinds on the map, the routes if any were given."""
+    the outlines of the ``outlined`` kinds (:func:`_outlined`), the routes if any were given."""
     from matplotlib.lines import Line2D
     from matplotlib.patches import Patch
 
@@ -158,7 +159,6 @@ def _legend_handles(trajectories: Sequence[dict], hf: Heightfield):
     handles.append(Line2D([], [], marker="*", ls="", color="limegreen", mec="black", ms=11, label="goal"))
     if any(tr.get("obstacles") for tr in trajectories):
         handles.append(Patch(color="crimson", alpha=0.8, label="obstacle / prop"))
-    outlined = _outlined(hf)
     handles += [
         Line2D([], [], color=colour, lw=0.8, label=f"{name} outline")
         for name, colour in OUTLINES
@@ -185,7 +185,8 @@ def render_scene(
     """
     plt = pyplot()
     fig, ax = plt.subplots(figsize=(10, 8))
-    draw_map(fig, ax, scene, hf)
+    surface = _top_surface(hf)
+    draw_map(fig, ax, scene, hf, surface=surface)
     for tr in trajectories:
         _draw_trajectory(plt, ax, tr)
     if view is not None:
@@ -196,7 +197,7 @@ def render_scene(
     ax.set_title(title or f"{scene.name}: {scene.width:g} x {scene.depth:g} x {scene.height:g} m")
     if trajectories:
         ax.legend(
-            handles=_legend_handles(trajectories, hf),
+            handles=_legend_handles(trajectories, _outlined(surface[1])),
             loc="upper left",
             bbox_to_anchor=(1.25, 1.0),
             fontsize=8,
@@ -218,9 +219,10 @@ def render_floors(scene: Scene, graph, path: str | Path, *, title: str | None = 
     hf = graph.world.heightfield
     extent = (0, hf.nx * hf.cell, 0, hf.ny * hf.cell)
     fig, axes = plt.subplots(1, 3, figsize=(18, 6.2))
-    draw_map(fig, axes[0], scene, hf, colorbar=False)
+    surface = _top_surface(hf)
+    draw_map(fig, axes[0], scene, hf, colorbar=False, surface=surface)
     axes[0].set_title("top surface (height, outlines of walls, ramps, stairs)")
-    _, code = _top_surface(hf)
+    code = surface[1]
     ground = ~np.isnan(graph.heights[0])
     shown = np.where(ground, 1, code).astype(int)  # walkable ground as code 1, else what stands there
     axes[1].imshow(PALETTE[shown], origin="lower", extent=extent, interpolation="nearest")
@@ -267,9 +269,10 @@ def render_trips(
     cols = min(3, n)
     rows = (n + cols - 1) // cols
     fig, axes = plt.subplots(rows, cols, figsize=(4.6 * cols + 2.2, 4.4 * rows), squeeze=False)
+    surface = _top_surface(hf)  # one map under every panel
     for k, tr in enumerate(trips):
         ax = axes[k // cols][k % cols]
-        image = draw_map(fig, ax, scene, hf, colorbar=False)  # one scale: every panel shares the bar
+        image = draw_map(fig, ax, scene, hf, colorbar=False, surface=surface)  # one scale: the shared bar
         name = tr.get("name", f"NPC {k}")
         _draw_trajectory(plt, ax, tr, label=name)
         x0, y0, x1, y1 = fit_view([{**tr, "points": [*tr["points"], *(tr.get("route") or [])]}], pad)
@@ -290,7 +293,7 @@ def render_trips(
     for k in range(n, rows * cols):
         axes[k // cols][k % cols].axis("off")
     margin = 2.0 / (4.6 * cols + 2.2)  # the right-hand strip: the legend over the height colour bar
-    fig.legend(handles=_legend_handles(trips, hf), loc="upper right", fontsize=8)
+    fig.legend(handles=_legend_handles(trips, _outlined(surface[1])), loc="upper right", fontsize=8)
     if title:
         fig.suptitle(title)
     fig.tight_layout(rect=(0, 0, 1 - margin, 1))

@@ -5,7 +5,7 @@ from __future__ import annotations
 import pytest
 
 from npc_sdk.sim_reference.generator import playground_document
-from npc_sdk.sim_reference.render import _legend_handles, render_trips
+from npc_sdk.sim_reference.render import _legend_handles, _outlined, _top_surface, render_trips
 from npc_sdk.sim_reference.scene import parse_scene
 from npc_sdk.sim_reference.world import Obstacle, build_heightfield
 
@@ -21,7 +21,7 @@ def _walk(grounded):
 
 
 def _labels(trips, hf):
-    return [h.get_label() for h in _legend_handles(trips, hf)]
+    return [h.get_label() for h in _legend_handles(trips, _outlined(_top_surface(hf)[1]))]
 
 
 def test_the_legend_lists_a_jump_and_props_only_when_they_happened(playground):

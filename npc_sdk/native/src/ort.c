@@ -242,7 +242,9 @@ static int check_shape(ort_backend *b, int input, size_t index, const char *name
     for (k = 0; !rc && k < n; k++)
         if (dims[k] >= 0 && want[k] >= 0 && dims[k] != want[k]) rc = 1;
     if (rc) {
-        for (k = 0; k < n && k < 8; k++)
+        if (n > 8) /* dims was not read: say how many there are */
+            snprintf(got, sizeof got, "%lld dimensions", (long long)n);
+        for (k = 0; n <= 8 && k < n; k++)
             snprintf(got + strlen(got), sizeof got - strlen(got), "%s%lld", k ? ", " : "", (long long)dims[k]);
         for (k = 0; k < want_n; k++)
             snprintf(need + strlen(need), sizeof need - strlen(need), "%s%lld", k ? ", " : "", (long long)want[k]);
@@ -257,8 +259,8 @@ done:
 /* The model's inputs and output against the sidecar's frame_stack and linear_size: a sidecar beside
  * another model is refused here, not at the first decision. */
 static int check_shapes(ort_backend *b) {
-    const int64_t visual[4] = {-1, b->frames, 30, 30}, linear[2] = {-1, (int64_t)b->frames * b->linear_size};
-    const int64_t probs[2] = {-1, 6};
+    const int64_t visual[4] = {-1, b->frames, NPC_IMAGE_SIZE, NPC_IMAGE_SIZE};
+    const int64_t linear[2] = {-1, (int64_t)b->frames * b->linear_size}, probs[2] = {-1, NPC_NUM_COMMANDS};
     int rc;
     if ((rc = check_shape(b, 1, 0, "visual", visual, 4)) != 0) return rc;
     if ((rc = check_shape(b, 1, 1, "linear", linear, 2)) != 0) return rc;
@@ -270,7 +272,7 @@ static int ort_policy(void *user, int32_t n, const float *visual, const float *l
     const char *in_names[2] = {"visual", "linear"}, *out_names[1] = {"probs"};
     int64_t vshape[4], lshape[2];
     void *inputs[2] = {NULL, NULL}, *outputs[1] = {NULL}, *data = NULL;
-    size_t nv = (size_t)n * (size_t)b->frames * 900, nl = (size_t)n * (size_t)b->frames * (size_t)b->linear_size;
+    size_t nv = (size_t)n * (size_t)b->frames * NPC_IMAGE_SIZE * NPC_IMAGE_SIZE, nl = (size_t)n * (size_t)b->frames * (size_t)b->linear_size;
     int rc = -1;
     vshape[0] = n;
     vshape[1] = b->frames;

@@ -33,11 +33,12 @@ DIFFICULTIES = ("easy", "hard", "trip", "upper")
 ``upper`` (a start on an upper floor or a roof, a goal below or across it)."""
 
 
-PROP_LAYOUTS = ("route", "choke", "cluster", "wall", "mixed", "choke_cluster", "block")
+PROP_LAYOUTS = ("route", "choke", "cluster", "wall", "mixed", "choke_cluster", "block", "any")
 """Where props stand (``sim_reference.routes.place_props``): on the route as the shipped policy
 trained (``route``), at its choke points, in touching clusters, against walls, a mix of these four,
 choke points and clusters (``choke_cluster``, the hand-authored suite's test), or a cluster that
-closes a choke point where another way exists (``block``)."""
+closes a choke point where another way exists (``block``), or a mix of all five kinds (``any``: the
+real-level training layout, which puts blocked routes into training)."""
 PROP_CODES = ("obstacle", "wall", "building")
 """Object codes a prop may be seen as: hosts code a crate as an obstacle, a wall or a building."""
 

@@ -124,15 +124,6 @@ def test_scene_errors(tmp_path, capsys):
     assert "not a built-in agent" in capsys.readouterr().err
 
 
-def test_the_epilog_lists_every_subcommand():
-    from npc_sdk.cli import EPILOG, build_parser
-
-    parser = build_parser()
-    sub = next(a for a in parser._actions if isinstance(a, argparse._SubParsersAction))
-    listed = {line.split()[0] for line in EPILOG.splitlines()[1:] if line.startswith("  ")}
-    assert listed == set(sub.choices)
-
-
 def test_a_flag_and_its_config_field_share_their_bound(capsys):
     """--seed, --props, --workers, --obstacles and --episodes refuse what their config fields refuse."""
     from npc_sdk.train.config import bound
@@ -303,25 +294,28 @@ def test_the_extra_named_is_the_one_the_package_metadata_lists():
     assert (_extra_of("yaml"), _extra_of("cffi"), _extra_of("not_a_module")) == ("train", "capi", "all")
 
 
-def test_the_help_lists_every_subcommand():
-    """The epilog of `npc-sdk --help` names every subcommand (and every scene and anim one)."""
-    from npc_sdk.cli import EPILOG, build_parser
+def test_the_help_lists_every_subcommand_once_from_the_command_table():
+    """The epilog of `npc-sdk --help` is made from COMMANDS: it names every subcommand (and every scene
+    and anim one) and nothing else, and the top level does not list them a second time."""
+    from npc_sdk.cli import COMMANDS, EPILOG, build_parser
 
-    def choices(parser) -> list[str]:
-        sub = next(a for a in parser._actions if isinstance(a, argparse._SubParsersAction))
-        return list(sub.choices)
+    def subparsers(parser):
+        return next(a for a in parser._actions if isinstance(a, argparse._SubParsersAction))
 
     parser = build_parser()
-    listed = [line.split()[0] for line in EPILOG.splitlines() if line.startswith("  ")]
-    nested = {f"{line.split()[0]} {line.split()[1]}" for line in EPILOG.splitlines() if line.startswith("  ")}
-    for name in choices(parser):
-        sub = next(a for a in parser._actions if isinstance(a, argparse._SubParsersAction)).choices[name]
+    commands = set()
+    for name, sub in subparsers(parser).choices.items():
         inner = [a for a in sub._actions if isinstance(a, argparse._SubParsersAction)]
-        if inner:
-            for child in inner[0].choices:
-                assert f"{name} {child}" in nested, f"{name} {child}"
-        else:
-            assert name in listed, name
+        commands |= {f"{name} {child}" for child in inner[0].choices} if inner else {name}
+    assert {c.name for c in COMMANDS} == commands
+    listed = [line[2:] for line in EPILOG.splitlines() if line.startswith("  ")]
+    assert len(listed) == len(COMMANDS)
+    for command, line in zip(COMMANDS, listed, strict=True):
+        assert line.startswith(command.usage) and line.endswith(command.summary)
+        assert line.split()[: len(command.name.split())] == command.name.split()
+    assert subparsers(parser)._choices_actions == []  # listed once, in the epilog
+    scene = subparsers(subparsers(parser).choices["scene"])  # a group lists its subcommands
+    assert {a.dest: a.help for a in scene._choices_actions}["validate"] == "check a scene document"
 
 
 def test_plot_puts_test_curves_on_one_figure(tmp_path, capsys):

@@ -144,7 +144,9 @@ def place_props(
     - ``choke_cluster``: each prop (or cluster) at a choke point or a cluster, drawn (the
       hand-authored suite's test);
     - ``block``: a cluster that closes a choke point of the route, where the goal stays reachable
-      another way (the blocked-routes condition: the NPC is blocked and the host plans around).
+      another way (the blocked-routes condition: the NPC is blocked and the host plans around);
+    - ``any``: each prop (or cluster) one of the five kinds above, ``block`` included, drawn (the
+      real-level training layout: some routes close under the NPC and the host plans around).
     """
     if layout not in PROP_LAYOUTS:
         raise ValueError(f"prop layout {layout!r}: expected one of {', '.join(PROP_LAYOUTS)}")
@@ -287,6 +289,8 @@ def _layout_props(graph, rng, nodes, count, spawn, goal, existing, clearance, la
             kind = str(rng.choice(("route", "choke", "cluster", "wall")))
         elif layout == "choke_cluster":
             kind = str(rng.choice(("choke", "cluster")))
+        elif layout == "any":
+            kind = str(rng.choice(("route", "choke", "cluster", "wall", "block")))
         pool = choke if kind in ("choke", "block") and choke.size else anywhere
         i = int(rng.choice(pool))
         x, y, z = (float(v) for v in pts[i])

@@ -274,9 +274,14 @@ def evaluate(
     """
     if agent not in AGENTS:
         raise NpcSdkError(f"agent {agent!r}: expected one of {', '.join(AGENTS)}")
+    if agent != "policy" and source is not None:
+        raise NpcSdkError(f"agent {agent} plays without a policy: leave out {source}")
     if agent == "policy":
         if source is None:
-            raise NpcSdkError("evaluating a policy needs a run directory, a checkpoint or an exported .onnx")
+            raise NpcSdkError(
+                "evaluating a policy needs a run directory, a checkpoint or an exported .onnx "
+                "(or the agent astar)"
+            )
         if Path(source).suffix == ".onnx":
             model, config = onnx_player(source)
             policy_route = model.route_params

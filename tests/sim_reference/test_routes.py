@@ -198,18 +198,19 @@ def test_blocked_on_the_route_the_env_plans_around_the_place_as_a_host_does():
     assert only.waypoints[-1].tolist() == list(goal) and len(only) >= 2
 
 
-@pytest.mark.parametrize("layout", ["choke", "cluster", "wall", "mixed", "choke_cluster", "block"])
+@pytest.mark.parametrize("layout", ["choke", "cluster", "wall", "mixed", "choke_cluster", "block", "any"])
 def test_prop_layouts_stand_where_they_hurt_and_leave_a_way_for_the_body(layout):
     """Each layout places its boxes on or beside the route's cells, the goal still reachable around
     them with the body's width, the detour bounded; ``cluster`` and ``block`` boxes touch; ``block``
-    shuts the route's way there (the path around no longer passes it); codes are drawn as asked."""
+    shuts the route's way there (the path around no longer passes it); ``any`` draws clusters among its
+    kinds; codes are drawn as asked."""
     from npc_sdk.runtime.contract import OBJECT_CODE_BY_NAME as CODE
     from npc_sdk.sim_reference.routes import DETOUR_MAX
 
     env = NavEnv("rooms:2", difficulty="hard", route=True, route_props=3, prop_layout=layout,
                  prop_codes=("obstacle", "wall"), cache=False)  # fmt: skip
     g = env.walk_graph
-    codes, placed = set(), 0
+    codes, placed, clustered = set(), 0, 0
     for seed in range(6):
         env.reset(seed=seed)
         t = env.task
@@ -225,19 +226,22 @@ def test_prop_layouts_stand_where_they_hurt_and_leave_a_way_for_the_body(layout)
             cx, cy = (o.x0 + o.x1) / 2, (o.y0 + o.y1) / 2
             assert np.min(np.hypot(pts[:, 0] - cx, pts[:, 1] - cy)) < 3.0  # at the route
             assert math.dist((cx, cy), t.spawn[:2]) >= 3.0 and math.dist((cx, cy), t.goal[:2]) >= 3.0
+        touching = any(
+            a.x0 <= b.x1 + 0.03 and b.x0 <= a.x1 + 0.03 and a.y0 <= b.y1 + 0.03 and b.y0 <= a.y1 + 0.03
+            for i, a in enumerate(props)
+            for b in props[i + 1 :]
+        )
         if layout in ("cluster", "block") and len(props) >= 2:
-            touching = any(
-                a.x0 <= b.x1 + 0.03 and b.x0 <= a.x1 + 0.03 and a.y0 <= b.y1 + 0.03 and b.y0 <= a.y1 + 0.03
-                for i, a in enumerate(props)
-                for b in props[i + 1 :]
-            )
             assert touching
+        clustered += touching
         if layout == "block":
             assert t.props >= 2  # only tasks whose way a cluster shuts
             c = (np.mean([(o.x0 + o.x1) / 2 for o in props]), np.mean([(o.y0 + o.y1) / 2 for o in props]))
             assert min(math.dist(g.position(n)[:2], c) for n in around) > 0.9
     assert placed >= 6
     assert codes <= {CODE["obstacle"], CODE["wall"]} and len(codes) == 2
+    if layout == "any":
+        assert clustered >= 1  # its cluster and block kinds are drawn too
 
 
 def test_props_in_choke_points_stand_in_doorways_and_at_stair_feet():

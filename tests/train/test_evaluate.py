@@ -95,8 +95,10 @@ def test_eval_of_the_astar_baseline(tmp_path, capsys):
     ]
     assert main([*argv, "--no-progress"]) == 0
     assert "astar on hard tasks" in capsys.readouterr().out
-    assert main(["eval", "--episodes", "2"]) == 2  # a policy eval needs a run
-    assert "RUN_OR_CHECKPOINT is needed" in capsys.readouterr().err
+    assert main(["eval", "--episodes", "2"]) == 1  # a policy eval needs a run: the library says so
+    assert "evaluating a policy needs a run directory" in capsys.readouterr().err
+    assert main(["eval", "runs/x", "--agent", "astar"]) == 1
+    assert "agent astar plays without a policy: leave out runs/x" in capsys.readouterr().err
 
 
 def test_eval_with_props_on_the_route_and_the_stale_baseline(tmp_path, capsys):

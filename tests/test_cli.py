@@ -125,23 +125,36 @@ def test_scene_errors(tmp_path, capsys):
 
 
 def test_a_flag_and_its_config_field_share_their_bound(capsys):
-    """--seed, --props, --workers, --obstacles and --episodes refuse what their config fields refuse."""
-    from npc_sdk.train.config import bound
+    """--seed, --props, --workers, --obstacles and --episodes refuse what their config fields refuse:
+    the bound is the field's own (its metadata), read by dotted path."""
+    from npc_sdk.errors import ConfigError
+    from npc_sdk.train.config import bound, load_config
 
     for argv, key in (
         (["eval", "--agent", "astar", "--seed"], "seed"),
         (["play", "--seed"], "seed"),
         (["scene", "generate", "-o", "x.json", "--seed"], "seed"),
-        (["eval", "--agent", "astar", "--props"], "route_props"),
-        (["eval", "--agent", "astar", "--obstacles"], "random_obstacles"),
-        (["train", "--workers"], "workers"),
-        (["train", "--episodes"], "max_episodes"),
+        (["eval", "--agent", "astar", "--props"], "env.route_props"),
+        (["eval", "--agent", "astar", "--obstacles"], "env.random_obstacles"),
+        (["train", "--workers"], "a3c.workers"),
+        (["train", "--episodes"], "curriculum.max_episodes"),
     ):
         with pytest.raises(SystemExit) as e:
             main([*argv, str(bound(key) + 1)])
         assert e.value.code == 2
-        lo = 1 if key in ("workers", "max_episodes") else 0
+        lo = 1 if key in ("a3c.workers", "curriculum.max_episodes") else 0
         assert f"is outside [{lo}, {bound(key)}]" in capsys.readouterr().err, argv
+        *sections, name = key.split(".")
+        over: dict = {name: bound(key) + 1}
+        for section in reversed(sections):
+            over = {section: over}
+        field_lo = 0 if name == "workers" else lo  # workers 0 in a config: one per core
+        with pytest.raises(ConfigError) as err:
+            load_config(None, "base", over)
+        assert f"$.{key}" in str(err.value) and f"[{field_lo}, {bound(key)}]" in str(err.value)
+    assert (bound("seed"), bound("env.route_props"), bound("a3c.workers")) == (2**31 - 1, 16, 256)
+    with pytest.raises(KeyError, match="no range"):
+        bound("env.scene")
 
 
 def test_play_refuses_bad_flag_values(capsys):

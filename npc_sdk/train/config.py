@@ -10,6 +10,7 @@ from __future__ import annotations
 import copy
 import dataclasses
 import json
+import math
 import os
 import tomllib
 from dataclasses import asdict, dataclass, field, fields
@@ -46,61 +47,90 @@ __all__ = [
 ]
 
 
+_INT_MAX = 2**31 - 1
+"""The largest value of an integer field that says none."""
+MODEL_CORES = ("ff", "lstm")
+"""The network cores (``model.core``)."""
+OPTIMIZERS = ("adam", "rmsprop")
+"""The shared optimizers (``a3c.optimizer``)."""
+
+
+def _int(default: int, hi: int = _INT_MAX, *, lo: int = 0) -> Any:
+    """An integer field in [lo, hi]. The upper bounds keep a run within a machine (memory, time):
+    envs_per_worker 100000 or hidden 2**31 - 1 passed once and then exhausted memory."""
+    return field(default=default, metadata={"range": (lo, hi)})
+
+
+def _real(default: float, hi: float = math.inf, *, positive: bool = False) -> Any:
+    """A finite number field in [0, hi], or (0, hi] when ``positive``."""
+    return field(default=default, metadata={"range": (0.0, hi), "lo_open": positive})
+
+
+def _fraction(default: float) -> Any:
+    """A share or a probability: a number in [0, 1]."""
+    return _real(default, 1.0)
+
+
+def _choice(default: str, choices: tuple[str, ...]) -> Any:
+    """A name among ``choices``."""
+    return field(default=default, metadata={"choices": choices})
+
+
 @dataclass
 class EnvConfig:
     """The environment every worker trains in."""
 
     scene: str = "city"
     """Scene file, or a bundled scene name (city, playground)."""
-    frame_stack: int = FRAME_STACK_FF
+    frame_stack: int = _int(FRAME_STACK_FF, 16, lo=1)
     """T, frames stacked in the observation (4 for FF, 8 for LSTM presets)."""
     animation_status: bool = True
     """Include S_t = (g_t, h_t) in the observation (False for VAR1)."""
-    ticks_per_decision: int = DEFAULT_TICKS_PER_DECISION
+    ticks_per_decision: int = _int(DEFAULT_TICKS_PER_DECISION, 600, lo=1)
     """Physics ticks of 1/60 s a command is repeated for (one decision every 0.1 s)."""
-    max_decisions: int = DEFAULT_MAX_DECISIONS
+    max_decisions: int = _int(DEFAULT_MAX_DECISIONS, 100_000, lo=1)
     """Decisions before an episode is truncated."""
-    time_limit_factor: float = DEFAULT_TIME_LIMIT_FACTOR
+    time_limit_factor: float = _real(DEFAULT_TIME_LIMIT_FACTOR, 1000.0)
     """Truncate sooner: after this many times the decisions the shortest path needs, plus 5 s (0: off)."""
-    alpha: float = DEFAULT_ALPHA
+    alpha: float = _real(DEFAULT_ALPHA, 100.0)
     """Per-decision penalty of Eq. 2."""
-    max_range: float = DEFAULT_MAX_RANGE
+    max_range: float = _real(DEFAULT_MAX_RANGE, 1000.0, positive=True)
     """Range (m) of the visual sensor's rays."""
-    hard_max_distance: float = TASK_DEFAULTS.hard_max_distance
+    hard_max_distance: float = _real(TASK_DEFAULTS.hard_max_distance, 1000.0, positive=True)
     """Hard goals lie within this straight-line distance (m) of the spawn."""
-    hard_max_path: float = TASK_DEFAULTS.hard_max_path
+    hard_max_path: float = _real(TASK_DEFAULTS.hard_max_path, 5000.0, positive=True)
     """...and within this walking distance (m) along the walkable graph."""
-    random_obstacles: int = 0
+    random_obstacles: int = _int(0, 64)
     """Obstacle boxes placed at random per training episode (the test phase uses its own)."""
     route: bool = False
     """Route-guided observation: each linear frame carries the route fields after L_t (level 0, the
     route planned on the static scene; spec/route.md). False for the Table I presets."""
-    route_props: int = 0
+    route_props: int = _int(0, 16)
     """Props placed per training episode on the route's ground cells, which the route does not know
     (needs ``route``)."""
     route_replan: bool = False
     """On ``off_route``, the env plans a new route from where the character stands, as a host answers
     the flag (needs ``route``; the route still does not know the props)."""
-    start_anywhere: float = 0.0
+    start_anywhere: float = _fraction(0.0)
     """Share of easy and hard training tasks that start on any open floor (upper floors and roofs
     included) instead of the scene's spawn regions, so that going down is learnt."""
-    prop_layout: str = "route"
+    prop_layout: str = _choice("route", PROP_LAYOUTS)
     """Where the props stand: ``route`` (on the route's ground cells, the shipped policy's rule),
-    ``choke``, ``cluster``, ``wall``, ``mixed`` (each prop one of those four) or ``block``
-    (``sim_reference.routes.place_props``)."""
-    prop_codes: list[str] = field(default_factory=lambda: ["obstacle"])
+    ``choke``, ``cluster``, ``wall``, ``mixed`` (each prop one of those four), ``choke_cluster``,
+    ``block`` or ``any`` (each prop one of all five kinds) (``sim_reference.routes.place_props``)."""
+    prop_codes: list[str] = field(default_factory=lambda: ["obstacle"], metadata={"choices": PROP_CODES})
     """Object codes the props are seen as, one drawn per prop: ``obstacle``, ``wall``, ``building``."""
-    code_variation: float = 0.0
+    code_variation: float = _fraction(0.0)
     """Share of training episodes whose rays report another host's object coding
     (``sim_reference.env.HOST_CODINGS``: slabs as buildings, stairs as platforms, ...)."""
-    route_source: str = "sdk"
+    route_source: str = _choice("sdk", ROUTE_SOURCES)
     """Where the routes come from: ``sdk`` (the walk graph), ``recast`` (a Recast/Detour NavMesh of the
     scene, baked at the character's radius with off-mesh links) or ``mixed`` (each episode either)."""
     scenes: list[str] = field(default_factory=list)
     """More scenes to train on besides ``scene`` (files, bundled names, ``city:SEED`` for a generated
     city or ``KIND:SEED`` for a generated level): each training episode is played in one of them all,
     drawn at random. The test phase uses ``scene`` (or ``npc-sdk eval --scene``)."""
-    scene_share: float = 0.0
+    scene_share: float = _fraction(0.0)
     """With ``scenes``: the share of training episodes played in ``scene``, the others sharing the rest
     evenly; 0: every scene alike."""
 
@@ -109,13 +139,13 @@ class EnvConfig:
 class ModelConfig:
     """The network (``npc_sdk.train.models``)."""
 
-    core: str = "ff"
+    core: str = _choice("ff", MODEL_CORES)
     """``ff`` (Fig. 3) or ``lstm`` (Fig. 4)."""
-    hidden: int = 256
+    hidden: int = _int(256, 4096, lo=1)
     """Width of the FF core's two dense layers."""
-    lstm_layers: int = 1
+    lstm_layers: int = _int(1, 8, lo=1)
     """Stacked LSTM layers (1 for VAR2, 2 for VAR3)."""
-    lstm_size: int = 128
+    lstm_size: int = _int(128, 4096, lo=1)
     """Units per LSTM layer."""
 
 
@@ -123,18 +153,18 @@ class ModelConfig:
 class A3CConfig:
     """A3C (Mnih et al. 2016) with asynchronous Hogwild updates."""
 
-    workers: int = 0
+    workers: int = _int(0, 256)
     """Worker processes; 0 means one per core."""
-    envs_per_worker: int = 1
+    envs_per_worker: int = _int(1, 64, lo=1)
     """Envs each worker steps in lockstep, their commands picked by one batched forward pass (each
     update covers that many rollouts). 1 is textbook A3C. 4 plays 1.7x the decisions per second on a
     CPU but makes a quarter of the updates per episode: on the city's easy stage it had not reached 50 %
     after 1,200-1,700 episodes where 1 got there in 800-1,100 (docs/benchmarks.md)."""
-    n_steps: int = 20
+    n_steps: int = _int(20, 10_000, lo=1)
     """Rollout length for the n-step returns."""
-    gamma: float = 0.99
+    gamma: float = _fraction(0.99)
     """Discount factor."""
-    gae_lambda: float = 1.0
+    gae_lambda: float = _fraction(1.0)
     """GAE lambda; 1.0 gives plain n-step returns."""
     entropy_coef: float = 0.001
     """Weight of the entropy bonus. 0.001, not A3C's usual 0.01: on the city's hard tasks, 0.01 pulled
@@ -142,14 +172,14 @@ class A3CConfig:
     0.001 let them close in (docs/benchmarks.md)."""
     value_coef: float = 0.5
     """Weight of the value loss."""
-    lr: float = 2e-4
+    lr: float = _real(2e-4, 1.0, positive=True)
     """Learning rate of the shared optimizer. With the branch-balanced initialisation of the core
     (``npc_sdk.train.models``), one worker on easy tasks reached 98 % success (moving 100) by episode
     1,000 at 3e-4, then fell back to 18 %; at 1e-4 it reached 94 % by episode 1,800, then 68 %
     (docs/benchmarks.md). 2e-4 sits between the two."""
-    optimizer: str = "adam"
+    optimizer: str = _choice("adam", OPTIMIZERS)
     """``adam`` or ``rmsprop``, with statistics shared by all workers."""
-    reward_scale: float = 0.1
+    reward_scale: float = _real(0.1, positive=True)
     """The learner multiplies rewards by this (the env's reward stays Eq. 2): the +100 of a goal touch
     becomes 10, so value targets stay small next to the policy gradient that shares the network."""
     path_shaping: float = 0.0
@@ -159,9 +189,9 @@ class A3CConfig:
     straight-line distance (which a wall under a roof goal stops); being potential-based, it leaves
     the optimal policy unchanged. The env's reward, the observation's ``r_t`` and the reported
     returns stay Eq. 2. 0 turns it off (the paper's reward alone)."""
-    max_grad_norm: float = 40.0
+    max_grad_norm: float = _real(40.0, positive=True)
     """Gradient clipping (global L2 norm) per worker update."""
-    torch_threads: int = 1
+    torch_threads: int = _int(1, 64, lo=1)
     """Torch threads per worker (1 avoids oversubscribing the cores)."""
 
 
@@ -169,30 +199,30 @@ class A3CConfig:
 class CurriculumConfig:
     """The two-step curriculum of section III-F."""
 
-    easy_radius: float = TASK_DEFAULTS.easy_radius
+    easy_radius: float = _real(TASK_DEFAULTS.easy_radius, 1000.0, positive=True)
     """Easy goals lie within this distance (m)."""
-    easy_threshold: float = 0.5
+    easy_threshold: float = _fraction(0.5)
     """Move to hard tasks when the moving-average success reaches this."""
-    hard_threshold: float = 0.9
+    hard_threshold: float = _fraction(0.9)
     """Stop when the moving-average success on hard tasks reaches this."""
-    easy_on_structures: float = TASK_DEFAULTS.easy_on_structures
+    easy_on_structures: float = _fraction(TASK_DEFAULTS.easy_on_structures)
     """Share of easy goals that stand on a structure (roof, ramp, stairs, platform), the spawn on open
     ground within ``easy_radius``: the paper places its targets "in one of the buildings". Without
     them no easy task asked for a climb, and hard-stage agents stopped at the wall below the goal."""
-    hard_jump_share: float = TASK_DEFAULTS.hard_jump_share
+    hard_jump_share: float = _fraction(TASK_DEFAULTS.hard_jump_share)
     """Share of hard training tasks drawn among goals whose path takes a jump up (jumping stairs, a
     ledge); 0 keeps the natural share (~7 % of the city's hard tasks). The test phase never uses it."""
-    upper_share: float = 0.0
+    upper_share: float = _fraction(0.0)
     """Share of the hard stage's episodes that start on an upper floor or a roof with a goal below or
     across (``upper`` tasks), so that going down is learnt; they count towards the budget, not the
     hard moving average."""
-    easy_review: float = 0.2
+    easy_review: float = _fraction(0.2)
     """Share of the hard stage's episodes that are easy ones again (the paper's conclusion: "a training
     strategy that combines easy and difficult episodes"). They count towards the budget, not the hard
     moving average."""
-    window: int = 100
+    window: int = _int(100, 100_000, lo=1)
     """Episodes in the moving average."""
-    max_episodes: int = 6000
+    max_episodes: int = _int(6000, 10_000_000, lo=1)
     """Episode budget of the whole run."""
 
 
@@ -201,23 +231,23 @@ class PretrainConfig:
     """Imitation of the A* baseline before A3C (``npc_sdk.train.imitation``): behaviour cloning from
     its episodes, then DAgger rounds. Off while both episode counts are 0."""
 
-    hard_episodes: int = 0
+    hard_episodes: int = _int(0, 100_000)
     """A* episodes on hard tasks to clone."""
-    easy_episodes: int = 0
+    easy_episodes: int = _int(0, 100_000)
     """A* episodes on easy tasks to clone."""
-    upper_episodes: int = 0
+    upper_episodes: int = _int(0, 100_000)
     """A* episodes on ``upper`` tasks (a start on an upper floor or a roof) to clone."""
-    epochs: int = 4
+    epochs: int = _int(4, 1000, lo=1)
     """Passes over the A* samples."""
-    dagger_rounds: int = 0
+    dagger_rounds: int = _int(0, 100)
     """DAgger rounds after the cloning."""
-    dagger_episodes: int = 60
+    dagger_episodes: int = _int(60, 100_000, lo=1)
     """Hard episodes the network plays (and A* labels) per round."""
-    dagger_beta: float = 0.3
+    dagger_beta: float = _fraction(0.3)
     """Chance per decision that A*'s command is played instead of the network's in those episodes."""
-    dagger_epochs: int = 2
+    dagger_epochs: int = _int(2, 1000)
     """Passes over all the samples after each round."""
-    lr: float = 3e-4
+    lr: float = _real(3e-4, 1.0, positive=True)
     """Adam's learning rate for the fits."""
     mirror: bool = True
     """Show half of each fitting batch mirrored left to right, turns swapped (``imitation.mirror``)."""
@@ -226,15 +256,15 @@ class PretrainConfig:
     commands on ``replay_batch`` samples drawn from the pretraining's labelled states (kept in
     ``RUN/demos/``): the demonstrations stay in the loss, as in DQfD (Hester et al. 2018), so the
     policy gradient refines the imitation rather than forgetting it. 0: off."""
-    replay_batch: int = 32
+    replay_batch: int = _int(32, 4096, lo=1)
     """Samples of the labelled states per update (with ``replay_coef``)."""
-    teacher_turn_tolerance: float = 0.2
+    teacher_turn_tolerance: float = _real(0.2, 3.14159, positive=True)
     """Heading error (rad) under which the teacher says ``forward`` rather than turn
     (``AStarAgent.turn_tolerance``)."""
     teacher_smooth: bool = False
     """The teacher follows its path string-pulled on flat runs, not cell by cell
     (``AStarAgent.smooth``)."""
-    teacher_route_weight: float = 0.0
+    teacher_route_weight: float = _real(0.0, 100.0)
     """The teacher keeps to the episode's route where it is free: metres of cost per metre of distance
     from it for each cell its path enters (``AStarAgent.route_weight``). 0: the cheapest path, wherever
     it runs."""
@@ -254,13 +284,13 @@ class TrainConfig:
     """A whole training run."""
 
     preset: str = "base"
-    seed: int = 0
+    seed: int = _int(0, 2**31 - 1)
     env: EnvConfig = field(default_factory=EnvConfig)
     model: ModelConfig = field(default_factory=ModelConfig)
     a3c: A3CConfig = field(default_factory=A3CConfig)
     curriculum: CurriculumConfig = field(default_factory=CurriculumConfig)
     pretrain: PretrainConfig = field(default_factory=PretrainConfig)
-    checkpoint_every: int = 100
+    checkpoint_every: int = _int(100, 1_000_000, lo=1)
     """Write a checkpoint every this many episodes (and at the end)."""
     init: str = ""
     """Weights to start from (``npc-sdk train --init``): an exported policy (``.onnx``), a checkpoint or
@@ -331,99 +361,19 @@ EVAL_AGENTS = ("policy", "astar", "astar-stale")
 """Who plays a test phase (``npc_sdk.train.evaluate``): a trained policy, A* that knows every obstacle
 and prop, or the same follower on the stale route."""
 
-_CHOICES = {
-    ("model", "core"): ("ff", "lstm"),
-    ("a3c", "optimizer"): ("adam", "rmsprop"),
-    ("env", "prop_layout"): PROP_LAYOUTS,
-    ("env", "route_source"): ROUTE_SOURCES,
-}
-_LIST_CHOICES = {("env", "prop_codes"): PROP_CODES}
-"""List fields whose entries are names from a set (a list field not listed holds any strings)."""
-_POSITIVE = {
-    "reward_scale",
-    "envs_per_worker",
-    "frame_stack",
-    "ticks_per_decision",
-    "max_decisions",
-    "max_range",
-    "hard_max_distance",
-    "hard_max_path",
-    "hidden",
-    "lstm_layers",
-    "lstm_size",
-    "n_steps",
-    "lr",
-    "max_grad_norm",
-    "torch_threads",
-    "easy_radius",
-    "window",
-    "max_episodes",
-    "checkpoint_every",
-    "epochs",
-    "dagger_episodes",
-    "replay_batch",
-    "teacher_turn_tolerance",
-}
-_FRACTIONS = {
-    "dagger_beta",
-    "gamma",
-    "gae_lambda",
-    "easy_threshold",
-    "hard_threshold",
-    "easy_review",
-    "easy_on_structures",
-    "hard_jump_share",
-    "start_anywhere",
-    "code_variation",
-    "upper_share",
-}
-
-
-_MAX = {
-    # Upper bounds that keep a run within a machine (memory, time): envs_per_worker 100000 or
-    # hidden 2**31 - 1 passed before and then exhausted memory.
-    "seed": 2**31 - 1,
-    "workers": 256,
-    "envs_per_worker": 64,
-    "frame_stack": 16,
-    "ticks_per_decision": 600,
-    "max_decisions": 100_000,
-    "random_obstacles": 64,
-    "route_props": 16,
-    "hidden": 4096,
-    "lstm_layers": 8,
-    "lstm_size": 4096,
-    "n_steps": 10_000,
-    "torch_threads": 64,
-    "window": 100_000,
-    "max_episodes": 10_000_000,
-    "checkpoint_every": 1_000_000,
-    "hard_episodes": 100_000,
-    "easy_episodes": 100_000,
-    "upper_episodes": 100_000,
-    "epochs": 1000,
-    "dagger_rounds": 100,
-    "dagger_episodes": 100_000,
-    "dagger_epochs": 1000,
-    "replay_batch": 4096,
-    "max_range": 1000.0,
-    "hard_max_distance": 1000.0,
-    "hard_max_path": 5000.0,
-    "easy_radius": 1000.0,
-    "time_limit_factor": 1000.0,
-    "alpha": 100.0,
-    "lr": 1.0,
-    "teacher_turn_tolerance": 3.14159,
-    "teacher_route_weight": 100.0,
-}
-"""The largest value of each bounded field (a field not listed: 2**31 - 1 for integers, any finite
-number for reals)."""
-
 
 def bound(key: str) -> int | float:
-    """The largest value of config field ``key`` (``_MAX``): the CLI's flags that set one share it, so a
-    flag and its config field refuse the same values."""
-    return _MAX[key]
+    """The largest value of config field ``key``, a dotted path from the top (``seed``,
+    ``a3c.workers``, ``env.route_props``): the CLI's flags that set one share it, so a flag and its
+    config field refuse the same values."""
+    obj: Any = TrainConfig
+    *sections, name = key.split(".")
+    for section in sections:
+        obj = {f.name: f for f in fields(obj)}[section].default_factory
+    spec = {f.name: f for f in fields(obj)}.get(name)
+    if spec is None or "range" not in spec.metadata:
+        raise KeyError(f"config field {key!r} has no range")
+    return spec.metadata["range"][1]
 
 
 _MAY_BE_EMPTY = {"init"}
@@ -433,11 +383,14 @@ _MAX_LIST = 64
 
 
 def _apply(obj: Any, data: Any, path: str, c: FieldChecker) -> None:
-    names = [f.name for f in fields(obj)]
-    d = c.obj(data, path, required=(), optional=tuple(names))
+    """Set the fields of ``obj`` that ``data`` holds, each checked against its type and the range or
+    choices in its metadata."""
+    specs = {f.name: f for f in fields(obj)}
+    d = c.obj(data, path, required=(), optional=tuple(specs))
     for key, value in d.items():
         p = f"{path}.{key}"
         current = getattr(obj, key)
+        meta = specs[key].metadata
         if dataclasses.is_dataclass(current):
             _apply(current, value, p, c)
             continue
@@ -445,7 +398,7 @@ def _apply(obj: Any, data: Any, path: str, c: FieldChecker) -> None:
             if not isinstance(value, list) or len(value) > _MAX_LIST:
                 raise c.fail(p, f"is {describe(value)}", f"a list of at most {_MAX_LIST} strings")
             items = [c.string(v, f"{p}[{i}]") for i, v in enumerate(value)]
-            names = _LIST_CHOICES.get((path.rsplit(".", 1)[-1], key))
+            names = meta.get("choices")
             if names is not None:
                 if not items:
                     raise c.fail(p, "is empty", "a list of one or more of " + ", ".join(names))
@@ -456,21 +409,16 @@ def _apply(obj: Any, data: Any, path: str, c: FieldChecker) -> None:
         elif isinstance(current, bool):
             setattr(obj, key, c.boolean(value, p))
         elif isinstance(current, int):
-            lo = 1 if key in _POSITIVE else 0
-            setattr(obj, key, c.integer(value, p, lo, int(_MAX.get(key, 2**31 - 1))))
+            lo, hi = meta.get("range", (0, _INT_MAX))
+            setattr(obj, key, c.integer(value, p, lo, hi))
         elif isinstance(current, float):
-            if key in _FRACTIONS:
-                setattr(obj, key, c.number(value, p, 0.0, 1.0))
-            elif key in _MAX:
-                setattr(obj, key, c.number(value, p, 0.0, float(_MAX[key]), lo_open=key in _POSITIVE))
-            else:
-                setattr(obj, key, c.number(value, p, 0.0, lo_open=key in _POSITIVE))
+            lo, hi = meta.get("range", (0.0, math.inf))
+            setattr(obj, key, c.number(value, p, lo, hi, lo_open=meta.get("lo_open", False)))
         elif key in _MAY_BE_EMPTY and value == "":
             setattr(obj, key, "")
         else:
             text = c.string(value, p)
-            section = path.rsplit(".", 1)[-1]
-            choices = _CHOICES.get((section, key))
+            choices = meta.get("choices")
             if choices and text not in choices:
                 raise c.fail(p, f"is {describe(value)}", "one of " + ", ".join(choices))
             setattr(obj, key, text)

@@ -104,8 +104,9 @@ class AStarAgent:
 
     # -- planning ----------------------------------------------------------------------------------
 
-    def reset(self) -> bool:
-        """Plan for the env's current task; False when the goal is unreachable from the start."""
+    def reset(self, seed: int | None = None) -> bool:
+        """Plan for the env's current task (``seed``, the task's, is not needed: A* draws nothing);
+        False when the goal is unreachable from the start."""
         self._to_goal = None
         self.graph = self.env.walk_graph  # a scene family's env changes scene between episodes
         if self.field:
@@ -187,8 +188,8 @@ class AStarAgent:
 
     # -- acting ------------------------------------------------------------------------------------
 
-    def act(self) -> int:
-        """The command for this decision."""
+    def act(self, obs: dict | None = None) -> int:
+        """The command for this decision (from the env's state, which A* knows: ``obs`` is not read)."""
         c = self.env.body.controller
         if len(self.path) == 0:
             return TURN_LEFT  # nothing to follow: look around (the episode will time out)

@@ -1,4 +1,9 @@
-"""Recorded episodes: run a policy in a NavEnv and keep what a Fig. 11-style picture needs.
+"""Episodes: the one loop every agent plays through (:func:`play_episode`), and recorded episodes,
+which keep what a Fig. 11-style picture needs.
+
+An agent is anything with ``reset(seed)`` (after ``env.reset``: a new task) and ``act(obs) -> command``
+(:class:`Agent`): the A* follower (``astar_agent.AStarAgent``), a scripted policy
+(:class:`FunctionAgent`), a trained network (``npc_sdk.train.agents``), a teacher that labels states.
 
 An episode record is JSON-friendly: ``{"scene", "seed", "difficulty", "goal", "success",
 "decisions", "points": [[x, y, z, command, grounded], ...], "obstacles": [[x0, y0, z0, x1, y1, z1],
@@ -11,8 +16,9 @@ from __future__ import annotations
 import json
 import math
 from collections.abc import Callable
+from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Any, Protocol
 
 import numpy as np
 
@@ -22,9 +28,76 @@ from npc_sdk.runtime.contract import linear_fields
 from npc_sdk.sim_reference.env import NavEnv
 from npc_sdk.sim_reference.world import Obstacle
 
-__all__ = ["POLICIES", "greedy_policy", "load_episode", "record_episode", "save_episode"]
+__all__ = [
+    "POLICIES",
+    "Agent",
+    "Episode",
+    "FunctionAgent",
+    "greedy_policy",
+    "load_episode",
+    "play_episode",
+    "record_episode",
+    "save_episode",
+]
 
 Policy = Callable[[dict[str, np.ndarray], np.random.Generator], int]
+
+
+class Agent(Protocol):
+    """What plays an episode: told of each new task, then asked for one command per decision."""
+
+    def reset(self, seed: int) -> object:
+        """A new task began (``env.reset`` was called with ``seed``)."""
+        ...
+
+    def act(self, obs: dict[str, np.ndarray]) -> int:
+        """The command (``runtime.contract.COMMANDS``) for this observation."""
+        ...
+
+
+@dataclass
+class Episode:
+    """What :func:`play_episode` hands back: the last step's ``info`` and each step's Eq. 2 reward."""
+
+    info: dict[str, Any]
+    rewards: list[float] = field(default_factory=list)
+
+    @property
+    def decisions(self) -> int:
+        return len(self.rewards)
+
+    @property
+    def success(self) -> bool:
+        return bool(self.info["success"])
+
+
+def play_episode(env: NavEnv, agent: Agent, seed: int, difficulty: str) -> Episode:
+    """Reset ``env`` to the task of ``seed`` and ``difficulty``, then let ``agent`` play it to its end
+    (the goal reached, or the time limit or decision cap). The one episode loop of the test phase,
+    the imitation's teacher and student, and the recorded episodes."""
+    obs, info = env.reset(seed=seed, options={"difficulty": difficulty})
+    agent.reset(seed)
+    episode, done = Episode(info), False
+    while not done:
+        obs, reward, terminated, truncated, episode.info = env.step(agent.act(obs))
+        episode.rewards.append(float(reward))
+        done = terminated or truncated
+    return episode
+
+
+class FunctionAgent:
+    """A policy function ``policy(obs, rng) -> command`` as an :class:`Agent`; its generator is seeded
+    with each episode's seed."""
+
+    def __init__(self, policy: Policy) -> None:
+        self.policy = policy
+        self.rng = np.random.default_rng(0)
+
+    def reset(self, seed: int) -> None:
+        self.rng = np.random.default_rng(seed)
+
+    def act(self, obs: dict[str, np.ndarray]) -> int:
+        return self.policy(obs, self.rng)
 
 
 def _slices(animation_status: bool) -> dict[str, slice]:
@@ -68,12 +141,7 @@ POLICIES = {"greedy": greedy_policy, "random": lambda animation_status=True: ran
 
 def record_episode(env: NavEnv, policy: Policy, seed: int, difficulty: str = "easy") -> dict[str, Any]:
     """Play one episode with ``policy`` and return its record."""
-    rng = np.random.default_rng(seed)
-    obs, info = env.reset(seed=seed, options={"difficulty": difficulty})
-    done = False
-    while not done:
-        obs, _, terminated, truncated, info = env.step(policy(obs, rng))
-        done = terminated or truncated
+    info = play_episode(env, FunctionAgent(policy), seed, difficulty).info
     task = env.task
     assert task is not None
     return {

@@ -33,11 +33,12 @@ from npc_sdk.io import atomic_write_text
 from npc_sdk.runtime.contract import TensorNames
 from npc_sdk.runtime.route import RouteParams
 from npc_sdk.sim_reference.astar_agent import AStarAgent
+from npc_sdk.sim_reference.episodes import play_episode
 from npc_sdk.task_params import PROP_LAYOUTS, ROUTE_SOURCES
+from npc_sdk.train.agents import PolicyAgent
 from npc_sdk.train.checkpoint import build_model, load_checkpoint
 from npc_sdk.train.config import EVAL_AGENTS, PRESETS, TrainConfig, config_from_dict
 from npc_sdk.train.envs import make_env
-from npc_sdk.train.models import select_commands
 
 __all__ = [
     "AGENTS",
@@ -272,6 +273,97 @@ def evaluate(
     ``env.route_source``); ``recast`` plays the same tasks and props as ``sdk``. Each failure is
     classed (``FAILURE_CLASSES``).
     """
+    setup = _resolve(
+        source,
+        agent=agent,
+        scene=scene,
+        episodes=episodes,
+        obstacles=obstacles,
+        props=props,
+        max_decisions=max_decisions,
+        replan=replan,
+        goal_horizon=goal_horizon,
+        prop_layout=prop_layout,
+        route_source=route_source,
+        difficulty=difficulty,
+    )
+    torch.set_num_threads(1)
+    env = make_env(
+        setup.config,
+        random_obstacles=obstacles,
+        props=setup.props,
+        replan=setup.replan,
+        test=True,
+        route_params=setup.route_params,
+        prop_layout=setup.layout,
+    )
+    player = (
+        PolicyAgent(setup.model, greedy)
+        if agent == "policy"
+        else AStarAgent(env, knows_obstacles=agent == "astar")
+    )
+    out_dir = Path(out) if out else setup.default_out / f"eval-{difficulty}-seed{seed}"
+    out_dir.mkdir(parents=True, exist_ok=True)
+    tally = _Tally()
+    bar = None
+    if progress:
+        from tqdm import tqdm
+
+        bar = tqdm(total=episodes, unit="ep", desc=f"eval {setup.label} {difficulty}", dynamic_ncols=True)
+    for i in range(episodes):
+        episode = play_episode(env, player, EVAL_SEED_BASE + seed * 1_000_003 + i, difficulty)
+        tally.add(env, episode.info, record=i < render)
+        if bar is not None:
+            bar.update(1)
+            bar.set_postfix(success=f"{np.mean(tally.successes):.2f}", refresh=False)
+    if bar is not None:
+        bar.close()
+    report = tally.report(
+        setup,
+        agent=agent,
+        difficulty=difficulty,
+        seed=seed,
+        obstacles=obstacles,
+        greedy=greedy,
+        output_dir=out_dir,
+        max_decisions=env.max_decisions,
+    )
+    _write(report, tally.records, env, out_dir)
+    return report
+
+
+@dataclass
+class _Setup:
+    """What :func:`evaluate` resolved from its arguments before playing: the env's config, the network
+    (None for the A* agents) and the conditions of the episodes."""
+
+    config: TrainConfig
+    model: Any
+    checkpoint: str
+    label: str
+    default_out: Path
+    props: int
+    replan: bool
+    route_params: RouteParams | None
+    layout: str
+
+
+def _resolve(
+    source,
+    *,
+    agent: str,
+    scene: str | None,
+    episodes: int,
+    obstacles: int,
+    props: int | None,
+    max_decisions: int | None,
+    replan: bool | None,
+    goal_horizon: float | None,
+    prop_layout: str | None,
+    route_source: str | None,
+    difficulty: str,
+) -> _Setup:
+    """Load the policy and check every argument against it (nothing is played or written)."""
     if agent not in AGENTS:
         raise NpcSdkError(f"agent {agent!r}: expected one of {', '.join(AGENTS)}")
     if agent != "policy" and source is not None:
@@ -330,7 +422,6 @@ def evaluate(
         raise NpcSdkError(
             f"{checkpoint or agent}: a goal horizon needs a route; this policy is not route-guided"
         )
-    torch.set_num_threads(1)
     if prop_layout is not None and prop_layout not in PROP_LAYOUTS:
         raise NpcSdkError(f"prop layout {prop_layout!r}: expected one of {', '.join(PROP_LAYOUTS)}")
     layout = prop_layout or config.env.prop_layout
@@ -341,70 +432,62 @@ def evaluate(
             raise NpcSdkError(f"{checkpoint}: a route source needs a route; this policy is not route-guided")
         config.env.route = True
         config.env.route_source = route_source
-    env = make_env(
-        config,
-        random_obstacles=obstacles,
+    return _Setup(
+        config=config,
+        model=model,
+        checkpoint=checkpoint,
+        label=label,
+        default_out=default_out,
         props=props,
-        replan=replan,
-        test=True,
+        replan=bool(replan),
         route_params=route_params,
-        prop_layout=layout,
+        layout=layout,
     )
-    follower = AStarAgent(env, knows_obstacles=agent == "astar") if agent != "policy" else None
-    out_dir = Path(out) if out else default_out / f"eval-{difficulty}-seed{seed}"
-    out_dir.mkdir(parents=True, exist_ok=True)
-    successes, lengths, distances, walked, shortest_paths, spl_terms, records = [], [], [], [], [], [], []
-    placed, placed_props, replans, blocked_replans, failures, sources = [], [], [], [], [], []
-    bar = None
-    if progress:
-        from tqdm import tqdm
 
-        bar = tqdm(total=episodes, unit="ep", desc=f"eval {label} {difficulty}", dynamic_ncols=True)
-    for i in range(episodes):
-        ep_seed = EVAL_SEED_BASE + seed * 1_000_003 + i
-        gen = torch.Generator().manual_seed(ep_seed)
-        obs, info = env.reset(seed=ep_seed, options={"difficulty": difficulty})
-        if follower is not None:
-            follower.reset()
-        state = model.initial_state(1) if model is not None else None
-        done = False
-        while not done:
-            if follower is not None:
-                action = follower.act()
-            else:
-                with torch.no_grad():
-                    logits, _, state = model(
-                        torch.from_numpy(obs["visual"])[None], torch.from_numpy(obs["linear"])[None], state
-                    )
-                action = int(select_commands(logits, greedy, gen)[0])
-            obs, _, terminated, truncated, info = env.step(action)
-            done = terminated or truncated
+
+class _Tally:
+    """Each episode's figures, as the test phase plays them."""
+
+    def __init__(self) -> None:
+        self.successes: list[int] = []
+        self.lengths: list[int] = []
+        self.distances: list[float] = []
+        self.walked: list[float] = []
+        self.shortest: list[float] = []
+        self.spl_terms: list[float] = []
+        self.placed: list[int] = []
+        self.placed_props: list[int] = []
+        self.replans: list[int] = []
+        self.blocked_replans: list[int] = []
+        self.failures: list[str] = []
+        self.sources: list[str] = []
+        self.records: list[dict] = []
+
+    def add(self, env, info: dict, record: bool) -> None:
+        """The episode ``env`` just played, ending with ``info``; ``record``: keep its picture's data."""
+        task = env.task
         s = int(info["success"])
-        successes.append(s)
-        failures.append(
-            ""
-            if s
-            else failure_class(env.trajectory, env.task.goal, env.task.obstacles, env.params.body_radius)
+        self.successes.append(s)
+        self.failures.append(
+            "" if s else failure_class(env.trajectory, task.goal, task.obstacles, env.params.body_radius)
         )
-        placed.append(len(env.task.obstacles))
-        placed_props.append(env.task.props)
-        replans.append(env.replans)
-        sources.append(env.task.route_source)
-        blocked_replans.append(env.blocked_replans)
-        lengths.append(int(info["decisions"]))
-        distances.append(round(float(info["distance"]), 6))
-        walked.append(round(float(info["path_length"]), 6))
+        self.placed.append(len(task.obstacles))
+        self.placed_props.append(task.props)
+        self.replans.append(env.replans)
+        self.sources.append(task.route_source)
+        self.blocked_replans.append(env.blocked_replans)
+        self.lengths.append(int(info["decisions"]))
+        self.distances.append(round(float(info["distance"]), 6))
+        self.walked.append(round(float(info["path_length"]), 6))
         shortest = float(info["shortest_path"])
-        shortest_paths.append(shortest)
-        spl_terms.append(
+        self.shortest.append(shortest)
+        self.spl_terms.append(
             s * shortest / max(float(info["path_length"]), shortest) if shortest > 0 else float(s)
         )
-        if i < render:
+        if record:
             from npc_sdk.sim_reference.episodes import overlay
 
-            task = env.task
-            assert task is not None
-            records.append(
+            self.records.append(
                 overlay(
                     {
                         "points": env.trajectory,
@@ -415,51 +498,55 @@ def evaluate(
                     }
                 )
             )
-        if bar is not None:
-            bar.update(1)
-            bar.set_postfix(success=f"{np.mean(successes):.2f}", refresh=False)
-    if bar is not None:
-        bar.close()
-    n_succ = int(sum(successes))
-    report = EvalReport(
-        checkpoint=checkpoint,
-        agent=agent,
-        preset=label,
-        difficulty=difficulty,
-        episodes=episodes,
-        seed=seed,
-        obstacles=obstacles,
-        props=props,
-        greedy=greedy,
-        success_rate=n_succ / episodes,
-        success_ci95=wilson_interval(n_succ, episodes),
-        mean_length=float(np.mean(lengths)),
-        spl=float(np.mean(spl_terms)),
-        mean_path_length=float(np.mean(walked)),
-        mean_shortest_path=float(np.mean(shortest_paths)),
-        successes=successes,
-        lengths=lengths,
-        final_distances=distances,
-        path_lengths=walked,
-        shortest_paths=[round(x, 6) for x in shortest_paths],
-        output_dir=str(out_dir),
-        placed_obstacles=placed,
-        placed_props=placed_props,
-        max_decisions=env.max_decisions,
-        replan=bool(replan),
-        replans=replans,
-        blocked_replans=blocked_replans,
-        goal_horizon=None if route_params is None else route_params.goal_horizon,
-        prop_layout=layout,
-        failure_classes=failures,
-        route_source=config.env.route_source if config.env.route else "sdk",
-        route_sources=sources,
-    )
+
+    def report(self, setup: _Setup, *, agent, difficulty, seed, obstacles, greedy, output_dir, max_decisions):
+        n = len(self.successes)
+        n_succ = int(sum(self.successes))
+        config = setup.config
+        return EvalReport(
+            checkpoint=setup.checkpoint,
+            agent=agent,
+            preset=setup.label,
+            difficulty=difficulty,
+            episodes=n,
+            seed=seed,
+            obstacles=obstacles,
+            props=setup.props,
+            greedy=greedy,
+            success_rate=n_succ / n,
+            success_ci95=wilson_interval(n_succ, n),
+            mean_length=float(np.mean(self.lengths)),
+            spl=float(np.mean(self.spl_terms)),
+            mean_path_length=float(np.mean(self.walked)),
+            mean_shortest_path=float(np.mean(self.shortest)),
+            successes=self.successes,
+            lengths=self.lengths,
+            final_distances=self.distances,
+            path_lengths=self.walked,
+            shortest_paths=[round(x, 6) for x in self.shortest],
+            output_dir=str(output_dir),
+            placed_obstacles=self.placed,
+            placed_props=self.placed_props,
+            max_decisions=max_decisions,
+            replan=setup.replan,
+            replans=self.replans,
+            blocked_replans=self.blocked_replans,
+            goal_horizon=None if setup.route_params is None else setup.route_params.goal_horizon,
+            prop_layout=setup.layout,
+            failure_classes=self.failures,
+            route_source=config.env.route_source if config.env.route else "sdk",
+            route_sources=self.sources,
+        )
+
+
+def _write(report: EvalReport, records: list[dict], env, out_dir: Path) -> None:
+    """eval.json, the Fig. 10-style curve and the pictures of the recorded episodes."""
+    label, difficulty = report.preset, report.difficulty
     atomic_write_text(out_dir / "eval.json", json.dumps(report.to_dict(), indent=2) + "\n")
     from npc_sdk.plotting import plot_success_curves
 
     plot_success_curves(
-        {f"{label} ({difficulty}, test phase)": successes},
+        {f"{label} ({difficulty}, test phase)": report.successes},
         out_dir / "test_success.png",
         title=f"Test-phase success, moving average (Fig. 10 style): {report.success_rate:.2f} "
         f"[{report.success_ci95[0]:.2f}, {report.success_ci95[1]:.2f}]",
@@ -474,7 +561,6 @@ def evaluate(
                 out_dir / f"episode_{k:03d}.png",
                 trajectories=[rec],
                 title=f"{label}, {difficulty} test episode {k}: "
-                f"{'success' if successes[k] else 'failure'} in {lengths[k]} decisions",
+                f"{'success' if report.successes[k] else 'failure'} in {report.lengths[k]} decisions",
                 view=fit_view([rec]),
             )
-    return report

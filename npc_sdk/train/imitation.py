@@ -44,8 +44,10 @@ import torch.nn.functional as F
 from npc_sdk.errors import NpcSdkError
 from npc_sdk.runtime.contract import COMMANDS, NUM_COMMANDS, linear_offsets, linear_size
 from npc_sdk.sim_reference.astar_agent import AStarAgent
+from npc_sdk.sim_reference.episodes import play_episode
+from npc_sdk.train.agents import DaggerAgent, PolicyAgent, TeacherAgent
 from npc_sdk.train.demos import Demonstrations, decode_visual
-from npc_sdk.train.models import NavNet, select_commands
+from npc_sdk.train.models import NavNet
 from npc_sdk.train.pretrain_state import PretrainState
 
 __all__ = ["choose", "collect_expert", "fit", "make_teacher", "mirror", "play", "pretrain"]
@@ -135,24 +137,13 @@ def collect_expert_seeds(
 ) -> int:
     """:func:`collect_expert` on the tasks of ``seeds``; returns how many A* reached."""
     wins = 0
+    agent = TeacherAgent(teacher, data)
     for seed in seeds:
-        obs, info = env.reset(seed=seed, options={"difficulty": difficulty})
-        teacher.reset()
-        start, rewards, steps, done = len(data), [], [], False
-        while not done:
-            command = teacher.label()
-            if command is None:
-                command = 0  # in the air every command is ignored
-            else:
-                steps.append(len(rewards))
-                data.add(obs, command)
-            obs, reward, terminated, truncated, info = env.step(command)
-            rewards.append(reward * reward_scale)
-            done = terminated or truncated
-        data.set_returns(start, rewards, steps, gamma)
-        wins += info["success"]
+        episode = play_episode(env, agent, seed, difficulty)
+        agent.finish(episode.rewards, reward_scale, gamma)
+        wins += episode.success
         if progress is not None:
-            progress(info["success"])
+            progress(episode.success)
     return wins
 
 
@@ -162,11 +153,9 @@ def choose(
     """The network's command for one observation (its most likely one, or one sampled) and its next
     recurrent state: pass it back with the episode's next observation (None for a feed-forward net,
     and at an episode's start)."""
-    with torch.no_grad():
-        logits, _, state = net(
-            torch.from_numpy(obs["visual"])[None], torch.from_numpy(obs["linear"])[None], state
-        )
-    return int(select_commands(logits, greedy, generator)[0]), state
+    agent = PolicyAgent(net, greedy, generator)
+    agent.state = state
+    return agent.act(obs), agent.state
 
 
 def play(net: NavNet, env, episodes: int, seed0: int, **options) -> dict[str, float]:
@@ -195,27 +184,16 @@ def play_seeds(
     with the teacher's command (DAgger), which is played instead with probability ``beta`` (drawn from
     ``rng``). Returns how many it reached, and each episode's length."""
     wins, lengths = 0, []
+    agent: PolicyAgent | DaggerAgent = PolicyAgent(net, greedy, generator)
+    if teacher is not None:
+        agent = DaggerAgent(agent, teacher, data, beta, rng)
     net.eval()
     for seed in seeds:
-        obs, info = env.reset(seed=seed, options={"difficulty": difficulty})
-        if teacher is not None:
-            teacher.reset()
-        done, n, state = False, 0, None
-        while not done:
-            command, state = choose(net, obs, greedy, generator, state)
-            if teacher is not None:
-                label = teacher.label()
-                if label is not None:
-                    if data is not None:
-                        data.add(obs, label)
-                    if rng is not None and beta > 0 and rng.random() < beta:
-                        command = label
-            obs, _, terminated, truncated, info = env.step(command)
-            done, n = terminated or truncated, n + 1
-        wins += info["success"]
-        lengths.append(n)
+        episode = play_episode(env, agent, seed, difficulty)
+        wins += episode.success
+        lengths.append(episode.decisions)
         if progress is not None:
-            progress(info["success"])
+            progress(episode.success)
     net.train()
     return wins, lengths
 

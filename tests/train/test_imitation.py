@@ -321,3 +321,28 @@ def test_choose_carries_a_recurrent_state_from_one_decision_to_the_next():
     four = {"visual": obs[0]["visual"][:4], "linear": obs[0]["linear"][: 4 * 19]}
     command, none = choose(ff, four, True, torch.Generator().manual_seed(0))
     assert none is None and 0 <= command < 6
+
+
+def test_a_dagger_agent_with_beta_one_plays_the_teacher_and_labels_its_states():
+    """DaggerAgent: the student decides, the teacher labels every grounded state; with beta 1 the
+    teacher's command is played, so the episode is the teacher's own (TeacherAgent's)."""
+    from npc_sdk.sim_reference.astar_agent import AStarAgent
+    from npc_sdk.sim_reference.env import NavEnv
+    from npc_sdk.sim_reference.episodes import play_episode
+    from npc_sdk.train.agents import DaggerAgent, PolicyAgent, TeacherAgent
+
+    env = NavEnv("playground", difficulty="easy", cache=False)
+    teacher = AStarAgent(env)
+    taught = Demonstrations()
+    alone = play_episode(env, TeacherAgent(teacher, taught), 5, "easy")
+    walk = [tuple(p) for p in env.trajectory]
+    from npc_sdk.train.models import ModelSpec
+
+    net = NavNet(ModelSpec(frames=4, linear_size=env.observation_space["linear"].shape[0] // 4)).eval()
+    student = PolicyAgent(net, generator=torch.Generator().manual_seed(0))
+    labelled = Demonstrations()
+    dagger = play_episode(
+        env, DaggerAgent(student, teacher, labelled, beta=1.0, rng=np.random.default_rng(0)), 5, "easy"
+    )
+    assert [tuple(p) for p in env.trajectory] == walk and dagger.decisions == alone.decisions
+    assert len(labelled) == len(taught) > 0

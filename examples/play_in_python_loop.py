@@ -1,6 +1,6 @@
 """Play a policy in a Python game loop: the reference sim stands in for the engine.
 
-The loop itself is :func:`npc_sdk.sim_reference.play.play` (read it as the template of a host loop:
+The loop itself is :func:`npc_sdk.apps.play.play` (read it as the template of a host loop:
 sensors in, ``NpcGroup.update``, the engine's physics, new routes on ``off_route`` and ``blocked``).
 By default it plays the route-guided policy that ships with npc-sdk on hard tasks with 3 props on
 each route, and writes one zoomed panel per NPC:

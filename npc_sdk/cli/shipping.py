@@ -146,7 +146,7 @@ def add_export_fmu(sub, name: str, summary: str | None) -> argparse.ArgumentPars
 
 def _play(args: argparse.Namespace) -> int:
     try:
-        from npc_sdk.sim_reference.play import play
+        from npc_sdk.apps.play import play
         from npc_sdk.sim_reference.render import render_trips
         from npc_sdk.sim_reference.scene import load_scene
         from npc_sdk.sim_reference.world import World

@@ -181,7 +181,7 @@ def _anim_simulate(args: argparse.Namespace) -> int:
 
 
 def _scene_generate(args: argparse.Namespace) -> int:
-    from npc_sdk.sim_reference.scene_io import write_generated_city, write_generated_level
+    from npc_sdk.apps.scenes import write_generated_city, write_generated_level
 
     if args.kind == "city":
         out, scene = write_generated_city(args.size, args.height, args.seed, args.output)
@@ -192,8 +192,8 @@ def _scene_generate(args: argparse.Namespace) -> int:
 
 
 def _scene_validate(args: argparse.Namespace) -> int:
+    from npc_sdk.sim_reference.navgraph import check_scene_runs
     from npc_sdk.sim_reference.scene import load_scene
-    from npc_sdk.sim_reference.scene_io import check_scene_runs
 
     s = load_scene(args.file)
     size = f"{s.width:g} x {s.depth:g} x {s.height:g} m"
@@ -206,13 +206,13 @@ def _scene_validate(args: argparse.Namespace) -> int:
 
 
 def _scene_render(args: argparse.Namespace) -> int:
-    from npc_sdk.sim_reference.scene_io import render_with_episode
+    from npc_sdk.apps.scenes import render_with_episode
 
     if args.floors:
         if args.episode:
             print("npc-sdk scene render: --floors draws no episode; leave out --episode", file=sys.stderr)
             return 2
-        from npc_sdk.sim_reference.scene_io import render_floor_panels
+        from npc_sdk.apps.scenes import render_floor_panels
 
         print(f"wrote {render_floor_panels(args.scene, args.output)}")
         return 0

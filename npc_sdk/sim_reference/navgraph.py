@@ -22,6 +22,7 @@ import heapq
 import itertools
 import math
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 from numba import njit
@@ -29,7 +30,10 @@ from numba import njit
 from npc_sdk.runtime.controller import ControllerParams
 from npc_sdk.sim_reference.world import Obstacle, World
 
-__all__ = ["AVOID_COST", "SearchResult", "WalkGraph", "action_edges"]
+if TYPE_CHECKING:
+    from npc_sdk.sim_reference.scene import Scene
+
+__all__ = ["AVOID_COST", "SearchResult", "WalkGraph", "action_edges", "check_scene_runs"]
 
 UNREACHABLE = np.float32(np.inf)
 MIN_JUMP_TREAD = 0.98
@@ -940,3 +944,35 @@ class SearchResult:
         while self.parent[out[-1]] >= 0:
             out.append(int(self.parent[out[-1]]))
         return [int(n) for n in self._global(np.array(out[::-1], np.int64))]
+
+
+def check_scene_runs(scene: Scene) -> tuple[int, int]:
+    """Every check the env runs on a scene beyond its document: the layered world builds (at most its
+    stacked floors over any cell) and every spawn region holds open ground (a cell at ground level
+    whose 3 x 3 neighbourhood is walkable). Raises SceneError naming the region. Returns (cells of
+    open ground, walkable nodes)."""
+    from npc_sdk.errors import SceneError
+
+    world = World.from_scene(scene, cache=False)
+    graph = WalkGraph.from_world(world, ControllerParams())
+    h0 = graph.heights[0]
+    ground = ~np.isnan(h0) & (h0 == 0.0)
+    cell = world.heightfield.cell
+    total = 0
+    for i, r in enumerate(scene.spawns):
+        x0, x1 = max(int(r.x0 // cell), 1), min(int(np.ceil(r.x1 / cell)), ground.shape[1] - 1)
+        y0, y1 = max(int(r.y0 // cell), 1), min(int(np.ceil(r.y1 / cell)), ground.shape[0] - 1)
+        found = 0
+        for iy in range(y0, y1):
+            for ix in range(x0, x1):
+                if ground[iy - 1 : iy + 2, ix - 1 : ix + 2].all():
+                    found += 1
+        if not found:
+            raise SceneError(
+                "holds no open ground (a ground cell whose 3 x 3 neighbourhood is walkable)",
+                file=scene.source,
+                path=f"$.spawns[{i}]",
+                expected="a spawn region with room to stand",
+            )
+        total += found
+    return total, int(np.count_nonzero(~np.isnan(graph.heights)))

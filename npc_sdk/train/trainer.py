@@ -365,7 +365,7 @@ def _resolve_config(config: TrainConfig | None, run: Path, resume: bool) -> Trai
     for scene in (config.env.scene, *config.env.scenes):
         loaded = load_scene(scene)  # a bad scene fails here, once, before any worker starts
         if Path(str(scene)).is_file():  # a user's level: the env's checks too (spawns with open ground)
-            from npc_sdk.sim_reference.scene_io import check_scene_runs
+            from npc_sdk.sim_reference.navgraph import check_scene_runs
 
             check_scene_runs(loaded)
     if config.pretrain.enabled and config.model.core != "ff":

@@ -428,7 +428,7 @@ def test_play_command_and_example(tiny_exports, tmp_path, preset, capsys):
     import subprocess
     import sys
 
-    from npc_sdk.sim_reference.play import play
+    from npc_sdk.apps.play import play
 
     out = tmp_path / "play.png"
     argv = [
@@ -469,8 +469,8 @@ def test_play_command_and_example(tiny_exports, tmp_path, preset, capsys):
 def test_play_places_the_props_as_its_layout_says(tiny_exports, capsys):
     """--prop-layout reaches the task sampler: the props play stands are the sampler's for that layout
     and seed, and choke props differ from props strewn along the route."""
+    from npc_sdk.apps.play import play
     from npc_sdk.sim_reference.navgraph import WalkGraph
-    from npc_sdk.sim_reference.play import play
     from npc_sdk.sim_reference.scene import load_scene
     from npc_sdk.sim_reference.tasks import TaskSampler
     from npc_sdk.sim_reference.world import World

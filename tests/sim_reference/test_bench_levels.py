@@ -9,8 +9,8 @@ import pytest
 
 from npc_sdk.sim_reference.astar_agent import AStarAgent
 from npc_sdk.sim_reference.env import NavEnv
+from npc_sdk.sim_reference.navgraph import check_scene_runs
 from npc_sdk.sim_reference.scene import load_scene
-from npc_sdk.sim_reference.scene_io import check_scene_runs
 
 ROOT = Path(__file__).resolve().parents[2]
 LEVELS = sorted((ROOT / "bench" / "levels").glob("*.json"))

@@ -15,7 +15,7 @@ from npc_sdk.sim_reference.scene import load_scene, parse_scene
 
 
 def test_city_seed_names_the_generated_city(tmp_path):
-    from npc_sdk.sim_reference.scene_io import write_generated_city
+    from npc_sdk.apps.scenes import write_generated_city
 
     path, _ = write_generated_city(400.0, 35.0, 101, tmp_path / "c.json")
     assert load_scene("city:101").to_json() == load_scene(path).to_json()  # what scene generate writes

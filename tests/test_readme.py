@@ -1,4 +1,5 @@
-"""README's Python snippets run as written: each in a fresh namespace, in its own directory."""
+"""The Python snippets of README and of docs/guide.md run as written: each in a fresh namespace, in its
+own directory."""
 
 from __future__ import annotations
 
@@ -8,12 +9,36 @@ from pathlib import Path
 import pytest
 
 ROOT = Path(__file__).resolve().parent.parent
-SNIPPETS = re.findall(r"^```python\n(.*?)^```", (ROOT / "README.md").read_text(encoding="utf-8"), re.M | re.S)
+PAGES = (ROOT / "README.md", ROOT / "docs" / "guide.md")
+
+
+def _snippets(page: Path) -> list[str]:
+    return re.findall(r"^```python\n(.*?)^```", page.read_text(encoding="utf-8"), re.M | re.S)
+
+
+SNIPPETS = [code for page in PAGES for code in _snippets(page)]
 
 
 def test_the_readme_has_its_snippets():
+    assert any("NpcGroup.from_default_policy()" in s for s in _snippets(PAGES[0]))  # README's first
     assert len(SNIPPETS) >= 5
-    assert any("NpcGroup.from_default_policy()" in s for s in SNIPPETS)
+
+
+def test_the_readme_reads_in_ten_minutes_and_links_what_it_leaves_out():
+    """README: what it is, the two commands, a picture, a line per feature, links (at 200 words a
+    minute, ten minutes); the rest is in docs/guide.md, the figures in docs/results.md."""
+    readme = PAGES[0].read_text(encoding="utf-8")
+    assert len(readme.split()) <= 2000
+    for link in re.findall(r"\]\(([^)#]+)(?:#[^)]*)?\)", readme):
+        assert (ROOT / link).exists(), link
+    guide = PAGES[1].read_text(encoding="utf-8")
+    anchors = {
+        re.sub(r"[^a-z0-9 -]", "", h.strip().lower()).replace(" ", "-")
+        for h in re.findall(r"^#+ (.*)$", guide, re.M)
+    }
+    for anchor in re.findall(r"\]\(docs/guide\.md#([^)]+)\)", readme):
+        assert anchor in anchors, anchor
+    assert "docs/results.md" in readme and "docs/guide.md" in readme
 
 
 @pytest.mark.parametrize("code", SNIPPETS, ids=[f"snippet{i}" for i in range(len(SNIPPETS))])

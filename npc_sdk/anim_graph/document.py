@@ -321,11 +321,11 @@ def _check_reachability(c: FieldChecker, graph: AnimGraph) -> None:
             if t.target not in seen:
                 seen.add(t.target)
                 frontier.append(t.target)
-    for i, s in enumerate(graph.states):
+    for i, state in enumerate(graph.states):
         if i not in seen:
             raise c.fail(
                 f"$.states[{i}]",
-                f"state {s.name!r} is unreachable from the initial state "
+                f"state {state.name!r} is unreachable from the initial state "
                 f"{graph.states[graph.initial].name!r}",
                 "a transition that leads to it",
             )

@@ -15,10 +15,49 @@ of a host loop.
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 
 __all__ = ["play"]
+
+
+@dataclass
+class _Npc:
+    """What the host keeps of one NPC: its task, the engine's body, and what it saw and did."""
+
+    task: Any
+    body: Any
+    boxes: np.ndarray
+    pose: tuple[float, float, float, float]
+    resolved: tuple[float, float] | None = None
+    """The velocity the engine's physics resolved last frame (None before the first)."""
+    touched: bool = False
+    points: list[tuple] = field(default_factory=list)
+    done: bool = False
+    seconds: float | None = None
+    replans: int = 0
+    replanned: list[list] = field(default_factory=list)
+    blocked_at: list[tuple[float, float, float]] = field(default_factory=list)
+
+    def record(self, k: int) -> dict:
+        """What ``play`` reports of NPC ``k``: its walk, route, props and how it ended."""
+        task = self.task
+        return {
+            "name": f"NPC {k}",
+            "points": self.points,
+            "goal": task.goal,
+            "obstacles": list(task.obstacles),
+            "route": None if task.route is None else task.route.waypoints.tolist(),
+            "replanned": self.replanned,
+            "success": self.done,
+            "seconds": self.seconds,
+            "distance": math.dist(self.points[-1][:3], task.goal),
+            "replans": self.replans,
+            "blocked": len(self.blocked_at),
+            "start": task.spawn,
+        }
 
 
 def play(
@@ -56,7 +95,7 @@ def play(
     sampler = TaskSampler(graph, routes=guided, props=props if guided else 0, prop_layout=prop_layout)
     rng = np.random.default_rng(seed)
     sensor = RaySensor(world.heightfield)
-    npc = {}
+    npc: dict[int, _Npc] = {}
     for _ in range(npcs):
         task = sampler.sample(rng, difficulty)
         body = AgentBody(world, group.params)
@@ -64,80 +103,54 @@ def play(
         body.reset(*task.spawn, task.yaw)
         i = group.add(task.spawn, task.yaw, task.goal, route=task.route)
         boxes = np.array([o.row for o in task.obstacles], np.float64).reshape(-1, 7)
-        npc[i] = {
-            "task": task,
-            "body": body,
-            "boxes": boxes,
-            "pose": (*task.spawn, task.yaw),
-            "resolved": None,
-            "touched": False,
-            "points": [(*task.spawn, -1, True)],
-            "done": False,
-            "replans": 0,
-            "replanned": [],
-            "blocked_at": [],
-        }
+        npc[i] = _Npc(
+            task=task, body=body, boxes=boxes, pose=(*task.spawn, task.yaw), points=[(*task.spawn, -1, True)]
+        )
     dt = 1.0 / fps
     for frame in range(round(seconds * fps)):
         due = set(group.deciding())  # rays for the NPCs deciding this frame only
-        sensors = {}
+        sensors: dict[int, dict[str, Any]] = {}
         for i, n in npc.items():
-            if n["done"]:
+            if n.done:
                 continue
-            x, y, z, yaw = n["pose"]
+            x, y, z, yaw = n.pose
             s = {
                 "position": (x, y, z),
-                "touch_wall": n["touched"],
-                "support_height": world.support_height(
-                    x, y, z, group.params.step_height, n["task"].obstacles
-                ),
+                "touch_wall": n.touched,
+                "support_height": world.support_height(x, y, z, group.params.step_height, n.task.obstacles),
             }
-            if n["resolved"] is not None:
-                s["velocity"] = n["resolved"]
+            if n.resolved is not None:
+                s["velocity"] = n.resolved
             if i in due:
-                goal = (*n["task"].goal, GOAL_RADIUS, GOAL_HEIGHT)
-                s["visual"] = sensor.cast((x, y, z + group.params.eye_height), yaw, goal, n["boxes"]).copy()
+                gx, gy, gz = n.task.goal
+                goal = (gx, gy, gz, GOAL_RADIUS, GOAL_HEIGHT)
+                s["visual"] = sensor.cast((x, y, z + group.params.eye_height), yaw, goal, n.boxes).copy()
             sensors[i] = s
         out = group.update(dt, sensors)
         for i, n in list(npc.items()):
-            if n["done"]:
+            if n.done:
                 continue
             o = out[i]
             c = o.controller
-            n["body"].touched_wall = False
-            x, y, n["resolved"] = n["body"].physics_step(c.vx, c.vy, dt, c.z)  # the engine's physics
-            n["touched"] = n["body"].touched_wall
-            n["pose"] = (x, y, c.z, c.yaw)
+            n.body.touched_wall = False
+            x, y, n.resolved = n.body.physics_step(c.vx, c.vy, dt, c.z)  # the engine's physics
+            n.touched = n.body.touched_wall
+            n.pose = (x, y, c.z, c.yaw)
             if o.decided:
-                n["points"].append((x, y, c.z, o.command, c.grounded))
-                if (o.off_route or o.blocked) and c.grounded and not n["done"]:  # the host plans again
-                    if o.blocked:  # around where it could not go (Detour: an area cost there)
-                        n["blocked_at"].append(o.blocked_at)
-                    route = plan_route(graph, (x, y, c.z), n["task"].goal, avoid=tuple(n["blocked_at"]))
+                n.points.append((x, y, c.z, o.command, c.grounded))
+                if (o.off_route or o.blocked) and c.grounded and not n.done:  # the host plans again
+                    if o.blocked and o.blocked_at is not None:  # around where it could not go (Detour: an
+                        # area cost there)
+                        n.blocked_at.append(o.blocked_at)
+                    route = plan_route(graph, (x, y, c.z), n.task.goal, avoid=tuple(n.blocked_at))
                     group.set_route(i, route)
-                    n["replans"] += 1
-                    n["replanned"].append(route.waypoints.tolist())
+                    n.replans += 1
+                    n.replanned.append(route.waypoints.tolist())
             if o.reached_goal:  # arrived: the host takes the NPC out of the group
-                n["done"] = True
-                n["points"].append((x, y, c.z, o.command, c.grounded))
-                n["seconds"] = (frame + 1) * dt
+                n.done = True
+                n.points.append((x, y, c.z, o.command, c.grounded))
+                n.seconds = (frame + 1) * dt
                 group.remove(i)
-        if all(n["done"] for n in npc.values()):
+        if all(n.done for n in npc.values()):
             break
-    return [
-        {
-            "name": f"NPC {k}",
-            "points": n["points"],
-            "goal": n["task"].goal,
-            "obstacles": list(n["task"].obstacles),
-            "route": None if n["task"].route is None else n["task"].route.waypoints.tolist(),
-            "replanned": n["replanned"],
-            "success": n["done"],
-            "seconds": n.get("seconds"),
-            "distance": math.dist(n["points"][-1][:3], n["task"].goal),
-            "replans": n["replans"],
-            "blocked": len(n["blocked_at"]),
-            "start": n["task"].spawn,
-        }
-        for k, n in enumerate(npc.values())
-    ]
+    return [n.record(k) for k, n in enumerate(npc.values())]

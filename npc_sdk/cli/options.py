@@ -103,7 +103,7 @@ def _parent() -> argparse.ArgumentParser:
 def seed(help: str, default: int | None = None) -> argparse.ArgumentParser:
     """``--seed``, bounded as the config's ``seed``."""
     p = _parent()
-    p.add_argument("--seed", type=bounded_int(0, bound("seed")), default=default, help=help)
+    p.add_argument("--seed", type=bounded_int(0, int(bound("seed"))), default=default, help=help)
     return p
 
 
@@ -124,7 +124,7 @@ def no_progress(help: str = "no progress bar") -> argparse.ArgumentParser:
 def workers(help: str) -> argparse.ArgumentParser:
     """``--workers``, bounded as the config's ``a3c.workers``."""
     p = _parent()
-    p.add_argument("--workers", type=bounded_int(1, bound("a3c.workers")), help=help)
+    p.add_argument("--workers", type=bounded_int(1, int(bound("a3c.workers"))), help=help)
     return p
 
 
@@ -138,7 +138,7 @@ def max_minutes(help: str) -> argparse.ArgumentParser:
 def props(help: str, default: int | None = None) -> argparse.ArgumentParser:
     """``--props``, bounded as the config's ``env.route_props``."""
     p = _parent()
-    p.add_argument("--props", type=bounded_int(0, bound("env.route_props")), default=default, help=help)
+    p.add_argument("--props", type=bounded_int(0, int(bound("env.route_props"))), default=default, help=help)
     return p
 
 

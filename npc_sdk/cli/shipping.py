@@ -215,6 +215,8 @@ def _export(args: argparse.Namespace) -> int:
         f"torch parity: max |diff| {r.max_abs_diff:.2g}"
     )
     if r.int8_path:
+        # An int8 export fills in every int8 figure.
+        assert r.int8_bytes and r.int8_agreement is not None and r.int8_speedup is not None
         print(
             f"wrote {r.int8_path} (int8, {r.int8_bytes / 2**20:.1f} MiB, "
             f"{r.bytes / r.int8_bytes:.1f}x smaller); "

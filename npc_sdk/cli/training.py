@@ -71,7 +71,7 @@ def add_train(sub, name: str, summary: str | None) -> argparse.ArgumentParser:
     )
     t.add_argument(
         "--episodes",
-        type=opt.bounded_int(1, bound("curriculum.max_episodes")),
+        type=opt.bounded_int(1, int(bound("curriculum.max_episodes"))),
         help="episode budget (default: the preset's)",
     )
     t.add_argument("--out", default="runs/base", help="run directory (default: runs/base)")
@@ -137,7 +137,7 @@ def add_eval(sub, name: str, summary: str | None) -> argparse.ArgumentParser:
     )
     e.add_argument(
         "--obstacles",
-        type=opt.bounded_int(0, bound("env.random_obstacles")),
+        type=opt.bounded_int(0, int(bound("env.random_obstacles"))),
         default=8,
         help="random obstacles per episode (default 8)",
     )

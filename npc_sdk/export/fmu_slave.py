@@ -67,6 +67,22 @@ class NpcController(Fmi2Slave):
         resources = Path(self.resources) if self.resources else None
         if resources is not None and (resources / PARAMS_RESOURCE).exists():
             start.update(json.loads((resources / PARAMS_RESOURCE).read_text()))
+        self._register_parameters(start)
+        self._register_inputs()
+        self._register_outputs()
+        self._ctl: CharacterController | None = None
+        self._bad: str | None = None
+        """Why the parameters were refused at initialisation (None when they were not)."""
+        self._time: float | None = None
+        """Where the next step must start: the end of the last one (None before the first)."""
+        self._initialized = False
+        """Past fmi2ExitInitializationMode: the fixed parameters may no longer change."""
+        self._call_error: str | None = None
+        """A bad fmi2Set* call (an unknown value reference, a variable of another type, an output, a
+        fixed parameter after initialisation): every later step is refused with it until fmi2Reset."""
+
+    def _register_parameters(self, start: dict) -> None:
+        """Every controller parameter (from ``start``) and the initial pose, as fixed parameters."""
         for f in fields(ControllerParams):
             setattr(self, f.name, float(start[f.name]))
             self.register_variable(
@@ -94,6 +110,9 @@ class NpcController(Fmi2Slave):
                     description=doc,
                 )
             )
+
+    def _register_inputs(self) -> None:
+        """The command and the support height under the feet."""
         self.command = NO_COMMAND
         self.ground_height = 0.0
         self.register_variable(
@@ -114,12 +133,15 @@ class NpcController(Fmi2Slave):
                 "at or below feet + step_height)",
             )
         )
+
+    def _register_outputs(self) -> None:
+        """The pose, velocity and animation status the controller computes."""
         self.x = self.y = self.z = self.yaw = self.vx = self.vy = self.vz = 0.0
         self.height = self.anim_time = 0.0
         self.grounded = 1
         self.anim_state = 0
         self.accepted_command = NO_COMMAND
-        outputs = (
+        outputs: tuple[tuple[str, str | None, str], ...] = (
             ("x", "m", "position x"),
             ("y", "m", "position y"),
             ("z", "m", "height of the feet"),
@@ -130,11 +152,11 @@ class NpcController(Fmi2Slave):
             ("height", "m", "h_t of the animation status: feet above the ground floor"),
             ("anim_time", None, "normalised time in the current clip, [0, 1]"),
         )
-        for name, unit, doc in outputs:
+        for name, out_unit, doc in outputs:
             self.register_variable(
                 UnitReal(
                     name,
-                    unit=unit,
+                    unit=out_unit,
                     causality=Fmi2Causality.output,
                     variability=Fmi2Variability.continuous,
                     initial=Fmi2Initial.calculated,
@@ -155,16 +177,6 @@ class NpcController(Fmi2Slave):
                     description=doc,
                 )
             )
-        self._ctl: CharacterController | None = None
-        self._bad: str | None = None
-        """Why the parameters were refused at initialisation (None when they were not)."""
-        self._time: float | None = None
-        """Where the next step must start: the end of the last one (None before the first)."""
-        self._initialized = False
-        """Past fmi2ExitInitializationMode: the fixed parameters may no longer change."""
-        self._call_error: str | None = None
-        """A bad fmi2Set* call (an unknown value reference, a variable of another type, an output, a
-        fixed parameter after initialisation): every later step is refused with it until fmi2Reset."""
 
     def to_xml(self, model_options=None):
         root = super().to_xml(model_options or {})

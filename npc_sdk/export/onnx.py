@@ -144,7 +144,7 @@ def contract_metadata(ckpt: dict[str, Any]) -> dict[str, str]:
 
 def _example_inputs(net: NavNet, batch: int) -> tuple[torch.Tensor, ...]:
     s = net.spec
-    args = (
+    args: tuple[torch.Tensor, ...] = (
         torch.zeros(batch, s.frames, contract.IMAGE_SIZE, contract.IMAGE_SIZE),
         torch.zeros(batch, s.frames * s.linear_size),
     )
@@ -286,6 +286,8 @@ def export_policy(
             opset_version=ONNX_OPSET,
             verbose=False,
         )
+    if program is None:
+        raise NpcSdkError(f"{ckpt['path']}: torch.onnx.export returned no program")
     model = _lower_opset(program.model_proto, opset)
     meta = contract_metadata(ckpt)
     for key, value in meta.items():

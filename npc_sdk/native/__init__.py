@@ -101,19 +101,21 @@ def cdef() -> str:
     """The declarations of ``include/npc_sdk.h`` and ``include/npc_runtime.h`` for ``cffi.FFI.cdef``:
     their integer ``#define`` constants and prototypes, without include guards, includes and the
     C++ wrapper."""
-    out, known = [], {}
+    out: list[str] = []
+    known: dict[str, str] = {}
     for name in ("npc_contract.h", "npc_sdk.h", HEADER):
         text = (source_dir() / "include" / name).read_text(encoding="utf-8")
         text = re.sub(r"/\*.*?\*/", "", text, flags=re.S)
         for line in text.splitlines():
             s = line.strip()
-            define = re.fullmatch(r"#define\s+(\w+)\s+\(?(-?\d+)\)?", s)
+            number = re.fullmatch(r"#define\s+(\w+)\s+\(?(-?\d+)\)?", s)
             alias = re.fullmatch(r"#define\s+(\w+)\s+(\w+)", s)
+            define = (number[1], number[2]) if number else None
             if alias and alias[2] in known:  # another name of an integer constant
-                define = (None, alias[1], known[alias[2]])
+                define = (alias[1], known[alias[2]])
             if define:
-                known[define[1]] = define[2]
-                out.append(f"#define {define[1]} {define[2]}")  # cffi reads plain integers
+                known[define[0]] = define[1]
+                out.append(f"#define {define[0]} {define[1]}")  # cffi reads plain integers
             elif s.startswith("#") or s in ('extern "C" {', "}") or not s:
                 continue
             else:

@@ -32,7 +32,7 @@ NPC_MAX_EVENTS = 32
 _groups: dict[int, Any] = {}
 _next = [1]
 _errors = threading.local()
-_keep: dict[str, Any] = {}
+_keep: dict[object, Any] = {}
 
 
 def _fail(code: int, message: str) -> int:

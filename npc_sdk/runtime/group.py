@@ -15,6 +15,7 @@ import dataclasses
 import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 
@@ -457,10 +458,19 @@ class NpcGroup:
         newest = new_linear[:, -1]
         # Per NPC: plain Python lists (a numpy element write costs as much as the arithmetic).
         body_radius, body_height = self.params.body_radius, self.params.body_height
-        positions, goals, yaw, reward = [], [], [], []
-        grounded, touch_wall, touched, previous = [], [], [], []
-        rewards, trackers, features, last = [], [], [], []
-        fresh = []
+        positions: list[float] = []
+        goals: list[float] = []
+        yaw: list[float] = []
+        reward: list[float] = []
+        grounded: list[bool] = []
+        touch_wall: list[bool] = []
+        touched: list[bool] = []
+        previous: list[int] = []
+        rewards: list[Any] = []
+        trackers: list[RouteTracker | None] = []
+        features: list[RouteFeatures | None] = []
+        last: list[float] = []
+        fresh: list[int] = []
         for i, npc in enumerate(npcs):
             ctl = npc.controller
             p = checked[npc.id][0]
@@ -522,16 +532,20 @@ class NpcGroup:
         if self.route_params is not None:
             route_part = newest[:, self._paper_size :]
             for i in range(n):
-                pos = positions[3 * i : 3 * i + 3]
-                route_frame(features[i], pos, yaw[i], self.route_params, out=route_part[i])
+                feat = features[i]
+                assert feat is not None  # a route-guided group tracks every NPC's route
+                x, y, z = positions[3 * i : 3 * i + 3]
+                route_frame(feat, (x, y, z), yaw[i], self.route_params, out=route_part[i])
         for i in fresh:  # a new episode: its stack is padded with the first frame
             new_visual[i] = visual[i]
             new_linear[i] = newest[i]
         state = None
         if self.policy.recurrent:
+            states = [m.state for m in npcs]
+            assert all(s is not None for s in states)  # a recurrent policy's NPCs carry theirs
             state = (
-                np.concatenate([m.state[0] for m in npcs], axis=1),
-                np.concatenate([m.state[1] for m in npcs], axis=1),
+                np.concatenate([s[0] for s in states if s is not None], axis=1),
+                np.concatenate([s[1] for s in states if s is not None], axis=1),
             )
         # Inputs built here from validated sensors (codes in range, finite positions; the recurrent
         # state is the model's own finite output): no second scan of every value. The model's
@@ -580,7 +594,7 @@ def _check_sensors(npc_id: int, s: object, deciding: bool):
     v = s.get("velocity")
     if v is not None:
         try:
-            v = tuple(v)  # type: ignore[arg-type]
+            v = tuple(v)
         except TypeError:
             raise InputError(f"NPC {npc_id} velocity is {v!r}, expected (vx, vy)") from None
         if len(v) != 2:
@@ -620,7 +634,7 @@ def _finite(value: object, name: str) -> float:
 
 def _vec3(value: object, name: str) -> tuple[float, float, float]:
     try:
-        x, y, z = (float(v) for v in value)  # type: ignore[union-attr]
+        x, y, z = (float(v) for v in value)  # type: ignore[attr-defined]  # not iterable: TypeError below
     except (TypeError, ValueError):
         raise InputError(f"{name} is {value!r}, expected (x, y, z)") from None
     if not all(math.isfinite(v) for v in (x, y, z)):

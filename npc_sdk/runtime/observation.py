@@ -8,8 +8,12 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
+from typing import TYPE_CHECKING
 
 import numpy as np
+
+if TYPE_CHECKING:
+    from numpy.typing import ArrayLike
 
 from npc_sdk.errors import InputError
 from npc_sdk.runtime.contract import (
@@ -105,12 +109,12 @@ def linear_frame(
 def linear_frames(
     positions: np.ndarray,
     goals: np.ndarray,
-    yaw: np.ndarray,
-    grounded: np.ndarray,
-    touch_wall: np.ndarray,
-    touch_goal: np.ndarray,
-    previous_command: np.ndarray,
-    reward: np.ndarray,
+    yaw: ArrayLike,
+    grounded: ArrayLike,
+    touch_wall: ArrayLike,
+    touch_goal: ArrayLike,
+    previous_command: ArrayLike,
+    reward: ArrayLike,
     *,
     animation_status: bool = True,
     out: np.ndarray | None = None,
@@ -265,12 +269,13 @@ class BatchFrameStack:
         (``slice(0, n)``, what a batched decision does) are staged in the spare pair of arrays (one
         non-overlapping copy, 4x faster than shifting in place, which numpy does slot by slot);
         other rows in new arrays."""
-        if self._leading(rows):
+        if isinstance(rows, slice) and self._leading(rows):
             n = min(self.capacity if rows.stop is None else rows.stop, self.capacity)
             visual, linear = self._spare[0][:n], self._spare[1][:n]
         else:
-            visual = np.empty((len(rows), *self.visual.shape[1:]), np.float32)
-            linear = np.empty((len(rows), *self.linear.shape[1:]), np.float32)
+            count = len(range(self.capacity)[rows]) if isinstance(rows, slice) else len(rows)
+            visual = np.empty((count, *self.visual.shape[1:]), np.float32)
+            linear = np.empty((count, *self.linear.shape[1:]), np.float32)
         visual[:, :-1] = self.visual[rows, 1:]
         linear[:, :-1] = self.linear[rows, 1:]
         return visual, linear

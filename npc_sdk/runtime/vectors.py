@@ -126,14 +126,14 @@ def _controller_cases() -> list[dict[str, Any]]:
                 ops.append({"sync": [op[1], op[2], *(op[3:] or [None, None])]})
         cases.append({"name": name, "ops": ops})
 
-    walk = [("reset", 2.0, 3.0, 0.0, 0.5)]
+    walk: list[tuple[Any, ...]] = [("reset", 2.0, 3.0, 0.0, 0.5)]
     walk += (
         [("step", 0, 0.0, 1 / 60)] * 40 + [("step", 2, 0.0, 1 / 60)] * 30 + [("step", 3, 0.0, 1 / 60)] * 10
     )
     walk += [("step", 5, 0.0, 1 / 60)] * 6 + [("step", 0, 0.0, 1 / 60)] * 70 + [("step", 4, 0.0, 1 / 60)] * 6
     walk += [("step", -1, 0.0, 1 / 60)] * 70 + [("step", 1, 0.0, 1 / 60)] * 20
     run("walk, turn, jump forward, jump, idle and back up at 60 Hz", walk)
-    rates = [("reset", 0.0, 0.0, 0.0, 0.0)]
+    rates: list[tuple[Any, ...]] = [("reset", 0.0, 0.0, 0.0, 0.0)]
     for dt in (1 / 144, 1 / 30, 0.1, 0.0037, 0.25, 1 / 60):
         rates += [("step", 0, 0.0, dt)] * 8 + [("step", 5, 0.0, dt)] * 3
     run("frames of 1/144, 1/30, 0.1, 0.0037, 0.25 and 1/60 s", rates)
@@ -153,7 +153,7 @@ def _controller_cases() -> list[dict[str, Any]]:
         "walking off a 2 m ledge, falling and landing",
         [("reset", 0.0, 0.0, 2.0, 0.0)] + [("step", 0, ledge, 1 / 60)] * 150,
     )
-    wall = [("reset", 0.0, 0.0, 0.0, 0.0)]
+    wall: list[tuple[Any, ...]] = [("reset", 0.0, 0.0, 0.0, 0.0)]
     for k in range(60):
         wall.append(("step", 0, 0.0, 1 / 60))
         if k >= 20:
@@ -169,7 +169,7 @@ def _controller_cases() -> list[dict[str, Any]]:
 def _observation_cases() -> dict[str, Any]:
     linear = []
     rng = np.random.default_rng(3)
-    poses = [
+    poses: list[tuple[Any, ...]] = [
         ((0.0, 0.0, 0.0), (3.0, 4.0, 0.0), 0.0, True, False, False, None, 0.0, True),
         ((1.0, 2.0, 0.5), (1.0, 2.0, 0.5), 1.0, True, False, True, 3, 0.9, True),  # on the goal
         ((10.0, -4.0, 12.0), (60.0, 30.0, 0.0), -2.5, False, True, False, 5, -3.0, True),
@@ -410,15 +410,16 @@ def _play_group(group, npcs, frames: int, script=None) -> list[dict[str, Any]]:
                     s["visual"] = _scene_image(rng, f, k)
                 sensors[k] = s
         out = group.update(1 / 60, sensors)
+        outputs: dict[str, Any] = {}
         record = {
             "dt": 1 / 60,
             "sensors": {str(k): _sensors_json(s) for k, s in sensors.items()},
-            "outputs": {},
+            "outputs": outputs,
         }
         for k, o in out.items():
             c = o.controller
             pose[k], vel[k] = [c.x, c.y, c.z], (c.vx, c.vy)
-            record["outputs"][str(k)] = _output_json(o)
+            outputs[str(k)] = _output_json(o)
         out_frames.append(record)
     return out_frames
 
@@ -605,18 +606,17 @@ def replay(folder: str | Path) -> list[str]:
     tracker = RouteTracker(Route(r["waypoints"], r["kinds"]), params)
     for i, u in enumerate(r["updates"]):
         f = tracker.update(u["position"], u["elapsed"])
-        got = _features_json(f)
-        want = {k: u[k] for k in got}
-        _compare(f"route.json update {i}", want, got, tol, errors)
+        features = _features_json(f)
+        _compare(f"route.json update {i}", {k: u[k] for k in features}, features, tol, errors)
         frame = _floats(route_frame(f, u["position"], u["yaw"], params))
         if not _close(u["route_fields"], frame, tol32):
             errors.append(f"route.json update {i}: route fields {frame} != {u['route_fields']}")
     s = docs["sampling"]
     for seed, words in s["words"].items():
         sampler = CommandSampler(int(seed))
-        got = [f"0x{sampler.next_u64():016X}" for _ in words]
-        if got != words:
-            errors.append(f"sampling.json seed {seed}: words {got} != {words}")
+        drawn = [f"0x{sampler.next_u64():016X}" for _ in words]
+        if drawn != words:
+            errors.append(f"sampling.json seed {seed}: words {drawn} != {words}")
     sampler = CommandSampler(s["seed"])
     for i, d in enumerate(s["draws"]):
         if sampler.sample(d["probs"]) != d["command"]:

@@ -31,7 +31,7 @@ import numpy as np
 
 from npc_sdk.runtime.contract import COMMAND_CODES
 from npc_sdk.runtime.route import douglas_peucker
-from npc_sdk.sim_reference.navgraph import WalkGraph
+from npc_sdk.sim_reference.navgraph import SearchResult, WalkGraph
 
 __all__ = ["SMOOTH_SPACING", "SMOOTH_TOLERANCE", "AStarAgent", "string_pulled"]
 
@@ -91,7 +91,7 @@ class AStarAgent:
         self.knows_obstacles = knows_obstacles
         self.field = field
         self.field_margin = field_margin
-        self._to_goal = None
+        self._to_goal: SearchResult | None = None
         self.env = env
         self.graph: WalkGraph = env.walk_graph
         self.lookahead = lookahead
@@ -159,7 +159,7 @@ class AStarAgent:
         if self.field:
             field = self._to_goal
             cost = math.inf if field is None else field.cost(start)
-            nodes = field.path(start)[::-1] if math.isfinite(cost) else []
+            nodes = field.path(start)[::-1] if field is not None and math.isfinite(cost) else []
         else:
             cost, nodes = g.astar(start, goal, self._obstacles(), edge_cost=self.edge_cost)
         self.planned_cost = cost

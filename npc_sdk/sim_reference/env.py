@@ -6,7 +6,7 @@ import hashlib
 import math
 from collections import OrderedDict
 from pathlib import Path
-from typing import Any, ClassVar
+from typing import Any
 
 import gymnasium as gym
 import numpy as np
@@ -29,7 +29,7 @@ from npc_sdk.runtime.contract import (
 from npc_sdk.runtime.controller import ControllerParams
 from npc_sdk.runtime.observation import FrameStack, linear_frame, visual_frame
 from npc_sdk.runtime.reward import ProgressReward, touches_goal
-from npc_sdk.runtime.route import Route, RouteParams, RouteTracker, route_frame
+from npc_sdk.runtime.route import Route, RouteFeatures, RouteParams, RouteTracker, route_frame
 from npc_sdk.sim_reference.body import AgentBody
 from npc_sdk.sim_reference.navgraph import SearchResult, WalkGraph
 from npc_sdk.sim_reference.raycast import RaySensor
@@ -232,7 +232,7 @@ class NavEnv(gym.Env):
     - v0: first version.
     """
 
-    metadata: ClassVar[dict[str, Any]] = {"render_modes": ["rgb_array"], "render_fps": 10}
+    metadata: dict[str, Any] = {"render_modes": ["rgb_array"], "render_fps": 10}  # noqa: RUF012 (gymnasium's own)
 
     def __init__(
         self,
@@ -320,7 +320,7 @@ class NavEnv(gym.Env):
         """How the route becomes features: a policy's ``route`` metadata (default: this contract's)."""
         self.route: Route | None = None
         self.tracker: RouteTracker | None = None
-        self.route_features = None
+        self.route_features: RouteFeatures | None = None
         self.difficulty = difficulty
         self.animation_status = animation_status
         self.ticks_per_decision = ticks_per_decision
@@ -383,6 +383,7 @@ class NavEnv(gym.Env):
             out=self._linear[: self._paper_size],
         )
         if self.tracker is not None:
+            assert self.route_features is not None  # set above, with the tracker
             route_frame(
                 self.route_features,
                 (c.x, c.y, c.z),
@@ -428,7 +429,7 @@ class NavEnv(gym.Env):
             self.route = self.task.route or plan_route(self.walk_graph, self.task.spawn, self.task.goal)
             self.tracker = RouteTracker(self.route, self.route_params)
         self.replanned = []
-        self.blocked_places: list[tuple[float, float, float]] = []
+        self.blocked_places = []
         self.reward_fn.reset(self._distance())
         self.decisions = 0
         self.decision_limit = self._decision_limit(self.task)

@@ -18,7 +18,7 @@ import math
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Protocol
+from typing import TYPE_CHECKING, Any, Protocol
 
 import numpy as np
 
@@ -27,6 +27,9 @@ from npc_sdk.io import atomic_write_text
 from npc_sdk.runtime.contract import linear_fields
 from npc_sdk.sim_reference.env import NavEnv
 from npc_sdk.sim_reference.world import Obstacle
+
+if TYPE_CHECKING:
+    from npc_sdk.sim_reference.family import SceneFamily
 
 __all__ = [
     "POLICIES",
@@ -71,7 +74,7 @@ class Episode:
         return bool(self.info["success"])
 
 
-def play_episode(env: NavEnv, agent: Agent, seed: int, difficulty: str) -> Episode:
+def play_episode(env: NavEnv | SceneFamily, agent: Agent, seed: int, difficulty: str) -> Episode:
     """Reset ``env`` to the task of ``seed`` and ``difficulty``, then let ``agent`` play it to its end
     (the goal reached, or the time limit or decision cap). The one episode loop of the test phase,
     the imitation's teacher and student, and the recorded episodes."""

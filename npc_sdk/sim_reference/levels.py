@@ -357,7 +357,7 @@ def compound_document(seed: int = 0, size: float = 72.0) -> dict:
     ]
     gated = rng.permutation(4)[: int(rng.integers(2, 4))]  # fmt: skip
     for k, (axis, a0, a1, fixed) in enumerate(sides):
-        doors = []
+        doors: list = []
         if k in gated:
             for _ in range(int(rng.integers(1, 3))):
                 w = float(rng.choice([1.2, 1.5, 2.0]))

@@ -96,7 +96,7 @@ def _ramp(mesh: _Mesh, s: Solid) -> None:
         return s.surface(x, y)
 
     top = [(x, y, h(x, y)) for x, y in corners]
-    mesh.quad(*top, s.code)  # counter-clockwise from above
+    mesh.quad(top[0], top[1], top[2], top[3], s.code)  # counter-clockwise from above
     base = [(x, y, s.bottom) for x, y in corners]
     for i in range(4):
         a, b = corners[i], corners[(i + 1) % 4]

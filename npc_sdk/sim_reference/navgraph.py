@@ -608,7 +608,7 @@ class WalkGraph:
 
     @property
     def shape(self) -> tuple[int, int, int]:
-        return self.heights.shape  # type: ignore[return-value]
+        return self.heights.shape
 
     def node(self, level: int, ix: int, iy: int) -> int:
         _, ny, nx = self.shape

@@ -135,7 +135,7 @@ def _legend_handles(trajectories: Sequence[dict], outlined: set[str]):
         grounded = [bool(p[4]) for p in tr["points"]]
         pairs = [a and b for a, b in itertools.pairwise(grounded)]
         walked, flew = walked or any(pairs), flew or not all(pairs)
-    handles = []
+    handles: list[Line2D | Patch] = []
     if any(tr.get("route") is not None for tr in trajectories):
         handles.append(
             Line2D(

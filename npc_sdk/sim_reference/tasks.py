@@ -189,7 +189,7 @@ class TaskSampler:
 
     def _obstacles(self, rng: np.random.Generator, spawn: tuple, goal: tuple) -> tuple[Obstacle, ...]:
         g = self.graph
-        out = []
+        out: list[Obstacle] = []
         sx, sy, _ = spawn
         gx, gy, _ = goal
         cx, cy = (sx + gx) / 2, (sy + gy) / 2

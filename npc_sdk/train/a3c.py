@@ -308,7 +308,7 @@ class Worker:
         self.difficulty = difficulty
         if shared is None and spec is None:
             raise ValueError("a Worker needs the shared network, or the spec of the one it plays (Ray)")
-        self.local = NavNet(shared.spec if shared is not None else spec)
+        self.local = NavNet(shared.spec if shared is not None else spec)  # type: ignore[arg-type]  # one is given
         self.review = config.curriculum.easy_review
         self.upper = config.curriculum.upper_share
         self.gen = torch.Generator().manual_seed(seed)
@@ -364,6 +364,7 @@ class Worker:
         """
         episodes, stats, played, grads = self.compute()
         if grads is not None:
+            assert self.shared is not None and self.optimizer is not None  # a process worker holds both
             apply_gradients(self.shared, self.optimizer, grads)  # Hogwild: straight into the shared model
         return episodes, stats, played
 
@@ -475,7 +476,7 @@ class Worker:
         local.zero_grad()
         loss.backward()
         nn.utils.clip_grad_norm_(local.parameters(), self.a.max_grad_norm)
-        return [p.grad for p in local.parameters()]
+        return [p.grad for p in local.parameters()]  # type: ignore[misc]  # every parameter is in the loss
 
 
 def apply_gradients(model: NavNet, optimizer: torch.optim.Optimizer, grads: list[torch.Tensor]) -> None:

@@ -51,7 +51,8 @@ class TeacherAgent:
 
     def __init__(self, teacher, data) -> None:
         self.teacher, self.data = teacher, data
-        self.start, self.steps, self.decisions = 0, [], 0
+        self.start, self.decisions = 0, 0
+        self.steps: list[int] = []
 
     def reset(self, seed: int) -> None:
         self.teacher.reset()

@@ -9,6 +9,7 @@ A3C worker imports this without the A* teacher.
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -34,6 +35,10 @@ def decode_visual(codes: np.ndarray) -> np.ndarray:
     sees, by the runtime's own conversion (:func:`~npc_sdk.runtime.observation.visual_frames`)."""
     codes = np.asarray(codes)
     return visual_frames(codes.reshape(-1, *codes.shape[-2:])).reshape(codes.shape)
+
+
+def _save_array(tmp: Path, array: np.ndarray) -> None:
+    np.save(tmp, array)
 
 
 @dataclass
@@ -91,7 +96,7 @@ class Demonstrations:
         folder.mkdir(parents=True, exist_ok=True)
         arrays = self.arrays()
         for name in ("visual", "linear", "commands"):  # the value targets are the pretraining's own
-            atomic_write(folder / f"{name}.npy", lambda tmp, a=arrays[name]: np.save(tmp, a))
+            atomic_write(folder / f"{name}.npy", functools.partial(_save_array, array=arrays[name]))
 
 
 def load_replay(folder: Path) -> dict[str, np.ndarray]:

@@ -39,6 +39,7 @@ from npc_sdk.train.agents import PolicyAgent
 from npc_sdk.train.checkpoint import build_model, load_checkpoint
 from npc_sdk.train.config import EVAL_AGENTS, PRESETS, TrainConfig, config_from_dict
 from npc_sdk.train.envs import make_env
+from npc_sdk.train.models import NavNet
 
 __all__ = [
     "AGENTS",
@@ -225,14 +226,15 @@ def onnx_player(path: str | Path) -> tuple[_OnnxPlayer, TrainConfig]:
         raise NpcSdkError(f"{path}: metadata controller_params differ from the reference sim's controller")
     if meta.get("anim_graph") != default_graph().to_json():
         raise NpcSdkError(f"{path}: metadata anim_graph differs from the reference sim's animation graph")
-    e = config.env
-    e.frame_stack, e.animation_status, e.route = c.frame_stack, c.animation_status, c.route is not None
-    e.max_range, e.alpha = max_range, alpha
-    e.ticks_per_decision = round(c.decision_interval / params.tick)
+    env = config.env
+    env.frame_stack, env.animation_status = c.frame_stack, c.animation_status
+    env.route = c.route is not None
+    env.max_range, env.alpha = max_range, alpha
+    env.ticks_per_decision = round(c.decision_interval / params.tick)
     if isinstance(training.get("scene"), str):
-        e.scene = training["scene"]
-    if not e.route:
-        e.route_replan = False
+        env.scene = training["scene"]
+    if not env.route:
+        env.route_replan = False
     return _OnnxPlayer(policy), config
 
 
@@ -368,6 +370,7 @@ def _resolve(
         raise NpcSdkError(f"agent {agent!r}: expected one of {', '.join(AGENTS)}")
     if agent != "policy" and source is not None:
         raise NpcSdkError(f"agent {agent} plays without a policy: leave out {source}")
+    model: _OnnxPlayer | NavNet | None = None
     if agent == "policy":
         if source is None:
             raise NpcSdkError(
@@ -375,8 +378,8 @@ def _resolve(
                 "(or the agent astar)"
             )
         if Path(source).suffix == ".onnx":
-            model, config = onnx_player(source)
-            policy_route = model.route_params
+            player, config = onnx_player(source)
+            model, policy_route = player, player.route_params
             checkpoint, label = str(source), config.preset
             default_out = Path("runs") / Path(source).stem
         else:
@@ -387,7 +390,7 @@ def _resolve(
             checkpoint, label = str(ckpt["path"]), config.preset
             default_out = Path(ckpt["path"]).parent.parent
     else:
-        config, model, checkpoint, label = TrainConfig(), None, "", agent
+        config, checkpoint, label = TrainConfig(), "", agent
         policy_route = None
         default_out = Path("runs") / agent
     if scene is not None:

@@ -184,9 +184,8 @@ def play_seeds(
     with the teacher's command (DAgger), which is played instead with probability ``beta`` (drawn from
     ``rng``). Returns how many it reached, and each episode's length."""
     wins, lengths = 0, []
-    agent: PolicyAgent | DaggerAgent = PolicyAgent(net, greedy, generator)
-    if teacher is not None:
-        agent = DaggerAgent(agent, teacher, data, beta, rng)
+    student = PolicyAgent(net, greedy, generator)
+    agent = student if teacher is None else DaggerAgent(student, teacher, data, beta, rng)
     net.eval()
     for seed in seeds:
         episode = play_episode(env, agent, seed, difficulty)
@@ -230,9 +229,9 @@ def fit(
             if mirror_half:
                 flip = rng.random(len(idx)) < 0.5  # v, lin and a are copies already (fancy indexing)
                 v[flip], lin[flip], a[flip] = mirror(v[flip], lin[flip], a[flip], animation_status, route)
-            a = torch.from_numpy(a)
+            target = torch.from_numpy(a)
             logits, values, _ = net(torch.from_numpy(v), torch.from_numpy(lin))
-            loss = F.cross_entropy(logits, a)
+            loss = F.cross_entropy(logits, target)
             if value_coef > 0:
                 g = returns[idx]
                 known = ~torch.isnan(g)
@@ -242,7 +241,7 @@ def fit(
             loss.backward()
             opt.step()
             total += float(loss.detach()) * len(idx)
-            right += int((logits.argmax(1) == a).sum())
+            right += int((logits.argmax(1) == target).sum())
             if progress is not None:
                 progress(len(idx))
         log.append(
@@ -345,6 +344,7 @@ def pretrain(
             _, difficulty, seed0, n = step
             seeds = [seed0 + k for k in range(n)]
             if runner is None:
+                assert teacher is not None  # made above when no runner plays the episodes
                 won = collect_expert_seeds(
                     env, teacher, seeds, difficulty, data, a.reward_scale, a.gamma, tick
                 )

@@ -12,6 +12,7 @@ The trainer and the ONNX exporter both build the network from this module, so th
 
 from __future__ import annotations
 
+import typing
 from collections.abc import Iterator
 from contextlib import contextmanager
 from dataclasses import asdict, dataclass
@@ -82,7 +83,7 @@ def _native_lstm() -> Iterator[None]:
     oneDNN, which is as fast or faster for their convolutions.
     """
     before = torch.backends.mkldnn.enabled
-    torch.backends.mkldnn.enabled = False
+    torch.backends.mkldnn.enabled = False  # type: ignore[assignment]  # a module-level switch torch types as a descriptor
     try:
         yield
     finally:
@@ -100,16 +101,16 @@ class FeedForwardCore(nn.Sequential):
 
     @property
     def input_weight(self) -> torch.Tensor:
-        return self[0].weight
+        return typing.cast(nn.Linear, self[0]).weight
 
     def initial_state(self, batch: int) -> None:
         return None
 
-    def step(self, x: torch.Tensor, state: None) -> tuple[torch.Tensor, None]:
+    def step(self, x: torch.Tensor, state: State | None) -> tuple[torch.Tensor, None]:
         """One decision of a batch: ``x`` [N, features]."""
         return self(x), None
 
-    def sequence(self, x: torch.Tensor, state: None, dones: torch.Tensor) -> torch.Tensor:
+    def sequence(self, x: torch.Tensor, state: State | None, dones: torch.Tensor) -> torch.Tensor:
         """A rollout of one agent, ``x`` [L, features]: each step on its own."""
         return self(x)
 
@@ -126,7 +127,7 @@ class RecurrentCore(nn.LSTM):
 
     @property
     def input_weight(self) -> torch.Tensor:
-        return self.weight_ih_l0
+        return typing.cast(torch.Tensor, self.weight_ih_l0)
 
     def initial_state(self, batch: int) -> State:
         shape = (self.num_layers, batch, self.hidden_size)

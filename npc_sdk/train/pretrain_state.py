@@ -59,7 +59,7 @@ class PretrainState:
                 "commands": np.array(data.commands[first:], np.int64),
                 "returns": np.array(data.returns[first:], np.float64),
             }
-            atomic_write(self.folder / f"part-{steps:03d}.npz", lambda tmp: np.savez(tmp, **rows))
+            atomic_write(self.folder / f"part-{steps:03d}.npz", lambda tmp: np.savez(tmp, **rows))  # type: ignore[arg-type]  # numpy's stub reads **rows as allow_pickle
         state = {
             "version": self.VERSION,
             "steps": steps,

@@ -243,9 +243,9 @@ class RayWorkers:
     def _new(self, rank: int, seed: int):
         self.started[rank] += 1
         name = actor_name(self.run.ray_token, rank, self.started[rank])
-        return RolloutActor.options(name=name).remote(
-            rank, seed, self._config, self._replay, self._env_factory
-        )
+        return RolloutActor.options(  # type: ignore[attr-defined]  # ray.remote adds it
+            name=name
+        ).remote(rank, seed, self._config, self._replay, self._env_factory)
 
     def _weights(self):
         """The learner's current weights in the object store (copied under the lock, put outside it)."""
@@ -318,8 +318,8 @@ class RayWorkers:
                     apply_gradients(self.run.shared, self.run.optimizer, _unflat(grads, self.run.shared))
                 self.decisions.value += played
                 weights = self._weights()
-            for e in episodes:
-                self.queue.put(("episode", rank, e))
+            for ep in episodes:
+                self.queue.put(("episode", rank, ep))
             if stats is not None:
                 self.queue.put(("update", rank, stats))
 
@@ -405,6 +405,8 @@ def start_actors(run, env_factory=None) -> list:
     cfg = run.config.to_dict()
     seeds = worker_seeds(run.config.seed, run.generation, run.config.resolved_workers())
     return [
-        RolloutActor.options(name=actor_name(run.ray_token, r, 0)).remote(r, seed, cfg, None, env_factory)
+        RolloutActor.options(  # type: ignore[attr-defined]  # ray.remote adds it
+            name=actor_name(run.ray_token, r, 0)
+        ).remote(r, seed, cfg, None, env_factory)
         for r, seed in enumerate(seeds)
     ]

@@ -132,7 +132,12 @@ def reproduce(
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     deadline = None if max_minutes is None else time.monotonic() + 60.0 * max_minutes
-    test_kw = {"episodes": test_episodes, "obstacles": test_obstacles, "difficulty": "hard", "seed": 0}
+    test_kw: dict[str, Any] = {
+        "episodes": test_episodes,
+        "obstacles": test_obstacles,
+        "difficulty": "hard",
+        "seed": 0,
+    }
     out_of_time = False
     astar_test = out / "astar" / TEST_DIR
     if not (astar_test / "eval.json").exists():  # first: it needs no training and takes a minute
@@ -300,9 +305,9 @@ def write_report(
             title="Test-phase success, moving average (Fig. 10 style)",
         )
         figures.append(("Test-phase success, moving average (Fig. 10 style)", "fig10_test.png"))
-    tested = [s for s in states if s.test]
+    tested = [(s, s.test) for s in states if s.test]
     if tested:
-        best = max(tested, key=lambda s: (s.test["success_rate"], s.test["spl"]))
+        best, _ = max(tested, key=lambda st: (st[1]["success_rate"], st[1]["spl"]))
         pictures = _best_pictures(best, fig_dir)
         for k, name in enumerate(pictures):
             figures.append(

@@ -267,22 +267,14 @@ class NavEnv(gym.Env):
         render_mode: str | None = None,
         cache: bool = True,
     ) -> None:
-        if difficulty not in DIFFICULTIES:
-            raise InputError(f"difficulty {difficulty!r}: expected one of {', '.join(DIFFICULTIES)}")
-        if ticks_per_decision < 1 or max_decisions < 1:
-            raise InputError("ticks_per_decision and max_decisions must be >= 1")
-        if route_props and not route:
-            raise InputError("route_props needs route=True: props are placed on the episode's route")
-        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
-            raise InputError(f"render_mode {render_mode!r}: expected one of {self.metadata['render_modes']}")
+        self._check(
+            difficulty, ticks_per_decision, max_decisions, route, route_props, route_replan, route_source,
+            code_variation, render_mode,
+        )  # fmt: skip
         self.scene = scene if isinstance(scene, Scene) else load_scene(scene)
         self.params = params or ControllerParams()
         self.world, self.walk_graph = _world(self.scene, self.params, cache)
         self.body = AgentBody(self.world, self.params, graph)
-        if route_source not in ROUTE_SOURCES:
-            raise InputError(f"route_source {route_source!r}: expected one of {', '.join(ROUTE_SOURCES)}")
-        if route_source != "sdk" and not route:
-            raise InputError("route_source needs route=True: it is where the episode's route comes from")
         self.route_source = route_source
         self.recast = _navmesh(self.scene, self.walk_graph) if route_source != "sdk" else None
         """The scene's Recast/Detour NavMesh (``route_source`` recast or mixed), baked once a process."""
@@ -303,13 +295,9 @@ class NavEnv(gym.Env):
             route_source=route_source,
             recast=self.recast,
         )
-        if not 0.0 <= code_variation <= 1.0:
-            raise InputError(f"code_variation {code_variation}: expected a share in [0, 1]")
         self.code_variation = code_variation
         self._coding: np.ndarray | None = None
         """This episode's host coding: a table from the sim's object codes to those rays report."""
-        if route_replan and not route:
-            raise InputError("route_replan needs route=True: it plans the episode's route again")
         self.route_guided = route
         self.route_replan = route_replan
         self.replanned: list[Route] = []
@@ -348,6 +336,28 @@ class NavEnv(gym.Env):
         """Per decision: x, y, z, command (-1 at reset), grounded."""
 
     # -- sensors ---------------------------------------------------------------------------------
+
+    def _check(
+        self, difficulty, ticks_per_decision, max_decisions, route, route_props, route_replan, route_source,
+        code_variation, render_mode,
+    ) -> None:  # fmt: skip
+        """The arguments' own checks, before anything is built: a clear error naming the argument."""
+        if difficulty not in DIFFICULTIES:
+            raise InputError(f"difficulty {difficulty!r}: expected one of {', '.join(DIFFICULTIES)}")
+        if ticks_per_decision < 1 or max_decisions < 1:
+            raise InputError("ticks_per_decision and max_decisions must be >= 1")
+        if route_props and not route:
+            raise InputError("route_props needs route=True: props are placed on the episode's route")
+        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
+            raise InputError(f"render_mode {render_mode!r}: expected one of {self.metadata['render_modes']}")
+        if route_source not in ROUTE_SOURCES:
+            raise InputError(f"route_source {route_source!r}: expected one of {', '.join(ROUTE_SOURCES)}")
+        if route_source != "sdk" and not route:
+            raise InputError("route_source needs route=True: it is where the episode's route comes from")
+        if not 0.0 <= code_variation <= 1.0:
+            raise InputError(f"code_variation {code_variation}: expected a share in [0, 1]")
+        if route_replan and not route:
+            raise InputError("route_replan needs route=True: it plans the episode's route again")
 
     def _goal_cylinder(self) -> tuple[float, float, float, float, float]:
         assert self.task is not None

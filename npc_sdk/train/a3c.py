@@ -14,7 +14,7 @@ import signal
 import traceback
 from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Any
+from typing import TYPE_CHECKING, Any, Protocol
 
 import numpy as np
 import torch
@@ -25,16 +25,22 @@ from npc_sdk.errors import NpcSdkError
 from npc_sdk.train.demos import decode_visual
 from npc_sdk.train.models import ModelSpec, NavNet, select_commands
 
+if TYPE_CHECKING:
+    from npc_sdk.train.config import TrainConfig
+
 __all__ = [
+    "Report",
     "Rollout",
     "SharedAdam",
     "SharedRMSprop",
     "Worker",
     "WorkerArgs",
+    "WorkerPool",
     "a3c_loss",
     "apply_gradients",
     "make_optimizer",
     "replay_loss",
+    "worker_envs",
     "worker_main",
     "worker_seeds",
 ]
@@ -229,6 +235,53 @@ def _episode_report(info: dict[str, Any], ret: float, length: int) -> dict[str, 
     }
 
 
+@dataclass(frozen=True)
+class Report:
+    """What a worker tells the trainer on its pool's queue: an episode it finished (``kind``
+    ``episode``, the payload its metrics), an update it made (``update``, its loss statistics) or why
+    it failed (``error``, the message)."""
+
+    kind: str
+    rank: int
+    payload: Any
+
+    def failure(self) -> str:
+        """The trainer's message for an ``error`` report."""
+        return f"worker {self.rank} failed:\n{self.payload}"
+
+
+class WorkerPool(Protocol):
+    """What the trainer drives, whichever backend runs the workers (forked processes here, Ray actors
+    in :mod:`npc_sdk.train.ray_backend`): ``count`` workers putting :class:`Report` s on ``queue``, the
+    curriculum ``stage`` they read and the ``decisions`` they played (each a shared value: ``.value``)."""
+
+    count: int
+    queue: Any
+    stage: Any
+    decisions: Any
+
+    def dead(self) -> str | None:
+        """Why a worker (or the learner) failed, if one has."""
+        ...
+
+    def shut_down(self) -> None:
+        """Stop the workers and wait for them."""
+        ...
+
+
+def worker_envs(config: dict[str, Any], seed: int, env_factory=None) -> tuple[TrainConfig, list]:
+    """A worker's setup, in either backend: its config, torch's threads and seed, and its envs (the
+    config's, or ``env_factory``'s)."""
+    from npc_sdk.train.config import config_from_dict
+    from npc_sdk.train.envs import make_env
+
+    cfg = config_from_dict(config)
+    torch.set_num_threads(cfg.a3c.torch_threads)
+    torch.manual_seed(seed)
+    build = env_factory or make_env
+    return cfg, [build(cfg) for _ in range(cfg.a3c.envs_per_worker)]
+
+
 @dataclass
 class WorkerArgs:
     rank: int
@@ -263,10 +316,10 @@ def worker_main(
     try:
         _run_worker(args, shared, optimizer, stage, stop, queue, decisions, replay)
     except NpcSdkError as e:  # an expected failure (bad scene, bad input): its message says it all
-        queue.put(("error", args.rank, str(e)))
+        queue.put(Report("error", args.rank, str(e)))
         raise SystemExit(1) from None
     except Exception:
-        queue.put(("error", args.rank, traceback.format_exc()))
+        queue.put(Report("error", args.rank, traceback.format_exc()))
         raise SystemExit(1) from None
 
 
@@ -488,24 +541,18 @@ def apply_gradients(model: NavNet, optimizer: torch.optim.Optimizer, grads: list
 
 
 def _run_worker(args: WorkerArgs, shared: NavNet, optimizer, stage, stop, queue, decisions, replay) -> None:
-    from npc_sdk.train.config import config_from_dict
     from npc_sdk.train.curriculum import STAGES
-    from npc_sdk.train.envs import make_env
 
-    config = config_from_dict(args.config)
-    torch.set_num_threads(config.a3c.torch_threads)
-    torch.manual_seed(args.seed)
-    build = args.env_factory or make_env
-    envs = [build(config) for _ in range(config.a3c.envs_per_worker)]
+    config, envs = worker_envs(args.config, args.seed, args.env_factory)
     worker = Worker(envs, shared, optimizer, config, args.seed, lambda: STAGES[stage.value], replay)
     parent = os.getppid()
     while not stop.is_set() and os.getppid() == parent:  # a main process killed with -9 leaves no workers
         episodes, stats, played = worker.step()
         for e in episodes:
-            queue.put(("episode", args.rank, e))
+            queue.put(Report("episode", args.rank, e))
         if stats is not None:
             with decisions.get_lock():
                 decisions.value += played
-            queue.put(("update", args.rank, stats))
+            queue.put(Report("update", args.rank, stats))
         if STAGES[stage.value] == "done":
             break

@@ -259,6 +259,53 @@ EXPERT_CHUNK = 100
 """Teacher episodes between two saves of a resumable pretraining (its phases are cut into chunks)."""
 
 
+def _fit_step(
+    config, net: NavNet, data: Demonstrations, epochs: int, rng, progress: bool, label: str
+) -> list:
+    """:func:`fit` as a pretraining step: the config's rate, value weight and mirroring, a progress bar."""
+    p = config.pretrain
+    bar = _bar(progress, epochs * len(data), label, unit="sample")
+    fits = fit(
+        net, data, epochs, rng, lr=p.lr, value_coef=config.a3c.value_coef, progress=_counter(bar),
+        mirror_half=p.mirror, animation_status=config.env.animation_status, route=config.env.route,
+    )  # fmt: skip
+    _close(bar)
+    return fits
+
+
+class _Ticker:
+    """Counts the episodes a pretraining step plays (and how many reached) on its progress ``bar``."""
+
+    def __init__(self, data: Demonstrations) -> None:
+        self.data, self.episodes, self.wins = data, 0, 0
+        self.bar: Any = None
+
+    def __call__(self, success: bool) -> None:
+        self.episodes += 1
+        self.wins += bool(success)
+        if self.bar is not None:
+            self.bar.update(1)
+            self.bar.set_postfix(
+                success=f"{self.wins / self.episodes:.2f}", samples=len(self.data), refresh=False
+            )
+
+
+def _plan(p, base: int) -> tuple[list[tuple[int, str, int]], list[tuple]]:
+    """The pretraining's phases of teacher episodes (how many, the difficulty, the first task seed)
+    and its steps: the teacher's episodes ``EXPERT_CHUNK`` at a time, the cloning, the DAgger rounds."""
+    phases = [(p.hard_episodes, "hard", base), (p.easy_episodes, "easy", base + 50_000)]
+    if p.upper_episodes:  # starts on upper floors and roofs (no draw at all without them)
+        phases.append((p.upper_episodes, "upper", base + 75_000))
+    steps: list[tuple] = [
+        ("expert", difficulty, seed0 + k0, min(EXPERT_CHUNK, n - k0))
+        for n, difficulty, seed0 in phases
+        for k0 in range(0, n, EXPERT_CHUNK)
+    ]
+    steps.append(("clone",))
+    steps += [("dagger", r) for r in range(p.dagger_rounds)]
+    return phases, steps
+
+
 def pretrain(
     config,
     net: NavNet,
@@ -289,16 +336,7 @@ def pretrain(
     generator = torch.Generator().manual_seed(seed + 7)
     base = 1_000_000 + 100_000 * (seed % 1000)  # task seeds of the pretraining, apart from the workers'
     a = config.a3c
-    phases = [(p.hard_episodes, "hard", base), (p.easy_episodes, "easy", base + 50_000)]
-    if p.upper_episodes:  # starts on upper floors and roofs (no draw at all without them)
-        phases.append((p.upper_episodes, "upper", base + 75_000))
-    steps: list[tuple] = [
-        ("expert", difficulty, seed0 + k0, min(EXPERT_CHUNK, n - k0))
-        for n, difficulty, seed0 in phases
-        for k0 in range(0, n, EXPERT_CHUNK)
-    ]
-    steps.append(("clone",))
-    steps += [("dagger", r) for r in range(p.dagger_rounds)]
+    phases, steps = _plan(p, base)
     state = PretrainState(state_dir) if state_dir is not None else None
     data = Demonstrations()
     report: dict[str, Any] = {"fits": [], "rounds": []}
@@ -309,34 +347,14 @@ def pretrain(
         if saved is None:
             state.clear()
         else:
-            done_steps, report, wins, seconds0 = (
-                saved["steps"],
-                saved["report"],
-                saved["wins"],
-                saved["seconds"],
-            )
+            done_steps, report, wins, seconds0 = (saved[k] for k in ("steps", "report", "wins", "seconds"))
     t0 = time.perf_counter()
-    mirrored = {
-        "mirror_half": p.mirror,
-        "animation_status": config.env.animation_status,
-        "route": config.env.route,
-    }
     expert_total = p.hard_episodes + p.easy_episodes + p.upper_episodes
-    bar = None
+    tick = _Ticker(data)
     if any(s[0] == "expert" for s in steps[done_steps:]):
-        bar = _bar(progress, expert_total, "pretrain: A* episodes")
-        if bar is not None:
-            bar.update(sum(s[3] for s in steps[:done_steps]))
-    tally = {"episodes": 0, "wins": 0}
-
-    def tick(success: bool) -> None:
-        tally["episodes"] += 1
-        tally["wins"] += bool(success)
-        if bar is not None:
-            bar.update(1)
-            bar.set_postfix(
-                success=f"{tally['wins'] / tally['episodes']:.2f}", samples=len(data), refresh=False
-            )
+        tick.bar = _bar(progress, expert_total, "pretrain: A* episodes")
+        if tick.bar is not None:
+            tick.bar.update(sum(s[3] for s in steps[:done_steps]))
 
     for i in range(done_steps, len(steps)):
         step, first = steps[i], len(data)
@@ -352,19 +370,16 @@ def pretrain(
                 won = _expert_on(runner, data, seeds, difficulty, a, tick)
             wins[difficulty] += int(won)
             if i + 1 == len(steps) or steps[i + 1][0] != "expert":
-                _close(bar)
+                _close(tick.bar)
                 report["teacher"] = _teacher_report(phases, wins, data)
         elif step[0] == "clone":
-            bar = _bar(progress, p.epochs * len(data), "pretrain: behaviour cloning", unit="sample")
-            report["fits"] += fit(
-                net, data, p.epochs, rng, lr=p.lr, value_coef=a.value_coef, progress=_counter(bar),
-                **mirrored,
-            )  # fmt: skip
-            _close(bar)
+            report["fits"] += _fit_step(
+                config, net, data, p.epochs, rng, progress, "pretrain: behaviour cloning"
+            )
         else:
             r = step[1]
-            bar = _bar(progress, p.dagger_episodes, f"pretrain: DAgger round {r + 1}/{p.dagger_rounds}")
-            tally.update(episodes=0, wins=0)
+            tick.bar = _bar(progress, p.dagger_episodes, f"pretrain: DAgger round {r + 1}/{p.dagger_rounds}")
+            tick.episodes = tick.wins = 0
             seed0 = base + 100_000 + 1000 * r
             if runner is None:
                 played = play(
@@ -375,14 +390,10 @@ def pretrain(
                 played = _dagger_on(
                     runner, net, data, p.dagger_episodes, seed0, p.dagger_beta, seed + 7 + r, tick
                 )
-            _close(bar)
-            bar = _bar(progress, p.dagger_epochs * len(data), f"pretrain: fit round {r + 1}", unit="sample")
-            fits = fit(
-                net, data, p.dagger_epochs, rng, lr=p.lr, value_coef=a.value_coef, progress=_counter(bar),
-                **mirrored,
-            )  # fmt: skip
-            _close(bar)
-            report["fits"] += fits
+            _close(tick.bar)
+            report["fits"] += _fit_step(
+                config, net, data, p.dagger_epochs, rng, progress, f"pretrain: fit round {r + 1}"
+            )
             report["rounds"].append({"round": r + 1, "labelled_play": played, "samples": len(data)})
         if state is not None:
             seconds = seconds0 + time.perf_counter() - t0

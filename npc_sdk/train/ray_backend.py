@@ -31,7 +31,6 @@ float32 arrays through Ray's object store; the pretraining's labelled states are
 from __future__ import annotations
 
 import queue
-import secrets
 import sys
 import threading
 import time
@@ -52,7 +51,7 @@ except ImportError as e:  # the backend is an extra: npc-sdk[ray]
     ) from e
 
 from npc_sdk.errors import NpcSdkError
-from npc_sdk.train.a3c import Worker, apply_gradients, worker_seeds
+from npc_sdk.train.a3c import Report, Worker, apply_gradients, worker_envs, worker_seeds
 from npc_sdk.train.curriculum import STAGES
 from npc_sdk.train.models import ModelSpec, NavNet
 
@@ -89,16 +88,11 @@ class RolloutActor:
     """One rollout worker: its envs, a copy of the network, a :class:`Worker` over them."""
 
     def __init__(self, rank: int, seed: int, config: dict[str, Any], replay=None, env_factory=None) -> None:
-        from npc_sdk.train.config import config_from_dict
-        from npc_sdk.train.envs import make_env, model_spec
+        from npc_sdk.train.envs import model_spec
 
-        cfg = config_from_dict(config)
-        torch.set_num_threads(cfg.a3c.torch_threads)
+        cfg, self.envs = worker_envs(config, seed, env_factory)
         self.rank, self.seed, self.config = rank, seed, cfg
         self.spec = model_spec(cfg)  # the network the Worker plays (``local``): the learner sends its weights
-        torch.manual_seed(seed)
-        build = env_factory or make_env
-        self.envs = [build(cfg) for _ in range(cfg.a3c.envs_per_worker)]
         # The pretraining plays the config's env: the worker's own, or one built when first asked for.
         self.teacher_env = self.envs[0] if env_factory is None else None
         self.stage = "easy"
@@ -319,9 +313,9 @@ class RayWorkers:
                 self.decisions.value += played
                 weights = self._weights()
             for ep in episodes:
-                self.queue.put(("episode", rank, ep))
+                self.queue.put(Report("episode", rank, ep))
             if stats is not None:
-                self.queue.put(("update", rank, stats))
+                self.queue.put(Report("update", rank, stats))
 
     def dead(self) -> str | None:
         """The run's fatal error, if the learner met one (a replaced actor is not one)."""
@@ -401,7 +395,6 @@ def start_actors(run, env_factory=None) -> list:
     """The rollout actors of ``run``, one per worker (:func:`actor_name` ``..., rank, 0``), started
     before its pretraining, which plays on them. ``run.ray_token`` tells this run's actors apart from
     others on the same cluster."""
-    run.ray_token = secrets.token_hex(4)
     cfg = run.config.to_dict()
     seeds = worker_seeds(run.config.seed, run.generation, run.config.resolved_workers())
     return [

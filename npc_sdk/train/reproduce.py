@@ -232,9 +232,7 @@ def write_report(
     planned_episodes: int = PAPER_EPISODES,
 ) -> Path:
     """Write the results page (and its figures, in a folder beside it) from the runs in ``out``."""
-    from npc_sdk.plotting import plot_success_curves
     from npc_sdk.train.evaluate import wilson_interval
-    from npc_sdk.train.reports import plot_runs
 
     out, report = Path(out), Path(report)
     fig_dir = report.parent / report.stem
@@ -287,36 +285,7 @@ def write_report(
                 lo, hi = wilson_interval(k, n)
                 lines.append(f"| {LABELS[p]} | {k / n:.2f} [{lo:.2f}, {hi:.2f}] | {n} |")
 
-    # Figures.
-    started = [s for s in states if s.status != "pending"]
-    figures = []
-    if started:
-        plot_runs([s.path for s in started], fig_dir / "fig9_training.png")
-        figures.append(
-            ("Training success, moving average of 100 episodes (Fig. 9 style)", "fig9_training.png")
-        )
-    curves = {f"{LABELS[s.preset]} seed {s.seed}": s.test["successes"] for s in states if s.test}
-    if astar:
-        curves[LABELS["astar"]] = astar["successes"]
-    if curves:
-        plot_success_curves(
-            curves,
-            fig_dir / "fig10_test.png",
-            title="Test-phase success, moving average (Fig. 10 style)",
-        )
-        figures.append(("Test-phase success, moving average (Fig. 10 style)", "fig10_test.png"))
-    tested = [(s, s.test) for s in states if s.test]
-    if tested:
-        best, _ = max(tested, key=lambda st: (st[1]["success_rate"], st[1]["spl"]))
-        pictures = _best_pictures(best, fig_dir)
-        for k, name in enumerate(pictures):
-            figures.append(
-                (f"{LABELS[best.preset]} seed {best.seed}, test episode {k} (Fig. 11 style)", name)
-            )
-    if figures:
-        lines += ["", "## Figures", ""]
-        for caption, name in figures:
-            lines += [f"![{caption}]({fig_dir.name}/{name})", "", f"*{caption}.*", ""]
+    lines += _figures(states, astar, fig_dir)
 
     # Findings.
     lines += ["## The paper's claims against the measurements", ""]
@@ -348,6 +317,45 @@ def write_report(
             kept = old[old.index(KEPT_SECTION) :]
     atomic_write_text(report, "\n".join(lines) + ("\n" + kept if kept else ""))
     return report
+
+
+def _figures(states: list, astar: dict | None, fig_dir: Path) -> list[str]:
+    """The report's figures (Fig. 9-11 style), drawn into ``fig_dir``, and the lines that show them."""
+    from npc_sdk.plotting import plot_success_curves
+    from npc_sdk.train.reports import plot_runs
+
+    lines: list[str] = []
+    started = [s for s in states if s.status != "pending"]
+    figures = []
+    if started:
+        plot_runs([s.path for s in started], fig_dir / "fig9_training.png")
+        figures.append(
+            ("Training success, moving average of 100 episodes (Fig. 9 style)", "fig9_training.png")
+        )
+    curves = {f"{LABELS[s.preset]} seed {s.seed}": s.test["successes"] for s in states if s.test}
+    if astar:
+        curves[LABELS["astar"]] = astar["successes"]
+    if curves:
+        plot_success_curves(
+            curves,
+            fig_dir / "fig10_test.png",
+            title="Test-phase success, moving average (Fig. 10 style)",
+        )
+        figures.append(("Test-phase success, moving average (Fig. 10 style)", "fig10_test.png"))
+    tested = [(s, s.test) for s in states if s.test]
+    if tested:
+        best, _ = max(tested, key=lambda st: (st[1]["success_rate"], st[1]["spl"]))
+        pictures = _best_pictures(best, fig_dir)
+        for k, name in enumerate(pictures):
+            figures.append(
+                (f"{LABELS[best.preset]} seed {best.seed}, test episode {k} (Fig. 11 style)", name)
+            )
+    if figures:
+        lines += ["", "## Figures", ""]
+        for caption, name in figures:
+            lines += [f"![{caption}]({fig_dir.name}/{name})", "", f"*{caption}.*", ""]
+
+    return lines
 
 
 def _best_pictures(best: RunState, fig_dir: Path, n: int = 2) -> list[str]:

@@ -27,6 +27,7 @@ import json
 import multiprocessing as mp
 import os
 import queue as queue_mod
+import secrets
 import shutil
 import signal
 import sys
@@ -43,7 +44,9 @@ from npc_sdk.errors import ConfigError, NpcSdkError
 from npc_sdk.io import atomic_write_text
 from npc_sdk.sim_reference.scene import load_scene
 from npc_sdk.train.a3c import (
+    Report,
     WorkerArgs,
+    WorkerPool,
     load_shared_optimizer_state,
     make_optimizer,
     worker_main,
@@ -194,11 +197,11 @@ def _dead_worker_report(q, proc) -> str:
     deadline = time.perf_counter() + 1.0
     while time.perf_counter() < deadline:
         try:
-            kind, rank, payload = q.get(timeout=0.1)
+            report = q.get(timeout=0.1)
         except queue_mod.Empty:
             continue
-        if kind == "error":
-            return f"worker {rank} failed:\n{payload}"
+        if report.kind == "error":
+            return report.failure()
     return f"worker {proc.name} died with exit code {proc.exitcode} and no report (killed, or out of memory)"
 
 
@@ -391,6 +394,8 @@ class _Run:
         self.config, self.dir = config, run_dir
         self.latest = run_dir / "checkpoints" / "latest.pt"
         self.lock = threading.Lock()
+        self.ray_token = secrets.token_hex(4)
+        """Tells this run's Ray actors apart from others on the same cluster (in their names)."""
         torch.manual_seed(config.seed)
         self.shared = NavNet(model_spec(config))
         self.shared.share_memory()
@@ -514,7 +519,9 @@ class _Monitor:
     a worker fails or the run is stopped; writes metrics, losses, TensorBoard, the progress bar and
     the periodic checkpoints."""
 
-    def __init__(self, run: _Run, workers: _Workers, metrics: _Metrics, progress: bool, replay: bool) -> None:
+    def __init__(
+        self, run: _Run, workers: WorkerPool, metrics: _Metrics, progress: bool, replay: bool
+    ) -> None:
         self.run, self.workers, self.metrics = run, workers, metrics
         config = run.config
         self.tb = _tensorboard(run.dir)
@@ -563,16 +570,16 @@ class _Monitor:
                     if self.error is not None:
                         break
                 try:
-                    kind, rank, payload = workers.queue.get(timeout=0.5)
+                    report: Report = workers.queue.get(timeout=0.5)
                 except queue_mod.Empty:
                     continue
-                if kind == "error":
-                    self.error = f"worker {rank} failed:\n{payload}"
+                if report.kind == "error":
+                    self.error = report.failure()
                     break
-                if kind == "update":
-                    self._update(payload)
+                if report.kind == "update":
+                    self._update(report.payload)
                 else:
-                    self._episode(rank, payload)
+                    self._episode(report.rank, report.payload)
         except KeyboardInterrupt:
             self.interrupted = self.signalled = True
         finally:

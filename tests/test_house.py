@@ -1,0 +1,38 @@
+"""House rules a reviewer would otherwise check by hand: short functions."""
+
+from __future__ import annotations
+
+import ast
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parent.parent
+LIMIT = 100
+"""Lines a function of the package may span, its docstring and nested functions included."""
+
+STILL_LONG = {
+    ("npc_sdk/runtime/capi.py", "bind"): 271,  # the C ABI's cffi callbacks, defined in one closure
+    ("npc_sdk/runtime/group.py", "_decide"): 129,  # its observation builder is to be shared with NavEnv
+    ("npc_sdk/sim_reference/navgraph.py", "_expand"): 131,  # a numba kernel: split only with a benchmark
+    ("npc_sdk/sim_reference/raycast.py", "_cast"): 188,  # a numba kernel: split only with a benchmark
+}
+"""The functions over the limit today, each at most as long as it is: none may grow, none may join."""
+
+
+def _lengths() -> dict[tuple[str, str], int]:
+    out = {}
+    for path in sorted((ROOT / "npc_sdk").rglob("*.py")):
+        for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
+            if isinstance(node, ast.FunctionDef | ast.AsyncFunctionDef):
+                out[(path.relative_to(ROOT).as_posix(), node.name)] = node.end_lineno - node.lineno + 1
+    return out
+
+
+def test_no_function_of_the_package_is_over_a_hundred_lines():
+    lengths = _lengths()
+    assert len(lengths) > 500  # the walk found the package
+    long = {key: n for key, n in lengths.items() if n > LIMIT}
+    new = sorted(set(long) - set(STILL_LONG))
+    assert not new, f"over {LIMIT} lines: {[(k, long[k]) for k in new]}"
+    for key, n in long.items():
+        assert n <= STILL_LONG[key], f"{key} grew to {n} lines (was {STILL_LONG[key]})"
+    assert set(STILL_LONG) <= set(lengths)

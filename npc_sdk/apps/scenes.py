@@ -12,7 +12,13 @@ from npc_sdk.io import atomic_write_text
 from npc_sdk.sim_reference.generator import city_document
 from npc_sdk.sim_reference.scene import Scene, load_scene, parse_scene
 
-__all__ = ["render_floor_panels", "render_with_episode", "write_generated_city", "write_generated_level"]
+__all__ = [
+    "export_scene",
+    "render_floor_panels",
+    "render_with_episode",
+    "write_generated_city",
+    "write_generated_level",
+]
 
 
 def write_generated_city(size: float, height: float, seed: int, path: str | Path) -> tuple[Path, Scene]:
@@ -88,3 +94,17 @@ def render_with_episode(
         )
     out = render_scene(scene, world.heightfield, output, trajectories=trajectories, title=title, view=view)
     return out, record
+
+
+def export_scene(scene_ref: str, output: str | Path) -> tuple[Path, Scene, int]:
+    """``mesh.scene_glb`` of ``scene_ref`` written atomically to ``output`` (a ``.glb``): the path,
+    the scene and how many triangles it holds."""
+    from npc_sdk.io import atomic_write
+    from npc_sdk.sim_reference.mesh import scene_glb, scene_triangles
+
+    out = Path(output)
+    if out.suffix.lower() != ".glb":
+        raise NpcSdkError(f"{out}: the output must end in .glb (binary glTF 2.0)")
+    scene = load_scene(scene_ref)
+    data = scene_glb(scene)
+    return atomic_write(out, lambda tmp: tmp.write_bytes(data)), scene, len(scene_triangles(scene)[1])

@@ -59,6 +59,12 @@ COMMANDS: tuple[Command, ...] = (
     ),
     Command("scene validate", "scene validate FILE", "check a scene document", tools.add_scene_validate),
     Command(
+        "scene export",
+        "scene export SCENE -o x.glb",
+        "a scene as a binary glTF 2.0 mesh an engine loads (y up, a node per object code)",
+        tools.add_scene_export,
+    ),
+    Command(
         "scene render",
         "scene render SCENE ...",
         "top-down picture of a scene, with an episode overlay (Fig. 11) or its floors",

@@ -115,6 +115,23 @@ def add_scene_validate(sub, name: str, summary: str | None) -> argparse.Argument
     return sv
 
 
+def add_scene_export(sub, name: str, summary: str | None) -> argparse.ArgumentParser:
+    ex = sub.add_parser(
+        name,
+        **opt.listed(summary),
+        description="Write a scene's triangles as a binary glTF 2.0 file (.glb) an engine loads: y up as "
+        "glTF says (npc-sdk's x, y, z is glTF's x, z, -y: a rotation, never a mirror), metres, one node "
+        "and material per object code, named after it (ground, wall, building, ramp, stairs, platform, "
+        "obstacle). Prisms close with their tops, sides and bottoms, ramps with their slopes, stairs a "
+        "block per tread, the ground floor a plane; the triangles are the ones a Recast bake of the scene "
+        "reads.",
+    )
+    ex.add_argument("scene", help=f"the scene: {opt.SCENE}")
+    ex.add_argument("-o", "--output", required=True, help="the .glb file to write")
+    ex.set_defaults(func=_scene_export)
+    return ex
+
+
 def add_scene_render(sub, name: str, summary: str | None) -> argparse.ArgumentParser:
     r = sub.add_parser(
         name,
@@ -232,4 +249,12 @@ def _scene_render(args: argparse.Namespace) -> int:
             f"walked {record['path_length']:.1f} m (shortest path {record['shortest_path']:.1f} m)"
         )
     print(f"wrote {out}")
+    return 0
+
+
+def _scene_export(args: argparse.Namespace) -> int:
+    from npc_sdk.apps.scenes import export_scene
+
+    out, scene, triangles = export_scene(args.scene, args.output)
+    print(f"wrote {out}: {scene.name}, {triangles} triangles, {out.stat().st_size / 1024:.0f} KiB")
     return 0

@@ -9,12 +9,15 @@ counter-clockwise seen from above (their normals point up), as Recast's walkable
 
 from __future__ import annotations
 
+import json
+import struct
+
 import numpy as np
 
-from npc_sdk.runtime.contract import OBJECT_CODE_BY_NAME
+from npc_sdk.runtime.contract import OBJECT_CODE_BY_NAME, OBJECT_CODES
 from npc_sdk.sim_reference.scene import DIRECTIONS, Rect, Scene, Solid
 
-__all__ = ["scene_triangles", "triangulate"]
+__all__ = ["Z_UP_TO_Y_UP", "scene_glb", "scene_triangles", "triangulate"]
 
 GROUND = OBJECT_CODE_BY_NAME["ground"]
 
@@ -144,3 +147,109 @@ def scene_triangles(scene: Scene, ground: bool = True) -> tuple[np.ndarray, np.n
     a, b, c = (verts[tris[:, k]] for k in range(3))
     solid = np.linalg.norm(np.cross(b - a, c - a), axis=1) > 1e-9  # a ramp's side at its low end: none
     return verts, tris[solid], codes[solid]
+
+
+Z_UP_TO_Y_UP = np.array([[1.0, 0.0, 0.0], [0.0, 0.0, 1.0], [0.0, -1.0, 0.0]])
+"""npc-sdk's frame (z up) to glTF's (y up, by its specification): a rotation of -90 degrees about x,
+``(x, y, z) -> (x, z, -y)``, never a mirror, so windings and handedness survive."""
+
+_COLOURS = {
+    "ground": (0.55, 0.55, 0.5),
+    "wall": (0.75, 0.72, 0.65),
+    "building": (0.45, 0.5, 0.6),
+    "ramp": (0.85, 0.6, 0.3),
+    "stairs": (0.8, 0.4, 0.7),
+    "platform": (0.4, 0.65, 0.55),
+    "obstacle": (0.8, 0.2, 0.25),
+}
+"""Base colours of the exported materials, so the level reads at a glance in an engine's viewer."""
+
+
+def scene_glb(scene: Scene) -> bytes:
+    """The scene's triangles (:func:`scene_triangles`) as a binary glTF 2.0 file (``.glb``): y up
+    (:data:`Z_UP_TO_Y_UP`), metres, one node, mesh and material per object code, each named after the
+    code (``wall``, ``stairs``, ...) so that an engine, or an import back, maps names to codes. The
+    vertices are shared by the primitives (one float32 POSITION accessor), each code's triangles its
+    own uint32 index accessor; the asset's ``extras.npc_sdk`` says the scene, the frame and the codes."""
+    verts, tris, codes = scene_triangles(scene)
+    positions = (verts @ Z_UP_TO_Y_UP.T).astype("<f4")
+    blobs: list[bytes] = [positions.tobytes()]
+    views = [{"buffer": 0, "byteOffset": 0, "byteLength": positions.nbytes, "target": 34962}]
+    accessors: list[dict] = [
+        {
+            "bufferView": 0,
+            "componentType": 5126,
+            "count": len(positions),
+            "type": "VEC3",
+            "min": positions.min(axis=0).tolist(),
+            "max": positions.max(axis=0).tolist(),
+        }
+    ]
+    meshes, nodes, materials = [], [], []
+    offset = positions.nbytes
+    for code in OBJECT_CODES:
+        mine = tris[codes == code.code]
+        if not len(mine):
+            continue
+        index = np.ascontiguousarray(mine, "<u4").reshape(-1)
+        views.append({"buffer": 0, "byteOffset": offset, "byteLength": index.nbytes, "target": 34963})
+        accessors.append(
+            {"bufferView": len(views) - 1, "componentType": 5125, "count": len(index), "type": "SCALAR"}
+        )
+        blobs.append(index.tobytes())
+        offset += index.nbytes
+        colour = _COLOURS.get(code.name, (0.6, 0.6, 0.6))
+        materials.append(
+            {
+                "name": code.name,
+                "pbrMetallicRoughness": {"baseColorFactor": [*colour, 1.0], "metallicFactor": 0.0},
+            }
+        )
+        meshes.append(
+            {
+                "name": code.name,
+                "primitives": [
+                    {
+                        "attributes": {"POSITION": 0},
+                        "indices": len(accessors) - 1,
+                        "material": len(materials) - 1,
+                    }
+                ],
+            }
+        )
+        nodes.append({"name": code.name, "mesh": len(meshes) - 1, "extras": {"object_code": code.code}})
+    binary = b"".join(blobs)
+    document = {
+        "asset": {
+            "version": "2.0",
+            "generator": "npc-sdk scene export",
+            "extras": {
+                "npc_sdk": {
+                    "scene": scene.name,
+                    "frame": "y up, metres; npc-sdk's (x, y, z) is glTF's (x, z, -y)",
+                    "object_codes": {o.name: o.code for o in OBJECT_CODES},
+                }
+            },
+        },
+        "scene": 0,
+        "scenes": [{"name": scene.name, "nodes": list(range(len(nodes)))}],
+        "nodes": nodes,
+        "meshes": meshes,
+        "materials": materials,
+        "accessors": accessors,
+        "bufferViews": views,
+        "buffers": [{"byteLength": len(binary)}],
+    }
+    text = json.dumps(document, separators=(",", ":")).encode("utf-8")
+    text += b" " * (-len(text) % 4)  # chunks are 4-byte aligned: JSON pads with spaces, BIN with zeros
+    binary += b"\0" * (-len(binary) % 4)
+    total = 12 + 8 + len(text) + 8 + len(binary)
+    return b"".join(
+        [
+            struct.pack("<4sII", b"glTF", 2, total),
+            struct.pack("<I4s", len(text), b"JSON"),
+            text,
+            struct.pack("<I4s", len(binary), b"BIN\0"),
+            binary,
+        ]
+    )

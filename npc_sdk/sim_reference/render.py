@@ -268,7 +268,10 @@ def render_trips(
         raise ValueError("render_trips needs at least one trip")
     cols = min(3, n)
     rows = (n + cols - 1) // cols
-    fig, axes = plt.subplots(rows, cols, figsize=(4.6 * cols + 2.2, 4.4 * rows), squeeze=False)
+    # The right-hand strip holds the legend over the height colour bar; a one-row picture is made tall
+    # enough for the bar to carry its label.
+    strip, height = 2.6, max(4.4 * rows, 6.0)
+    fig, axes = plt.subplots(rows, cols, figsize=(4.6 * cols + strip, height), squeeze=False)
     surface = _top_surface(hf)  # one map under every panel
     for k, tr in enumerate(trips):
         ax = axes[k // cols][k % cols]
@@ -292,12 +295,12 @@ def render_trips(
         ax.tick_params(labelsize=7)
     for k in range(n, rows * cols):
         axes[k // cols][k % cols].axis("off")
-    margin = 2.0 / (4.6 * cols + 2.2)  # the right-hand strip: the legend over the height colour bar
+    margin = strip / (4.6 * cols + strip)
     fig.legend(handles=_legend_handles(trips, _outlined(surface[1])), loc="upper right", fontsize=8)
     if title:
         fig.suptitle(title)
     fig.tight_layout(rect=(0, 0, 1 - margin, 1))
-    cax = fig.add_axes((1 - margin + 0.015, 0.06, 0.018, 0.32))
+    cax = fig.add_axes((1 - margin + 0.015, 0.06, 0.018, min(0.42, 2.9 / height)))  # 2.9 in: its label
     fig.colorbar(image, cax=cax, label=HEIGHT_LABEL)
     cax.tick_params(labelsize=7)
     cax.yaxis.label.set_size(8)

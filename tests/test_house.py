@@ -10,7 +10,6 @@ LIMIT = 100
 """Lines a function of the package may span, its docstring and nested functions included."""
 
 STILL_LONG = {
-    ("npc_sdk/runtime/capi.py", "bind"): 271,  # the C ABI's cffi callbacks, defined in one closure
     ("npc_sdk/runtime/group.py", "_decide"): 129,  # its observation builder is to be shared with NavEnv
     ("npc_sdk/sim_reference/navgraph.py", "_expand"): 131,  # a numba kernel: split only with a benchmark
     ("npc_sdk/sim_reference/raycast.py", "_cast"): 188,  # a numba kernel: split only with a benchmark

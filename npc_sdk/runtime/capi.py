@@ -62,24 +62,67 @@ def _guard(fn):
     return wrapper
 
 
+def _group_of(ffi, ptr):
+    """The group behind a handle (NpcSdkError for NULL, a destroyed or a foreign one)."""
+    key = int(ffi.cast("intptr_t", ptr))
+    if ptr == ffi.NULL or key not in _groups:
+        raise NpcSdkError("unknown npc_group handle (NULL, destroyed, or not from npc_group_create)")
+    return _groups[key]
+
+
+def _group_with_npc(ffi, call: str, ptr, npc_id, *outs):
+    """The group of a per-NPC call, its out-parameters checked for NULL and the NPC id for
+    membership (NpcSdkError, so NPC_ERR_ARGUMENT, naming the call)."""
+    group = _group_of(ffi, ptr)
+    if any(out == ffi.NULL for out in outs):
+        raise NpcSdkError(f"{call}: its out-parameters must not be NULL")
+    if int(npc_id) not in group.ids:
+        raise NpcSdkError(f"{call}: no NPC with id {npc_id} (ids: {group.ids})")
+    return group
+
+
+def _route_of(ffi, call: str, n, waypoints, kinds):
+    """The route of a call's ``n`` waypoints (x, y, z doubles) and link kinds (ints, or NULL)."""
+    from npc_sdk.runtime.route import Route
+
+    if n < 2 or waypoints == ffi.NULL:
+        raise NpcSdkError(f"{call}: n is {n} (expected >= 2) or waypoints is NULL")
+    if n > 1_000_000:
+        raise InputError(f"{call}: n is {n}, expected at most 1000000 waypoints")
+    pts = np.frombuffer(ffi.buffer(waypoints, 8 * 3 * n), np.float64).reshape(n, 3).copy()
+    codes = None if kinds == ffi.NULL else np.frombuffer(ffi.buffer(kinds, 4 * n), np.int32).tolist()
+    return Route(pts, codes)
+
+
+def _graph_name(ffi, call: str, ptr, index, kind: str, name_out):
+    """A state's, clip's or event's name (``kind``) of the group's animation graph into ``name_out``,
+    kept alive for the host."""
+    group = _group_of(ffi, ptr)
+    if name_out == ffi.NULL:
+        return _fail(NPC_ERR_ARGUMENT, f"{call}: name_out is NULL")
+    graph = group.anim_graph
+    names = {
+        "states": [st.name for st in graph.states],
+        "clips": [st.clip for st in graph.states],
+        "events": list(graph.event_names),
+    }[kind]
+    if not 0 <= int(index) < len(names):
+        return _fail(NPC_ERR_RANGE, f"{call}: {index} is out of range, expected 0..{len(names) - 1}")
+    key = (id(group), kind, int(index))
+    name_out[0] = _keep.setdefault(key, ffi.new("char[]", names[int(index)].encode()))
+    return NPC_OK
+
+
 def bind(ffi, lib) -> None:
     """Define the library's extern functions (called by the embedded init code)."""
+    _bind_library(ffi)
+    _bind_npcs(ffi)
+    _bind_update(ffi)
+    _bind_routes(ffi)
 
-    def group_of(ptr):
-        key = int(ffi.cast("intptr_t", ptr))
-        if ptr == ffi.NULL or key not in _groups:
-            raise NpcSdkError("unknown npc_group handle (NULL, destroyed, or not from npc_group_create)")
-        return _groups[key]
 
-    def group_with_npc(call: str, ptr, npc_id, *outs):
-        """The group of a per-NPC call, its out-parameters checked for NULL and the NPC id for
-        membership (NpcSdkError, so NPC_ERR_ARGUMENT, naming the call)."""
-        group = group_of(ptr)
-        if any(out == ffi.NULL for out in outs):
-            raise NpcSdkError(f"{call}: its out-parameters must not be NULL")
-        if int(npc_id) not in group.ids:
-            raise NpcSdkError(f"{call}: no NPC with id {npc_id} (ids: {group.ids})")
-        return group
+def _bind_library(ffi) -> None:
+    """The library's own calls: versions, the last error, a group's creation and destruction."""
 
     @ffi.def_extern()
     def npc_version():
@@ -116,14 +159,18 @@ def bind(ffi, lib) -> None:
     @ffi.def_extern()
     @_guard
     def npc_group_destroy(ptr):
-        group_of(ptr)
+        _group_of(ffi, ptr)
         del _groups[int(ffi.cast("intptr_t", ptr))]
         return NPC_OK
+
+
+def _bind_npcs(ffi) -> None:
+    """The calls on a group's NPCs: adding, resetting and removing them, their names and decision phases."""
 
     @ffi.def_extern()
     @_guard
     def npc_add(ptr, x, y, z, yaw, gx, gy, gz, id_out):
-        group = group_of(ptr)
+        group = _group_of(ffi, ptr)
         if id_out == ffi.NULL:
             return _fail(NPC_ERR_ARGUMENT, "npc_add: id_out must not be NULL")
         if not all(math.isfinite(v) for v in (x, y, z, yaw, gx, gy, gz)):
@@ -134,24 +181,13 @@ def bind(ffi, lib) -> None:
         id_out[0] = group.add((x, y, z), yaw, (gx, gy, gz))
         return NPC_OK
 
-    def route_of(call: str, n, waypoints, kinds):
-        from npc_sdk.runtime.route import Route
-
-        if n < 2 or waypoints == ffi.NULL:
-            raise NpcSdkError(f"{call}: n is {n} (expected >= 2) or waypoints is NULL")
-        if n > 1_000_000:
-            raise InputError(f"{call}: n is {n}, expected at most 1000000 waypoints")
-        pts = np.frombuffer(ffi.buffer(waypoints, 8 * 3 * n), np.float64).reshape(n, 3).copy()
-        codes = None if kinds == ffi.NULL else np.frombuffer(ffi.buffer(kinds, 4 * n), np.int32).tolist()
-        return Route(pts, codes)
-
     @ffi.def_extern()
     @_guard
     def npc_add_with_route(ptr, x, y, z, yaw, gx, gy, gz, n, waypoints, kinds, id_out):
-        group = group_of(ptr)
+        group = _group_of(ffi, ptr)
         if id_out == ffi.NULL:
             return _fail(NPC_ERR_ARGUMENT, "npc_add_with_route: id_out must not be NULL")
-        route = route_of("npc_add_with_route", n, waypoints, kinds)
+        route = _route_of(ffi, "npc_add_with_route", n, waypoints, kinds)
         if not group.route_guided:
             raise ContractError("new NPC: the policy is not route-guided; it takes no route")
         id_out[0] = group.add((x, y, z), yaw, (gx, gy, gz), route=route)
@@ -160,45 +196,29 @@ def bind(ffi, lib) -> None:
     @ffi.def_extern()
     @_guard
     def npc_reset(ptr, npc_id, x, y, z, yaw, gx, gy, gz):
-        group = group_with_npc("npc_reset", ptr, npc_id)
+        group = _group_with_npc(ffi, "npc_reset", ptr, npc_id)
         group.reset(int(npc_id), (x, y, z), yaw, (gx, gy, gz))
-        return NPC_OK
-
-    def graph_name(call: str, ptr, index, kind: str, name_out):
-        group = group_of(ptr)
-        if name_out == ffi.NULL:
-            return _fail(NPC_ERR_ARGUMENT, f"{call}: name_out is NULL")
-        graph = group.anim_graph
-        names = {
-            "states": [st.name for st in graph.states],
-            "clips": [st.clip for st in graph.states],
-            "events": list(graph.event_names),
-        }[kind]
-        if not 0 <= int(index) < len(names):
-            return _fail(NPC_ERR_RANGE, f"{call}: {index} is out of range, expected 0..{len(names) - 1}")
-        key = (id(group), kind, int(index))
-        name_out[0] = _keep.setdefault(key, ffi.new("char[]", names[int(index)].encode()))
         return NPC_OK
 
     @ffi.def_extern()
     @_guard
     def npc_state_name(ptr, state, name_out):
-        return graph_name("npc_state_name", ptr, state, "states", name_out)
+        return _graph_name(ffi, "npc_state_name", ptr, state, "states", name_out)
 
     @ffi.def_extern()
     @_guard
     def npc_clip_name(ptr, state, name_out):
-        return graph_name("npc_clip_name", ptr, state, "clips", name_out)
+        return _graph_name(ffi, "npc_clip_name", ptr, state, "clips", name_out)
 
     @ffi.def_extern()
     @_guard
     def npc_event_name(ptr, event, name_out):
-        return graph_name("npc_event_name", ptr, event, "events", name_out)
+        return _graph_name(ffi, "npc_event_name", ptr, event, "events", name_out)
 
     @ffi.def_extern()
     @_guard
     def npc_remove(ptr, npc_id):
-        group = group_of(ptr)
+        group = _group_of(ffi, ptr)
         if int(npc_id) not in group.ids:
             return _fail(NPC_ERR_ARGUMENT, f"npc_remove: no NPC with id {npc_id} (ids: {group.ids})")
         group.remove(int(npc_id))
@@ -209,34 +229,38 @@ def bind(ffi, lib) -> None:
     def npc_decision_due(ptr, due_out):
         if due_out == ffi.NULL:
             return _fail(NPC_ERR_ARGUMENT, "npc_decision_due: due_out must not be NULL")
-        due_out[0] = 1 if group_of(ptr).decision_due() else 0
+        due_out[0] = 1 if _group_of(ffi, ptr).decision_due() else 0
         return NPC_OK
 
     @ffi.def_extern()
     @_guard
     def npc_deciding(ptr, npc_id, due_out):
-        group = group_with_npc("npc_deciding", ptr, npc_id, due_out)
+        group = _group_with_npc(ffi, "npc_deciding", ptr, npc_id, due_out)
         due_out[0] = 1 if int(npc_id) in group.deciding() else 0
         return NPC_OK
 
     @ffi.def_extern()
     @_guard
     def npc_set_phase(ptr, npc_id, phase):
-        group = group_with_npc("npc_set_phase", ptr, npc_id)
+        group = _group_with_npc(ffi, "npc_set_phase", ptr, npc_id)
         group.set_phase(int(npc_id), float(phase))
         return NPC_OK
 
     @ffi.def_extern()
     @_guard
     def npc_phase(ptr, npc_id, phase_out):
-        group = group_with_npc("npc_phase", ptr, npc_id, phase_out)
+        group = _group_with_npc(ffi, "npc_phase", ptr, npc_id, phase_out)
         phase_out[0] = group.phase(int(npc_id))
         return NPC_OK
+
+
+def _bind_update(ffi) -> None:
+    """``npc_update``: one frame of the group, sensors in, outputs out."""
 
     @ffi.def_extern()
     @_guard
     def npc_update(ptr, dt, n, ids, sensors, outputs):
-        group = group_of(ptr)
+        group = _group_of(ffi, ptr)
         if not (math.isfinite(dt) and 0.0 < dt <= 1.0):  # first, as the native core checks it
             return _fail(NPC_ERR_RANGE, f"dt is {float(dt)}, expected seconds in (0, 1]")
         if n < 0 or (n > 0 and (ids == ffi.NULL or sensors == ffi.NULL or outputs == ffi.NULL)):
@@ -288,12 +312,16 @@ def bind(ffi, lib) -> None:
             o.blocked_at[0], o.blocked_at[1], o.blocked_at[2] = r.blocked_at or (0.0, 0.0, 0.0)
         return NPC_OK
 
+
+def _bind_routes(ffi) -> None:
+    """The route calls: setting an NPC's route, its status and where it is blocked."""
+
     @ffi.def_extern()
     @_guard
     def npc_set_route(ptr, npc_id, n, waypoints, kinds):
         from npc_sdk.runtime.route import Route
 
-        group = group_of(ptr)
+        group = _group_of(ffi, ptr)
         if int(npc_id) not in group.ids:
             return _fail(NPC_ERR_ARGUMENT, f"npc_set_route: no NPC with id {npc_id} (ids: {group.ids})")
         if n < 2 or waypoints == ffi.NULL:
@@ -310,7 +338,7 @@ def bind(ffi, lib) -> None:
     @ffi.def_extern()
     @_guard
     def npc_route_status(ptr, npc_id, off_out, progress_out):
-        group = group_of(ptr)
+        group = _group_of(ffi, ptr)
         if off_out == ffi.NULL or progress_out == ffi.NULL:
             return _fail(
                 NPC_ERR_ARGUMENT, "npc_route_status: off_route_out and progress_out must not be NULL"
@@ -324,7 +352,7 @@ def bind(ffi, lib) -> None:
     @ffi.def_extern()
     @_guard
     def npc_route_blocked(ptr, npc_id, blocked_out, where_out):
-        group = group_of(ptr)
+        group = _group_of(ffi, ptr)
         if blocked_out == ffi.NULL or where_out == ffi.NULL:
             return _fail(NPC_ERR_ARGUMENT, "npc_route_blocked: blocked_out and where_out must not be NULL")
         if int(npc_id) not in group.ids:

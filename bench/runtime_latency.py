@@ -73,6 +73,69 @@ def _train_tiny(tmp: Path) -> Path:
     return tmp / "run"
 
 
+def _row(policy, net, n: int, rng) -> dict:
+    """One row: raw onnxruntime, OnnxPolicy, torch and NpcGroup's frames with ``n`` NPCs."""
+    import torch
+
+    from npc_sdk.runtime.group import NpcGroup
+
+    visual = (rng.integers(0, 9, (n, 4, 30, 30)) / 8).astype(np.float32)
+    linear = rng.uniform(-1, 1, (n, 76)).astype(np.float32)
+    feeds = {"visual": visual, "linear": linear}
+    raw = _best(lambda f=feeds: policy.session.run(None, f))
+    wrapped = _best(lambda v=visual, li=linear: policy.run(v, li))
+    tv, tl = torch.from_numpy(visual), torch.from_numpy(linear)
+
+    def eager(tv=tv, tl=tl):
+        with torch.no_grad():
+            net(tv, tl)
+
+    torch_s = _best(eager)
+    group = NpcGroup(policy, stagger=False)
+    for k in range(n):
+        group.add((5.0 + k % 30, 5.0 + k // 30, 0.0), 0.01 * k, (60.0, 60.0, 0.0))
+    codes = rng.integers(0, 9, (30, 30)).astype(np.uint8)
+    sensors = {
+        i: {"position": (5.0 + i % 30, 5.0 + i // 30, 0.0), "support_height": 0.0, "visual": codes}
+        for i in group.ids
+    }
+
+    def decision_frame(g=group, s=sensors):
+        _due(g, True)  # force a decision frame: what this measures
+        g.update(1 / 60, s)
+
+    frame = _best(decision_frame)
+    _due(group, False)
+    between = _best(lambda g=group, s=sensors: (_due(g, False), g.update(1 / 60, s)))
+    # A host that runs the network itself: raw session.run on ready inputs, then the same frame
+    # without a decision. Both sides then meet the caches the other work left, as in a game.
+    ready = {
+        "visual": group._stack.visual[:n].copy(),
+        "linear": group._stack.linear[:n].reshape(n, -1).copy(),
+    }
+
+    def host_frame(g=group, s=sensors, f=ready):
+        policy.session.run(None, f)
+        _due(g, False)
+        g.update(1 / 60, s)
+
+    host = _best(host_frame)
+    return {
+        "npcs": n,
+        "raw_session_run_us_per_npc": round(raw / n * 1e6, 2),
+        "onnxpolicy_run_us_per_npc": round(wrapped / n * 1e6, 2),
+        "npcgroup_decision_frame_us_per_npc": round(frame / n * 1e6, 2),
+        "torch_eager_us_per_npc": round(torch_s / n * 1e6, 2),
+        "npcgroup_frame_without_decision_us_per_npc": round(between / n * 1e6, 2),
+        "onnxpolicy_overhead_pct": round((wrapped / raw - 1) * 100, 2),
+        "npcgroup_overhead_pct": round((frame / raw - 1) * 100, 2),
+        "npcgroup_decision_overhead_pct": round(((frame - between) / raw - 1) * 100, 2),
+        "host_raw_frame_us_per_npc": round(host / n * 1e6, 2),
+        "npcgroup_overhead_vs_host_raw_pct": round((frame - host) / raw * 100, 2),
+        "decisions_per_s": round(n / frame, 1),
+    }
+
+
 def main() -> int:
     sys.path.insert(0, str(Path(__file__).parent))
     from machine import machine, write_result
@@ -89,7 +152,6 @@ def main() -> int:
     import torch
 
     from npc_sdk.export.onnx import export_policy
-    from npc_sdk.runtime.group import NpcGroup
     from npc_sdk.runtime.policy import OnnxPolicy
     from npc_sdk.train.checkpoint import build_model, load_checkpoint
 
@@ -103,65 +165,7 @@ def main() -> int:
         report.int8_decisive_agreement = int8.int8_decisive_agreement
         policy = OnnxPolicy(report.path, threads=1)
         net = build_model(load_checkpoint(run)).eval()
-        rows = []
-        for n in (1, 16, 128, 1000):
-            visual = (rng.integers(0, 9, (n, 4, 30, 30)) / 8).astype(np.float32)
-            linear = rng.uniform(-1, 1, (n, 76)).astype(np.float32)
-            feeds = {"visual": visual, "linear": linear}
-            raw = _best(lambda f=feeds: policy.session.run(None, f))
-            wrapped = _best(lambda v=visual, li=linear: policy.run(v, li))
-            tv, tl = torch.from_numpy(visual), torch.from_numpy(linear)
-
-            def eager(tv=tv, tl=tl):
-                with torch.no_grad():
-                    net(tv, tl)
-
-            torch_s = _best(eager)
-            group = NpcGroup(policy, stagger=False)
-            for k in range(n):
-                group.add((5.0 + k % 30, 5.0 + k // 30, 0.0), 0.01 * k, (60.0, 60.0, 0.0))
-            codes = rng.integers(0, 9, (30, 30)).astype(np.uint8)
-            sensors = {
-                i: {"position": (5.0 + i % 30, 5.0 + i // 30, 0.0), "support_height": 0.0, "visual": codes}
-                for i in group.ids
-            }
-
-            def decision_frame(g=group, s=sensors):
-                _due(g, True)  # force a decision frame: what this measures
-                g.update(1 / 60, s)
-
-            frame = _best(decision_frame)
-            _due(group, False)
-            between = _best(lambda g=group, s=sensors: (_due(g, False), g.update(1 / 60, s)))
-            # A host that runs the network itself: raw session.run on ready inputs, then the same frame
-            # without a decision. Both sides then meet the caches the other work left, as in a game.
-            ready = {
-                "visual": group._stack.visual[:n].copy(),
-                "linear": group._stack.linear[:n].reshape(n, -1).copy(),
-            }
-
-            def host_frame(g=group, s=sensors, f=ready):
-                policy.session.run(None, f)
-                _due(g, False)
-                g.update(1 / 60, s)
-
-            host = _best(host_frame)
-            rows.append(
-                {
-                    "npcs": n,
-                    "raw_session_run_us_per_npc": round(raw / n * 1e6, 2),
-                    "onnxpolicy_run_us_per_npc": round(wrapped / n * 1e6, 2),
-                    "npcgroup_decision_frame_us_per_npc": round(frame / n * 1e6, 2),
-                    "torch_eager_us_per_npc": round(torch_s / n * 1e6, 2),
-                    "npcgroup_frame_without_decision_us_per_npc": round(between / n * 1e6, 2),
-                    "onnxpolicy_overhead_pct": round((wrapped / raw - 1) * 100, 2),
-                    "npcgroup_overhead_pct": round((frame / raw - 1) * 100, 2),
-                    "npcgroup_decision_overhead_pct": round(((frame - between) / raw - 1) * 100, 2),
-                    "host_raw_frame_us_per_npc": round(host / n * 1e6, 2),
-                    "npcgroup_overhead_vs_host_raw_pct": round((frame - host) / raw * 100, 2),
-                    "decisions_per_s": round(n / frame, 1),
-                }
-            )
+        rows = [_row(policy, net, n, rng) for n in (1, 16, 128, 1000)]
         opts = ort.SessionOptions()
         opts.intra_op_num_threads = 1
         visual = (rng.integers(0, 9, (128, 4, 30, 30)) / 8).astype(np.float32)

@@ -1,4 +1,4 @@
-"""House rules a reviewer would otherwise check by hand: short functions."""
+"""House rules a reviewer would otherwise check by hand: short functions, outside the tests."""
 
 from __future__ import annotations
 
@@ -7,7 +7,9 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
 LIMIT = 100
-"""Lines a function of the package may span, its docstring and nested functions included."""
+"""Lines a function may span, its docstring and nested functions included."""
+CODE = ("npc_sdk", "bench", "examples")
+"""Where the functions are: the package, the benchmarks, the examples (everything but the tests)."""
 
 STILL_LONG = {
     ("npc_sdk/runtime/group.py", "_decide"): 129,  # its observation builder is to be shared with NavEnv
@@ -19,14 +21,14 @@ STILL_LONG = {
 
 def _lengths() -> dict[tuple[str, str], int]:
     out = {}
-    for path in sorted((ROOT / "npc_sdk").rglob("*.py")):
+    for path in sorted(p for folder in CODE for p in (ROOT / folder).rglob("*.py")):
         for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
             if isinstance(node, ast.FunctionDef | ast.AsyncFunctionDef):
                 out[(path.relative_to(ROOT).as_posix(), node.name)] = node.end_lineno - node.lineno + 1
     return out
 
 
-def test_no_function_of_the_package_is_over_a_hundred_lines():
+def test_no_function_outside_the_tests_is_over_a_hundred_lines():
     lengths = _lengths()
     assert len(lengths) > 500  # the walk found the package
     long = {key: n for key, n in lengths.items() if n > LIMIT}

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import re
 from pathlib import Path
 
@@ -96,3 +97,37 @@ def test_the_policy_readme_says_how_the_a3c_phase_ended():
     assert "84%" in by_budget
     by_clock = end({"stage": "hard", "success_rate": 0.82}, curriculum)
     assert by_clock.startswith("stopped by `--max-minutes` at a hard-stage moving average of 82%")
+
+
+def _figure(r: dict) -> str:
+    lo, hi = r["success_ci95"]
+    return f"{r['success_rate']:g} [{lo:.2f}, {hi:.2f}]"
+
+
+def test_the_real_level_runs_figures_are_their_eval_files():
+    """docs/real-levels.md's figures for the runs that were not shipped (the fine-tune on the market,
+    the second run from the shipped weights) are the eval.json files kept in bench/results/."""
+    page = (ROOT / "docs" / "real-levels.md").read_text(encoding="utf-8")
+    tune = ROOT / "bench" / "results" / "finetune-market"
+    market = json.loads((tune / "eval.json").read_text())
+    assert f"| after 20 min on the market | **{_figure(market)}** | {market['spl']:.2f} |" in page
+    office = json.loads((tune / "on-office.json").read_text())
+    assert f"reaches {_figure(office)}" in " ".join(page.split())
+    rows = {
+        "00-props-policy": "| the city, hard, 3 props on the route |",
+        "01-paper-policy": "| the paper's test phase, 8 random boxes |",
+        "08-suite-policy": "| office |",
+        "09-suite-policy": "| market |",
+        "10-suite-policy": "| keep |",
+        "11-suite-policy": "| parking deck |",
+        "12-suite-policy": "| village |",
+        "13-upper-policy": "| starts on upper floors and roofs |",
+        "14-jumpstairs-policy": "| jump stairs of 0.3 m risers |",
+        "15-blocked-policy": "| blocked routes (rooms:101) |",
+    }
+    section = page[page.index("## A second run from the shipped weights") :]
+    lines = section[: section.index("\n## ")].splitlines()
+    for folder, start in rows.items():
+        r = json.loads((ROOT / "bench" / "results" / "levels3-candidate" / folder / "eval.json").read_text())
+        (line,) = [ln for ln in lines if ln.startswith(start)]
+        assert _figure(r) in line.replace("**", ""), (folder, line)

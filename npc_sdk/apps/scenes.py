@@ -106,5 +106,6 @@ def export_scene(scene_ref: str, output: str | Path) -> tuple[Path, Scene, int]:
     if out.suffix.lower() != ".glb":
         raise NpcSdkError(f"{out}: the output must end in .glb (binary glTF 2.0)")
     scene = load_scene(scene_ref)
-    data = scene_glb(scene)
-    return atomic_write(out, lambda tmp: tmp.write_bytes(data)), scene, len(scene_triangles(scene)[1])
+    triangles = scene_triangles(scene)
+    data = scene_glb(scene, triangles)
+    return atomic_write(out, lambda tmp: tmp.write_bytes(data)), scene, len(triangles[1])

@@ -15,7 +15,7 @@ import dataclasses
 import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, cast
 
 import numpy as np
 
@@ -541,11 +541,11 @@ class NpcGroup:
             new_linear[i] = newest[i]
         state = None
         if self.policy.recurrent:
-            states = [m.state for m in npcs]
-            assert all(s is not None for s in states)  # a recurrent policy's NPCs carry theirs
+            # A recurrent policy's NPCs each carry their state (set on add and on every decision).
+            states = cast("list[tuple[np.ndarray, np.ndarray]]", [m.state for m in npcs])
             state = (
-                np.concatenate([s[0] for s in states if s is not None], axis=1),
-                np.concatenate([s[1] for s in states if s is not None], axis=1),
+                np.concatenate([s[0] for s in states], axis=1),
+                np.concatenate([s[1] for s in states], axis=1),
             )
         # Inputs built here from validated sensors (codes in range, finite positions; the recurrent
         # state is the model's own finite output): no second scan of every value. The model's

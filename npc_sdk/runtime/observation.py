@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, TypeGuard
 
 import numpy as np
 
@@ -269,7 +269,7 @@ class BatchFrameStack:
         (``slice(0, n)``, what a batched decision does) are staged in the spare pair of arrays (one
         non-overlapping copy, 4x faster than shifting in place, which numpy does slot by slot);
         other rows in new arrays."""
-        if isinstance(rows, slice) and self._leading(rows):
+        if self._leading(rows):
             n = min(self.capacity if rows.stop is None else rows.stop, self.capacity)
             visual, linear = self._spare[0][:n], self._spare[1][:n]
         else:
@@ -294,7 +294,7 @@ class BatchFrameStack:
             self.linear[rows] = linear
 
     @staticmethod
-    def _leading(rows: slice | np.ndarray) -> bool:
+    def _leading(rows: slice | np.ndarray) -> TypeGuard[slice]:
         return isinstance(rows, slice) and rows.start in (None, 0) and rows.step in (None, 1)
 
     def move(self, src: int, dst: int) -> None:

@@ -165,13 +165,14 @@ _COLOURS = {
 """Base colours of the exported materials, so the level reads at a glance in an engine's viewer."""
 
 
-def scene_glb(scene: Scene) -> bytes:
-    """The scene's triangles (:func:`scene_triangles`) as a binary glTF 2.0 file (``.glb``): y up
+def scene_glb(scene: Scene, triangles: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None) -> bytes:
+    """The scene's triangles (``triangles``, :func:`scene_triangles` when not given) as a binary glTF 2.0
+    file (``.glb``): y up
     (:data:`Z_UP_TO_Y_UP`), metres, one node, mesh and material per object code, each named after the
     code (``wall``, ``stairs``, ...) so that an engine, or an import back, maps names to codes. The
     vertices are shared by the primitives (one float32 POSITION accessor), each code's triangles its
     own uint32 index accessor; the asset's ``extras.npc_sdk`` says the scene, the frame and the codes."""
-    verts, tris, codes = scene_triangles(scene)
+    verts, tris, codes = scene_triangles(scene) if triangles is None else triangles
     positions = (verts @ Z_UP_TO_Y_UP.T).astype("<f4")
     blobs: list[bytes] = [positions.tobytes()]
     views = [{"buffer": 0, "byteOffset": 0, "byteLength": positions.nbytes, "target": 34962}]

@@ -359,9 +359,11 @@ class Worker:
         self.optimizer = optimizer
         self.a = config.a3c
         self.difficulty = difficulty
-        if shared is None and spec is None:
+        if shared is not None:
+            spec = shared.spec
+        if spec is None:
             raise ValueError("a Worker needs the shared network, or the spec of the one it plays (Ray)")
-        self.local = NavNet(shared.spec if shared is not None else spec)  # type: ignore[arg-type]  # one is given
+        self.local = NavNet(spec)
         self.review = config.curriculum.easy_review
         self.upper = config.curriculum.upper_share
         self.gen = torch.Generator().manual_seed(seed)

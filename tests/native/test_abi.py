@@ -33,8 +33,13 @@ def test_the_library_exports_the_headers_functions_and_hides_the_rest(tmp_path):
 
 
 def test_the_python_build_defines_every_function_of_npc_sdk_h():
-    defined = set(re.findall(r"^    def (npc_\w+)\(", inspect.getsource(capi.bind), flags=re.M))
-    assert defined == _functions("npc_sdk.h")
+    """bind() calls one _bind_* helper per group of calls; together they define the header's functions."""
+    helpers = re.findall(r"^    (_bind_\w+)\(ffi\)", inspect.getsource(capi.bind), flags=re.M)
+    assert len(helpers) >= 2
+    sources = "".join(inspect.getsource(getattr(capi, name)) for name in helpers)
+    defined = re.findall(r"^    def (npc_\w+)\(", sources, flags=re.M)
+    assert len(defined) == len(set(defined)), "a function is defined twice"
+    assert set(defined) == _functions("npc_sdk.h")
 
 
 def test_the_headers_constants_are_the_contracts():

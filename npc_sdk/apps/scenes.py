@@ -106,6 +106,6 @@ def export_scene(scene_ref: str, output: str | Path) -> tuple[Path, Scene, int]:
     if out.suffix.lower() != ".glb":
         raise NpcSdkError(f"{out}: the output must end in .glb (binary glTF 2.0)")
     scene = load_scene(scene_ref)
-    triangles = scene_triangles(scene)
+    triangles = scene_triangles(scene, kinds=True)
     data = scene_glb(scene, triangles)
     return atomic_write(out, lambda tmp: tmp.write_bytes(data)), scene, len(triangles[1])

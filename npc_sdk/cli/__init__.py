@@ -65,6 +65,12 @@ COMMANDS: tuple[Command, ...] = (
         tools.add_scene_export,
     ),
     Command(
+        "scene import",
+        "scene import LEVEL.glb -o level.json",
+        "a level's triangle mesh (glTF, OBJ) as a scene: voxelised as Recast does, stairs and ramps fitted",
+        tools.add_scene_import,
+    ),
+    Command(
         "scene render",
         "scene render SCENE ...",
         "top-down picture of a scene, with an episode overlay (Fig. 11) or its floors",

@@ -132,6 +132,52 @@ def add_scene_export(sub, name: str, summary: str | None) -> argparse.ArgumentPa
     return ex
 
 
+def add_scene_import(sub, name: str, summary: str | None) -> argparse.ArgumentParser:
+    from npc_sdk.sim_reference.mesh_import import UP_AXES, ImportParams
+
+    d = ImportParams()
+    im = sub.add_parser(
+        name,
+        **opt.listed(summary),
+        description="Turn a level's triangle mesh (glTF 2.0 .glb/.gltf, or .obj) into a scene the sim, "
+        "training, eval and the runtime's hosts use. Node transforms are applied; the file's up axis "
+        "(y for glTF by its specification, and for most OBJ exporters) becomes z up by a rotation. "
+        "Each node takes an object code from its node, mesh or material name (--codes, then the "
+        "default rules in spec/scene.md: *wall*, *floor*, *stair*, *ramp*, *crate*, ...; anything else "
+        "is a wall). Pieces named stairs or ramps are fitted as stairs and ramp primitives; the rest "
+        "is voxelised as Recast rasterises, into columns of --cell metres: a closed surface is solid "
+        "inside, a lone sheet is a floor, a wall a cell thick at least, enclosed pockets of shells "
+        "drawn without a bottom filled, and equal columns merged into boxes. The mesh's lowest point "
+        "is the ground (z = 0). The scene is checked by the sim's loader and walk graph before it is "
+        "written (to a temporary name, then renamed).",
+        formatter_class=opt.DefaultsHelp,
+    )
+    im.add_argument("mesh", help="the level: .glb, .gltf or .obj")
+    im.add_argument("-o", "--output", required=True, help="the scene JSON to write")
+    im.add_argument("--codes", help="a code mapping file (npc-sdk/codes: globs of names to object codes)")
+    im.add_argument("--up", default="y", choices=list(UP_AXES), help="the file's up axis")
+    im.add_argument("--scale", type=float, default=1.0, help="metres per file unit (0.01 for centimetres)")
+    im.add_argument("--name", help="the scene's name (default: the file's stem)")
+    im.add_argument(
+        "--cell", type=float, default=d.cell, help="column size (m), the world's heightfield cell"
+    )
+    im.add_argument(
+        "--cell-height", type=float, default=d.cell_height, help="heights are rounded to this (m)"
+    )
+    im.add_argument("--margin", type=float, default=d.margin, help="open ground around the mesh (m)")
+    im.add_argument(
+        "--walkable-slope", type=float, default=d.walkable_slope, help="steepest ramp fitted (degrees)"
+    )
+    im.add_argument(
+        "--step-height",
+        type=float,
+        default=d.step_height,
+        help="the body's step (m): air opening by less than this is closed in",
+    )
+    im.set_defaults(func=_scene_import)
+    return im
+
+
 def add_scene_render(sub, name: str, summary: str | None) -> argparse.ArgumentParser:
     r = sub.add_parser(
         name,
@@ -249,6 +295,24 @@ def _scene_render(args: argparse.Namespace) -> int:
             f"walked {record['path_length']:.1f} m (shortest path {record['shortest_path']:.1f} m)"
         )
     print(f"wrote {out}")
+    return 0
+
+
+def _scene_import(args: argparse.Namespace) -> int:
+    from npc_sdk.sim_reference.mesh_import import ImportParams, import_level
+
+    params = ImportParams(
+        cell=args.cell,
+        cell_height=args.cell_height,
+        margin=args.margin,
+        walkable_slope=args.walkable_slope,
+        step_height=args.step_height,
+    )
+    report = import_level(
+        args.mesh, args.output, up=args.up, scale=args.scale, codes=args.codes, params=params, name=args.name
+    )
+    print("\n".join(report.lines()))
+    print(f"wrote {args.output}")
     return 0
 
 

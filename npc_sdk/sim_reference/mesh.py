@@ -9,6 +9,7 @@ counter-clockwise seen from above (their normals point up), as Recast's walkable
 
 from __future__ import annotations
 
+import itertools
 import json
 import struct
 
@@ -17,7 +18,7 @@ import numpy as np
 from npc_sdk.runtime.contract import OBJECT_CODE_BY_NAME, OBJECT_CODES
 from npc_sdk.sim_reference.scene import DIRECTIONS, Rect, Scene, Solid
 
-__all__ = ["Z_UP_TO_Y_UP", "scene_glb", "scene_triangles", "triangulate"]
+__all__ = ["KINDS", "Z_UP_TO_Y_UP", "node_name", "scene_glb", "scene_triangles", "triangulate"]
 
 GROUND = OBJECT_CODE_BY_NAME["ground"]
 
@@ -63,12 +64,15 @@ class _Mesh:
         self.verts: list[tuple[float, float, float]] = []
         self.tris: list[tuple[int, int, int]] = []
         self.codes: list[int] = []
+        self.kinds: list[int] = []
+        self.kind = 0
 
     def add(self, pts, tris, code: int) -> None:
         base = len(self.verts)
         self.verts.extend(pts)
         self.tris.extend((a + base, b + base, c + base) for a, b, c in tris)
         self.codes.extend([code] * len(tris))
+        self.kinds.extend([self.kind] * len(tris))
 
     def quad(self, a, b, c, d, code: int) -> None:
         """The quad a-b-c-d (in that order around it) as two triangles."""
@@ -126,15 +130,21 @@ def _stairs(mesh: _Mesh, s: Solid) -> None:
         mesh.prism(poly, s.bottom, h, s.code, with_bottom=False)
 
 
-def scene_triangles(scene: Scene, ground: bool = True) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+KINDS = ("prism", "ramp", "stairs")
+"""The primitive kinds :func:`scene_triangles` tells apart with ``kinds``."""
+
+
+def scene_triangles(scene: Scene, ground: bool = True, kinds: bool = False) -> tuple[np.ndarray, ...]:
     """The scene's triangles: vertices (N, 3) float64 (metres, z up), triangles (M, 3) int32 (top
-    faces counter-clockwise seen from above), and each triangle's object code (M,) uint8. With
+    faces counter-clockwise seen from above), and each triangle's object code (M,) uint8; with
+    ``kinds``, then each triangle's primitive kind (M,) uint8, an index into :data:`KINDS`. With
     ``ground``, the ground floor (z = 0) is a plane of two triangles over the whole scene."""
     mesh = _Mesh()
     if ground:
         w, d = scene.width, scene.depth
         mesh.quad((0.0, 0.0, 0.0), (w, 0.0, 0.0), (w, d, 0.0), (0.0, d, 0.0), GROUND)
     for s in scene.solids:
+        mesh.kind = KINDS.index(s.kind)
         if s.kind == "prism":
             mesh.prism(s.polygon, s.bottom, s.top, s.code, with_bottom=s.bottom > 1e-9)
         elif s.kind == "ramp":
@@ -146,6 +156,8 @@ def scene_triangles(scene: Scene, ground: bool = True) -> tuple[np.ndarray, np.n
     codes = np.asarray(mesh.codes, np.uint8)
     a, b, c = (verts[tris[:, k]] for k in range(3))
     solid = np.linalg.norm(np.cross(b - a, c - a), axis=1) > 1e-9  # a ramp's side at its low end: none
+    if kinds:
+        return verts, tris[solid], codes[solid], np.asarray(mesh.kinds, np.uint8)[solid]
     return verts, tris[solid], codes[solid]
 
 
@@ -165,14 +177,20 @@ _COLOURS = {
 """Base colours of the exported materials, so the level reads at a glance in an engine's viewer."""
 
 
-def scene_glb(scene: Scene, triangles: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None) -> bytes:
-    """The scene's triangles (``triangles``, :func:`scene_triangles` when not given) as a binary glTF 2.0
-    file (``.glb``): y up
-    (:data:`Z_UP_TO_Y_UP`), metres, one node, mesh and material per object code, each named after the
-    code (``wall``, ``stairs``, ...) so that an engine, or an import back, maps names to codes. The
-    vertices are shared by the primitives (one float32 POSITION accessor), each code's triangles its
+def node_name(code: str, kind: str) -> str:
+    """The exported node of a code's primitives of one kind: the code's name (``wall``); for ramps and
+    stairs of another code, ``CODE.KIND`` (``platform.stairs``), so that an import fits them again."""
+    return code if kind == "prism" or kind == code else f"{code}.{kind}"
+
+
+def scene_glb(scene: Scene, triangles: tuple[np.ndarray, ...] | None = None) -> bytes:
+    """The scene's triangles (``triangles``: :func:`scene_triangles` with ``kinds``, computed when not
+    given) as a binary glTF 2.0 file (``.glb``): y up (:data:`Z_UP_TO_Y_UP`), metres, one node, mesh
+    and material per object code and primitive kind, named by :func:`node_name` (``wall``,
+    ``stairs``, ``platform.stairs``) so that an engine, or an import back, maps names to codes. The
+    vertices are shared by the primitives (one float32 POSITION accessor), each node's triangles its
     own uint32 index accessor; the asset's ``extras.npc_sdk`` says the scene, the frame and the codes."""
-    verts, tris, codes = scene_triangles(scene) if triangles is None else triangles
+    verts, tris, codes, kinds = scene_triangles(scene, kinds=True) if triangles is None else triangles
     positions = (verts @ Z_UP_TO_Y_UP.T).astype("<f4")
     blobs: list[bytes] = [positions.tobytes()]
     views = [{"buffer": 0, "byteOffset": 0, "byteLength": positions.nbytes, "target": 34962}]
@@ -188,10 +206,11 @@ def scene_glb(scene: Scene, triangles: tuple[np.ndarray, np.ndarray, np.ndarray]
     ]
     meshes, nodes, materials = [], [], []
     offset = positions.nbytes
-    for code in OBJECT_CODES:
-        mine = tris[codes == code.code]
+    for code, (k, kind) in itertools.product(OBJECT_CODES, enumerate(KINDS)):
+        mine = tris[(codes == code.code) & (kinds == k)]
         if not len(mine):
             continue
+        name = node_name(code.name, kind)
         index = np.ascontiguousarray(mine, "<u4").reshape(-1)
         views.append({"buffer": 0, "byteOffset": offset, "byteLength": index.nbytes, "target": 34963})
         accessors.append(
@@ -202,13 +221,13 @@ def scene_glb(scene: Scene, triangles: tuple[np.ndarray, np.ndarray, np.ndarray]
         colour = _COLOURS.get(code.name, (0.6, 0.6, 0.6))
         materials.append(
             {
-                "name": code.name,
+                "name": name,
                 "pbrMetallicRoughness": {"baseColorFactor": [*colour, 1.0], "metallicFactor": 0.0},
             }
         )
         meshes.append(
             {
-                "name": code.name,
+                "name": name,
                 "primitives": [
                     {
                         "attributes": {"POSITION": 0},
@@ -218,7 +237,7 @@ def scene_glb(scene: Scene, triangles: tuple[np.ndarray, np.ndarray, np.ndarray]
                 ],
             }
         )
-        nodes.append({"name": code.name, "mesh": len(meshes) - 1, "extras": {"object_code": code.code}})
+        nodes.append({"name": name, "mesh": len(meshes) - 1, "extras": {"object_code": code.code}})
     binary = b"".join(blobs)
     document = {
         "asset": {

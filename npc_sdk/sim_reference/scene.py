@@ -331,8 +331,12 @@ def parse_scene(document: Any, *, file: str | Path | None = None) -> Scene:
         raise c.fail("$.format", f"is {describe(d['format'])}", f'"{FORMAT}"')
     if isinstance(d["version"], bool) or d["version"] != VERSION:
         raise c.fail("$.version", f"is {describe(d['version'])}", str(VERSION))
-    m = c.obj(d["metadata"], "$.metadata", ("name", "size", "height"), ("seed", "description"))
+    m = c.obj(d["metadata"], "$.metadata", ("name", "size", "height"), ("seed", "description", "source"))
     name = c.string(m["name"], "$.metadata.name")
+    if "description" in m:
+        c.string(m["description"], "$.metadata.description")
+    if "source" in m:
+        _check_source(c, m["source"])
     size = m["size"]
     if not isinstance(size, list) or len(size) != 2:
         raise c.fail("$.metadata.size", f"is {describe(size)}", "[width, depth] in metres")
@@ -359,6 +363,19 @@ def parse_scene(document: Any, *, file: str | Path | None = None) -> Scene:
         p.rect(c.obj(s, f"$.spawns[{i}]", ("min", "max")), f"$.spawns[{i}]") for i, s in enumerate(spawns_raw)
     )
     return Scene(name, width, depth, height, seed, tuple(solids), spawns, document, c.file)
+
+
+def _check_source(c: FieldChecker, value: Any) -> None:
+    """``metadata.source``: where an imported scene came from (``npc-sdk scene import``)."""
+    src = c.obj(value, "$.metadata.source", ("file", "sha256", "import", "codes"))
+    for key in ("file", "sha256", "codes"):
+        c.string(src[key], f"$.metadata.source.{key}")
+    params = src["import"]
+    if not isinstance(params, Mapping):
+        raise c.fail("$.metadata.source.import", f"is {describe(params)}", "the import's parameters")
+    for key, v in params.items():
+        if not (isinstance(v, str) or (isinstance(v, (int, float)) and not isinstance(v, bool))):
+            raise c.fail(f"$.metadata.source.import.{key}", f"is {describe(v)}", "a number or a string")
 
 
 GENERATED = re.compile(r"(city|rooms|compound|terraces|jumpstairs):(\d{1,9})")

@@ -12,7 +12,7 @@ import trimesh  # a dev dependency: a glTF reader that is not ours
 
 from npc_sdk.cli import main
 from npc_sdk.runtime.contract import OBJECT_CODES
-from npc_sdk.sim_reference.mesh import Z_UP_TO_Y_UP, scene_glb, scene_triangles
+from npc_sdk.sim_reference.mesh import KINDS, Z_UP_TO_Y_UP, node_name, scene_glb, scene_triangles
 from npc_sdk.sim_reference.scene import load_scene
 
 
@@ -33,18 +33,21 @@ def test_an_exported_scene_loads_elsewhere_as_its_own_triangles_rotated_y_up(nam
     data = scene_glb(scene)
     document, binary = _chunks(data)
     assert document["asset"]["version"] == "2.0" and document["buffers"][0]["byteLength"] <= len(binary)
-    verts, tris, codes = scene_triangles(scene)
+    verts, tris, codes, kinds = scene_triangles(scene, kinds=True)
     path = tmp_path / "level.glb"
     path.write_bytes(data)
     loaded = trimesh.load(path, force="scene", process=False)
-    present = {o.name for o in OBJECT_CODES if np.any(codes == o.code)}
-    assert set(loaded.geometry) == present
-    for o in OBJECT_CODES:
-        if o.name not in present:
-            continue
-        g = loaded.geometry[o.name]
+    present = {
+        (node_name(o.name, kind), o.code, k)
+        for o in OBJECT_CODES
+        for k, kind in enumerate(KINDS)
+        if np.any((codes == o.code) & (kinds == k))
+    }
+    assert set(loaded.geometry) == {name for name, _, _ in present}
+    for name, code, k in present:
+        g = loaded.geometry[name]
         got = np.asarray(g.vertices)[np.asarray(g.faces)] @ Z_UP_TO_Y_UP  # back to z up (a rotation)
-        want = verts[tris[codes == o.code]]
+        want = verts[tris[(codes == code) & (kinds == k)]]
         assert got.shape == want.shape
         np.testing.assert_allclose(got, want, atol=1e-4 * max(scene.width, scene.depth))  # float32
     assert np.isclose(np.linalg.det(Z_UP_TO_Y_UP), 1.0)  # a rotation, never a mirror
@@ -53,7 +56,7 @@ def test_an_exported_scene_loads_elsewhere_as_its_own_triangles_rotated_y_up(nam
     low, high = loaded.bounds
     assert np.isclose(high[1], verts[:, 2].max(), atol=1e-3) and np.isclose(low[1], 0.0, atol=1e-3)
     nodes = {n["name"]: n["extras"]["object_code"] for n in document["nodes"]}
-    assert all(nodes[o.name] == o.code for o in OBJECT_CODES if o.name in present)
+    assert all(nodes[name] == code for name, code, _ in present)
 
 
 def test_the_command_writes_a_glb_and_refuses_another_suffix(tmp_path, capsys):

@@ -26,13 +26,14 @@ def box(x0: float, y0: float, z0: float, x1: float, y1: float, z1: float) -> tri
     return m
 
 
-def wedge(x0: float, y0: float, x1: float, y1: float, low: float, high: float) -> trimesh.Trimesh:
-    """A ramp rising along +x from ``low`` to ``high`` over [x0, x1] x [y0, y1], solid to the ground."""
-    v = [(x0, y0, 0), (x1, y0, 0), (x1, y1, 0), (x0, y1, 0), (x0, y0, low), (x1, y0, high), (x1, y1, high)]
-    v.append((x0, y1, low))
+def wedge(x0: float, y0: float, x1: float, y1: float, h0: float, h1: float) -> trimesh.Trimesh:
+    """A ramp over [x0, x1] x [y0, y1], its slope ``h0`` high at x0 and ``h1`` at x1, solid to the ground."""
+    v = [(x0, y0, 0), (x1, y0, 0), (x1, y1, 0), (x0, y1, 0), (x0, y0, h0), (x1, y0, h1), (x1, y1, h1)]
+    v.append((x0, y1, h0))
     faces = [(0, 2, 1), (0, 3, 2), (4, 5, 6), (4, 6, 7), (0, 1, 5), (0, 5, 4), (3, 6, 2), (3, 7, 6)]
-    faces += [(1, 2, 6), (1, 6, 5)]
-    if low > 0:
+    if h1 > 0:
+        faces += [(1, 2, 6), (1, 6, 5)]
+    if h0 > 0:
         faces += [(0, 4, 7), (0, 7, 3)]
     return trimesh.Trimesh(np.array(v, float), np.array(faces), process=False)
 
@@ -52,25 +53,24 @@ def level() -> dict[str, trimesh.Trimesh]:
     n["SM_Wall_East_Upper"] = box(20 - t, 0, h, 20, 14, h * 2)
     n["SM_Wall_Inner_A"] = box(9, t, 0, 9 + t, 6, h)
     n["SM_Wall_Inner_B"] = box(9, 7.4, 0, 9 + t, 14 - t, h)  # a 1.4 m inner doorway at y 6..7.4
-    n["Floor_Upper"] = box(12, t, h - 0.3, 20 - t, 14 - t, h)  # the upper floor, 0.3 m thick
     # stairs in the hall: 15 risers of 0.2 m, treads 0.3 m, rising along +x to the upper floor's edge
-    treads = [box(7.5 + 0.3 * k, 10, 0, 7.8 + 0.3 * k, 12, 0.2 * (k + 1)) for k in range(15)]
+    treads = [box(9.5 + 0.3 * k, 10, 0, 9.8 + 0.3 * k, 12, 0.2 * (k + 1)) for k in range(15)]
     n["Stairs_Main"] = trimesh.util.concatenate(treads)
-    n["Floor_Landing"] = box(12, 9.5, h - 0.3, 12.5, 12.5, h)
-    # a low mezzanine in the west room: a walkable deck 0.9 m up, reached by a short ramp
+    n["Floor_Upper"] = box(14, t, h - 0.3, 20 - t, 14 - t, h)  # the upper floor, 0.3 m thick
+    # a low mezzanine in the west room: a walkable deck 0.9 m up, reached by a short ramp from the east
     n["Deck_Mezzanine"] = box(1, 9, 0.7, 5, 13.5, 0.9)
-    n["Ramp_Deck"] = wedge(5, 11, 8, 12.5, 0.0, 0.9)
+    n["Ramp_Deck"] = wedge(5, 11, 8, 12.5, 0.9, 0.0)
     # outside: a loading dock east of the back door, 1.2 m high, and its ramp from the yard
-    n["Platform_Dock"] = box(20, 3, 0, 26, 9, 1.2)
-    n["Ramp_Loading"] = wedge(26, 3, 32, 5, 0.0, 1.2)
-    n["SM_Trim_Dock"] = box(20, 5, 0, 20.01, 7, 0.01)  # a sliver: nothing to stand on
+    n["Platform_Dock"] = box(21, 3, 0, 27, 9, 1.2)
+    n["Ramp_Loading"] = wedge(27, 3, 33, 5, 1.2, 0.0)
+    n["SM_Trim_Dock"] = box(20, 5, 0, 20.01, 7, 0.01)  # a sliver at the door: nothing to stand on
     # props: crates as artists scatter them, one half in the inner doorway, a stack by the front door
     n["Crate_01"] = box(9.2, 6.0, 0, 9.9, 6.6, 0.7)
     n["Crate_02"] = box(4.6, 0.6, 0, 5.6, 1.6, 1.0)
     n["Crate_03"] = box(4.6, 0.6, 1.0, 5.4, 1.4, 1.8)
     n["Barrel_01"] = box(14, 2, 0, 14.6, 2.6, 1.0)
-    n["Crate_Dock"] = box(22, 6.5, 1.2, 23, 7.5, 2.2)
-    n["Prop_Table"] = box(15, 4, h, 16.5, 5, h + 0.8)  # on the upper floor
+    n["Crate_Dock"] = box(23, 6.5, 1.2, 24, 7.5, 2.2)
+    n["Prop_Table"] = box(16, 4, h, 17.5, 5, h + 0.8)  # on the upper floor
     return n
 
 

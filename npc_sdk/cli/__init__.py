@@ -61,7 +61,7 @@ COMMANDS: tuple[Command, ...] = (
     Command(
         "scene export",
         "scene export SCENE -o x.glb",
-        "a scene as a binary glTF 2.0 mesh an engine loads (y up, a node per object code)",
+        "a scene as a binary glTF 2.0 mesh an engine loads (y up, a node per object code and kind)",
         tools.add_scene_export,
     ),
     Command(
@@ -69,6 +69,12 @@ COMMANDS: tuple[Command, ...] = (
         "scene import LEVEL.glb -o level.json",
         "a level's triangle mesh (glTF, OBJ) as a scene: voxelised as Recast does, stairs and ramps fitted",
         tools.add_scene_import,
+    ),
+    Command(
+        "scene level",
+        "scene level SCENE -o x.npclevel",
+        "the level file the native core senses in (heightfield, inclines, outlines; spec/level.md)",
+        tools.add_scene_level,
     ),
     Command(
         "scene render",

@@ -115,21 +115,30 @@ def add_scene_validate(sub, name: str, summary: str | None) -> argparse.Argument
     return sv
 
 
+def _scene_to_file(sub, name: str, summary: str | None, description: str, output: str, func):
+    """A ``scene`` command that reads a scene and writes one file (``-o``)."""
+    p = sub.add_parser(name, **opt.listed(summary), description=description)
+    p.add_argument("scene", help=f"the scene: {opt.SCENE}")
+    p.add_argument("-o", "--output", required=True, help=output)
+    p.set_defaults(func=func)
+    return p
+
+
 def add_scene_export(sub, name: str, summary: str | None) -> argparse.ArgumentParser:
-    ex = sub.add_parser(
+    return _scene_to_file(
+        sub,
         name,
-        **opt.listed(summary),
-        description="Write a scene's triangles as a binary glTF 2.0 file (.glb) an engine loads: y up as "
-        "glTF says (npc-sdk's x, y, z is glTF's x, z, -y: a rotation, never a mirror), metres, one node "
-        "and material per object code, named after it (ground, wall, building, ramp, stairs, platform, "
-        "obstacle). Prisms close with their tops, sides and bottoms, ramps with their slopes, stairs a "
-        "block per tread, the ground floor a plane; the triangles are the ones a Recast bake of the scene "
-        "reads.",
+        summary,
+        "Write a scene's triangles as a binary glTF 2.0 file (.glb) an engine loads: y up as glTF says "
+        "(npc-sdk's x, y, z is glTF's x, z, -y: a rotation, never a mirror), metres, one node and material "
+        "per object code and primitive kind, named after the code (ground, wall, building, ramp, stairs, "
+        "platform, obstacle), ramps and stairs of another code CODE.KIND (platform.stairs), so that "
+        "`scene import` gives the same scene back. Prisms close with their tops, sides and bottoms, ramps "
+        "with their slopes, stairs a block per tread, the ground floor a plane; the triangles are the ones "
+        "a Recast bake of the scene reads.",
+        "the .glb file to write",
+        _scene_export,
     )
-    ex.add_argument("scene", help=f"the scene: {opt.SCENE}")
-    ex.add_argument("-o", "--output", required=True, help="the .glb file to write")
-    ex.set_defaults(func=_scene_export)
-    return ex
 
 
 def add_scene_import(sub, name: str, summary: str | None) -> argparse.ArgumentParser:
@@ -176,6 +185,21 @@ def add_scene_import(sub, name: str, summary: str | None) -> argparse.ArgumentPa
     )
     im.set_defaults(func=_scene_import)
     return im
+
+
+def add_scene_level(sub, name: str, summary: str | None) -> argparse.ArgumentParser:
+    return _scene_to_file(
+        sub,
+        name,
+        summary,
+        "Write the level file of a scene (spec/level.md) that the native core memory-maps to cast each "
+        "NPC's 30 x 30 image and read its support height itself (npc_level_load): the layered "
+        "heightfield of 0.5 m cells, the height ranges of its 4 m blocks, the ramps and stairs whose true "
+        "surface the support height reads, and the outlines of flat solids. Images and support heights "
+        "are the reference sim's, bit for bit (tests/native/test_level.py).",
+        "the level file to write (.npclevel)",
+        _scene_level,
+    )
 
 
 def add_scene_render(sub, name: str, summary: str | None) -> argparse.ArgumentParser:
@@ -313,6 +337,17 @@ def _scene_import(args: argparse.Namespace) -> int:
     )
     print("\n".join(report.lines()))
     print(f"wrote {args.output}")
+    return 0
+
+
+def _scene_level(args: argparse.Namespace) -> int:
+    from npc_sdk.sim_reference.level_file import write_level
+    from npc_sdk.sim_reference.scene import load_scene
+    from npc_sdk.sim_reference.world import World
+
+    scene = load_scene(args.scene)
+    out = write_level(World.from_scene(scene), args.output)
+    print(f"wrote {out}: {scene.name}, {out.stat().st_size / 1024:.0f} KiB")
     return 0
 
 

@@ -11,7 +11,7 @@ WARN = -std=c99 -Wall -Wextra -Werror -pedantic -DNPC_BUILD
 # Only NPC_API functions leave the library: the core's internals (json_parse, ctl_step, ...) stay hidden.
 HIDE = -fvisibility=hidden
 SAN = -O1 -g -fno-omit-frame-pointer -fsanitize=address,undefined -fno-sanitize-recover=undefined
-SRC = src/error.c src/json.c src/check.c src/anim.c src/controller.c src/observation.c src/route.c src/sampling.c src/group.c src/ort.c
+SRC = src/error.c src/json.c src/check.c src/anim.c src/controller.c src/observation.c src/route.c src/sampling.c src/group.c src/ort.c src/level.c
 DEPS = $(SRC) $(wildcard src/*.h) include/npc_runtime.h
 
 $(O)/libnpc_runtime.so: $(DEPS)

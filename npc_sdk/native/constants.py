@@ -49,6 +49,8 @@ def render() -> str:
         f"#define NPC_NUM_CODES {len(contract.OBJECT_CODES)}",
         "#define NPC_CODE_NAMES {" + ", ".join(f'"{o.name}"' for o in contract.OBJECT_CODES) + "}",
         f"#define NPC_IMAGE_SIZE {contract.IMAGE_SIZE}",
+        f"#define NPC_FIELD_OF_VIEW {_c(contract.FIELD_OF_VIEW)} /* radians: the frustum's width, height */",
+        f"#define NPC_MAX_RANGE {_c(contract.DEFAULT_MAX_RANGE)} /* m: a ray sees none past it */",
         "",
         "/* Route link kinds (spec/route.md). */",
         *(f"#define NPC_LINK_{k.upper()} {i}" for i, k in enumerate(contract.LINK_KINDS)),

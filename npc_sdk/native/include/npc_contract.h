@@ -29,6 +29,8 @@
 #define NPC_NUM_CODES 9
 #define NPC_CODE_NAMES {"none", "ground", "wall", "building", "ramp", "stairs", "platform", "obstacle", "goal"}
 #define NPC_IMAGE_SIZE 30
+#define NPC_FIELD_OF_VIEW 1.5707963267948966 /* radians: the frustum's width, height */
+#define NPC_MAX_RANGE 40.0 /* m: a ray sees none past it */
 
 /* Route link kinds (spec/route.md). */
 #define NPC_LINK_WALK 0

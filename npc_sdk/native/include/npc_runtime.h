@@ -213,6 +213,29 @@ typedef int (*npc_policy_fn)(void *user, int32_t n, const float *visual, const f
 NPC_API int npc_group_create_hosted(const char *contract_path, npc_policy_fn policy, void *user, int32_t greedy,
                             uint64_t seed, npc_group **out);
 
+/* Sensing in the core (spec/level.md): a level file that `npc-sdk scene level` writes from a scene (its
+   layered heightfield, the blocks the ray caster skips, and the ramps, stairs and outlines the support
+   height reads), memory-mapped read-only: one level serves every group and thread. */
+typedef struct npc_level npc_level; /* opaque */
+
+/* Map the level file at path. NPC_ERR_IO when it cannot be read, NPC_ERR_RANGE when it is not a level
+   file of this version or an array lies outside it (npc_last_error names the field). */
+NPC_API int npc_level_load(const char *path, npc_level **out);
+NPC_API int npc_level_destroy(npc_level *level);
+/* The heightfield's grid: nx x ny cells of *cell_out metres from (0, 0). */
+NPC_API int npc_level_size(const npc_level *level, int32_t *nx_out, int32_t *ny_out, double *cell_out);
+/* The NPC_IMAGE_SIZE x NPC_IMAGE_SIZE object codes (row-major, row 0 up, column 0 left) seen from eye
+   (x, y, z: the eyes, eye_height above the feet) looking level along yaw, as the reference sim casts
+   them (spec/observation.md): the ground, goal (x, y, z, radius, height of the goal cylinder, or
+   NULL), n_boxes boxes (7 doubles each: x0, y0, z0, x1, y1, z1, object code: props, other NPCs'
+   bodies) and the level's spans, up to NPC_MAX_RANGE metres. */
+NPC_API int npc_level_image(const npc_level *level, const double *eye, double yaw, const double *goal,
+                            int32_t n_boxes, const double *boxes, uint8_t *codes_out);
+/* The highest walkable top at or below z + step at (x, y): a span's top (a ramp's or stairs' true
+   surface there), a flat solid's top whose outline holds (x, y), a box's top, or 0 (the ground). */
+NPC_API int npc_level_support_height(const npc_level *level, double x, double y, double z, double step,
+                                     int32_t n_boxes, const double *boxes, double *height_out);
+
 #ifdef __cplusplus
 }
 #endif

@@ -71,6 +71,10 @@ def render() -> str:
             if name.startswith(("ROUTE_", "OFF_ROUTE_", "BLOCKED_", "STEP_RISE")) and name != "ROUTE_FIELDS"
         ),
         "",
+        "/* The goal (spec/reward.md): the cylinder the rays see and the body touches. */",
+        f"#define NPC_GOAL_RADIUS {_c(contract.GOAL_RADIUS)}",
+        f"#define NPC_GOAL_HEIGHT {_c(contract.GOAL_HEIGHT)}",
+        "",
         '/* Default decision phases (spec/hosting.md, "Staggered decisions"). */',
         f"#define NPC_PHASE_STEP {_c(contract.PHASE_STEP)}",
         "",

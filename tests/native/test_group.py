@@ -105,6 +105,19 @@ class Hosted:
         rc = self.lib.npc_update(self.g, dt, n, self.ffi.new("int32_t[]", ids), cs, outs)
         return rc, {ids[k]: outs[k] for k in range(n)}
 
+    def update_sensed(self, dt, bodies: dict[int, tuple[float, float, bool]]):
+        """npc_update_sensed: positions and touches only; the core senses in its level."""
+        ids = list(bodies)
+        n = len(ids)
+        cb = self.ffi.new("npc_body[]", max(n, 1))
+        for k, i in enumerate(ids):
+            cb[k].x, cb[k].y, touched = bodies[i]
+            cb[k].touch_wall = int(touched)
+        outs = self.ffi.new("npc_output[]", max(n, 1))
+        self._outs = outs
+        rc = self.lib.npc_update_sensed(self.g, dt, n, self.ffi.new("int32_t[]", ids), cb, outs)
+        return rc, {ids[k]: outs[k] for k in range(n)}
+
 
 class OnOnnxruntime(Hosted):
     """A native group on its onnxruntime backend: npc_group_create, as a C host calls it."""
@@ -192,6 +205,80 @@ def _episode(native, policy, seed: int, greedy: bool, frames: int = 600, backend
             x, y, _ = body.physics_step(ctl.vx, ctl.vy, 1 / 60, ctl.z)
             state[i] = (x, y, ctl.z, ctl.yaw, body.touched_wall)
     return commands
+
+
+def test_an_episode_sensed_in_the_core_equals_the_sims(native, policy, tmp_path):
+    """Three NPCs of a bench level among its props, driven by the sim's physics: the Python group gets
+    the sim's images and support heights (the props and the other NPCs' bodies as boxes), the native
+    group bound to the level file only positions; every frame's commands and poses agree."""
+    from npc_sdk.runtime.contract import OBJECT_CODE_BY_NAME
+    from npc_sdk.sim_reference.level_file import write_level
+    from npc_sdk.sim_reference.world import Obstacle
+
+    env = NavEnv("bench/levels/office.json", route=True, route_props=3)
+    tasks = []
+    for k in range(3):
+        env.reset(seed=11 + k, options={"difficulty": "hard"})
+        tasks.append(env.task)
+    props = [o for t in tasks for o in t.obstacles]
+    rows = np.array([o.row for o in props], np.float64).reshape(-1, 7)
+    ffi, lib = native
+    level = ffi.new("npc_level **")
+    path = write_level(env.world, tmp_path / "office.npclevel")
+    assert lib.npc_level_load(str(path).encode(), level) == 0
+    py = NpcGroup(policy, greedy=True, seed=5)
+    c = Hosted(native, policy, greedy=True, seed=5)
+    assert lib.npc_group_set_level(c.g, level[0]) == 0, c.error()
+    assert lib.npc_set_boxes(c.g, len(rows), ffi.from_buffer("double[]", rows)) == 0, c.error()
+    sensor, bodies, state = RaySensor(env.world.heightfield), {}, {}
+    for t in tasks:
+        i = py.add(t.spawn, t.yaw, t.goal, route=t.route)
+        assert c.add(t.spawn, t.yaw, t.goal) == i
+        c.set_route(i, t.route)
+        bodies[i] = AgentBody(env.world)
+        bodies[i].reset(*t.spawn, t.yaw)
+        bodies[i].set_obstacles(tuple(props))
+        state[i] = (*t.spawn, t.yaw, False)
+    r, h, step = py.params.body_radius, py.params.body_height, py.params.step_height
+    decisions = 0
+    try:
+        for frame in range(400):
+            deciding = set(py.deciding())
+            sensors = {}
+            for i, t in zip(bodies, tasks, strict=True):
+                x, y, z, yaw, touched = state[i]
+                s = {
+                    "position": (x, y, z),
+                    "support_height": env.world.support_height(x, y, z, step, tuple(props)),
+                    "touch_wall": touched,
+                }
+                if i in deciding:
+                    others = [
+                        Obstacle(ox - r, oy - r, ox + r, oy + r, oz, oz + h, OBJECT_CODE_BY_NAME["obstacle"])
+                        for j, (ox, oy, oz, _, _) in state.items()
+                        if j != i
+                    ]
+                    boxes = np.array([o.row for o in (*props, *others)], np.float64).reshape(-1, 7)
+                    s["visual"] = sensor.cast((x, y, z + py.params.eye_height), yaw,
+                                              (*t.goal, GOAL_RADIUS, GOAL_HEIGHT), boxes).copy()  # fmt: skip
+                sensors[i] = s
+            want = py.update(1 / 60, sensors)
+            rc, got = c.update_sensed(1 / 60, {i: (v[0], v[1], v[4]) for i, v in state.items()})
+            assert rc == 0, c.error()
+            for i, o in want.items():
+                g, ctl = got[i], o.controller
+                assert (g.command, bool(g.decided)) == (o.command, o.decided), frame
+                assert [g.x, g.y, g.z, g.yaw] == pytest.approx([ctl.x, ctl.y, ctl.z, ctl.yaw], abs=1e-9), (
+                    frame
+                )
+                decisions += o.decided
+                bodies[i].touched_wall = False
+                x, y, _ = bodies[i].physics_step(ctl.vx, ctl.vy, 1 / 60, ctl.z)
+                state[i] = (x, y, ctl.z, ctl.yaw, bodies[i].touched_wall)
+        assert decisions >= 3 * 400 // 6 - 3  # every NPC decided every 0.1 s
+    finally:
+        lib.npc_group_set_level(c.g, ffi.NULL)
+        lib.npc_level_destroy(level[0])
 
 
 def test_blocked_equals_the_python_group(native, policy):

@@ -63,6 +63,10 @@
 #define NPC_ROUTE_REMAINING_SCALE 100.0
 #define NPC_STEP_RISE 0.1
 
+/* The goal (spec/reward.md): the cylinder the rays see and the body touches. */
+#define NPC_GOAL_RADIUS 0.5
+#define NPC_GOAL_HEIGHT 1.0
+
 /* Default decision phases (spec/hosting.md, "Staggered decisions"). */
 #define NPC_PHASE_STEP 0.6180339887498949
 

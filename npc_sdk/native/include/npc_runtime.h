@@ -236,6 +236,29 @@ NPC_API int npc_level_image(const npc_level *level, const double *eye, double ya
 NPC_API int npc_level_support_height(const npc_level *level, double x, double y, double z, double step,
                                      int32_t n_boxes, const double *boxes, double *height_out);
 
+/* A group senses in a level: it casts each deciding NPC's image and reads every NPC's support height
+   itself, so the host gives positions only (npc_update_sensed). The level is borrowed: keep it loaded
+   while the group is bound to it; NULL unbinds. The host's own rays (npc_update) stay supported. */
+NPC_API int npc_group_set_level(npc_group *group, const npc_level *level);
+/* This frame's dynamic boxes (props, doors, vehicles): n boxes of 7 doubles (x0, y0, z0, x1, y1, z1,
+   object code), copied; they stay until the next call. The rays see them and the group's other NPCs
+   (each a box of body_radius and body_height, coded obstacle); the support height stands on them. */
+NPC_API int npc_set_boxes(npc_group *group, int32_t n, const double *boxes);
+
+/* What the host's physics measured for one NPC this frame, when the core senses. */
+typedef struct {
+    double x, y;          /* planar position after the host's collisions (the feet's height is the controller's) */
+    int32_t touch_wall;   /* 1 if the body touched a wall since the last frame */
+    int32_t has_velocity; /* 1: vx, vy hold the planar velocity the host's collisions left */
+    double vx, vy;
+} npc_body;
+
+/* npc_update with the sensors the core measures in the bound level: the support height at (x, y) for
+   the controller's feet, and for each NPC deciding, its image from its eyes along its yaw with its goal
+   (spec/observation.md). The same checks and outputs as npc_update. */
+NPC_API int npc_update_sensed(npc_group *group, double dt, int32_t n, const int32_t *ids, const npc_body *bodies,
+                              npc_output *outputs);
+
 #ifdef __cplusplus
 }
 #endif

@@ -102,6 +102,14 @@ struct npc_group {
     float *visual, *linear;           /* the frame stacks: rows x T x 900, rows x T x F */
     float *next_visual, *next_linear; /* the decision's inputs, swapped in once it is committed */
     float *probs;                     /* rows x 6 */
+    /* sensing in the core (npc_update_sensed) */
+    const npc_level *level;     /* borrowed: outlives the group, or is unbound first */
+    double *boxes;              /* the host's dynamic boxes this frame: 7 doubles each */
+    int n_boxes, box_capacity;
+    npc_sensors *sensed;        /* what the core measured for each NPC of the call */
+    uint8_t *images;            /* their images, PIXELS each */
+    double *seen;               /* the boxes one NPC's rays test: 7 doubles each */
+    int sensed_capacity, seen_capacity;
 };
 
 #define fail npc_fail
@@ -129,6 +137,10 @@ static void group_free(npc_group *g) {
     free(g->next_visual);
     free(g->next_linear);
     free(g->probs);
+    free(g->boxes);
+    free(g->sensed);
+    free(g->images);
+    free(g->seen);
     free(g);
 }
 
@@ -709,4 +721,128 @@ int npc_route_blocked(npc_group *g, int32_t id, int32_t *blocked_out, double *wh
     memcpy(where_out, s->features.blocked_at, 3 * sizeof(double));
     if (!blocked) where_out[0] = where_out[1] = where_out[2] = 0.0;
     return ok();
+}
+
+/* ------------------------------------------------------------------------------------------------
+ * Sensing in the core: a group bound to a level casts its NPCs' images and reads their support
+ * heights itself; the host gives positions (and its dynamic boxes) only.
+ * ------------------------------------------------------------------------------------------------ */
+
+int npc_group_set_level(npc_group *g, const npc_level *level) {
+    if (!g || !registry_has(g, 0)) return fail(NPC_ERR_ARGUMENT, "npc_group_set_level: unknown group handle");
+    g->level = level;
+    return ok();
+}
+
+static int reserve(void **p, int *capacity, int need, size_t size) {
+    void *q;
+    int cap = *capacity;
+    if (need <= cap) return 0;
+    while (cap < need) cap = cap ? 2 * cap : 16;
+    if (!(q = realloc(*p, (size_t)cap * size))) return -1;
+    *p = q;
+    *capacity = cap;
+    return 0;
+}
+
+int npc_set_boxes(npc_group *g, int32_t n, const double *boxes) {
+    int32_t k;
+    if (!g || !registry_has(g, 0)) return fail(NPC_ERR_ARGUMENT, "npc_set_boxes: unknown group handle");
+    if (n < 0 || (n > 0 && !boxes)) return fail(NPC_ERR_ARGUMENT, "npc_set_boxes: n is %d with %s boxes", (int)n, boxes ? "" : "NULL");
+    for (k = 0; k < n; k++) {
+        const double *b = boxes + 7 * k;
+        int c, ok_box = b[3] >= b[0] && b[4] >= b[1] && b[5] >= b[2];
+        for (c = 0; c < 7; c++) ok_box = ok_box && isfinite(b[c]) && fabs(b[c]) <= NPC_RT_MAX_COORDINATE;
+        if (!ok_box)
+            return fail(NPC_ERR_RANGE, "npc_set_boxes: box %d is (%g, %g, %g)..(%g, %g, %g), expected finite corners, "
+                        "max >= min", (int)k, b[0], b[1], b[2], b[3], b[4], b[5]);
+        if (!(b[6] >= 0 && b[6] < NPC_RT_NUM_CODES && b[6] == floor(b[6])))
+            return fail(NPC_ERR_RANGE, "npc_set_boxes: box %d has code %g, expected 0..%d", (int)k, b[6], NPC_RT_NUM_CODES - 1);
+    }
+    if (reserve((void **)&g->boxes, &g->box_capacity, n, 7 * sizeof(double)))
+        return fail(NPC_ERR_INTERNAL, "npc_set_boxes: out of memory");
+    if (n) memcpy(g->boxes, boxes, (size_t)n * 7 * sizeof(double));
+    g->n_boxes = n;
+    return ok();
+}
+
+/* The boxes NPC row `self`'s rays from (ex, ey) may meet: the host's and the other NPCs' bodies
+   (coded obstacle) within the sensor's range. Returns their count in g->seen, or -1. */
+static int boxes_seen(npc_group *g, int self, const npc_body *bodies, double ex, double ey) {
+    double r = g->model.params[P_RADIUS], h = g->model.params[P_HEIGHT];
+    int k, n = 0, need = g->n_boxes + g->count;
+    if (reserve((void **)&g->seen, &g->seen_capacity, need, 7 * sizeof(double))) return -1;
+    for (k = 0; k < g->n_boxes; k++) {
+        const double *b = g->boxes + 7 * k;
+        double cx = 0.5 * (b[0] + b[3]) - ex, cy = 0.5 * (b[1] + b[4]) - ey;
+        double half = 0.5 * hypot(b[3] - b[0], b[4] - b[1]);
+        if (hypot(cx, cy) - half <= NPC_MAX_RANGE) memcpy(g->seen + 7 * n++, b, 7 * sizeof(double));
+    }
+    for (k = 0; k < g->count; k++) {
+        const npc_body *o = &bodies[g->where[k]];
+        double *b;
+        if (k == self || hypot(o->x - ex, o->y - ey) - r * 1.5 > NPC_MAX_RANGE) continue;
+        b = g->seen + 7 * n++;
+        b[0] = o->x - r, b[1] = o->y - r, b[2] = g->slots[k].ctl.z;
+        b[3] = o->x + r, b[4] = o->y + r, b[5] = g->slots[k].ctl.z + h, b[6] = NPC_CODE_OBSTACLE;
+    }
+    return n;
+}
+
+int npc_update_sensed(npc_group *g, double dt, int32_t n, const int32_t *ids, const npc_body *bodies,
+                      npc_output *outputs) {
+    int k, i;
+    unsigned call;
+    if (!g || !registry_has(g, 0)) return fail(NPC_ERR_ARGUMENT, "npc_update_sensed: unknown group handle");
+    if (!g->level) return fail(NPC_ERR_ARGUMENT, "npc_update_sensed: the group senses in no level (npc_group_set_level)");
+    if (n != g->count) return fail(NPC_ERR_ARGUMENT, "npc_update_sensed: n is %d, the group has %d NPCs", (int)n, g->count);
+    if (n > 0 && (!ids || !bodies || !outputs))
+        return fail(NPC_ERR_ARGUMENT, "npc_update_sensed: NULL %s", !ids ? "ids" : (!bodies ? "bodies" : "outputs"));
+    if (reserve((void **)&g->sensed, &g->sensed_capacity, n, sizeof *g->sensed))
+        return fail(NPC_ERR_INTERNAL, "npc_update_sensed: out of memory");
+    {
+        void *q = realloc(g->images, (size_t)(n ? n : 1) * PIXELS);
+        if (!q) return fail(NPC_ERR_INTERNAL, "npc_update_sensed: out of memory");
+        g->images = q;
+    }
+    if ((call = ++g->calls) == 0) {
+        memset(g->stamp, 0, (size_t)g->capacity * sizeof *g->stamp);
+        call = g->calls = 1;
+    }
+    for (k = 0; k < n; k++) { /* every id known and listed once; where[] maps rows to the call */
+        int row;
+        if (!find(g, ids[k])) return fail(NPC_ERR_ARGUMENT, "npc_update_sensed: no NPC with id %d", (int)ids[k]);
+        row = g->index_of[ids[k]];
+        if (g->stamp[row] == call) return fail(NPC_ERR_ARGUMENT, "npc_update_sensed: NPC %d is listed twice", (int)ids[k]);
+        g->stamp[row] = call;
+        g->where[row] = k;
+        if (!finite3(bodies[k].x, bodies[k].y, 0.0))
+            return fail(NPC_ERR_RANGE, "NPC %d position is (%g, %g), expected finite coordinates within 1e6 m",
+                        (int)ids[k], bodies[k].x, bodies[k].y);
+    }
+    for (i = 0; i < g->count; i++) {
+        const slot *s = &g->slots[i];
+        const npc_body *b = &bodies[g->where[i]];
+        npc_sensors *sn = &g->sensed[g->where[i]];
+        int st;
+        sn->x = b->x, sn->y = b->y, sn->z = s->ctl.z;
+        sn->touch_wall = b->touch_wall, sn->has_velocity = b->has_velocity, sn->vx = b->vx, sn->vy = b->vy;
+        sn->visual = NULL;
+        st = npc_level_support_height(g->level, b->x, b->y, s->ctl.z, g->model.params[P_STEP], g->n_boxes, g->boxes,
+                                      &sn->support_height);
+        if (st != NPC_OK) return st;
+        if (slot_due(g, s)) {
+            uint8_t *img = g->images + (size_t)g->where[i] * PIXELS;
+            double eye[3], goal[5];
+            int seen = boxes_seen(g, i, bodies, b->x, b->y);
+            if (seen < 0) return fail(NPC_ERR_INTERNAL, "npc_update_sensed: out of memory");
+            eye[0] = b->x, eye[1] = b->y, eye[2] = s->ctl.z + g->model.params[P_EYE];
+            goal[0] = s->goal[0], goal[1] = s->goal[1], goal[2] = s->goal[2];
+            goal[3] = NPC_GOAL_RADIUS, goal[4] = NPC_GOAL_HEIGHT;
+            st = npc_level_image(g->level, eye, s->ctl.yaw, goal, seen, g->seen, img);
+            if (st != NPC_OK) return st;
+            sn->visual = img;
+        }
+    }
+    return npc_update(g, dt, n, ids, g->sensed, outputs);
 }

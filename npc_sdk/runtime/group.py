@@ -21,7 +21,15 @@ import numpy as np
 
 from npc_sdk.anim_graph import AnimGraph
 from npc_sdk.errors import ContractError, InputError
-from npc_sdk.runtime.contract import IMAGE_SIZE, OBJECT_CODES, PHASE_STEP, linear_size
+from npc_sdk.runtime.contract import (
+    GOAL_HEIGHT,
+    GOAL_RADIUS,
+    IMAGE_SIZE,
+    OBJECT_CODE_BY_NAME,
+    OBJECT_CODES,
+    PHASE_STEP,
+    linear_size,
+)
 from npc_sdk.runtime.controller import CharacterController, ControllerOutput, ControllerParams
 from npc_sdk.runtime.observation import BatchFrameStack, linear_frame, linear_frames, visual_frames
 from npc_sdk.runtime.policy import OnnxPolicy
@@ -69,6 +77,10 @@ class _Npc:
     """Its decision clock: it decides when this reaches the interval."""
     since: float = 0.0
     """Seconds since its last decision (its blocked timer runs on these)."""
+
+
+OBSTACLE = float(OBJECT_CODE_BY_NAME["obstacle"])
+"""The code another NPC's body shows in an image the group casts (:meth:`NpcGroup.sense_in`)."""
 
 
 @dataclass(frozen=True)
@@ -165,6 +177,8 @@ class NpcGroup:
         self.alpha = float(c.json("observation")["alpha"])
         self._npcs: dict[int, _Npc] = {}
         self._rows: list[int] = []
+        self._level: Any = None  # a NativeLevel the group senses in (sense_in), or None
+        self._boxes = np.zeros((0, 7))
         """NPC ids in row order: row i of the stack belongs to ``self._rows[i]``."""
         c = policy.contract
         self.route_params = c.route
@@ -364,6 +378,55 @@ class NpcGroup:
     def _due(self, npc: _Npc) -> bool:
         return not npc.started or npc.clock >= self.interval - 1e-9
 
+    def sense_in(self, level: Any, boxes: np.ndarray | None = None) -> None:
+        """Sense in ``level`` (a :class:`~npc_sdk.runtime.native_level.NativeLevel`; None: the host
+        senses): :meth:`update` then measures what the sensors leave out, the support height at each
+        NPC's position and each deciding NPC's image (its goal, ``boxes`` and the other NPCs' bodies),
+        as the native core's ``npc_update_sensed`` does. ``boxes``: see :meth:`set_boxes`."""
+        self._level = level
+        self.set_boxes(boxes)
+
+    def set_boxes(self, boxes: np.ndarray | None) -> None:
+        """This frame's dynamic boxes, (k, 7) rows ``x0, y0, z0, x1, y1, z1, object code``: what the
+        rays see and the feet stand on besides the level, until the next call."""
+        rows = np.zeros((0, 7)) if boxes is None else np.array(boxes, np.float64)
+        if rows.ndim != 2 or rows.shape[1] != 7 or not np.isfinite(rows).all():
+            raise InputError(
+                f"boxes have shape {rows.shape} or a value that is not finite, expected (k, 7) rows"
+            )
+        if len(rows) and ((rows[:, 3:6] < rows[:, 0:3]).any() or (rows[:, 6] < 0).any()):
+            raise InputError("a box's max corner lies below its min corner, or its code is negative")
+        self._boxes = rows
+
+    def _sensed(self, sensors: Mapping[int, object], due: set[int]) -> dict[int, object]:
+        """The sensors with what the level measures filled in (the support height; the image of each
+        deciding NPC that has none)."""
+        level, p = self._level, self.params
+        out: dict[int, object] = {}
+        bodies = []
+        for npc_id, npc in self._npcs.items():
+            s = sensors[npc_id]
+            s = s.as_dict() if isinstance(s, NpcSensors) else dict(s)  # type: ignore[call-overload]
+            out[npc_id] = s
+            x, y, _ = _vec3(s.get("position"), f"NPC {npc_id} position")
+            bodies.append((npc_id, x, y, npc.controller.z))
+        r, h = p.body_radius, p.body_height
+        for npc_id, x, y, z in bodies:
+            s = out[npc_id]
+            assert isinstance(s, dict)
+            s.setdefault("support_height", level.support_height(x, y, z, p.step_height, self._boxes))
+            if npc_id in due and s.get("visual") is None:
+                others = [
+                    (ox - r, oy - r, oz, ox + r, oy + r, oz + h, OBSTACLE)
+                    for j, ox, oy, oz in bodies
+                    if j != npc_id
+                ]
+                boxes = np.concatenate([self._boxes, np.array(others, np.float64).reshape(-1, 7)])
+                goal = (*self._npcs[npc_id].goal, GOAL_RADIUS, GOAL_HEIGHT)
+                yaw = self._npcs[npc_id].controller.yaw
+                s["visual"] = level.image((x, y, z + p.eye_height), yaw, goal, boxes).copy()
+        return out
+
     def update(self, dt: float, sensors: Mapping[int, Mapping[str, object]]) -> dict[int, NpcOutput]:
         """Advance every NPC by ``dt`` seconds.
 
@@ -387,6 +450,8 @@ class NpcGroup:
             self._get(npc_id)
         deciding = self.deciding()
         due = set(deciding)
+        if self._level is not None:
+            sensors = self._sensed(sensors, due)  # type: ignore[assignment]
         # Every input is checked before any state moves: a refused call changes nothing.
         checked = {npc_id: _check_sensors(npc_id, sensors[npc_id], npc_id in due) for npc_id in self._npcs}
         images = None

@@ -161,3 +161,71 @@ def test_a_broken_level_file_is_refused_with_its_field_named(lib, tmp_path):
     assert "not finite" in ffi.string(c.npc_last_error()).decode()
     assert c.npc_level_image(level, [1.0, 1.0, 1.0], 0.0, ffi.NULL, -1, ffi.NULL, out) == c.NPC_ERR_ARGUMENT
     assert c.npc_level_destroy(level) == c.NPC_OK
+
+
+def test_the_python_group_senses_through_the_native_core(tmp_path, monkeypatch):
+    """NpcGroup.sense_in(NativeLevel): the Python host passes positions only; three NPCs among a
+    bench level's props decide as a group fed the sim's own sensors (props and each other's bodies)."""
+    from npc_sdk.policies import policy_path
+    from npc_sdk.runtime import NpcGroup, OnnxPolicy
+    from npc_sdk.runtime.native_level import NativeLevel
+    from npc_sdk.sim_reference.body import AgentBody
+    from npc_sdk.sim_reference.env import NavEnv
+    from npc_sdk.sim_reference.world import Obstacle
+
+    monkeypatch.setenv("NPC_SDK_CACHE", str(tmp_path / "cache"))  # the library is built from the sources
+    env = NavEnv("bench/levels/office.json", route=True, route_props=3)
+    tasks = []
+    for k in range(3):
+        env.reset(seed=21 + k, options={"difficulty": "hard"})
+        tasks.append(env.task)
+    props = tuple(o for t in tasks for o in t.obstacles)
+    rows = np.array([o.row for o in props], np.float64).reshape(-1, 7)
+    policy = OnnxPolicy(policy_path())
+    py, native = NpcGroup(policy, greedy=True, seed=2), NpcGroup(policy, greedy=True, seed=2)
+    level = NativeLevel(write_level(env.world, tmp_path / "office.npclevel"))
+    native.sense_in(level, rows)
+    sensor, bodies, state = RaySensor(env.world.heightfield), {}, {}
+    for t in tasks:
+        i = py.add(t.spawn, t.yaw, t.goal, route=t.route)
+        assert native.add(t.spawn, t.yaw, t.goal, route=t.route) == i
+        bodies[i] = AgentBody(env.world)
+        bodies[i].reset(*t.spawn, t.yaw)
+        bodies[i].set_obstacles(props)
+        state[i] = (*t.spawn, t.yaw, False)
+    p = py.params
+    moved = 0.0
+    for _ in range(300):
+        deciding = set(py.deciding())
+        full, bare = {}, {}
+        for i, t in zip(bodies, tasks, strict=True):
+            x, y, z, yaw, touched = state[i]
+            full[i] = {"position": (x, y, z), "touch_wall": touched,
+                       "support_height": env.world.support_height(x, y, z, p.step_height, props)}  # fmt: skip
+            bare[i] = {"position": (x, y, z), "touch_wall": touched}
+            if i in deciding:
+                r, code = p.body_radius, contract.OBJECT_CODE_BY_NAME["obstacle"]
+                others = [Obstacle(ox - r, oy - r, ox + r, oy + r, oz, oz + p.body_height, code)
+                          for j, (ox, oy, oz, _, _) in state.items() if j != i]  # fmt: skip
+                boxes = np.array([o.row for o in (*props, *others)], np.float64)
+                eye = (x, y, z + p.eye_height)
+                full[i]["visual"] = sensor.cast(
+                    eye, yaw, (*t.goal, contract.GOAL_RADIUS, contract.GOAL_HEIGHT), boxes
+                ).copy()
+        want, got = py.update(1 / 60, full), native.update(1 / 60, bare)
+        for i, o in want.items():
+            g = got[i]
+            assert (g.command, g.decided) == (o.command, o.decided)
+            assert (g.controller.x, g.controller.y, g.controller.z) == (
+                o.controller.x,
+                o.controller.y,
+                o.controller.z,
+            )
+            bodies[i].touched_wall = False
+            x, y, _ = bodies[i].physics_step(o.controller.vx, o.controller.vy, 1 / 60, o.controller.z)
+            moved += math.dist((x, y), state[i][:2])
+            state[i] = (x, y, o.controller.z, o.controller.yaw, bodies[i].touched_wall)
+    assert moved > 10.0  # they walked
+    level.close()
+    with pytest.raises(Exception, match="closed"):
+        level.image((1, 1, 1), 0.0)

@@ -6,7 +6,11 @@ CFLAGS ?= -std=c99 -O2 -Wall -Wextra -Werror
 c_host: main.c $(CAPI)/npc_sdk.h $(CAPI)/libnpc_sdk.so
 	$(CC) $(CFLAGS) -I$(CAPI) -o $@ main.c -L$(CAPI) -lnpc_sdk -Wl,-rpath,$(abspath $(CAPI)) -lm
 
+# The host that leaves the sensing to the core (the native build only: npc_runtime.h's level calls).
+sensed: sensed.c $(CAPI)/npc_runtime.h $(CAPI)/libnpc_sdk.so
+	$(CC) $(CFLAGS) -I$(CAPI) -o $@ sensed.c -L$(CAPI) -lnpc_sdk -Wl,-rpath,$(abspath $(CAPI)) -lm
+
 clean:
-	rm -f c_host
+	rm -f c_host sensed
 
 .PHONY: clean

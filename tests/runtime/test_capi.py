@@ -244,3 +244,51 @@ def test_the_windows_host_on_onnxruntime_dll_matches_the_python_runtime(windows_
     got = [line.rstrip("\r") for line in run.stdout.splitlines()]
     assert got == [HEADER, *_python_reference(policy, n, frames)]
     assert windows_path(windows_host).startswith("Z:\\")
+
+
+def test_a_c_host_that_leaves_the_sensing_to_the_core_equals_the_python_group(tmp_path):
+    """examples/c_host/sensed.c on the native build: the artist house imported from glTF, four NPCs and
+    the props of their tasks; it gives positions only, and prints what the Python group sensing
+    through the same level file (NpcGroup.sense_in) answers, line for line."""
+    from npc_sdk.policies import policy_path
+    from npc_sdk.runtime.native_level import NativeLevel
+    from npc_sdk.sim_reference.env import NavEnv
+    from npc_sdk.sim_reference.level_file import write_level
+
+    capi = tmp_path / "capi"
+    assert main(["build-capi", "-o", str(capi)]) == 0
+    host = tmp_path / "c_host"
+    shutil.copytree(ROOT / "examples" / "c_host", host)
+    subprocess.run(["make", "-s", "sensed", f"CAPI={capi}"], cwd=host, check=True, timeout=120)
+    env = NavEnv(str(ROOT / "examples" / "levels" / "artist_house.json"), route=True, route_props=2)
+    npcs, boxes = [], []
+    for k in range(4):
+        env.reset(seed=k, options={"difficulty": "easy"})
+        npcs.append((*env.task.spawn, env.task.yaw, *env.task.goal))
+        boxes.extend(o.row for o in env.task.obstacles)
+    tasks = tmp_path / "tasks.txt"
+    tasks.write_text("".join(f"npc {' '.join(repr(float(v)) for v in t)}\n" for t in npcs)
+                     + "".join(f"box {' '.join(repr(float(v)) for v in b)}\n" for b in boxes))  # fmt: skip
+    level_path = write_level(env.world, tmp_path / "house.npclevel")
+    frames = 300
+    run = subprocess.run(
+        [str(host / "sensed"), str(policy_path()), str(level_path), str(tasks), str(frames)],
+        env=_env(capi), capture_output=True, text=True, timeout=300,
+    )  # fmt: skip
+    assert run.returncode == 0, run.stderr
+    assert "unbound: npc_update_sensed: the group senses in no level" in run.stderr
+    group = NpcGroup(OnnxPolicy(policy_path()), greedy=True, seed=0)
+    ids = [group.add(t[:3], t[3], t[4:]) for t in npcs]
+    group.sense_in(NativeLevel(level_path), np.array(boxes, np.float64))
+    pos = {i: t[:3] for i, t in zip(ids, npcs, strict=True)}
+    lines = [HEADER]
+    for f in range(frames):
+        out = group.update(1 / 60, {i: {"position": pos[i]} for i in ids})
+        for i in ids:
+            c = out[i].controller
+            pos[i] = (c.x, c.y, c.z)
+            lines.append(f"{f},{i},{out[i].command},{int(out[i].decided)},{c.x:.9f},{c.y:.9f},{c.z:.9f},"
+                         f"{c.yaw:.9f},{c.anim_state}")  # fmt: skip
+    assert run.stdout.splitlines() == lines
+    moved = [np.hypot(pos[i][0] - t[0], pos[i][1] - t[1]) for i, t in zip(ids, npcs, strict=True)]
+    assert max(moved) > 2.0

@@ -24,6 +24,9 @@
 #define N_ARRAYS 13
 #define HEADER_SIZE (8 + 4 * 10 + 8 + 8 * N_ARRAYS)
 #define EPS_DIR 1e-12
+/* Python's min(a, b) and max(a, b) (the first of equals), inline: libm's fmin and fmax are calls. */
+#define PMIN(a, b) ((b) < (a) ? (b) : (a))
+#define PMAX(a, b) ((b) > (a) ? (b) : (a))
 
 typedef struct {
     double x0, y0, x1, y1, low, top;
@@ -290,7 +293,7 @@ static double incline_surface(const incline_t *s, double x, double y) {
         span = s->y1 - s->y0;
         f = s->up == 2 ? (y - s->y0) / span : (s->y1 - y) / span;
     }
-    f = fmin(fmax(f, 0.0), 1.0);
+    f = PMIN(PMAX(f, 0.0), 1.0);
     if (s->kind == 1) return s->low + (s->top - s->low) * f;
     {
         int k = (int)(f * s->steps);
@@ -391,7 +394,7 @@ static void slab(double o, double d, double lo, double hi, double *tmin, double 
         double s = ta;
         ta = tb, tb = s;
     }
-    *tmin = fmax(*tmin, ta), *tmax = fmin(*tmax, tb);
+    *tmin = PMAX(*tmin, ta), *tmax = PMIN(*tmax, tb);
 }
 
 static double ray_box(double ox, double oy, double oz, double dx, double dy, double dz, const double *b) {
@@ -446,8 +449,8 @@ static void column_cell(const npc_level *lv, column_t *col, double oz, uint32_t 
             col->active[j] = col->active[--col->n_active];
             continue;
         }
-        sl = col->slope[r], ca = oz + sl * c0, cb = oz + sl * fmin(c1, col->best[r]);
-        lo = fmin(ca, cb), hi = fmax(ca, cb);
+        sl = col->slope[r], ca = oz + sl * c0, cb = oz + sl * PMIN(c1, col->best[r]);
+        lo = PMIN(ca, cb), hi = PMAX(ca, cb);
         for (k = 0; k < n; k++) {
             double b = (double)lv->bottom[k * plane + c], tp = (double)lv->top[k * plane + c], th;
             if (hi >= b && lo <= tp) {
@@ -477,7 +480,7 @@ static void column_walk(const npc_level *lv, column_t *col, double ox, double oy
     double size = lv->cell * lv->block, s0 = 0.0;
     dda_t bx = dda_setup(ox, ex, 0.0, size), by = dda_setup(oy, ey, 0.0, size);
     while (s0 < reach && col->n_active > 0) {
-        double s1 = fmin(fmin(bx.next, by.next), reach);
+        double s1 = PMIN(PMIN(bx.next, by.next), reach);
         if (bx.i >= 0 && bx.i < (long)lv->nbx && by.i >= 0 && by.i < (long)lv->nby) {
             double lo_b = lv->bmin[by.i * lv->nbx + bx.i], hi_b = lv->bmax[by.i * lv->nbx + bx.i];
             int meets = 0, j = 0;
@@ -488,19 +491,19 @@ static void column_walk(const npc_level *lv, column_t *col, double ox, double oy
                     col->active[j] = col->active[--col->n_active];
                     continue;
                 }
-                reach = fmax(reach, col->best[r]);
+                reach = PMAX(reach, col->best[r]);
                 if (!meets) {
-                    double za = oz + col->slope[r] * s0, zb = oz + col->slope[r] * fmin(s1, col->best[r]);
-                    meets = fmin(za, zb) <= hi_b && fmax(za, zb) >= lo_b;
+                    double za = oz + col->slope[r] * s0, zb = oz + col->slope[r] * PMIN(s1, col->best[r]);
+                    meets = PMIN(za, zb) <= hi_b && PMAX(za, zb) >= lo_b;
                 }
                 j++;
             }
-            s1 = fmin(s1, reach);
+            s1 = PMIN(s1, reach);
             if (meets) {
                 dda_t cx = dda_setup(ox, ex, s0, lv->cell), cy = dda_setup(oy, ey, s0, lv->cell);
                 double c0 = s0;
                 while (c0 < s1 && col->n_active > 0) {
-                    double c1 = fmin(fmin(cx.next, cy.next), s1);
+                    double c1 = PMIN(PMIN(cx.next, cy.next), s1);
                     if (cx.i >= 0 && cx.i < (long)lv->nx && cy.i >= 0 && cy.i < (long)lv->ny)
                         column_cell(lv, col, oz, (uint32_t)cx.i, (uint32_t)cy.i, c0, c1);
                     dda_advance(&cx, &cy, &c0);
@@ -518,8 +521,9 @@ int npc_level_image(const npc_level *level, const double *eye, double yaw, const
                     const double *boxes, uint8_t *codes_out) {
     const int size = NPC_IMAGE_SIZE;
     double ox, oy, oz, cyw, syw;
-    int q, r, i;
+    int q, r, i, n_visible = 0;
     int32_t k;
+    int local[64], *visible = local;
     column_t col;
     if (!level || !eye || !codes_out || (n_boxes > 0 && !boxes))
         return npc_fail(NPC_ERR_ARGUMENT, "npc_level_image: a NULL argument");
@@ -536,6 +540,22 @@ int npc_level_image(const npc_level *level, const double *eye, double yaw, const
         if (!isfinite(boxes[k])) return npc_fail(NPC_ERR_RANGE, "npc_level_image: boxes[%d] is not finite", (int)k);
     }
     cyw = cos(yaw), syw = sin(yaw);
+    /* Boxes outside the frustum's 90-degree horizontal wedge meet no ray: test the others only, in
+       their order (the first of equal distances wins, as in the sim). */
+    if (n_boxes > (int32_t)(sizeof local / sizeof local[0]) && !(visible = malloc((size_t)n_boxes * sizeof *visible)))
+        return npc_fail(NPC_ERR_INTERNAL, "npc_level_image: out of memory");
+    for (k = 0; k < n_boxes; k++) {
+        const double *b = boxes + 7 * k;
+        int c, left = 1, right = 1, behind = 1;
+        for (c = 0; c < 4; c++) {
+            double dx = (c & 1 ? b[3] : b[0]) - ox, dy = (c & 2 ? b[4] : b[1]) - oy;
+            double f = dx * cyw + dy * syw, l = -dx * syw + dy * cyw;
+            left = left && l > f + 1e-9;
+            right = right && l < -f - 1e-9;
+            behind = behind && f < -1e-9;
+        }
+        if (!(left || right || behind)) visible[n_visible++] = k;
+    }
     for (q = 0; q < size; q++) {
         /* every ray of a column shares its horizontal direction: the column walks the grid once */
         double f0 = level->dirs[0][q][0], l0 = level->dirs[0][q][1], h0 = sqrt(f0 * f0 + l0 * l0);
@@ -556,19 +576,21 @@ int npc_level_image(const npc_level *level, const double *eye, double yaw, const
                 double t = ray_cylinder(ox, oy, oz, dx, dy, dz, goal);
                 if (t < t_best) t_best = t, code_best = NPC_CODE_GOAL;
             }
-            for (k = 0; k < n_boxes; k++) {
-                double t = ray_box(ox, oy, oz, dx, dy, dz, boxes + 7 * k);
-                if (t < t_best) t_best = t, code_best = (int)boxes[7 * k + 6];
+            for (i = 0; i < n_visible; i++) {
+                const double *b = boxes + 7 * visible[i];
+                double t = ray_box(ox, oy, oz, dx, dy, dz, b);
+                if (t < t_best) t_best = t, code_best = (int)b[6];
             }
             codes_out[r * size + q] = (uint8_t)code_best;
             col.best[r] = t_best * h, col.hit[r] = -1;
             col.active[col.n_active++] = r;
-            reach = fmax(reach, col.best[r]);
+            reach = PMAX(reach, col.best[r]);
         }
         column_walk(level, &col, ox, oy, oz, ex, ey, reach);
         for (r = 0; r < size; r++) {
             if (col.hit[r] >= 0) codes_out[r * size + q] = (uint8_t)col.hit[r];
         }
     }
+    if (visible != local) free(visible);
     return npc_ok();
 }

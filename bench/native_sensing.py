@@ -138,7 +138,8 @@ def _npcs(ffi, lib, model, level, world, poses, n: int, seconds: float) -> dict:
     def host():
         for k, (eye, yaw, goal) in enumerate(starts):
             images[k] = sensor.cast(eye, yaw, goal).reshape(-1)
-            sensors[k].support_height = world.support_height(eye[0], eye[1], eye[2] - p.eye_height, p.step_height)
+            feet = eye[2] - p.eye_height
+            sensors[k].support_height = world.support_height(eye[0], eye[1], feet, p.step_height)
             sensors[k].visual = image_ptrs[k]
         lib.npc_update(hosted, 1 / 60, n, ids, sensors, outs)
 

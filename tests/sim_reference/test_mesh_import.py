@@ -211,3 +211,17 @@ def test_the_spec_lists_the_default_rules_in_their_order():
     rows = re.findall(r"^   \| `(\w+)` \| (`.*`) \|$", text, flags=re.M)
     listed = [(p, code) for code, patterns in rows for p in re.findall(r"`([^`]+)`", patterns)]
     assert listed == list(BUILTIN_RULES)
+
+
+def test_the_shipped_artist_house_is_its_glb_imported(tmp_path):
+    """examples/levels/artist_house.json is what `scene import` makes of artist_house.glb today, and the
+    glb what its build script writes."""
+    import runpy
+    from pathlib import Path
+
+    here = Path(__file__).parents[2] / "examples" / "levels"
+    built = runpy.run_path(str(here / "build_artist_house.py"))["write"](tmp_path / "artist_house.glb")
+    doc, report = mesh_to_document(read_level_mesh(built), name="artist_house")
+    shipped = json.loads((here / "artist_house.json").read_text())
+    assert json.loads(json.dumps(doc)) == shipped
+    assert [k for _, k in report.fitted] == ["stairs", "ramp", "ramp"] and report.boxes == 30

@@ -95,6 +95,12 @@ COMMANDS: tuple[Command, ...] = (
         training.add_eval,
     ),
     Command(
+        "distill",
+        "distill TEACHER.onnx --out RUN",
+        "a smaller student trained on a policy's own action distributions (DAgger)",
+        training.add_distill,
+    ),
+    Command(
         "plot",
         "plot RUN... -o fig.png",
         "training (Fig. 9) and test (Fig. 10) success curves of runs on one figure",

@@ -224,6 +224,91 @@ def add_reproduce(sub, name: str, summary: str | None) -> argparse.ArgumentParse
     return rp
 
 
+def add_distill(sub, name: str, summary: str | None) -> argparse.ArgumentParser:
+    from npc_sdk.train.config import MODEL_ENCODERS, DistillConfig
+
+    d = DistillConfig()
+    ds = sub.add_parser(
+        name,
+        **opt.listed(summary),
+        description="Train a smaller student on an exported policy's own action distributions, in the "
+        "teacher's env (its preset's, its observation and route parameters). Round 0: the teacher "
+        "plays; then the student plays and the teacher's command replaces its own with a probability "
+        "that halves each round (DAgger: the student learns to recover from its own mistakes). The "
+        "teacher labels every state with its probabilities and value; after each round the student is "
+        "fitted to every state so far (KL to the teacher's distribution, plus the value). Each round "
+        "ends in a checkpoint: `npc-sdk export RUN` writes the student with the teacher's contract; "
+        "`--resume` continues a run that --max-minutes stopped.",
+        formatter_class=opt.DefaultsHelp,
+        parents=[opt.no_progress("no progress bar")],
+    )
+    ds.add_argument("teacher", nargs="?", help="the exported policy to distil (.onnx); not with --resume")
+    ds.add_argument("--out", required=True, help="the run directory to write")
+    ds.add_argument(
+        "--encoder", choices=list(MODEL_ENCODERS), default=d.encoder, help="the student's visual encoder"
+    )
+    ds.add_argument(
+        "--hidden", type=opt.bounded_int(1, 4096), default=d.hidden, help="the student's dense width"
+    )
+    ds.add_argument(
+        "--rounds", type=opt.bounded_int(1, 1000), default=d.rounds, help="rounds of play, label, fit"
+    )
+    ds.add_argument(
+        "--episodes", type=opt.bounded_int(1, 10**6), default=d.episodes, help="episodes per round"
+    )
+    ds.add_argument(
+        "--epochs", type=opt.bounded_int(0, 1000), default=d.epochs, help="passes over the states per round"
+    )
+    ds.add_argument(
+        "--seed", type=opt.bounded_int(0, 2**31 - 1), default=d.seed, help="seed of the episodes and fits"
+    )
+    ds.add_argument(
+        "--max-minutes",
+        type=opt.bounded_float(0, 10**6, lo_open=True),
+        default=d.max_minutes,
+        help="stop after the round that passes this",
+    )
+    ds.add_argument("--resume", action="store_true", help="continue the distillation in --out")
+    ds.set_defaults(func=_distill)
+    return ds
+
+
+def _distill(args: argparse.Namespace) -> int:
+    from npc_sdk.train.config import DistillConfig
+    from npc_sdk.train.distill import distill
+
+    if not args.resume and not args.teacher:
+        print("npc-sdk distill: give the TEACHER.onnx to distil (or --resume a run)", file=sys.stderr)
+        return 2
+    cfg = DistillConfig(
+        encoder=args.encoder,
+        hidden=args.hidden,
+        rounds=args.rounds,
+        episodes=args.episodes,
+        epochs=args.epochs,
+        seed=args.seed,
+        max_minutes=args.max_minutes,
+    )
+    report = distill(
+        args.teacher,
+        args.out,
+        None if args.resume else cfg,
+        resume=args.resume,
+        progress=not args.no_progress,
+    )
+    s = report["student"]
+    print(f"student: {s['parameters']:,} parameters, {s['flops'] / 1e6:.2f} MFLOP a decision")
+    for r in report["rounds"]:
+        print(
+            f"round {r['round']}: teacher share {r['beta']:.3f}, success {r['success']:.3f}, "
+            f"{r['states']:,} states, KL {r['kl']}, agreement {r['agreement']:.3f}"
+        )
+    print(
+        report.get("stopped") or f"wrote {args.out}: export it with npc-sdk export {args.out} -o small.onnx"
+    )
+    return 0
+
+
 def add_plot(sub, name: str, summary: str | None) -> argparse.ArgumentParser:
     pl = sub.add_parser(
         name,

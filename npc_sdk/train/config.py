@@ -38,6 +38,7 @@ __all__ = [
     "TRAIN_BACKENDS",
     "A3CConfig",
     "CurriculumConfig",
+    "DistillConfig",
     "EnvConfig",
     "ModelConfig",
     "PretrainConfig",
@@ -51,6 +52,8 @@ _INT_MAX = 2**31 - 1
 """The largest value of an integer field that says none."""
 MODEL_CORES = ("ff", "lstm")
 """The network cores (``model.core``)."""
+MODEL_ENCODERS = ("paper", "compact")
+"""The visual encoders of ``npc_sdk.train.models``: the paper's (Fig. 2) and a compact one."""
 OPTIMIZERS = ("adam", "rmsprop")
 """The shared optimizers (``a3c.optimizer``)."""
 
@@ -147,6 +150,9 @@ class ModelConfig:
     """Stacked LSTM layers (1 for VAR2, 2 for VAR3)."""
     lstm_size: int = _int(128, 4096, lo=1)
     """Units per LSTM layer."""
+    encoder: str = _choice("paper", MODEL_ENCODERS)
+    """The visual encoder: ``paper`` (Fig. 2), or ``compact`` (strided down to 6 x 6 before the dense
+    layer; distilled students)."""
 
 
 @dataclass
@@ -501,3 +507,40 @@ def _yaml_load(text: str) -> Any:
         list("-+0123456789"),
     )
     return yaml.load(text, Loader=Loader) or {}  # a SafeLoader subclass
+
+
+@dataclass(frozen=True)
+class DistillConfig:
+    """A distillation run's settings (written to ``RUN/distill.json``)."""
+
+    encoder: str = "compact"
+    """The student's visual encoder (``models.ENCODERS``)."""
+    hidden: int = 64
+    """The width of the student's two dense layers."""
+    rounds: int = 6
+    """Rounds of play, label and fit."""
+    episodes: int = 100
+    """Episodes per round."""
+    epochs: int = 3
+    """Passes over all the states so far after each round."""
+    batch: int = 256
+    lr: float = 1e-3
+    value_coef: float = 0.5
+    seed: int = 0
+    max_minutes: float = 30.0
+    """Stop after the round that passes this many minutes of this invocation (resume with
+    ``--resume``)."""
+
+    def check(self) -> None:
+        if self.encoder not in MODEL_ENCODERS:
+            raise ConfigError(
+                f"encoder is {self.encoder!r}", path="$.encoder", expected=" or ".join(MODEL_ENCODERS)
+            )
+        for name, lo in (("hidden", 1), ("rounds", 1), ("episodes", 1), ("epochs", 0), ("batch", 1)):
+            value = getattr(self, name)
+            if not isinstance(value, int) or value < lo:
+                raise ConfigError(f"{name} is {value!r}", path=f"$.{name}", expected=f"an integer >= {lo}")
+        if not (self.lr > 0 and self.value_coef >= 0 and self.max_minutes > 0):
+            raise ConfigError(
+                "lr, value_coef or max_minutes out of range", expected="lr > 0, max_minutes > 0"
+            )

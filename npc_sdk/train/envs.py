@@ -89,4 +89,5 @@ def model_spec(config: TrainConfig) -> ModelSpec:
         hidden=m.hidden,
         lstm_layers=m.lstm_layers,
         lstm_size=m.lstm_size,
+        encoder=m.encoder,
     )

@@ -1,7 +1,9 @@
 """The paper's network (section III-B, Figs. 2-4) as encoder -> core -> heads.
 
 - Visual encoder (Fig. 2): conv 128 filters 4 x 4 stride 2, ReLU, conv 64 filters 2 x 2 stride 1, ReLU;
-  the T stacked frames are its input channels.
+  the T stacked frames are its input channels. The ``compact`` encoder (for distilled students,
+  ``npc-sdk distill``) strides down to a small map before the dense layer: conv 32 4 x 4 stride 2, conv
+  32 3 x 3 stride 2 (6 x 6), 1,152 features instead of 10,816.
 - Linear encoder: two dense ReLU layers of 30.
 - Core: ``ff`` (Fig. 3) two dense ReLU layers of ``hidden`` units, or ``lstm`` (Fig. 4) 1 or 2 stacked
   LSTM layers of 128 whose state ``(h, c)`` is an explicit input and output.
@@ -21,8 +23,21 @@ import torch
 from torch import nn
 
 from npc_sdk.runtime.contract import IMAGE_SIZE, NUM_COMMANDS
+from npc_sdk.train.config import MODEL_ENCODERS
 
-__all__ = ["FeedForwardCore", "ModelSpec", "NavNet", "RecurrentCore", "build_core", "select_commands"]
+__all__ = [
+    "ENCODERS",
+    "FeedForwardCore",
+    "ModelSpec",
+    "NavNet",
+    "RecurrentCore",
+    "build_core",
+    "model_cost",
+    "select_commands",
+]
+
+ENCODERS = MODEL_ENCODERS
+"""The visual encoders: the paper's (Fig. 2) and a compact one for distilled students."""
 
 State = tuple[torch.Tensor, torch.Tensor]
 
@@ -41,23 +56,38 @@ class ModelSpec:
     """Width of the two dense layers of the ff core."""
     lstm_layers: int = 1
     lstm_size: int = 128
+    encoder: str = "paper"
+    """The visual encoder: ``paper`` (Fig. 2) or ``compact`` (:data:`ENCODERS`)."""
 
     def to_dict(self) -> dict:
         return asdict(self)
 
 
 class VisualEncoder(nn.Module):
-    def __init__(self, frames: int) -> None:
+    def __init__(self, frames: int, kind: str = "paper") -> None:
         super().__init__()
-        self.net = nn.Sequential(
-            nn.Conv2d(frames, 128, kernel_size=4, stride=2),
-            nn.ReLU(),
-            nn.Conv2d(128, 64, kernel_size=2, stride=1),
-            nn.ReLU(),
-            nn.Flatten(),
-        )
-        side = (IMAGE_SIZE - 4) // 2 + 1 - 1  # 14 after conv 1, 13 after conv 2
-        self.out_features = 64 * side * side
+        if kind == "paper":
+            self.net = nn.Sequential(
+                nn.Conv2d(frames, 128, kernel_size=4, stride=2),
+                nn.ReLU(),
+                nn.Conv2d(128, 64, kernel_size=2, stride=1),
+                nn.ReLU(),
+                nn.Flatten(),
+            )
+            side = (IMAGE_SIZE - 4) // 2 + 1 - 1  # 14 after conv 1, 13 after conv 2
+            self.out_features = 64 * side * side
+        elif kind == "compact":
+            self.net = nn.Sequential(
+                nn.Conv2d(frames, 32, kernel_size=4, stride=2),
+                nn.ReLU(),
+                nn.Conv2d(32, 32, kernel_size=3, stride=2),
+                nn.ReLU(),
+                nn.Flatten(),
+            )
+            side = ((IMAGE_SIZE - 4) // 2 + 1 - 3) // 2 + 1  # 14 after conv 1, 6 after conv 2
+            self.out_features = 32 * side * side
+        else:
+            raise ValueError(f"encoder {kind!r}: expected one of {', '.join(ENCODERS)}")
 
     def forward(self, visual: torch.Tensor) -> torch.Tensor:
         return self.net(visual)
@@ -176,7 +206,7 @@ class NavNet(nn.Module):
         if spec.core not in ("ff", "lstm"):
             raise ValueError(f"core {spec.core!r}: expected 'ff' or 'lstm'")
         self.spec = spec
-        self.visual = VisualEncoder(spec.frames)
+        self.visual = VisualEncoder(spec.frames, spec.encoder)
         self.linear = LinearEncoder(spec.frames * spec.linear_size)
         self.core = build_core(spec, self.visual.out_features + self.linear.out_features)
         self._balance_branches()
@@ -230,6 +260,42 @@ class NavNet(nn.Module):
         """
         h = self.core.sequence(self.features(visual, linear), state, dones)
         return self.policy(h), self.value(h).squeeze(-1)
+
+
+def model_cost(net: NavNet) -> dict[str, int]:
+    """The network's parameters and its floating-point operations per decision (one NPC, one step:
+    a multiply and an add count two), from its layers' shapes."""
+    flops = 0
+
+    def count(module: nn.Module, inputs, output) -> None:
+        nonlocal flops
+        if isinstance(module, nn.Conv2d):
+            k = module.kernel_size[0] * module.kernel_size[1] * module.in_channels // module.groups
+            flops += 2 * output.numel() * k
+        elif isinstance(module, nn.Linear):
+            flops += 2 * module.in_features * module.out_features * (output.numel() // module.out_features)
+        elif isinstance(module, nn.LSTM):
+            for layer in range(module.num_layers):
+                width = module.input_size if layer == 0 else module.hidden_size
+                flops += 2 * 4 * module.hidden_size * (width + module.hidden_size)
+
+    hooks = [
+        m.register_forward_hook(count)
+        for m in net.modules()
+        if isinstance(m, (nn.Conv2d, nn.Linear, nn.LSTM))
+    ]
+    try:
+        spec = net.spec
+        with torch.no_grad():
+            net(
+                torch.zeros(1, spec.frames, IMAGE_SIZE, IMAGE_SIZE),
+                torch.zeros(1, spec.frames * spec.linear_size),
+                net.initial_state(1),
+            )
+    finally:
+        for h in hooks:
+            h.remove()
+    return {"parameters": int(sum(p.numel() for p in net.parameters())), "flops": int(flops)}
 
 
 def select_commands(logits: torch.Tensor, greedy: bool, generator: torch.Generator | None) -> torch.Tensor:

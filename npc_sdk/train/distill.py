@@ -68,6 +68,7 @@ class _Labels:
             "probs": np.stack(self.probs),
             "value": np.array(self.value, np.float32),
         }
+
         def write(tmp: Path) -> None:
             with tmp.open("wb") as f:  # a file, not a name: savez would add .npz to the temporary's
                 np.savez(f, **arrays)

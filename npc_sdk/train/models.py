@@ -66,28 +66,19 @@ class ModelSpec:
 class VisualEncoder(nn.Module):
     def __init__(self, frames: int, kind: str = "paper") -> None:
         super().__init__()
-        if kind == "paper":
-            self.net = nn.Sequential(
-                nn.Conv2d(frames, 128, kernel_size=4, stride=2),
-                nn.ReLU(),
-                nn.Conv2d(128, 64, kernel_size=2, stride=1),
-                nn.ReLU(),
-                nn.Flatten(),
-            )
-            side = (IMAGE_SIZE - 4) // 2 + 1 - 1  # 14 after conv 1, 13 after conv 2
-            self.out_features = 64 * side * side
+        if kind == "paper":  # (filters, kernel, stride) per layer, and the side of the last map
+            layers, side = ((128, 4, 2), (64, 2, 1)), (IMAGE_SIZE - 4) // 2 + 1 - 1  # 14, then 13
         elif kind == "compact":
-            self.net = nn.Sequential(
-                nn.Conv2d(frames, 32, kernel_size=4, stride=2),
-                nn.ReLU(),
-                nn.Conv2d(32, 32, kernel_size=3, stride=2),
-                nn.ReLU(),
-                nn.Flatten(),
-            )
-            side = ((IMAGE_SIZE - 4) // 2 + 1 - 3) // 2 + 1  # 14 after conv 1, 6 after conv 2
-            self.out_features = 32 * side * side
+            layers, side = ((32, 4, 2), (32, 3, 2)), ((IMAGE_SIZE - 4) // 2 + 1 - 3) // 2 + 1  # 14, then 6
         else:
             raise ValueError(f"encoder {kind!r}: expected one of {', '.join(ENCODERS)}")
+        convs: list[nn.Module] = []
+        channels = frames
+        for filters, kernel, stride in layers:
+            convs += [nn.Conv2d(channels, filters, kernel_size=kernel, stride=stride), nn.ReLU()]
+            channels = filters
+        self.net = nn.Sequential(*convs, nn.Flatten())
+        self.out_features = channels * side * side
 
     def forward(self, visual: torch.Tensor) -> torch.Tensor:
         return self.net(visual)

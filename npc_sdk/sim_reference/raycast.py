@@ -121,31 +121,157 @@ def _setup(o, d, t_start, size):
     return i, 0, INF, INF
 
 
+@njit(cache=True, inline="always", error_model="numpy")
+def _analytic(ox, oy, oz, dx, dy, dz, max_range, goal, obstacles):
+    """The nearest of the ground plane, the goal cylinder and the boxes along one ray, within
+    ``max_range``: (distance, code; 0 for none)."""
+    t_best = max_range
+    code_best = 0
+    if dz < 0.0:
+        tg = -oz / dz
+        if tg < t_best:
+            t_best = tg
+            code_best = GROUND
+    if goal[5] > 0.0:
+        t = _ray_cylinder(ox, oy, oz, dx, dy, dz, goal[0], goal[1], goal[2], goal[3], goal[4])
+        if t < t_best:
+            t_best = t
+            code_best = GOAL
+    for k in range(obstacles.shape[0]):
+        o = obstacles[k]
+        t = _ray_box(ox, oy, oz, dx, dy, dz, o[0], o[1], o[2], o[3], o[4], o[5])
+        if t < t_best:
+            t_best = t
+            code_best = int(o[6])
+    return t_best, code_best
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def _cell(active, n_active, best, hit, slope, oz, c0, c1, n, bottom, top, code, ix, iy):
+    """Test the column's rows still looking against the ``n`` spans of cell (ix, iy), crossed between
+    horizontal metres c0 and c1; a row that hits (or is past its nearest hit) stops looking. Returns
+    the rows still looking."""
+    j = 0
+    while j < n_active:
+        r = active[j]
+        if c0 >= best[r]:  # past its nearest hit: this row is final
+            n_active -= 1
+            active[j] = active[n_active]
+            continue
+        sl = slope[r]
+        ca = oz + sl * c0
+        cb = oz + sl * min(c1, best[r])
+        lo = min(ca, cb)
+        hi = max(ca, cb)
+        found = False
+        for k in range(n):
+            b = bottom[k, iy, ix]
+            tp = top[k, iy, ix]
+            if hi >= b and lo <= tp:
+                if b <= ca <= tp:
+                    th = c0
+                elif ca > tp:
+                    th = c0 + (tp - ca) / sl
+                else:
+                    th = c0 + (b - ca) / sl
+                if th < best[r]:
+                    best[r] = th
+                    hit[r] = code[k, iy, ix]
+                    found = True
+        if found:
+            n_active -= 1
+            active[j] = active[n_active]
+        else:
+            j += 1
+    return n_active
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def _block_meets(active, n_active, best, slope, oz, s0, s1, lo_b, hi_b):
+    """Whether any row still looking passes through the block's height range [lo_b, hi_b] between s0
+    and s1, the farthest of their nearest hits, and the rows still looking (those past their nearest
+    hit dropped)."""
+    meets = False
+    reach = 0.0
+    j = 0
+    while j < n_active:
+        r = active[j]
+        if s0 >= best[r]:  # past its nearest hit: this row is final
+            n_active -= 1
+            active[j] = active[n_active]
+            continue
+        reach = max(reach, best[r])
+        if not meets:
+            za = oz + slope[r] * s0
+            zb = oz + slope[r] * min(s1, best[r])
+            meets = min(za, zb) <= hi_b and max(za, zb) >= lo_b
+        j += 1
+    return meets, reach, n_active
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def _walk(active, n_active, best, hit, slope, ox, oy, oz, ex, ey, reach, count, bottom, top, code, cell, nx, ny,
+          bmin, bmax, block, nbx, nby):  # fmt: skip
+    """Two-level DDA along the column's horizontal direction (ex, ey), in horizontal metres up to the
+    farthest analytic hit: blocks of ``block`` cells whose span range no row's z range meets are skipped
+    whole, the others walked cell by cell (:func:`_cell`)."""
+    size = cell * block
+    bx, sbx, tbx, dbx = _setup(ox, ex, 0.0, size)
+    by, sby, tby, dby = _setup(oy, ey, 0.0, size)
+    s0 = 0.0
+    while s0 < reach and n_active > 0:
+        s1 = min(tbx, tby, reach)
+        if 0 <= bx < nbx and 0 <= by < nby:
+            meets, reach, n_active = _block_meets(
+                active, n_active, best, slope, oz, s0, s1, bmin[by, bx], bmax[by, bx]
+            )
+            s1 = min(s1, reach)
+            if meets:
+                ix, sx, tmx, tdx = _setup(ox, ex, s0, cell)
+                iy, sy, tmy, tdy = _setup(oy, ey, s0, cell)
+                c0 = s0
+                while c0 < s1 and n_active > 0:
+                    c1 = min(tmx, tmy, s1)
+                    if 0 <= ix < nx and 0 <= iy < ny:
+                        n = count[iy, ix]
+                        if n > 0:
+                            n_active = _cell(
+                                active, n_active, best, hit, slope, oz, c0, c1, n, bottom, top, code, ix, iy
+                            )
+                    if tmx < tmy:
+                        ix += sx
+                        c0 = tmx
+                        tmx += tdx
+                    else:
+                        iy += sy
+                        c0 = tmy
+                        tmy += tdy
+        elif (
+            (bx < 0 and sbx <= 0)
+            or (bx >= nbx and sbx >= 0)
+            or (by < 0 and sby <= 0)
+            or (by >= nby and sby >= 0)
+        ):
+            break  # left the grid for good
+        if tbx < tby:
+            bx += sbx
+            s0 = tbx
+            tbx += dbx
+        else:
+            by += sby
+            s0 = tby
+            tby += dby
+
+
 @njit(cache=True, error_model="numpy")
 def _cast(
-    out,
-    dist,
-    dirs,
-    ox,
-    oy,
-    oz,
-    yaw,
-    max_range,
-    count,
-    bottom,
-    top,
-    code,
-    cell,
-    nx,
-    ny,
-    goal,
-    obstacles,
-    bmin,
-    bmax,
-    block,
-    nbx,
-    nby,
-):
+    out, dist, dirs, ox, oy, oz, yaw, max_range, count, bottom, top, code, cell, nx, ny, goal, obstacles,
+    bmin, bmax, block, nbx, nby,
+):  # fmt: skip
+    """The image: per column, each row's analytic hit (:func:`_analytic`), then one walk of the grid
+    (:func:`_walk`) that every row of the column shares (their horizontal direction is one). The
+    helpers are inlined: one numba function per image (a call that takes arrays costs reference
+    counts)."""
     cy_ = math.cos(yaw)
     sy_ = math.sin(yaw)
     rows, cols = out.shape
@@ -157,9 +283,6 @@ def _cast(
     hit = np.empty(rows, np.int64)
     active = np.empty(rows, np.int64)
     for q in range(cols):
-        # Every ray of a column has the same horizontal direction (ex, ey): they cross the same cells
-        # in the same order, so the column walks the grid once and tests each cell against all the
-        # rays still looking, each with its own z range there.
         f0 = dirs[0, q, 0]
         l0 = dirs[0, q, 1]
         h0 = math.sqrt(f0 * f0 + l0 * l0)
@@ -171,41 +294,12 @@ def _cast(
             f = dirs[r, q, 0]
             lf = dirs[r, q, 1]
             dz = dirs[r, q, 2]
-            dx = f * cy_ - lf * sy_
-            dy = f * sy_ + lf * cy_
             h = math.sqrt(f * f + lf * lf)
             hn[r] = h
             slope[r] = dz / h
-            t_best = max_range
-            code_best = 0
-            if dz < 0.0:
-                tg = -oz / dz
-                if tg < t_best:
-                    t_best = tg
-                    code_best = GROUND
-            if goal[5] > 0.0:
-                t = _ray_cylinder(ox, oy, oz, dx, dy, dz, goal[0], goal[1], goal[2], goal[3], goal[4])
-                if t < t_best:
-                    t_best = t
-                    code_best = GOAL
-            for k in range(obstacles.shape[0]):
-                t = _ray_box(
-                    ox,
-                    oy,
-                    oz,
-                    dx,
-                    dy,
-                    dz,
-                    obstacles[k, 0],
-                    obstacles[k, 1],
-                    obstacles[k, 2],
-                    obstacles[k, 3],
-                    obstacles[k, 4],
-                    obstacles[k, 5],
-                )
-                if t < t_best:
-                    t_best = t
-                    code_best = int(obstacles[k, 6])
+            t_best, code_best = _analytic(
+                ox, oy, oz, f * cy_ - lf * sy_, f * sy_ + lf * cy_, dz, max_range, goal, obstacles
+            )
             out[r, q] = code_best
             dist[r, q] = t_best if code_best else max_range
             best[r] = t_best * h
@@ -213,99 +307,8 @@ def _cast(
             active[n_active] = r
             n_active += 1
             reach = max(reach, best[r])
-        # Two-level DDA in horizontal metres s up to the farthest analytic hit of the rows: blocks of
-        # `block` cells whose span range no row's z range meets are skipped whole; the others are
-        # walked cell by cell. (One function on purpose: a call that takes arrays costs atomic
-        # reference counts per call.)
-        size = cell * block
-        bx, sbx, tbx, dbx = _setup(ox, ex, 0.0, size)
-        by, sby, tby, dby = _setup(oy, ey, 0.0, size)
-        s0 = 0.0
-        while s0 < reach and n_active > 0:
-            s1 = min(tbx, tby, reach)
-            if 0 <= bx < nbx and 0 <= by < nby:
-                lo_b = bmin[by, bx]
-                hi_b = bmax[by, bx]
-                meets = False
-                reach = 0.0
-                j = 0
-                while j < n_active:
-                    r = active[j]
-                    if s0 >= best[r]:  # past its nearest hit: this row is final
-                        n_active -= 1
-                        active[j] = active[n_active]
-                        continue
-                    reach = max(reach, best[r])
-                    if not meets:
-                        za = oz + slope[r] * s0
-                        zb = oz + slope[r] * min(s1, best[r])
-                        meets = min(za, zb) <= hi_b and max(za, zb) >= lo_b
-                    j += 1
-                s1 = min(s1, reach)
-                if meets:
-                    ix, sx, tmx, tdx = _setup(ox, ex, s0, cell)
-                    iy, sy, tmy, tdy = _setup(oy, ey, s0, cell)
-                    c0 = s0
-                    while c0 < s1 and n_active > 0:
-                        c1 = min(tmx, tmy, s1)
-                        if 0 <= ix < nx and 0 <= iy < ny:
-                            n = count[iy, ix]
-                            if n > 0:
-                                j = 0
-                                while j < n_active:
-                                    r = active[j]
-                                    if c0 >= best[r]:  # past its nearest hit: this row is final
-                                        n_active -= 1
-                                        active[j] = active[n_active]
-                                        continue
-                                    sl = slope[r]
-                                    ca = oz + sl * c0
-                                    cb = oz + sl * min(c1, best[r])
-                                    lo = min(ca, cb)
-                                    hi = max(ca, cb)
-                                    found = False
-                                    for k in range(n):
-                                        b = bottom[k, iy, ix]
-                                        tp = top[k, iy, ix]
-                                        if hi >= b and lo <= tp:
-                                            if b <= ca <= tp:
-                                                th = c0
-                                            elif ca > tp:
-                                                th = c0 + (tp - ca) / sl
-                                            else:
-                                                th = c0 + (b - ca) / sl
-                                            if th < best[r]:
-                                                best[r] = th
-                                                hit[r] = code[k, iy, ix]
-                                                found = True
-                                    if found:
-                                        n_active -= 1
-                                        active[j] = active[n_active]
-                                    else:
-                                        j += 1
-                        if tmx < tmy:
-                            ix += sx
-                            c0 = tmx
-                            tmx += tdx
-                        else:
-                            iy += sy
-                            c0 = tmy
-                            tmy += tdy
-            elif (
-                (bx < 0 and sbx <= 0)
-                or (bx >= nbx and sbx >= 0)
-                or (by < 0 and sby <= 0)
-                or (by >= nby and sby >= 0)
-            ):
-                break  # left the grid for good
-            if tbx < tby:
-                bx += sbx
-                s0 = tbx
-                tbx += dbx
-            else:
-                by += sby
-                s0 = tby
-                tby += dby
+        _walk(active, n_active, best, hit, slope, ox, oy, oz, ex, ey, reach, count, bottom, top, code, cell, nx, ny,
+              bmin, bmax, block, nbx, nby)  # fmt: skip
         for r in range(rows):
             if hit[r] >= 0:
                 out[r, q] = hit[r]

@@ -210,8 +210,10 @@ def _block_meets(active, n_active, best, slope, oz, s0, s1, lo_b, hi_b):
 
 
 @njit(cache=True, inline="always", error_model="numpy")
-def _walk(active, n_active, best, hit, slope, ox, oy, oz, ex, ey, reach, count, bottom, top, code, cell, nx, ny,
-          bmin, bmax, block, nbx, nby):  # fmt: skip
+def _walk(
+    active, n_active, best, hit, slope, ox, oy, oz, ex, ey, reach,
+    count, bottom, top, code, cell, nx, ny, bmin, bmax, block, nbx, nby,
+):  # fmt: skip
     """Two-level DDA along the column's horizontal direction (ex, ey), in horizontal metres up to the
     farthest analytic hit: blocks of ``block`` cells whose span range no row's z range meets are skipped
     whole, the others walked cell by cell (:func:`_cell`)."""
@@ -307,8 +309,10 @@ def _cast(
             active[n_active] = r
             n_active += 1
             reach = max(reach, best[r])
-        _walk(active, n_active, best, hit, slope, ox, oy, oz, ex, ey, reach, count, bottom, top, code, cell, nx, ny,
-              bmin, bmax, block, nbx, nby)  # fmt: skip
+        _walk(
+            active, n_active, best, hit, slope, ox, oy, oz, ex, ey, reach,
+            count, bottom, top, code, cell, nx, ny, bmin, bmax, block, nbx, nby,
+        )  # fmt: skip
         for r in range(rows):
             if hit[r] >= 0:
                 out[r, q] = hit[r]

@@ -13,8 +13,6 @@ CODE = ("npc_sdk", "bench", "examples")
 
 STILL_LONG = {
     ("npc_sdk/runtime/group.py", "_decide"): 129,  # its observation builder is to be shared with NavEnv
-    ("npc_sdk/sim_reference/navgraph.py", "_expand"): 131,  # a numba kernel: split only with a benchmark
-    ("npc_sdk/sim_reference/raycast.py", "_cast"): 188,  # a numba kernel: split only with a benchmark
 }
 """The functions over the limit today, each at most as long as it is: none may grow, none may join."""
 

@@ -183,16 +183,26 @@ def _expand(h, climb, foot, blocked, u, cell, step, reach, penalty, out_v, out_c
     """The edges out of node ``u``: writes their target nodes and costs into ``out_v``/``out_c``.
 
     Returns how many. The arrays need room for ``16 * levels`` edges. ``climb`` and ``foot`` (same
-    shape as ``h``) describe stairs with walkable risers (:meth:`WalkGraph.from_world`).
+    shape as ``h``) describe stairs with walkable risers (:meth:`WalkGraph.from_world`). The straight
+    moves and jumps (:func:`_straight`), then the diagonal walks (:func:`_diagonal`), inlined.
     """
-    levels, ny, nx = h.shape
+    _, ny, nx = h.shape
     plane = ny * nx
-    count = 0
     lu = u // plane
     rem = u - lu * plane
     iy = rem // nx
     ix = rem - iy * nx
     hu = h[lu, iy, ix]
+    count = _straight(h, climb, foot, blocked, u, ix, iy, hu, cell, step, reach, penalty, out_v, out_c)
+    return _diagonal(h, climb, foot, blocked, u, ix, iy, hu, cell, step, out_v, out_c, count)
+
+
+@njit(cache=True, inline="always")
+def _straight(h, climb, foot, blocked, u, ix, iy, hu, cell, step, reach, penalty, out_v, out_c):
+    """The walks and steps to the 4 neighbours, and the forward jumps across gaps of 1 or 2 cells.
+    Returns the edges written."""
+    levels, ny, nx = h.shape
+    count = 0
     dxs = (1, -1, 0, 0)
     dys = (0, 0, 1, -1)
     for k in range(4):
@@ -257,6 +267,13 @@ def _expand(h, climb, foot, blocked, u, cell, step, reach, penalty, out_v, out_c
                 out_v[count] = (lv * ny + jy) * nx + jx
                 out_c[count] = cost
                 count += 1
+    return count
+
+
+@njit(cache=True, inline="always")
+def _diagonal(h, climb, foot, blocked, u, ix, iy, hu, cell, step, out_v, out_c, count):
+    """The diagonal walks after ``count`` edges. Returns the edges written in all."""
+    levels, ny, nx = h.shape
     # Diagonal walks, when both cells beside the diagonal are walkable at this height (no corner cutting).
     for ddx in (-1, 1):
         for ddy in (-1, 1):

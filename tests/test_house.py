@@ -11,10 +11,10 @@ LIMIT = 100
 CODE = ("npc_sdk", "bench", "examples")
 """Where the functions are: the package, the benchmarks, the examples (everything but the tests)."""
 
-STILL_LONG = {
-    ("npc_sdk/runtime/group.py", "_decide"): 129,  # its observation builder is to be shared with NavEnv
-}
-"""The functions over the limit today, each at most as long as it is: none may grow, none may join."""
+STILL_LONG: dict[tuple[str, str], int] = {}
+"""The functions over the limit today, each at most as long as it is: none may grow, none may join
+(the last three, NpcGroup._decide, navgraph._expand and raycast._cast, were split with their
+benchmarks beside them)."""
 
 
 def _lengths() -> dict[tuple[str, str], int]:

@@ -509,101 +509,21 @@ class NpcGroup:
 
     def _decide(self, ids: list[int], images: np.ndarray, checked: dict) -> set[int]:
         """Decide the NPCs ``ids`` (in row order): ``images`` holds their object codes and ``checked``
-        every NPC's checked sensors. The new frames, rewards and route progress are built on copies;
-        they replace the old ones only once the model has answered. Each blocked timer runs on the
-        seconds since the NPC's own last decision."""
+        every NPC's checked sensors. The new frames, rewards and route progress are built on copies
+        (:meth:`_gather`, :meth:`_frames`); they replace the old ones only once the model has answered
+        (:meth:`_commit`). Each blocked timer runs on the seconds since the NPC's own last decision."""
         npcs = [self._npcs[i] for i in ids]
         n = len(npcs)
-        c = self.policy.contract
         every = n == len(self._rows)  # every row (no stagger, or a first frame): the stack's fast path
         rows: slice | np.ndarray = slice(0, n) if every else np.array([m.row for m in npcs], np.intp)
         new_visual, new_linear = self._stack.staged(rows)  # kept by commit once the model answered
         visual = new_visual[:, -1]
         visual_frames(images, out=visual)
-        newest = new_linear[:, -1]
-        # Per NPC: plain Python lists (a numpy element write costs as much as the arithmetic).
-        body_radius, body_height = self.params.body_radius, self.params.body_height
-        positions: list[float] = []
-        goals: list[float] = []
-        yaw: list[float] = []
-        reward: list[float] = []
-        grounded: list[bool] = []
-        touch_wall: list[bool] = []
-        touched: list[bool] = []
-        previous: list[int] = []
-        rewards: list[Any] = []
-        trackers: list[RouteTracker | None] = []
-        features: list[RouteFeatures | None] = []
-        last: list[float] = []
-        fresh: list[int] = []
-        for i, npc in enumerate(npcs):
-            ctl = npc.controller
-            p = checked[npc.id][0]
-            pos = (p[0], p[1], ctl.z)  # the host's planar position, the controller's height
-            hit = touches_goal(pos, npc.goal, body_radius, body_height)
-            rw = copy.copy(npc.reward)
-            if npc.started:
-                last.append(rw.step(math.dist(pos, npc.goal), hit))
-            else:
-                fresh.append(i)
-                last.append(npc.last_reward)
-            rewards.append(rw)
-            positions.extend(pos)  # flat: numpy reads a flat list of floats 3x faster than tuples
-            if npc.tracker is not None:  # route-guided: past the goal horizon, the route goal
-                tr = copy.copy(npc.tracker)
-                rf = tr.update(pos, npc.since)
-                trackers.append(tr)
-                features.append(rf)
-                goals.extend(rf.goal or npc.goal)
-            else:
-                trackers.append(None)
-                features.append(None)
-                goals.extend(npc.goal)
-            yaw.append(ctl.yaw)
-            reward.append(last[-1])
-            grounded.append(ctl.grounded)
-            touch_wall.append(npc.touch_wall or checked[npc.id][3])
-            touched.append(hit)
-            previous.append(-1 if npc.previous is None else npc.previous)
-        linear = newest[:, : self._paper_size]
-        if n <= SCALAR_FRAMES_UP_TO:  # numpy's per-call cost outweighs a few scalar frames
-            for i in range(n):
-                linear_frame(
-                    positions[3 * i : 3 * i + 3],
-                    goals[3 * i : 3 * i + 3],
-                    yaw[i],
-                    grounded[i],
-                    positions[3 * i + 2],
-                    touch_wall[i],
-                    touched[i],
-                    None if previous[i] < 0 else previous[i],
-                    reward[i],
-                    animation_status=c.animation_status,
-                    out=linear[i],
-                )
-        else:
-            linear_frames(
-                np.fromiter(positions, np.float64, 3 * n).reshape(n, 3),
-                np.fromiter(goals, np.float64, 3 * n).reshape(n, 3),
-                yaw,
-                grounded,
-                touch_wall,
-                touched,
-                previous,
-                reward,
-                animation_status=c.animation_status,
-                out=linear,
-            )
-        if self.route_params is not None:
-            route_part = newest[:, self._paper_size :]
-            for i in range(n):
-                feat = features[i]
-                assert feat is not None  # a route-guided group tracks every NPC's route
-                x, y, z = positions[3 * i : 3 * i + 3]
-                route_frame(feat, (x, y, z), yaw[i], self.route_params, out=route_part[i])
-        for i in fresh:  # a new episode: its stack is padded with the first frame
+        g = self._gather(npcs, checked)
+        self._frames(new_linear[:, -1], g, n)
+        for i in g.fresh:  # a new episode: its stack is padded with the first frame
             new_visual[i] = visual[i]
-            new_linear[i] = newest[i]
+            new_linear[i] = new_linear[i, -1]
         state = None
         if self.policy.recurrent:
             # A recurrent policy's NPCs each carry their state (set on add and on every decision).
@@ -621,13 +541,93 @@ class NpcGroup:
         else:
             probs = result["probs"].tolist()
             commands = [self.sampler.sample(p) for p in probs]
-        # Commit.
         self._stack.commit(rows, new_visual, new_linear)
-        fresh_set = set(fresh)
+        self._commit(npcs, commands, g, result)
+        return {m.id for m in npcs}
+
+    def _gather(self, npcs: list[_Npc], checked: dict) -> _Gathered:
+        """Per deciding NPC, on copies: its reward's step, its route's progress, and the fields of its
+        linear frame, as plain Python lists (a numpy element write costs as much as the arithmetic)."""
+        body_radius, body_height = self.params.body_radius, self.params.body_height
+        g = _Gathered()
+        for i, npc in enumerate(npcs):
+            ctl = npc.controller
+            p = checked[npc.id][0]
+            pos = (p[0], p[1], ctl.z)  # the host's planar position, the controller's height
+            hit = touches_goal(pos, npc.goal, body_radius, body_height)
+            rw = copy.copy(npc.reward)
+            if npc.started:
+                g.last.append(rw.step(math.dist(pos, npc.goal), hit))
+            else:
+                g.fresh.append(i)
+                g.last.append(npc.last_reward)
+            g.rewards.append(rw)
+            g.positions.extend(pos)  # flat: numpy reads a flat list of floats 3x faster than tuples
+            if npc.tracker is not None:  # route-guided: past the goal horizon, the route goal
+                tr = copy.copy(npc.tracker)
+                rf = tr.update(pos, npc.since)
+                g.trackers.append(tr)
+                g.features.append(rf)
+                g.goals.extend(rf.goal or npc.goal)
+            else:
+                g.trackers.append(None)
+                g.features.append(None)
+                g.goals.extend(npc.goal)
+            g.yaw.append(ctl.yaw)
+            g.grounded.append(ctl.grounded)
+            g.touch_wall.append(npc.touch_wall or checked[npc.id][3])
+            g.touched.append(hit)
+            g.previous.append(-1 if npc.previous is None else npc.previous)
+        return g
+
+    def _frames(self, newest: np.ndarray, g: _Gathered, n: int) -> None:
+        """The newest linear frame of each deciding NPC, and its route part (route-guided)."""
+        c = self.policy.contract
+        linear = newest[:, : self._paper_size]
+        positions, reward = g.positions, g.last
+        if n <= SCALAR_FRAMES_UP_TO:  # numpy's per-call cost outweighs a few scalar frames
+            for i in range(n):
+                linear_frame(
+                    positions[3 * i : 3 * i + 3],
+                    g.goals[3 * i : 3 * i + 3],
+                    g.yaw[i],
+                    g.grounded[i],
+                    positions[3 * i + 2],
+                    g.touch_wall[i],
+                    g.touched[i],
+                    None if g.previous[i] < 0 else g.previous[i],
+                    reward[i],
+                    animation_status=c.animation_status,
+                    out=linear[i],
+                )
+        else:
+            linear_frames(
+                np.fromiter(positions, np.float64, 3 * n).reshape(n, 3),
+                np.fromiter(g.goals, np.float64, 3 * n).reshape(n, 3),
+                g.yaw,
+                g.grounded,
+                g.touch_wall,
+                g.touched,
+                g.previous,
+                reward,
+                animation_status=c.animation_status,
+                out=linear,
+            )
+        if self.route_params is not None:
+            route_part = newest[:, self._paper_size :]
+            for i in range(n):
+                feat = g.features[i]
+                assert feat is not None  # a route-guided group tracks every NPC's route
+                x, y, z = positions[3 * i : 3 * i + 3]
+                route_frame(feat, (x, y, z), g.yaw[i], self.route_params, out=route_part[i])
+
+    def _commit(self, npcs: list[_Npc], commands: list, g: _Gathered, result: dict) -> None:
+        """The decision kept: each NPC's reward, route progress, command and clocks."""
+        fresh_set = set(g.fresh)
         for i, (npc, command) in enumerate(zip(npcs, commands, strict=True)):
-            npc.reward, npc.last_reward = rewards[i], last[i]
-            if trackers[i] is not None:
-                npc.tracker, npc.route_features = trackers[i], features[i]
+            npc.reward, npc.last_reward = g.rewards[i], g.last[i]
+            if g.trackers[i] is not None:
+                npc.tracker, npc.route_features = g.trackers[i], g.features[i]
             npc.touch_wall = False
             npc.started = True
             npc.command = npc.previous = int(command)
@@ -635,7 +635,24 @@ class NpcGroup:
             npc.since = 0.0
             if self.policy.recurrent:
                 npc.state = (result["h_out"][:, i : i + 1].copy(), result["c_out"][:, i : i + 1].copy())
-        return {m.id for m in npcs}
+
+
+@dataclass
+class _Gathered:
+    """What :meth:`NpcGroup._gather` collects of the deciding NPCs, in row order."""
+
+    positions: list[float] = field(default_factory=list)
+    goals: list[float] = field(default_factory=list)
+    yaw: list[float] = field(default_factory=list)
+    grounded: list[bool] = field(default_factory=list)
+    touch_wall: list[bool] = field(default_factory=list)
+    touched: list[bool] = field(default_factory=list)
+    previous: list[int] = field(default_factory=list)
+    rewards: list[Any] = field(default_factory=list)
+    trackers: list[RouteTracker | None] = field(default_factory=list)
+    features: list[RouteFeatures | None] = field(default_factory=list)
+    last: list[float] = field(default_factory=list)
+    fresh: list[int] = field(default_factory=list)
 
 
 def _episode(who: str, position: object, yaw: object, goal: object, route: object):

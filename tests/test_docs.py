@@ -131,3 +131,19 @@ def test_the_real_level_runs_figures_are_their_eval_files():
         r = json.loads((ROOT / "bench" / "results" / "levels3-candidate" / folder / "eval.json").read_text())
         (line,) = [ln for ln in lines if ln.startswith(start)]
         assert _figure(r) in line.replace("**", ""), (folder, line)
+
+
+def test_the_mesh_level_figures_are_their_eval_files():
+    """docs/mesh-levels.md's evaluation of the imported house is bench/results/mesh-levels/'s files."""
+    page = (ROOT / "docs" / "mesh-levels.md").read_text(encoding="utf-8")
+    rows = {
+        "policy": "| guided (shipped) |",
+        "astar-stale": "| A*, the same stale route |",
+        "astar": "| A*, props known |",
+    }
+    for agent, start in rows.items():
+        r = json.loads((ROOT / "bench" / "results" / "mesh-levels" / f"house-{agent}.json").read_text())
+        assert r["episodes"] == 200 and r["prop_layout"] == "choke_cluster"
+        (line,) = [ln for ln in page.splitlines() if ln.startswith(start)]
+        assert _figure(r) in line.replace("**", ""), (agent, line)
+        assert f"| {r['spl']:.2f} |" in line

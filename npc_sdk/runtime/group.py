@@ -85,13 +85,14 @@ OBSTACLE = float(OBJECT_CODE_BY_NAME["obstacle"])
 
 @dataclass(frozen=True)
 class NpcSensors:
-    """What the host measured for one NPC this frame: the typed twin of the sensors dict that
-    :meth:`NpcGroup.update` also takes (the same fields and rules)."""
+    """What the host measured for one NPC this frame: the primary form of :meth:`NpcGroup.update`'s
+    sensors, read field by field (a mapping with the same keys is taken too, by the same rules)."""
 
     position: tuple[float, float, float]
     """The feet, after the host's physics (m)."""
-    support_height: float
-    """The highest walkable top at or below feet + step_height (m)."""
+    support_height: float | None = None
+    """The highest walkable top at or below feet + step_height (m); None only when the group senses
+    in a level (:meth:`NpcGroup.sense_in`), which measures it."""
     touch_wall: bool = False
     """The body touched a wall since the last frame."""
     velocity: tuple[float, float] | None = None
@@ -100,11 +101,9 @@ class NpcSensors:
     """When this NPC decides this frame (:meth:`NpcGroup.deciding`): 30 x 30 integer object codes."""
 
     def as_dict(self) -> dict[str, object]:
-        d: dict[str, object] = {
-            "position": self.position,
-            "support_height": self.support_height,
-            "touch_wall": self.touch_wall,
-        }
+        d: dict[str, object] = {"position": self.position, "touch_wall": self.touch_wall}
+        if self.support_height is not None:
+            d["support_height"] = self.support_height
         if self.velocity is not None:
             d["velocity"] = self.velocity
         if self.visual is not None:
@@ -414,7 +413,8 @@ class NpcGroup:
         for npc_id, x, y, z in bodies:
             s = out[npc_id]
             assert isinstance(s, dict)
-            s.setdefault("support_height", level.support_height(x, y, z, p.step_height, self._boxes))
+            if s.get("support_height") is None:
+                s["support_height"] = level.support_height(x, y, z, p.step_height, self._boxes)
             if npc_id in due and s.get("visual") is None:
                 others = [
                     (ox - r, oy - r, oz, ox + r, oy + r, oz + h, OBSTACLE)
@@ -665,12 +665,25 @@ def _episode(who: str, position: object, yaw: object, goal: object, route: objec
     return p, y, g, route
 
 
+class _Fields:
+    """An NpcSensors read as the mapping form is: ``get(name, default)`` (no dict built)."""
+
+    __slots__ = ("s",)
+
+    def __init__(self, s: NpcSensors) -> None:
+        self.s = s
+
+    def get(self, name: str, default: Any = None) -> Any:
+        value = getattr(self.s, name, default)
+        return default if value is None else value
+
+
 def _check_sensors(npc_id: int, s: object, deciding: bool):
     """One NPC's sensors, checked: position, planar velocity or None, support height, touch_wall and,
     on a decision frame, the image of object codes (else None)."""
     if isinstance(s, NpcSensors):
-        s = s.as_dict()
-    if not isinstance(s, Mapping):
+        s = _Fields(s)
+    elif not isinstance(s, Mapping):
         raise InputError(f"NPC {npc_id} sensors are {type(s).__name__}, expected an NpcSensors or a mapping")
     p = _vec3(s.get("position"), f"NPC {npc_id} position")
     v = s.get("velocity")

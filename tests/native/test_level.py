@@ -229,3 +229,36 @@ def test_the_python_group_senses_through_the_native_core(tmp_path, monkeypatch):
     level.close()
     with pytest.raises(Exception, match="closed"):
         level.image((1, 1, 1), 0.0)
+
+
+def test_typed_sensors_are_read_as_they_are_and_sensed_when_left_out(tmp_path, monkeypatch):
+    """NpcSensors is the primary form: read field by field; a group sensing in a level fills in the
+    support height and image an NpcSensors leaves out, and a group that does not says what is missing."""
+    from npc_sdk.errors import InputError
+    from npc_sdk.policies import policy_path
+    from npc_sdk.runtime import NpcGroup, NpcSensors, OnnxPolicy
+    from npc_sdk.runtime.native_level import NativeLevel
+
+    monkeypatch.setenv("NPC_SDK_CACHE", str(tmp_path / "cache"))
+    world = World.from_scene(load_scene("playground"), cache=False)
+    policy = OnnxPolicy(policy_path())
+    typed, plain = NpcGroup(policy, greedy=True), NpcGroup(policy, greedy=True)
+    level = NativeLevel(write_level(world, tmp_path / "p.npclevel"))
+    typed.sense_in(level)
+    plain.sense_in(level)
+    a = typed.add((5.0, 5.0, 0.0), 0.0, (12.0, 5.0, 0.0))
+    b = plain.add((5.0, 5.0, 0.0), 0.0, (12.0, 5.0, 0.0))
+    feet = (5.0, 5.0, 0.0)
+    for _ in range(30):
+        ot = typed.update(1 / 60, {a: NpcSensors(feet)})[a]
+        op = plain.update(1 / 60, {b: {"position": feet}})[b]
+        assert (ot.command, ot.controller.x, ot.controller.yaw) == (
+            op.command,
+            op.controller.x,
+            op.controller.yaw,
+        )
+        feet = (ot.controller.x, ot.controller.y, ot.controller.z)
+    host = NpcGroup(policy, greedy=True)
+    c = host.add((5.0, 5.0, 0.0), 0.0, (12.0, 5.0, 0.0))
+    with pytest.raises(InputError, match=f"NPC {c} support_height is None"):
+        host.update(1 / 60, {c: NpcSensors((5.0, 5.0, 0.0))})

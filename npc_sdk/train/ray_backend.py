@@ -7,11 +7,16 @@ learner. It sends every actor the current weights and the curriculum's stage; an
 ``n_steps`` decisions in each of its envs and returns the episodes it finished and the clipped
 gradient of the same A3C loss (:meth:`Worker.compute`). Each actor has ``CALLS_IN_FLIGHT`` (2) calls
 queued, so it starts its next rollout the moment one ends; the driver sends it another on the weights
-at hand, then applies the gradient with the run's optimizer
-(:func:`~npc_sdk.train.a3c.apply_gradients`) while the actor plays: the learner's work and the
-transfers overlap the rollouts. Each gradient is computed on weights that lack the actor's own two
-previous gradients and those the other actors sent meanwhile: asynchronous, as with Hogwild. The
-loss, the n-step/GAE returns and the optimizer are the local backend's own code.
+at hand, then applies every gradient that has come back since its last step in one step of the run's
+optimizer (their mean, :func:`~npc_sdk.train.a3c.apply_gradients`) while the actors play: the
+learner's work and the transfers overlap the rollouts, and its cost per worker falls as workers grow
+(one step per gradient capped a cluster at about 7 workers). The weights go out once per step, one
+object-store reference for every actor. Each gradient is computed on weights that lack the actor's
+own two previous gradients and those the other actors sent meanwhile: asynchronous, as with Hogwild;
+``RUN/learner.csv`` records each step's gradients and their staleness (the steps taken since the
+weights each was computed on). The loss, the n-step/GAE returns and the optimizer are the local
+backend's own code, and the local backend (one step per gradient) is the reference it is tested
+against.
 
 Everything else is the local backend's (:mod:`npc_sdk.train.trainer`): the config, the curriculum
 (owned by the driver, its stage sent with every call), ``metrics.csv``, ``losses.csv``, checkpoints,
@@ -36,6 +41,7 @@ import threading
 import time
 import traceback
 import warnings
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -260,62 +266,89 @@ class RayWorkers:
             self.error = f"the Ray learner failed:\n{traceback.format_exc()}"
 
     def _loop(self) -> None:
+        """Send rollouts, and apply the gradients that have come back since the last step in one
+        optimizer step (their mean): the learner's cost per worker falls as the workers grow, where one
+        step per gradient capped the cluster at about 7 workers (docs/training-at-scale.md). Each
+        gradient's staleness (the steps taken since the weights it was computed on) goes to
+        ``learner.csv`` with the step."""
         weights = self._weights()
+        version = 0  # optimizer steps taken: the weights a call carries are of this version
         stage = STAGES[self.stage.value]
-        inflight: dict = {}  # call -> (rank, which actor of that rank: self.started[rank] at the call)
+        inflight: dict = {}  # call -> (rank, which actor of that rank: self.started[rank], version)
+        failures = [0] * self.count
+        log = _LearnerLog(self.run.dir / "learner.csv")
 
         def submit(rank: int, count: int = 1) -> None:
             for _ in range(count):
-                inflight[self.actors[rank].step.remote(weights, stage)] = (rank, self.started[rank])
+                inflight[self.actors[rank].step.remote(weights, stage)] = (rank, self.started[rank], version)
 
         for r in range(self.count):
             submit(r, CALLS_IN_FLIGHT)
-        failures = [0] * self.count
-        while inflight and not self._stop.is_set():
-            ready, _ = ray.wait(list(inflight), num_returns=1, timeout=0.2)
-            if not ready:
-                continue
-            rank, which = inflight.pop(ready[0])
-            current = which == self.started[rank]
-            try:
-                episodes, stats, played, grads = ray.get(ready[0])
-            except (RayActorError, RayTaskError) as e:
-                if not current:  # a call queued on an actor already replaced: it died with it
+        try:
+            while inflight and not self._stop.is_set():
+                ready, _ = ray.wait(list(inflight), num_returns=1, timeout=0.2)
+                if not ready:
                     continue
-                failures[rank] += 1
-                if failures[rank] >= MAX_FAILURES_IN_A_ROW:
-                    self.error = f"worker {rank} failed {failures[rank]} times in a row:\n{e}"
-                    return
-                self.replaced += 1
-                seed = int(np.random.SeedSequence([self._seeds[rank], self.replaced]).generate_state(1)[0])
-                self._log(f"worker {rank} died ({_why(e)}); replaced by a new actor")
-                try:
-                    ray.kill(self.actors[rank])
-                except Exception as kill_error:  # already gone: nothing to stop
-                    self._log(f"worker {rank}: ray.kill of the dead actor said {kill_error}")
-                self.actors[rank] = self._new(rank, seed)
-                episodes, stats, played, grads = [], None, 0, None
-                calls = CALLS_IN_FLIGHT  # the new actor's queue
-            else:
-                if current:
-                    failures[rank] = 0
-                # Pipelined: the actor has its next call queued already and plays it while this
-                # gradient is applied; the call sent now, on the weights at hand, keeps
-                # CALLS_IN_FLIGHT queued. Its weights lack this gradient and the one of the call
-                # before it (a local Hogwild worker's lack only the other workers' updates).
-                calls = 1 if current else 0  # a replaced actor's late result: its slot is refilled
-            stage = STAGES[self.stage.value]
-            if stage != "done":
-                submit(rank, calls)
-            if grads is not None:
-                with self.run.lock:
-                    apply_gradients(self.run.shared, self.run.optimizer, _unflat(grads, self.run.shared))
-                self.decisions.value += played
-                weights = self._weights()
-            for ep in episodes:
-                self.queue.put(Report("episode", rank, ep))
-            if stats is not None:
-                self.queue.put(Report("update", rank, stats))
+                rest = [c for c in inflight if c != ready[0]]
+                if rest:  # every other result that is in already: one step for them all
+                    more, _ = ray.wait(rest, num_returns=len(rest), timeout=0)
+                    ready += more
+                batch: list[np.ndarray] = []
+                staleness: list[int] = []
+                for call in ready:
+                    rank, which, v = inflight.pop(call)
+                    outcome = self._outcome(call, rank, which == self.started[rank], failures)
+                    if outcome is None:
+                        return  # self.error says why
+                    episodes, stats, played, grads, calls = outcome
+                    stage = STAGES[self.stage.value]
+                    if stage != "done":
+                        submit(rank, calls)
+                    if grads is not None:
+                        batch.append(grads)
+                        staleness.append(version - v)
+                        self.decisions.value += played
+                    for ep in episodes:
+                        self.queue.put(Report("episode", rank, ep))
+                    if stats is not None:
+                        self.queue.put(Report("update", rank, stats))
+                if batch:
+                    mean = batch[0] if len(batch) == 1 else np.mean(batch, axis=0)
+                    with self.run.lock:
+                        apply_gradients(self.run.shared, self.run.optimizer, _unflat(mean, self.run.shared))
+                    version += 1
+                    weights = self._weights()
+                    log.write(version, staleness)
+        finally:
+            log.close()
+
+    def _outcome(self, call, rank: int, current: bool, failures: list[int]):
+        """One call's result: ``(episodes, stats, played, gradient or None, calls to submit)``; a dead
+        actor is replaced (its queue refilled); None when a worker failed too often (``self.error``)."""
+        try:
+            episodes, stats, played, grads = ray.get(call)
+        except (RayActorError, RayTaskError) as e:
+            if not current:  # a call queued on an actor already replaced: it died with it
+                return [], None, 0, None, 0
+            failures[rank] += 1
+            if failures[rank] >= MAX_FAILURES_IN_A_ROW:
+                self.error = f"worker {rank} failed {failures[rank]} times in a row:\n{e}"
+                return None
+            self.replaced += 1
+            seed = int(np.random.SeedSequence([self._seeds[rank], self.replaced]).generate_state(1)[0])
+            self._log(f"worker {rank} died ({_why(e)}); replaced by a new actor")
+            try:
+                ray.kill(self.actors[rank])
+            except Exception as kill_error:  # already gone: nothing to stop
+                self._log(f"worker {rank}: ray.kill of the dead actor said {kill_error}")
+            self.actors[rank] = self._new(rank, seed)
+            return [], None, 0, None, CALLS_IN_FLIGHT  # the new actor's queue
+        if current:
+            failures[rank] = 0
+        # Pipelined: the actor has its next call queued already and plays it while this gradient is
+        # applied; the call sent now, on the weights at hand, keeps CALLS_IN_FLIGHT queued. Its
+        # weights lack this gradient and the ones of the calls before it.
+        return episodes, stats, played, grads, 1 if current else 0  # a replaced actor's late result
 
     def dead(self) -> str | None:
         """The run's fatal error, if the learner met one (a replaced actor is not one)."""
@@ -332,6 +365,22 @@ class RayWorkers:
                 ray.kill(a)
             except Exception as e:  # an actor that is gone already
                 print(f"{self.run.dir}: stopping a Ray actor: {e}", file=sys.stderr)
+
+
+class _LearnerLog:
+    """``learner.csv``: per optimizer step, the gradients it applied and their staleness."""
+
+    def __init__(self, path: Path) -> None:
+        new = not path.exists()
+        self.f = path.open("a", buffering=1 << 16)
+        if new:
+            self.f.write("step,gradients,mean_staleness,max_staleness\n")
+
+    def write(self, step: int, staleness: list[int]) -> None:
+        self.f.write(f"{step},{len(staleness)},{sum(staleness) / len(staleness):.2f},{max(staleness)}\n")
+
+    def close(self) -> None:
+        self.f.close()
 
 
 def _why(e: Exception) -> str:

@@ -78,6 +78,13 @@ def test_the_ray_backend_learns_a_goal_straight_ahead(tiny_config, tmp_path):
     # rollouts that land between the curriculum's end and the learner's stop (a few of 20).
     walked = sum(int(r["length"]) for r in rows(tmp_path / "run"))
     assert summary["workers"] == 2 and walked <= summary["decisions"] <= walked + 200
+    # The learner's log: a step per row, every gradient applied once, each no staler than the calls
+    # in flight allow (its actor's own queued ones and the other actor's).
+    with (tmp_path / "run" / "learner.csv").open(newline="") as f:
+        steps = list(csv.DictReader(f))
+    assert [int(r["step"]) for r in steps] == list(range(1, len(steps) + 1))
+    assert all(1 <= int(r["gradients"]) <= 2 for r in steps)
+    assert all(0 <= float(r["mean_staleness"]) <= int(r["max_staleness"]) <= 6 for r in steps)
     assert not ray.is_initialized()  # the local instance it started is shut down
 
 

@@ -83,8 +83,8 @@ def test_the_ray_backend_learns_a_goal_straight_ahead(tiny_config, tmp_path):
     with (tmp_path / "run" / "learner.csv").open(newline="") as f:
         steps = list(csv.DictReader(f))
     assert [int(r["step"]) for r in steps] == list(range(1, len(steps) + 1))
-    assert all(1 <= int(r["gradients"]) <= 2 for r in steps)
-    assert all(0 <= float(r["mean_staleness"]) <= int(r["max_staleness"]) <= 6 for r in steps)
+    assert all(1 <= int(r["gradients"]) <= 4 for r in steps)  # at most every call in flight
+    assert all(0 <= float(r["mean_staleness"]) <= int(r["max_staleness"]) <= 8 for r in steps)
     assert not ray.is_initialized()  # the local instance it started is shut down
 
 

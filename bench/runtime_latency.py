@@ -120,6 +120,7 @@ def _row(policy, net, n: int, rng) -> dict:
         g.update(1 / 60, s)
 
     host = _best(host_frame)
+    native = _native_decision_frame(policy, n, codes)
     return {
         "npcs": n,
         "raw_session_run_us_per_npc": round(raw / n * 1e6, 2),
@@ -133,7 +134,32 @@ def _row(policy, net, n: int, rng) -> dict:
         "host_raw_frame_us_per_npc": round(host / n * 1e6, 2),
         "npcgroup_overhead_vs_host_raw_pct": round((frame - host) / raw * 100, 2),
         "decisions_per_s": round(n / frame, 1),
+        "native_group_decision_frame_us_per_npc": round(native / n * 1e6, 2),
+        "native_group_own_us_per_npc": round((native - raw) / n * 1e6, 2),
+        "npcgroup_own_us_per_npc": round((frame - raw) / n * 1e6, 2),
     }
+
+
+def _native_decision_frame(policy, n: int, codes: np.ndarray, seconds: float = 1.0) -> float:
+    """Best seconds of a NativeNpcGroup frame in which every NPC decides (the native core through
+    ctypes: one call a frame, its onnxruntime backend with one thread)."""
+    from npc_sdk.runtime.native_group import NativeNpcGroup
+
+    group = NativeNpcGroup(policy.path)
+    for k in range(n):
+        group.set_phase(group.add((5.0 + k % 30, 5.0 + k // 30, 0.0), 0.01 * k, (60.0, 60.0, 0.0)), 0.0)
+    positions = np.array([(5.0 + k % 30, 5.0 + k // 30, 0.0) for k in range(n)])
+    support, images = np.zeros(n), np.repeat(codes[None], n, axis=0)
+    best = float("inf")
+    end = time.perf_counter() + seconds
+    while time.perf_counter() < end or best == float("inf"):
+        t = time.perf_counter()
+        out = group.update_arrays(1 / 60, positions, support, images=images)
+        dt = time.perf_counter() - t
+        if out["decided"].all():
+            best = min(best, dt)
+    group.close()
+    return best
 
 
 def main() -> int:

@@ -31,7 +31,7 @@ from npc_sdk.runtime.contract import (
     linear_size,
 )
 from npc_sdk.runtime.controller import CharacterController, ControllerOutput, ControllerParams
-from npc_sdk.runtime.observation import BatchFrameStack, linear_frame, linear_frames, visual_frames
+from npc_sdk.runtime.observation import BatchFrameStack, linear_frames, npc_frame, visual_frames
 from npc_sdk.runtime.policy import OnnxPolicy
 from npc_sdk.runtime.reward import ProgressReward, touches_goal
 from npc_sdk.runtime.route import Route, RouteFeatures, RouteTracker, route_frame
@@ -585,34 +585,36 @@ class NpcGroup:
         c = self.policy.contract
         linear = newest[:, : self._paper_size]
         positions, reward = g.positions, g.last
-        if n <= SCALAR_FRAMES_UP_TO:  # numpy's per-call cost outweighs a few scalar frames
+        if n <= SCALAR_FRAMES_UP_TO:  # numpy's per-call cost outweighs a few scalar frames: one at a time
             for i in range(n):
-                linear_frame(
+                npc_frame(
+                    newest[i],
                     positions[3 * i : 3 * i + 3],
                     g.goals[3 * i : 3 * i + 3],
                     g.yaw[i],
                     g.grounded[i],
-                    positions[3 * i + 2],
                     g.touch_wall[i],
                     g.touched[i],
                     None if g.previous[i] < 0 else g.previous[i],
                     reward[i],
                     animation_status=c.animation_status,
-                    out=linear[i],
+                    paper_size=self._paper_size,
+                    route=g.features[i],
+                    route_params=self.route_params,
                 )
-        else:
-            linear_frames(
-                np.fromiter(positions, np.float64, 3 * n).reshape(n, 3),
-                np.fromiter(g.goals, np.float64, 3 * n).reshape(n, 3),
-                g.yaw,
-                g.grounded,
-                g.touch_wall,
-                g.touched,
-                g.previous,
-                reward,
-                animation_status=c.animation_status,
-                out=linear,
-            )
+            return
+        linear_frames(
+            np.fromiter(positions, np.float64, 3 * n).reshape(n, 3),
+            np.fromiter(g.goals, np.float64, 3 * n).reshape(n, 3),
+            g.yaw,
+            g.grounded,
+            g.touch_wall,
+            g.touched,
+            g.previous,
+            reward,
+            animation_status=c.animation_status,
+            out=linear,
+        )
         if self.route_params is not None:
             route_part = newest[:, self._paper_size :]
             for i in range(n):

@@ -32,6 +32,7 @@ __all__ = [
     "FrameStack",
     "linear_frame",
     "linear_frames",
+    "npc_frame",
     "visual_frame",
     "visual_frames",
 ]
@@ -104,6 +105,37 @@ def linear_frame(
         f[i + 2 + previous_command] = 1.0
     f[i + 2 + NUM_COMMANDS] = min(max(reward, -REWARD_CLIP), REWARD_CLIP)
     return f
+
+
+def npc_frame(
+    out: np.ndarray,
+    position: Sequence[float],
+    goal: Sequence[float],
+    yaw: float,
+    grounded: bool,
+    touch_wall: bool,
+    touch_goal: bool,
+    previous: int | None,
+    reward: float,
+    *,
+    animation_status: bool,
+    paper_size: int,
+    route=None,
+    route_params=None,
+) -> np.ndarray:
+    """One NPC's newest linear frame into ``out``: the paper's fields (:func:`linear_frame`, its height
+    the feet's), then for a route-guided policy its route's (``route``: the tracker's
+    ``RouteFeatures``, :func:`~npc_sdk.runtime.route.route_frame`). The one builder of a single NPC's
+    frame: ``NpcGroup``'s decisions and the reference sim's ``NavEnv`` both write through it."""
+    linear_frame(
+        position, goal, yaw, grounded, position[2], touch_wall, touch_goal, previous, reward,
+        animation_status=animation_status, out=out[:paper_size],
+    )  # fmt: skip
+    if route is not None:
+        from npc_sdk.runtime.route import route_frame
+
+        route_frame(route, position, yaw, route_params, out=out[paper_size:])
+    return out
 
 
 def linear_frames(

@@ -27,9 +27,9 @@ from npc_sdk.runtime.contract import (
     linear_size,
 )
 from npc_sdk.runtime.controller import ControllerParams
-from npc_sdk.runtime.observation import FrameStack, linear_frame, visual_frame
+from npc_sdk.runtime.observation import FrameStack, npc_frame, visual_frame
 from npc_sdk.runtime.reward import ProgressReward, touches_goal
-from npc_sdk.runtime.route import Route, RouteFeatures, RouteParams, RouteTracker, route_frame
+from npc_sdk.runtime.route import Route, RouteFeatures, RouteParams, RouteTracker
 from npc_sdk.sim_reference.body import AgentBody
 from npc_sdk.sim_reference.navgraph import SearchResult, WalkGraph
 from npc_sdk.sim_reference.raycast import RaySensor
@@ -379,28 +379,21 @@ class NavEnv(gym.Env):
         if self.tracker is not None:
             self.route_features = self.tracker.update((c.x, c.y, c.z), elapsed)
             goal = self.route_features.goal or goal  # the route goal, past the goal horizon
-        linear_frame(
+        npc_frame(
+            self._linear,
             (c.x, c.y, c.z),
             goal,
             c.yaw,
             c.grounded,
-            c.z,
             touch_wall,
             touch_goal,
             previous,
             reward,
             animation_status=self.animation_status,
-            out=self._linear[: self._paper_size],
+            paper_size=self._paper_size,
+            route=self.route_features if self.tracker is not None else None,
+            route_params=self.route_params,
         )
-        if self.tracker is not None:
-            assert self.route_features is not None  # set above, with the tracker
-            route_frame(
-                self.route_features,
-                (c.x, c.y, c.z),
-                c.yaw,
-                self.route_params,
-                out=self._linear[self._paper_size :],
-            )
 
     def _touching_goal(self) -> bool:
         assert self.task is not None

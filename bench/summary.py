@@ -28,6 +28,36 @@ def _cmd(result: dict, default: str) -> str:
     return recorded.removeprefix(".venv/bin/python ") if recorded else default
 
 
+def _sensing_and_learner_rows() -> list[tuple[str, str, str, str]]:
+    """The rows of bench/native_sensing.py and bench/learner_capacity.py, when their results are in."""
+    out = []
+    ns = _load("native_sensing.json")
+    if ns:
+        cmd, im = _cmd(ns, "bench/native_sensing.py"), ns["image"]
+        by_n = {r["npcs"]: r for r in ns["rows"]}
+        out.append(
+            ("native core: 30 x 30 image from the level file (numba caster beside it)",
+             f"{im['native_image_us']:.1f} µs ({im['numba_image_us']:.1f} µs)", f"<= {ns['budget']['native_image_us']} µs", cmd)
+        )  # fmt: skip
+        for n in (1, 128, 1000):
+            if n in by_n:
+                r = by_n[n]
+                out.append(
+                    (f"native core sensing itself: whole NPC per decision, {n} NPCs (host casting with numba)",
+                     f"{r['core_sensing_us_per_npc']:,.0f} µs ({r['host_numba_sensing_us_per_npc']:,.0f} µs)", "(lower)", cmd)
+                )  # fmt: skip
+    lc = _load("learner_capacity.json")
+    if lc:
+        cmd = _cmd(lc, "bench/learner_capacity.py")
+        for preset, e in lc["presets"].items():
+            out.append(
+                (f"Ray learner capacity, {preset} network: worker-equivalents (gradients/s)",
+                 f"{e['worker_equivalents']:,.1f} ({e['capacity_gradients_per_s']:,.0f})",
+                 f">= {lc['budget']['guided_worker_equivalents']}" if preset == "guided" else "", cmd)
+            )  # fmt: skip
+    return out
+
+
 def rows() -> list[tuple[str, str, str, str]]:
     """(figure, measured, budget, command) rows of the benchmarks that have results."""
     out = []
@@ -91,30 +121,7 @@ def rows() -> list[tuple[str, str, str, str]]:
                 ("native core: decision overhead over session.run, 128 NPCs", f"{r128['decision_overhead_pct']:+.1f} %",
                  f"<= {b['decision_overhead_pct_batch128']} %", cmd),
             ]  # fmt: skip
-    ns = _load("native_sensing.json")
-    if ns:
-        cmd, im = _cmd(ns, "bench/native_sensing.py"), ns["image"]
-        by_n = {r["npcs"]: r for r in ns["rows"]}
-        out.append(
-            ("native core: 30 x 30 image from the level file (numba caster beside it)",
-             f"{im['native_image_us']:.1f} µs ({im['numba_image_us']:.1f} µs)", f"<= {ns['budget']['native_image_us']} µs", cmd)
-        )  # fmt: skip
-        for n in (1, 128, 1000):
-            if n in by_n:
-                r = by_n[n]
-                out.append(
-                    (f"native core sensing itself: whole NPC per decision, {n} NPCs (host casting with numba)",
-                     f"{r['core_sensing_us_per_npc']:,.0f} µs ({r['host_numba_sensing_us_per_npc']:,.0f} µs)", "(lower)", cmd)
-                )  # fmt: skip
-    lc = _load("learner_capacity.json")
-    if lc:
-        cmd = _cmd(lc, "bench/learner_capacity.py")
-        for preset, e in lc["presets"].items():
-            out.append(
-                (f"Ray learner capacity, {preset} network: worker-equivalents (gradients/s)",
-                 f"{e['worker_equivalents']:,.1f} ({e['capacity_gradients_per_s']:,.0f})",
-                 f">= {lc['budget']['guided_worker_equivalents']}" if preset == "guided" else "", cmd)
-            )  # fmt: skip
+    out += _sensing_and_learner_rows()
     rs = _load("ray_scaling.json")
     if rs:
         cmd = _cmd(rs, "bench/ray_scaling.py")

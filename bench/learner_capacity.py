@@ -75,6 +75,9 @@ def _absorb(preset: str, grads: np.ndarray, played: int, period: float, actors: 
         def set_replay(self, replay) -> None:
             del replay
 
+        def node(self) -> str:
+            return "synthetic"
+
         def step(self, weights, stage: str):
             del weights, stage
             time.sleep(self.period)

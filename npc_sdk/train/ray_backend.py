@@ -50,7 +50,7 @@ from torch.nn.utils import parameters_to_vector, vector_to_parameters
 
 try:
     import ray
-    from ray.exceptions import RayActorError, RayTaskError
+    from ray.exceptions import RayError, RayTaskError
 except ImportError as e:  # the backend is an extra: npc-sdk[ray]
     raise ImportError(
         "the Ray backend needs ray: pip install 'npc-sdk[ray]' (ray, version pinned in constraints.txt)"
@@ -122,6 +122,11 @@ class RolloutActor:
         vector_to_parameters(_tensor(weights), worker.local.parameters())
         episodes, stats, played, grads = worker.compute(sync=False)
         return episodes, stats, played, None if grads is None else _flat(grads)
+
+    def node(self) -> str:
+        """Where this actor runs: its node's IP and id (for the run's events.log)."""
+        context = ray.get_runtime_context()
+        return f"{ray.util.get_node_ip_address()} {context.get_node_id()[:12]}"
 
     def set_replay(self, replay) -> None:
         """The pretraining's labelled states, for the replay term (before the first :meth:`step`)."""
@@ -236,6 +241,8 @@ class RayWorkers:
         if replay is not None:  # put once; every actor (and every replacement) reads the same copy
             self._replay = ray.put({k: np.asarray(v) for k, v in replay.items()})
             ray.get([a.set_replay.remote(self._replay) for a in actors])
+        for rank, where in enumerate(ray.get([a.node.remote() for a in actors])):
+            self._log(f"worker {rank} runs on node {where}")
         self._stop = threading.Event()
         self._thread = threading.Thread(target=self._learn, name="npc-sdk-ray-learner", daemon=True)
         self._thread.start()
@@ -327,7 +334,7 @@ class RayWorkers:
         actor is replaced (its queue refilled); None when a worker failed too often (``self.error``)."""
         try:
             episodes, stats, played, grads = ray.get(call)
-        except (RayActorError, RayTaskError) as e:
+        except RayError as e:  # the actor died, its env raised, or its node (and the result) was lost
             if not current:  # a call queued on an actor already replaced: it died with it
                 return [], None, 0, None, 0
             failures[rank] += 1

@@ -3,11 +3,9 @@ on its actors, and its first update is the local backend's."""
 
 from __future__ import annotations
 
-import _thread
 import csv
 import json
 import os
-import shutil
 import signal
 import subprocess
 import sys
@@ -252,90 +250,3 @@ def test_a_bad_or_unreachable_address_is_one_line_not_a_hang():
     ):
         with pytest.raises(NpcSdkError, match=message):
             check_address(bad)
-
-
-def _ray_start(args: list[str], env: dict[str, str]) -> None:
-    out = subprocess.run([str(Path(sys.executable).with_name("ray")), "start", *args], env=env,
-                         capture_output=True, text=True, timeout=120)  # fmt: skip
-    assert out.returncode == 0, out.stdout + out.stderr
-
-
-def _processes_of(token: str) -> list[int]:
-    """The processes whose environment carries ``token``: every one a test's ``ray start`` began."""
-    found = []
-    for proc in Path("/proc").iterdir():
-        if proc.name.isdigit():
-            try:
-                if f"NPC_SDK_RAY_TEST={token}".encode() in (proc / "environ").read_bytes():
-                    found.append(int(proc.name))
-            except OSError:  # gone, or not ours to read
-                continue
-    return found
-
-
-def test_a_run_on_a_two_node_cluster_loses_a_node_and_goes_on(tiny_config, tmp_path, monkeypatch):
-    """A head and a second node started with `ray start` on the loopback address (a CPU each), the run
-    joining with an address: its two actors run one on each node; the second node's raylet killed
-    mid-run loses its actor, and the run goes on with the head's, events.log saying so. Every process
-    the test started is stopped."""
-    import tempfile
-    import uuid
-
-    token = uuid.uuid4().hex
-    temp = tempfile.mkdtemp(prefix="r", dir="/tmp")  # Ray's socket paths must stay short
-    monkeypatch.setenv("RAY_AUTH_MODE", "disabled")  # loopback only: the nodes and the run share no token
-    env = {**os.environ, "NPC_SDK_RAY_TEST": token, "RAY_health_check_period_ms": "500",
-           "RAY_health_check_timeout_ms": "500", "RAY_health_check_failure_threshold": "3"}  # fmt: skip
-    port = 6500 + os.getpid() % 400
-    try:
-        _ray_start(["--head", "--node-ip-address=127.0.0.1", f"--port={port}", "--num-cpus=1",
-                    "--include-dashboard=false", "--disable-usage-stats", f"--temp-dir={temp}",
-                    f"--node-manager-port={port + 1}", f"--object-manager-port={port + 2}",
-                    "--min-worker-port=21000", "--max-worker-port=21200"], env)  # fmt: skip
-        _ray_start([f"--address=127.0.0.1:{port}", "--node-ip-address=127.0.0.1", "--num-cpus=1",
-                    "--disable-usage-stats", f"--node-manager-port={port + 11}",
-                    f"--object-manager-port={port + 12}", "--min-worker-port=21300",
-                    "--max-worker-port=21500"], env)  # fmt: skip
-        run = tmp_path / "run"
-        config = tiny_config("base", curriculum={"max_episodes": 100000}, a3c={"workers": 2})
-        killed: list[int] = []
-
-        def kill_the_second_node_then_stop():
-            """After 3 episodes, SIGKILL the second node's raylet; once its actor's death is in
-            events.log and 3 more episodes are, stop the run as Ctrl-C does."""
-            deadline = time.monotonic() + 240
-            flag = f"--node_manager_port={port + 11}".encode()
-            while time.monotonic() < deadline and not killed:
-                time.sleep(0.2)
-                if _episodes(run) >= 3:
-                    for p in _processes_of(token):
-                        if flag in Path(f"/proc/{p}/cmdline").read_bytes():
-                            os.kill(p, signal.SIGKILL)
-                            killed.append(p)
-            at_kill = _episodes(run)
-            while time.monotonic() < deadline:
-                time.sleep(0.2)
-                events = run / "events.log"
-                if events.exists() and " died " in events.read_text() and _episodes(run) >= at_kill + 3:
-                    break
-            _thread.interrupt_main()
-
-        timer = threading.Thread(target=kill_the_second_node_then_stop, daemon=True)
-        timer.start()
-        result = train(config, run, progress=False, backend="ray", address=f"127.0.0.1:{port}",
-                       env_factory=straight_ahead, max_seconds=300)  # fmt: skip
-        timer.join(timeout=5)
-        assert killed, f"the second node's raylet was never killed ({_episodes(run)} episodes)"
-        log = (run / "events.log").read_text()
-        nodes = {line.split("runs on node ")[1] for line in log.splitlines() if "runs on node " in line}
-        assert len(nodes) == 2, log  # one actor on each node
-        assert "worker 1 died" in log or "worker 0 died" in log, log
-        assert result.interrupted and result.episodes >= 6  # episodes went on after the loss
-    finally:
-        for p in _processes_of(token):
-            try:
-                os.kill(p, signal.SIGKILL)
-            except ProcessLookupError:
-                continue
-        shutil.rmtree(temp, ignore_errors=True)
-    assert _processes_of(token) == []

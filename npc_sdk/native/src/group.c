@@ -109,7 +109,7 @@ struct npc_group {
     npc_sensors *sensed;        /* what the core measured for each NPC of the call */
     uint8_t *images;            /* their images, PIXELS each */
     double *seen;               /* the boxes one NPC's rays test: 7 doubles each */
-    int sensed_capacity, seen_capacity;
+    int sensed_capacity, seen_capacity, images_capacity;
 };
 
 #define fail npc_fail
@@ -798,13 +798,9 @@ int npc_update_sensed(npc_group *g, double dt, int32_t n, const int32_t *ids, co
     if (n != g->count) return fail(NPC_ERR_ARGUMENT, "npc_update_sensed: n is %d, the group has %d NPCs", (int)n, g->count);
     if (n > 0 && (!ids || !bodies || !outputs))
         return fail(NPC_ERR_ARGUMENT, "npc_update_sensed: NULL %s", !ids ? "ids" : (!bodies ? "bodies" : "outputs"));
-    if (reserve((void **)&g->sensed, &g->sensed_capacity, n, sizeof *g->sensed))
+    if (reserve((void **)&g->sensed, &g->sensed_capacity, n, sizeof *g->sensed) ||
+        reserve((void **)&g->images, &g->images_capacity, n, PIXELS)) /* grown, never reallocated per frame */
         return fail(NPC_ERR_INTERNAL, "npc_update_sensed: out of memory");
-    {
-        void *q = realloc(g->images, (size_t)(n ? n : 1) * PIXELS);
-        if (!q) return fail(NPC_ERR_INTERNAL, "npc_update_sensed: out of memory");
-        g->images = q;
-    }
     if ((call = ++g->calls) == 0) {
         memset(g->stamp, 0, (size_t)g->capacity * sizeof *g->stamp);
         call = g->calls = 1;

@@ -874,8 +874,8 @@ class ImportParams:
     """What the body climbs (m): air that opens to the rest by less than this is closed in (a pocket
     inside a shell drawn without its bottom)."""
     body_height: float = field(default_factory=lambda: ControllerParams().body_height)
-    """The body's height (m): recorded with the scene's source; the walk graph applies it (a span
-    with less clearance above it than this is not stood on)."""
+    """The body's height (m): recorded with the scene's source only; the import does not use it (the
+    walk graph takes the body's height from the controller's parameters)."""
 
 
 @dataclass

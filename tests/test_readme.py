@@ -49,7 +49,7 @@ def test_a_readme_snippet_runs_as_written(code, tmp_path, monkeypatch):
     names = set(namespace)
     if "group" in names and "npc" in names:  # an NPC was added: the group knows it
         group, npc = namespace["group"], namespace["npc"]
-        assert group.route_status(npc)[1] >= 0.0
+        assert npc in group.ids
     if "obs" in names:  # the gymnasium snippet: the shapes its comment gives
         said = re.search(r'"visual": (\(.*?\)), "linear": (\(.*?\))', code)
         obs = namespace["obs"]

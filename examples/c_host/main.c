@@ -1,7 +1,7 @@
 /* A native host for npc-sdk: loads a policy, drives N NPCs for M frames on synthetic sensors, and
  * prints every NPC's output each frame as CSV (frame,id,command,decided,x,y,z,yaw,anim_state). A crate
  * the route does not know stands at x = 4.2 before the NPCs; one stalled there is blocked on its route
- * (npc_route_blocked), and the host gives it a route around the crate.
+ * (npc_output.blocked), and the host gives it a route around the crate.
  *
  *   make CAPI=../../build/capi && . ../../build/capi/npc_sdk_env.sh && ./c_host ../../npc_sdk/policies/guided.onnx 4 120
  */
@@ -76,35 +76,26 @@ int main(int argc, char **argv) {
                 sensors[i].x = 4.2;
                 sensors[i].touch_wall = 1;
             }
-            if (guided && out[i].decided) { /* stalled on its route: plan around where it could not go */
-                int32_t blocked = 0;
-                double where[3];
-                check(npc_route_blocked(group, ids[i], &blocked, where), "npc_route_blocked");
-                if (blocked) {
-                    const double detour[9] = {sensors[i].x, sensors[i].y, sensors[i].z, sensors[i].x, 5.0, 0.0, 8.0, 5.0 + i, 0.2};
-                    const int32_t kinds[3] = {NPC_LINK_WALK, NPC_LINK_WALK, NPC_LINK_STEP_UP};
-                    fprintf(stderr, "frame %d: NPC %d blocked at (%.3f, %.3f, %.3f): a route around it\n", f, ids[i],
-                            where[0], where[1], where[2]);
-                    check(npc_set_route(group, ids[i], 3, detour, kinds), "npc_set_route");
-                }
+            if (guided && out[i].decided && out[i].blocked) { /* stalled on its route: plan around it */
+                const double *where = out[i].blocked_at;
+                const double detour[9] = {sensors[i].x, sensors[i].y, sensors[i].z, sensors[i].x, 5.0, 0.0, 8.0, 5.0 + i, 0.2};
+                const int32_t kinds[3] = {NPC_LINK_WALK, NPC_LINK_WALK, NPC_LINK_STEP_UP};
+                fprintf(stderr, "frame %d: NPC %d blocked at (%.3f, %.3f, %.3f): a route around it\n", f, ids[i],
+                        where[0], where[1], where[2]);
+                check(npc_set_route(group, ids[i], 3, detour, kinds), "npc_set_route");
             }
             printf("%d,%d,%d,%d,%.9f,%.9f,%.9f,%.9f,%d\n", f, out[i].id, out[i].command, out[i].decided, out[i].x,
                    out[i].y, out[i].z, out[i].yaw, out[i].anim_state);
         }
     }
     if (guided) {
-        for (int i = 0; i < n; i++) {
-            int32_t off = 0;
-            double progress = 0.0;
-            check(npc_route_status(group, ids[i], &off, &progress), "npc_route_status");
-            fprintf(stderr, "route of NPC %d: off_route %d, progress %.6f m\n", ids[i], off, progress);
-        }
+        for (int i = 0; i < n; i++) /* route status: in the outputs, as of the last decision */
+            fprintf(stderr, "route of NPC %d: off_route %d, progress %.6f m\n", out[i].id, out[i].off_route,
+                    out[i].route_progress);
         const double bad[6] = {0.0, 0.0, 0.0, NAN, 1.0, 0.0};
         if (npc_set_route(group, ids[0], 2, bad, NULL) != NPC_ERR_RANGE) return 13;
         fprintf(stderr, "bad route rejected: %s\n", npc_last_error());
         if (npc_set_route(group, ids[0], 1, bad, NULL) != NPC_ERR_ARGUMENT) return 14;
-        if (npc_route_status(group, 999, NULL, NULL) != NPC_ERR_ARGUMENT) return 15;
-        if (npc_route_blocked(group, ids[0], NULL, NULL) != NPC_ERR_ARGUMENT) return 16;
     }
     /* Bad calls return an error code and a message, and never crash. */
     if (npc_update(group, -1.0, n, ids, sensors, out) != NPC_ERR_RANGE) return 3;

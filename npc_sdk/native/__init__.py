@@ -119,5 +119,6 @@ def cdef() -> str:
             elif s.startswith("#") or s in ('extern "C" {', "}") or not s:
                 continue
             else:
-                out.append(line.replace("NPC_API ", ""))  # the export attribute is the compiler's
+                # the export and deprecation attributes are the compiler's
+                out.append(line.replace("NPC_API ", "").replace("NPC_DEPRECATED ", ""))
     return "\n".join(out) + "\n"

@@ -345,8 +345,8 @@ def _bind_routes(ffi) -> None:
             )
         if int(npc_id) not in group.ids:
             return _fail(NPC_ERR_ARGUMENT, f"npc_route_status: no NPC with id {npc_id} (ids: {group.ids})")
-        status = group.route_status(int(npc_id))
-        off_out[0], progress_out[0] = int(status[0]), status[1]
+        rf = group._route_last(int(npc_id))  # the deprecated poll; NpcOutput carries the same
+        off_out[0], progress_out[0] = (0, 0.0) if rf is None else (int(rf.off_route), float(rf.progress))
         return NPC_OK
 
     @ffi.def_extern()
@@ -357,7 +357,8 @@ def _bind_routes(ffi) -> None:
             return _fail(NPC_ERR_ARGUMENT, "npc_route_blocked: blocked_out and where_out must not be NULL")
         if int(npc_id) not in group.ids:
             return _fail(NPC_ERR_ARGUMENT, f"npc_route_blocked: no NPC with id {npc_id} (ids: {group.ids})")
-        blocked, where = group.route_blocked(int(npc_id))
+        rf = group._route_last(int(npc_id))  # the deprecated poll; NpcOutput carries the same
+        blocked, where = (False, None) if rf is None else (rf.blocked, rf.blocked_at)
         blocked_out[0] = int(blocked)
         where_out[0], where_out[1], where_out[2] = where if where is not None else (0.0, 0.0, 0.0)
         return NPC_OK
@@ -375,7 +376,8 @@ def _declarations() -> tuple[str, str]:
         if define:
             keep.append(f"#define {define[1]} {define[2]}")  # cffi reads plain integer macros
         elif ln.strip() and not ln.lstrip().startswith("#"):
-            keep.append(ln.replace("NPC_API ", ""))  # the export attribute is the compiler's
+            # the export and deprecation attributes are the compiler's
+            keep.append(ln.replace("NPC_API ", "").replace("NPC_DEPRECATED ", ""))
     code = "\n".join(keep)
     types = code[: code.index("const char *npc_version")]
     funcs = code[code.index("const char *npc_version") :]

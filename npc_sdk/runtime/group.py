@@ -13,6 +13,7 @@ from __future__ import annotations
 import copy
 import dataclasses
 import math
+import warnings
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any, cast
@@ -135,6 +136,14 @@ class NpcOutput:
     with :meth:`NpcGroup.set_route`."""
     blocked_at: tuple[float, float, float] | None = None
     """While ``blocked``: the place on the route it could not reach (x, y, z)."""
+
+
+def _deprecated(name: str, fields: str) -> None:
+    warnings.warn(
+        f"{name} is deprecated and goes in 2.0: read {fields} of the NpcOutput that update() returns",
+        DeprecationWarning,
+        stacklevel=3,
+    )
 
 
 class NpcGroup:
@@ -341,16 +350,23 @@ class NpcGroup:
             )
 
     def route_status(self, npc_id: int) -> tuple[bool, float]:
-        """``(off_route, progress)`` of ``npc_id`` at the last decision (``(False, 0.0)`` before it,
-        and for policies that take no route)."""
-        rf = self._get(npc_id).route_features
+        """Deprecated (removed in 2.0): read ``off_route`` and ``route_progress`` of the
+        :class:`NpcOutput` that :meth:`update` returns, the one place a host reads route status."""
+        _deprecated("NpcGroup.route_status()", "off_route and route_progress")
+        rf = self._route_last(npc_id)
         return (False, 0.0) if rf is None else (bool(rf.off_route), float(rf.progress))
 
     def route_blocked(self, npc_id: int) -> tuple[bool, tuple[float, float, float] | None]:
-        """``(blocked, blocked_at)`` of ``npc_id`` at the last decision (contract 1.3): whether it is
-        stalled on its route, and the place on the route it could not reach (None unless blocked)."""
-        rf = self._get(npc_id).route_features
+        """Deprecated (removed in 2.0): read ``blocked`` and ``blocked_at`` of the :class:`NpcOutput`
+        that :meth:`update` returns, the one place a host reads route status."""
+        _deprecated("NpcGroup.route_blocked()", "blocked and blocked_at")
+        rf = self._route_last(npc_id)
         return (False, None) if rf is None else (bool(rf.blocked), rf.blocked_at)
+
+    def _route_last(self, npc_id: int) -> RouteFeatures | None:
+        """The route features of ``npc_id``'s last decision as they stand now (a new route clears
+        its flags): what the C ABI's ``npc_route_status`` and ``npc_route_blocked`` answer."""
+        return self._get(npc_id).route_features
 
     def route(self, npc_id: int) -> Route | None:
         """The route ``npc_id`` follows (None when the policy is not route-guided)."""

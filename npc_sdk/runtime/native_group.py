@@ -127,7 +127,6 @@ def _bind(lib: ctypes.CDLL) -> None:
     lib.npc_update_sensed.argtypes = [p, d, i32, ip, p, p]
     lib.npc_group_set_level.argtypes = [p, p]
     lib.npc_set_boxes.argtypes = [p, i32, dp]
-    lib.npc_route_status.argtypes = [p, i32, ip, dp]
     lib.npc_set_phase.argtypes = [p, i32, d]
     _BOUND.add(id(lib))
 
@@ -225,13 +224,6 @@ class NativeNpcGroup:
             if flag.value:
                 out.append(i)
         return out
-
-    def route_status(self, npc_id: int) -> tuple[bool, float]:
-        off, progress = ctypes.c_int32(), ctypes.c_double()
-        self._check(
-            self._lib.npc_route_status(self._g, int(npc_id), ctypes.byref(off), ctypes.byref(progress))
-        )
-        return bool(off.value), progress.value
 
     def sense_in(self, level: Any, boxes: np.ndarray | None = None) -> None:
         """Sense in ``level`` (a NativeLevel; None: the host senses), with the frame's ``boxes``."""

@@ -193,12 +193,13 @@ def _episode(native, policy, seed: int, greedy: bool, frames: int = 600, backend
             )
             off, progress = c.ffi.new("int32_t *"), c.ffi.new("double *")
             assert c.lib.npc_route_status(c.g, i, off, progress) == 0
-            assert (bool(off[0]), progress[0]) == pytest.approx(py.route_status(i), abs=1e-9)
+            want_route = (o.off_route, o.route_progress)
+            assert (bool(off[0]), progress[0]) == pytest.approx(want_route, abs=1e-9)  # the deprecated poll
+            assert (bool(g.off_route), g.route_progress) == pytest.approx(want_route, abs=1e-9)
             blocked, where = c.blocked(i)
-            want_blocked, want_where = py.route_blocked(i)
-            assert blocked == want_blocked, frame
+            assert blocked == o.blocked == bool(g.blocked), frame
             if blocked:
-                assert where == pytest.approx(want_where, abs=1e-9)
+                assert where == pytest.approx(o.blocked_at, abs=1e-9)
             commands += o.decided
             body = bodies[i]
             body.touched_wall = False
@@ -306,7 +307,9 @@ def test_blocked_equals_the_python_group(native, policy):
     assert c.blocked(0)[1] == pytest.approx((4.2, 3.0, 0.0), abs=1e-9)
     for g in (py, c):
         g.set_route(0, Route([(3.2, 3.1, 0.0), (3.2, 9.0, 0.0)]))
-    assert c.blocked(0) == (False, (0.0, 0.0, 0.0)) and py.route_blocked(0) == (False, None)
+    assert c.blocked(0) == (False, (0.0, 0.0, 0.0))
+    with pytest.warns(DeprecationWarning):
+        assert py.route_blocked(0) == (False, None)  # a new route clears the flag in both
     ffi, lib = native
     assert lib.npc_route_blocked(c.g, 7, ffi.new("int32_t *"), ffi.new("double[3]")) == lib.NPC_ERR_ARGUMENT
     assert "npc_route_blocked: no NPC with id 7" in c.error()

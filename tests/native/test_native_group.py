@@ -76,7 +76,6 @@ def test_the_native_group_answers_as_the_python_group(tasks, tmp_path, monkeypat
             state[i] = (x, y, c.z, c.yaw, bodies[i].touched_wall)
             bodies[i].touched_wall = False
     assert decided >= 3 * 240 // 6 - 3
-    assert nat.route_status(0)[1] == pytest.approx(py.route_status(0)[1], abs=1e-9)
 
 
 def test_arrays_in_records_out_and_bad_calls_refused():

@@ -142,13 +142,13 @@ def test_a_route_guided_policy_carries_its_route_contract(tiny_exports, tmp_path
     assert g.update(1 / 60, _sensors(g, (1.0, 1.0, 0.0)))[a].off_route
     # Past the goal horizon, the goal fields look at the route goal 40 m on along the route.
     far = g.add((0.0, 0.0, 0.0), 0.0, (60.0, 30.0, 0.0), route=Route([(0, 0, 0), (0, 30, 0), (60, 30, 0)]))
-    g.update(0.1, {**_sensors(g, (1.0, 1.0, 0.0)), far: _sensors(g, (0.0, 0.0, 0.0))[far]})
+    out = g.update(0.1, {**_sensors(g, (1.0, 1.0, 0.0)), far: _sensors(g, (0.0, 0.0, 0.0))[far]})[far]
     row = g._npcs[far].row
     frame = g._stack.linear[row, -1]
     d, dist = frame[0:3], frame[3]
     assert d == pytest.approx(np.array([10.0, 30.0, 0.0]) / math.hypot(10.0, 30.0), abs=1e-6)
     assert dist == 1.0  # 31.6 m, capped at DISTANCE_SCALE
-    assert g.route_status(far) == (False, pytest.approx(0.0))
+    assert (out.off_route, out.route_progress) == (False, pytest.approx(0.0))
     g.remove(far)
     # Held in place on its route (a prop the route does not know): blocked after BLOCKED_SECONDS,
     # at the route's point BLOCKED_AHEAD on; a new route clears it at once.
@@ -157,16 +157,20 @@ def test_a_route_guided_policy_carries_its_route_contract(tiny_exports, tmp_path
     first = [o.blocked for o in outs].index(True)
     assert 38 <= first <= 42 and all(o.blocked for o in outs[first:])
     assert outs[-1].blocked_at == pytest.approx((2.0, 1.0, 0.0)) and not outs[-1].off_route
-    assert g.route_blocked(a) == (True, pytest.approx((2.0, 1.0, 0.0)))
+    with pytest.warns(DeprecationWarning, match="read blocked and blocked_at of the NpcOutput"):
+        assert g.route_blocked(a) == (True, pytest.approx((2.0, 1.0, 0.0)))  # the deprecated poll
     g.set_route(a, Route([(1, 1, 0), (1, 12, 0)]))
-    assert g.route_blocked(a) == (False, None)
+    with pytest.warns(DeprecationWarning, match="read off_route and route_progress of the NpcOutput"):
+        assert g.route_status(a) == (False, pytest.approx(outs[-1].route_progress))
+    with pytest.warns(DeprecationWarning):
+        assert g.route_blocked(a) == (False, None)  # the new route cleared it
     assert not g.update(0.1, _sensors(g, (1.0, 1.0, 0.0)))[a].blocked
     plain = NpcGroup(OnnxPolicy(tiny_exports["base"][1]))
     b = plain.add((1.0, 1.0, 0.0), 0.0, (9.0, 1.0, 0.0))
     with pytest.raises(ContractError, match="is not route-guided; it takes no route"):
         plain.set_route(b, [(1, 1, 0), (2, 1, 0)])
     assert plain.route(b) is None
-    assert plain.route_blocked(b) == (False, None)
+    assert not plain.update(0.1, _sensors(plain, (1.0, 1.0, 0.0)))[b].blocked
 
 
 def _sensors(group, pose, visual=True):

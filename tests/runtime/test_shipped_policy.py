@@ -51,7 +51,7 @@ def test_a_group_from_the_default_policy_follows_a_route():
         pos = (c.x, c.y, c.z)
     assert len(commands) == 20
     assert pos[0] > 5.5  # it walked along its route, towards the goal
-    assert not group.route_status(npc)[0]
+    assert not out.off_route and out.route_progress > 0.0
 
 
 def test_typed_sensors_equal_the_dict():

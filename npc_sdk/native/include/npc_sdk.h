@@ -30,6 +30,18 @@
 #define NPC_API
 #endif
 
+/* NPC_DEPRECATED marks a function kept for binary compatibility and removed in 2.0: the compiler warns
+   at its calls (define NPC_NO_DEPRECATION_WARNINGS to keep them quiet). */
+#if defined(NPC_NO_DEPRECATION_WARNINGS)
+#define NPC_DEPRECATED
+#elif defined(_MSC_VER)
+#define NPC_DEPRECATED __declspec(deprecated)
+#elif defined(__GNUC__)
+#define NPC_DEPRECATED __attribute__((deprecated))
+#else
+#define NPC_DEPRECATED
+#endif
+
 #ifdef __cplusplus
 extern "C" {
 #endif
@@ -130,14 +142,14 @@ NPC_API int npc_update(npc_group *group, double dt, int32_t n, const int32_t *id
    a route follows the straight line to its goal. NPC_ERR_CONTRACT when the policy is not route-guided;
    a refused route leaves the old one. */
 NPC_API int npc_set_route(npc_group *group, int32_t id, int32_t n, const double *waypoints, const int32_t *kinds);
-/* Where NPC id stands on its route at the last decision: 1 in *off_route_out when the host should plan a
-   new route from where the NPC stands, and the metres along the route in *progress_out. */
-NPC_API int npc_route_status(npc_group *group, int32_t id, int32_t *off_route_out, double *progress_out);
-/* Contract >= 1.3: 1 in *blocked_out when NPC id was on its route at the last decision but had gained
-   less than 0.5 m of it in 4 s (pressed against something the route does not know); then where_out
-   (3 doubles) gets the route's point it could not reach: plan a route that avoids it (an area cost
-   within 1.5 m of it) and give it with npc_set_route. 0 and (0, 0, 0) otherwise. */
-NPC_API int npc_route_blocked(npc_group *group, int32_t id, int32_t *blocked_out, double *where_out);
+/* Deprecated, removed in 2.0: npc_update's outputs carry route status, the one place a host reads it
+   (npc_output's off_route, route_progress, blocked and blocked_at). These polls answer the same values
+   of NPC id's last decision (a new route clears the flags): 1 in *off_route_out when the host should
+   plan a new route from where the NPC stands, and the metres along the route in *progress_out; and
+   (contract >= 1.3) 1 in *blocked_out when it was on its route but had gained less than 0.5 m of it in
+   4 s, with the route's point it could not reach in where_out (3 doubles; (0, 0, 0) otherwise). */
+NPC_API NPC_DEPRECATED int npc_route_status(npc_group *group, int32_t id, int32_t *off_route_out, double *progress_out);
+NPC_API NPC_DEPRECATED int npc_route_blocked(npc_group *group, int32_t id, int32_t *blocked_out, double *where_out);
 
 #ifdef __cplusplus
 }

@@ -8,6 +8,7 @@
 #include <stdlib.h>
 #include <string.h>
 
+#define NPC_NO_DEPRECATION_WARNINGS /* it still checks the deprecated route polls refuse bad ids */
 #include "npc_runtime.h"
 
 static int frames_t = 4, linear_f = 35;

@@ -154,6 +154,7 @@ def write_section(
     source: str,
     run: str | None = None,
     trip_episodes: int = 50,
+    beside: tuple[str, dict] | None = None,
 ) -> None:
     lines = [
         "## Guided navigation",
@@ -190,6 +191,8 @@ def write_section(
         if row["key"] == "suite" and row["level"] == SUITE[-1]:
             lines.append(_pooled_line(rows, results))
     lines += ["", *_failure_table(rows, results)]
+    if beside is not None:
+        lines += ["", *_beside_table(rows, results, *beside)]
     lines += ["", "Commands (each row's three columns; a Recast row's A* columns are its SDK row's):", ""]
     for i, row in enumerate(rows):
         lines.append(f"- {row['label']}:")
@@ -251,6 +254,38 @@ def _pooled_line(rows: list[dict], results: dict) -> str:
         guided = k / n if agent == "policy" else guided
     met = "not run" if guided is None else ("yes" if guided >= SUITE_POOLED else "**no**")
     return f"| hand-authored suite, pooled | ≥ {SUITE_POOLED:.0%} | {' | '.join(cells)} | {met} |"
+
+
+BESIDE_POINTS = 0.02
+"""A second policy shown beside the guided one holds a row when it is within this of the guided
+policy's success, or inside its 95 % interval (the compact policy's target, issue "Cheap NPCs")."""
+
+
+def _beside_table(rows: list[dict], results: dict, source: str, other: dict) -> list[str]:
+    """The guided policy's success beside a second policy's (``other``: its evaluations of the same
+    rows, ``(row index, "policy")`` -> ``eval.json``), row by row, with the difference."""
+    lines = [
+        f"The compact policy `{source}` (distilled from the guided one, `npc-sdk distill`) on the same "
+        f"episodes: it holds a row when within {BESIDE_POINTS * 100:.0f} points of the guided policy or "
+        "inside its 95 % interval.",
+        "",
+        f"| condition | guided | `{Path(source).name}` | difference | held |",
+        "|---|---|---|---|---|",
+    ]
+    for i, row in enumerate(rows):
+        a, b = results.get((i, "policy")), other.get((i, "policy"))
+        if a is None:
+            continue
+        if b is None:
+            lines.append(f"| {row['label']} | {_cell(a)} | — | — | not run |")
+            continue
+        d = b["success_rate"] - a["success_rate"]
+        lo, hi = a["success_ci95"]
+        held = d >= -BESIDE_POINTS - 1e-9 or lo - 1e-9 <= b["success_rate"] <= hi + 1e-9
+        lines.append(
+            f"| {row['label']} | {_cell(a)} | {_cell(b)} | {d * 100:+.1f} | {'yes' if held else '**no**'} |"
+        )
+    return lines
 
 
 def _speed(r: dict) -> float | None:
@@ -414,6 +449,11 @@ def main() -> int:
     ap.add_argument(
         "--run", help="the run directory that trained the policy (for --policy-readme; default: SOURCE's)"
     )
+    ap.add_argument(
+        "--beside",
+        help="SOURCE=DIR: a second policy's evaluations of the same rows (its `*-policy` folders in DIR, "
+        "made by this script with --out DIR), tabled beside the guided policy's",
+    )
     args = ap.parse_args()
     out = Path(args.out)
     rows = conditions(out)
@@ -447,7 +487,13 @@ def main() -> int:
     results = saved_results(out, rows)  # these and the earlier runs of those not asked for this time
     trips = next(i for i, r in enumerate(rows) if r["key"] == "trips")
     trip_episodes = results.get((trips, "astar"), {}).get("episodes", args.trip_baseline_episodes)
-    write_section(Path(args.report), rows, results, commands, args.source, args.run, trip_episodes)
+    beside = None
+    if args.beside:
+        if "=" not in args.beside:
+            raise SystemExit(f"--beside {args.beside}: expected SOURCE=DIR")
+        name, folder = args.beside.split("=", 1)
+        beside = (name, saved_results(Path(folder), rows))
+    write_section(Path(args.report), rows, results, commands, args.source, args.run, trip_episodes, beside)
     print(f"wrote {args.report}")
     if args.policy_readme:
         write_policy_readme(Path(args.policy_readme), rows, results, args.source, args.trained_with, args.run)

@@ -131,6 +131,15 @@ def test_the_real_level_runs_figures_are_their_eval_files():
         r = json.loads((ROOT / "bench" / "results" / "levels3-candidate" / folder / "eval.json").read_text())
         (line,) = [ln for ln in lines if ln.startswith(start)]
         assert _figure(r) in line.replace("**", ""), (folder, line)
+    section = page[page.index("## A third run, from scratch on the level mix") :]
+    lines = section[: section.index("\n## ")].splitlines()
+    third = ("08-suite-policy", "09-suite-policy", "10-suite-policy", "11-suite-policy", "13-upper-policy")
+    for folder in third:
+        r = json.loads(
+            (ROOT / "bench" / "results" / "levels-scratch-candidate" / folder / "eval.json").read_text()
+        )
+        (line,) = [ln for ln in lines if ln.startswith(rows[folder])]
+        assert _figure(r) in line.replace("**", ""), (folder, line)
 
 
 def test_the_mesh_level_figures_are_their_eval_files():

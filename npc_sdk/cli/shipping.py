@@ -28,7 +28,12 @@ def add_play(sub, name: str, summary: str | None) -> argparse.ArgumentParser:
             opt.seed("seed of the tasks and sampling", default=0),
         ],
     )
-    pa.add_argument("policy", nargs="?", help="an exported policy (default: the shipped route-guided one)")
+    pa.add_argument(
+        "policy",
+        nargs="?",
+        help="an exported policy, or the name of a shipped one (guided-small.onnx); default: the shipped "
+        "route-guided one",
+    )
     pa.add_argument("--npcs", type=opt.bounded_int(1, 64), default=6, help="NPCs to send")
     pa.add_argument(
         "--seconds",
@@ -155,8 +160,10 @@ def _play(args: argparse.Namespace) -> int:
             f"npc-sdk play runs the reference sim, which needs the train extra ({e.name} is missing): "
             "pip install 'npc-sdk[train]'"
         ) from None
+    from npc_sdk.policies import resolve_policy
+
     results = play(
-        args.policy,
+        None if args.policy is None else str(resolve_policy(args.policy)),
         args.scene,
         args.npcs,
         args.seconds,
@@ -212,7 +219,8 @@ def _export(args: argparse.Namespace) -> int:
     kind = "the float model it was made from" if r.int8_path else f"wrote {r.path}"
     print(
         f"{kind} ({r.bytes / 2**20:.1f} MiB, opset {r.opset}, IR {r.ir_version}); onnx.checker passed; "
-        f"torch parity: max |diff| {r.max_abs_diff:.2g}"
+        f"torch parity: max |diff| {r.max_abs_diff:.2g}; {r.parameters:,} parameters, "
+        f"{r.flops / 1e6:.2f} MFLOP a decision"
     )
     if r.int8_path:
         # An int8 export fills in every int8 figure.

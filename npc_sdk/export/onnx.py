@@ -32,7 +32,7 @@ from npc_sdk.runtime.controller import ControllerParams
 from npc_sdk.runtime.route import RouteParams
 from npc_sdk.train.checkpoint import build_model, load_checkpoint
 from npc_sdk.train.config import config_from_dict
-from npc_sdk.train.models import NavNet
+from npc_sdk.train.models import NavNet, model_cost
 
 __all__ = ["ExportReport", "PolicyGraph", "contract_metadata", "export_policy", "torch_reference"]
 
@@ -139,6 +139,7 @@ def contract_metadata(ckpt: dict[str, Any]) -> dict[str, str]:
         "training": json.dumps(training),
         **({"route": json.dumps(route_metadata())} if route else {}),
         "host": json.dumps(contract.host_layout(status, route, config.env.frame_stack, _lstm(ckpt))),
+        "cost": json.dumps(model_cost(build_model(ckpt).eval())),
     }
 
 
@@ -174,6 +175,10 @@ class ExportReport:
     opset: int = 0
     """The ONNX opset written (with the lowest IR version it needs, ``ir_version``)."""
     ir_version: int = 0
+    parameters: int = 0
+    """The network's weights (the ``cost`` metadata)."""
+    flops: int = 0
+    """Floating-point operations of one NPC's decision (the ``cost`` metadata)."""
     int8_path: str | None = None
     """With ``int8``: the quantized model (the output); ``bytes`` is then the float model's size."""
     int8_bytes: int | None = None
@@ -297,7 +302,10 @@ def export_policy(
     onnx.checker.check_model(model, full_check=True)
     atomic_write(out, lambda tmp: onnx.save(model, str(tmp)))
     diff = verify_parity(net, out, seed=seed)
-    report = ExportReport(str(out), out.stat().st_size, diff)
+    cost = json.loads(meta["cost"])
+    report = ExportReport(
+        str(out), out.stat().st_size, diff, parameters=cost["parameters"], flops=cost["flops"]
+    )
     write_contract_json(meta, contract_json_path(out))
     report.opset = int(next(o.version for o in model.opset_import if o.domain in ("", "ai.onnx")))
     report.ir_version = int(model.ir_version)

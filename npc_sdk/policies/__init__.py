@@ -13,7 +13,7 @@ from pathlib import Path
 
 from npc_sdk.errors import ContractError
 
-__all__ = ["DEFAULT_POLICY", "policy_path"]
+__all__ = ["DEFAULT_POLICY", "policy_path", "resolve_policy"]
 
 DEFAULT_POLICY = "guided"
 """The shipped policy :meth:`NpcGroup.from_default_policy` and ``npc-sdk play`` use."""
@@ -29,3 +29,17 @@ def policy_path(name: str = DEFAULT_POLICY, int8: bool = False) -> Path:
             f"{path}: no shipped policy {file!r} (this package holds: {', '.join(shipped) or 'none'})"
         )
     return path
+
+
+def resolve_policy(arg: str | Path) -> Path:
+    """A policy named on a command line: a file that exists, or the name of a shipped one
+    (``guided-small.onnx``, ``guided-small``)."""
+    path = Path(arg)
+    if path.exists() or path.parent != Path("."):
+        return path
+    name = path.name.removesuffix(".onnx")
+    int8 = name.endswith(".int8")
+    try:
+        return policy_path(name.removesuffix(".int8"), int8=int8)
+    except ContractError as e:
+        raise ContractError(f"{arg}: no such file, and {e}") from None

@@ -385,7 +385,9 @@ METADATA_KEYS = (
 """Keys of the ONNX model's metadata_props; JSON values except the version, frame_stack, animation_status
 and decision_interval, which are plain text."""
 
-METADATA_OPTIONAL_KEYS = ("route", "host")
+METADATA_OPTIONAL_KEYS = ("route", "host", "cost")
 """Keys a model may carry: ``route`` (JSON: lookahead, link horizon, scales, off-route thresholds) makes
 it route-guided; a host without route tracking refuses it. ``host`` (contract 1.4, JSON:
-:func:`host_layout`) states the observation's layout as data; a host may ignore it."""
+:func:`host_layout`) states the observation's layout as data; a host may ignore it. ``cost`` (JSON:
+``parameters`` and ``flops``, the floating-point operations of one NPC's decision) says what the
+network costs; a host may ignore it."""

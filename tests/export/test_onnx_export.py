@@ -13,6 +13,7 @@ from npc_sdk.cli import main
 from npc_sdk.runtime import contract
 from npc_sdk.runtime.contract import METADATA_KEYS, TensorNames
 from npc_sdk.runtime.policy import OnnxPolicy
+from npc_sdk.train.models import ModelSpec, NavNet
 
 
 def test_export_contract_and_parity(tiny_exports):
@@ -41,6 +42,14 @@ def test_export_contract_and_parity(tiny_exports):
         )
         assert meta["frame_stack"] == ("8" if lstm else "4")
         assert report.max_abs_diff <= 1e-5
+        # What the network costs: its weights and a decision's operations.
+        cost = json.loads(meta["cost"])
+        net = NavNet(ModelSpec(**json.loads(meta["model"])))
+        weights = sum(p.numel() for p in net.parameters())
+        assert cost["parameters"] == report.parameters == weights
+        assert (
+            cost["flops"] == report.flops > weights
+        )  # each weight used once at least, a multiply and an add
 
 
 def test_the_host_key_states_the_layout_a_host_builds_and_the_envelope_where_it_trained(tiny_exports):
@@ -85,7 +94,10 @@ def test_export_command(tiny_exports, tmp_path, capsys):
     run = tiny_exports["base"][0]
     out = tmp_path / "p.onnx"
     assert main(["export", str(run), "-o", str(out)]) == 0
-    assert "onnx.checker passed; torch parity" in capsys.readouterr().out
+    said = capsys.readouterr().out
+    assert "onnx.checker passed; torch parity" in said
+    report = tiny_exports["base"][2]
+    assert f"{report.parameters:,} parameters, {report.flops / 1e6:.2f} MFLOP a decision" in said
     assert OnnxPolicy(out).contract.linear_size == 19
     assert main(["export", str(tmp_path / "none"), "-o", str(out)]) == 1
     assert "no checkpoint there" in capsys.readouterr().err

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from npc_sdk.errors import ContractError
-from npc_sdk.policies import DEFAULT_POLICY, policy_path
+from npc_sdk.policies import DEFAULT_POLICY, policy_path, resolve_policy
 from npc_sdk.runtime import NpcGroup, OnnxPolicy, Route
 from npc_sdk.runtime.contract import CONTRACT_VERSION, linear_size
 
@@ -28,6 +28,12 @@ def test_the_shipped_policy_is_route_guided_and_carries_its_contract():
     assert q.contract.metadata == c.metadata
     with pytest.raises(ContractError, match=r"no shipped policy 'nothing\.onnx'"):
         policy_path("nothing")
+    # On a command line (npc-sdk play): a file that exists, or a shipped policy's name.
+    assert resolve_policy("guided.onnx") == resolve_policy("guided") == path
+    assert resolve_policy("guided.int8.onnx") == policy_path(int8=True)
+    assert resolve_policy(str(readme_path := path.with_name("README.md"))) == readme_path
+    with pytest.raises(ContractError, match=r"nothing\.onnx: no such file, and .*no shipped policy"):
+        resolve_policy("nothing.onnx")
     readme = path.with_name("README.md").read_text()
     assert "npc-sdk train --preset guided" in readme and "npc-sdk eval" in readme
 

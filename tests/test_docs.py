@@ -148,6 +148,7 @@ def test_the_mesh_level_figures_are_their_eval_files():
     rows = {
         "policy": "| guided (shipped) |",
         "astar-stale": "| A*, the same stale route |",
+        "finetuned": "| guided, fine-tuned 20 min on the house |",
         "astar": "| A*, props known |",
     }
     for agent, start in rows.items():

@@ -6,6 +6,7 @@ from __future__ import annotations
 import csv
 import json
 import os
+import shutil
 import signal
 import subprocess
 import sys
@@ -250,3 +251,97 @@ def test_a_bad_or_unreachable_address_is_one_line_not_a_hang():
     ):
         with pytest.raises(NpcSdkError, match=message):
             check_address(bad)
+
+
+def _ray_start(args: list[str], env: dict[str, str]) -> None:
+    out = subprocess.run([str(Path(sys.executable).with_name("ray")), "start", *args], env=env,
+                         capture_output=True, text=True, timeout=120)  # fmt: skip
+    assert out.returncode == 0, out.stdout + out.stderr
+
+
+def _processes_of(token: str) -> list[int]:
+    """The processes whose environment carries ``token``: every one a test's ``ray start`` began."""
+    found = []
+    for proc in Path("/proc").iterdir():
+        if proc.name.isdigit():
+            try:
+                if f"NPC_SDK_RAY_TEST={token}".encode() in (proc / "environ").read_bytes():
+                    found.append(int(proc.name))
+            except OSError:  # gone, or not ours to read
+                continue
+    return found
+
+
+def test_a_run_on_a_two_node_cluster_loses_a_node_and_goes_on(tmp_path):
+    """A head and a second node started with `ray start` on the loopback address (a CPU each), and
+    `npc-sdk train --backend ray --address` joining them, as a user runs it: its two actors run one on
+    each node; the second node's raylet killed mid-run loses its actor, and the run goes on with the
+    head's, events.log saying so; Ctrl-C then stops it with a checkpoint. Every process the test
+    started is stopped. (The driver is a process of its own: a fresh interpreter, as on a cluster.)"""
+    import tempfile
+    import uuid
+
+    token = uuid.uuid4().hex
+    temp = tempfile.mkdtemp(prefix="r", dir="/tmp")  # Ray's socket paths must stay short
+    env = {**os.environ, "NPC_SDK_RAY_TEST": token, "RAY_AUTH_MODE": "disabled",  # loopback only
+           "RAY_health_check_period_ms": "500", "RAY_health_check_timeout_ms": "500",
+           "RAY_health_check_failure_threshold": "3"}  # fmt: skip
+    port = 6500 + os.getpid() % 400
+    run = tmp_path / "run"
+    cfg = tmp_path / "tiny.json"
+    tiny = {"env": {"scene": "playground", "max_decisions": 30}, "curriculum": {"window": 4}}
+    cfg.write_text(json.dumps(tiny))
+    driver = None
+    try:
+        _ray_start(["--head", "--node-ip-address=127.0.0.1", f"--port={port}", "--num-cpus=1",
+                    "--include-dashboard=false", "--disable-usage-stats", f"--temp-dir={temp}",
+                    f"--node-manager-port={port + 1}", f"--object-manager-port={port + 2}",
+                    "--min-worker-port=21000", "--max-worker-port=21200"], env)  # fmt: skip
+        _ray_start([f"--address=127.0.0.1:{port}", "--node-ip-address=127.0.0.1", "--num-cpus=1",
+                    "--disable-usage-stats", f"--node-manager-port={port + 11}",
+                    f"--object-manager-port={port + 12}", "--min-worker-port=21300",
+                    "--max-worker-port=21500"], env)  # fmt: skip
+        cmd = [sys.executable, "-m", "npc_sdk.cli", "train", "--config", str(cfg), "--backend", "ray",
+               "--address", f"127.0.0.1:{port}", "--workers", "2", "--episodes", "100000",
+               "--out", str(run), "--no-progress"]  # fmt: skip
+        driver = subprocess.Popen(cmd, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+        deadline = time.monotonic() + 300
+        flag = f"--node_manager_port={port + 11}".encode()
+        killed = []
+        while time.monotonic() < deadline and not killed and driver.poll() is None:
+            time.sleep(0.2)
+            if _episodes(run) >= 3:
+                for p in _processes_of(token):
+                    if flag in Path(f"/proc/{p}/cmdline").read_bytes():
+                        os.kill(p, signal.SIGKILL)
+                        killed.append(p)
+        at_kill = _episodes(run)
+        events = run / "events.log"
+        while time.monotonic() < deadline and driver.poll() is None:
+            time.sleep(0.2)
+            if events.exists() and " died " in events.read_text() and _episodes(run) >= at_kill + 3:
+                break
+        driver.send_signal(signal.SIGINT)  # Ctrl-C: a checkpoint, then exit 130
+        _, err = driver.communicate(timeout=120)
+        assert killed, (
+            f"the second node's raylet was never killed ({_episodes(run)} episodes):\n{err[-3000:]}"
+        )
+        assert driver.returncode == 130, err[-3000:]
+        log = events.read_text()
+        nodes = {line.split("runs on node ")[1] for line in log.splitlines() if "runs on node " in line}
+        assert len(nodes) == 2, log  # one actor on each node
+        assert "worker 1 died" in log or "worker 0 died" in log, log
+        assert _episodes(run) >= at_kill + 3  # episodes went on after the loss
+        summary = json.loads((run / "summary.json").read_text())
+        assert summary["interrupted"] and summary["episodes"] == _episodes(run)
+    finally:
+        if driver is not None and driver.poll() is None:
+            driver.kill()
+            driver.wait(timeout=30)
+        for p in _processes_of(token):
+            try:
+                os.kill(p, signal.SIGKILL)
+            except ProcessLookupError:
+                continue
+        shutil.rmtree(temp, ignore_errors=True)
+    assert _processes_of(token) == []

@@ -87,6 +87,7 @@ bench: $(STAMP)
 	@if [ -f $(TRAIN_RUN)/checkpoints/latest.pt ]; then \
 		$(PY) bench/runtime_latency.py --run $(TRAIN_RUN); else $(PY) bench/runtime_latency.py; fi
 	$(PY) bench/native.py --seconds 4
+	$(PY) bench/small_policy.py
 	$(PY) bench/ray_scaling.py
 	@if [ -n "$(LIMITS_CKPT)" ]; then $(PY) bench/imitation_limits.py $(LIMITS_CKPT); fi
 	$(PY) bench/summary.py --write docs/benchmarks.md

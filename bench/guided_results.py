@@ -154,7 +154,7 @@ def write_section(
     source: str,
     run: str | None = None,
     trip_episodes: int = 50,
-    beside: tuple[str, dict] | None = None,
+    beside: tuple[str, dict, str] | None = None,
 ) -> None:
     lines = [
         "## Guided navigation",
@@ -261,13 +261,14 @@ BESIDE_POINTS = 0.02
 policy's success, or inside its 95 % interval (the compact policy's target, issue "Cheap NPCs")."""
 
 
-def _beside_table(rows: list[dict], results: dict, source: str, other: dict) -> list[str]:
+def _beside_table(rows: list[dict], results: dict, source: str, other: dict, folder: str) -> list[str]:
     """The guided policy's success beside a second policy's (``other``: its evaluations of the same
     rows, ``(row index, "policy")`` -> ``eval.json``), row by row, with the difference."""
     lines = [
         f"The compact policy `{source}` (distilled from the guided one, `npc-sdk distill`) on the same "
         f"episodes: it holds a row when within {BESIDE_POINTS * 100:.0f} points of the guided policy or "
-        "inside its 95 % interval.",
+        f"inside its 95 % interval. Each row's command is the guided column's with `{source}` in place of "
+        f"the policy; its evaluations are kept in `{folder}`.",
         "",
         f"| condition | guided | `{Path(source).name}` | difference | held |",
         "|---|---|---|---|---|",
@@ -492,7 +493,7 @@ def main() -> int:
         if "=" not in args.beside:
             raise SystemExit(f"--beside {args.beside}: expected SOURCE=DIR")
         name, folder = args.beside.split("=", 1)
-        beside = (name, saved_results(Path(folder), rows))
+        beside = (name, saved_results(Path(folder), rows), folder)
     write_section(Path(args.report), rows, results, commands, args.source, args.run, trip_episodes, beside)
     print(f"wrote {args.report}")
     if args.policy_readme:

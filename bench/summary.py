@@ -58,6 +58,64 @@ def _sensing_and_learner_rows() -> list[tuple[str, str, str, str]]:
     return out
 
 
+def _small_policy_rows() -> list[tuple[str, str, str, str]]:
+    """The rows of bench/small_policy.py (the compact distilled policy beside its teacher)."""
+    sp = _load("small_policy.json")
+    if not sp:
+        return []
+    cmd, b = _cmd(sp, "bench/small_policy.py"), sp["budget"]
+    s = sp["models"]["student"]
+    return [
+        ("compact policy: cost per decision against its teacher's, batch 128 (float, one core)",
+         f"{sp['student_cost_ratio']['128']:.3f}", f"<= {b['student_cost_ratio_batch128']:.3f}", cmd),
+        ("compact policy: 100 NPCs deciding 10 times a second, native core, policy + controller",
+         f"{s['hundred_npcs_native']['core_pct']:.2f} % of a core", f"<= {b['hundred_npcs_core_pct']} %", cmd),
+        ("compact policy: NpcGroup's own cost per NPC decision over the raw call, 128 NPCs (NativeNpcGroup)",
+         f"{s['npcgroup_own_us_per_npc']:.1f} µs ({s['native_own_us_per_npc']:.1f} µs)",
+         f"<= {b['npcgroup_own_us_128']} µs", cmd),
+    ]  # fmt: skip
+
+
+def small_block() -> str | None:
+    """The table of docs/benchmarks.md's compact-policy section."""
+    sp = _load("small_policy.json")
+    if not sp:
+        return None
+    m = sp["machine"]
+    t, s = sp["models"]["teacher"], sp["models"]["student"]
+    lines = [
+        f"`{_cmd(sp, 'bench/small_policy.py')}`, {_when(m)} (`bench/results/small_policy.json`). Raw "
+        "onnxruntime `session.run`, one thread, µs per NPC decision:",
+        "",
+        "| NPCs | teacher float | teacher int8 | compact float | compact int8 | compact / teacher (float) |",
+        "|---|---|---|---|---|---|",
+    ]
+    for n in t["raw_us_per_npc"]:
+        cells = [
+            f"{e[key][n]:,.1f}" if key in e else "—"
+            for e, key in ((t, "raw_us_per_npc"), (t, "int8_raw_us_per_npc"), (s, "raw_us_per_npc"), (s, "int8_raw_us_per_npc"))
+        ]  # fmt: skip
+        lines.append(f"| {int(n):,} | {' | '.join(cells)} | {sp['student_cost_ratio'][n]:.3f} |")
+    lines += [
+        "",
+        "| per model | teacher | compact |",
+        "|---|---|---|",
+        f"| parameters / MFLOP a decision | {t['cost']['parameters']:,} / {t['cost']['flops'] / 1e6:.2f} | "
+        f"{s['cost']['parameters']:,} / {s['cost']['flops'] / 1e6:.2f} |",
+        f"| NpcGroup decision frame, 128 NPCs (µs per NPC) | {t['npcgroup_decision_frame_us_per_npc']:.1f} | "
+        f"{s['npcgroup_decision_frame_us_per_npc']:.1f} |",
+        f"| NpcGroup's own cost over the raw call, 128 NPCs (µs per NPC) | {t['npcgroup_own_us_per_npc']:.1f} | "
+        f"{s['npcgroup_own_us_per_npc']:.1f} |",
+        f"| NativeNpcGroup decision frame, 128 NPCs (µs per NPC) | {t['native_decision_frame_us_per_npc']:.1f} | "
+        f"{s['native_decision_frame_us_per_npc']:.1f} |",
+        f"| NativeNpcGroup's own cost over the raw call, 128 NPCs (µs per NPC) | {t['native_own_us_per_npc']:.1f} | "
+        f"{s['native_own_us_per_npc']:.1f} |",
+        f"| 100 NPCs deciding 10 times a second, native core: share of one core | "
+        f"{t['hundred_npcs_native']['core_pct']:.2f} % | {s['hundred_npcs_native']['core_pct']:.2f} % |",
+    ]
+    return "\n".join(lines)
+
+
 def rows() -> list[tuple[str, str, str, str]]:
     """(figure, measured, budget, command) rows of the benchmarks that have results."""
     out = []
@@ -122,6 +180,7 @@ def rows() -> list[tuple[str, str, str, str]]:
                  f"<= {b['decision_overhead_pct_batch128']} %", cmd),
             ]  # fmt: skip
     out += _sensing_and_learner_rows()
+    out += _small_policy_rows()
     rs = _load("ray_scaling.json")
     if rs:
         cmd = _cmd(rs, "bench/ray_scaling.py")
@@ -285,6 +344,7 @@ def main() -> int:
     print(text)
     if args.write:
         blocks = {"summary": text, "sim": sim_block(), "runtime": runtime_block(), "ray": ray_block()}
+        blocks["small"] = small_block()
         write_blocks(Path(args.write), {k: v for k, v in blocks.items() if v is not None})
         print(f"wrote the tables of {args.write}")
     return 0

@@ -232,7 +232,8 @@ def add_distill(sub, name: str, summary: str | None) -> argparse.ArgumentParser:
         name,
         **opt.listed(summary),
         description="Train a smaller student on an exported policy's own action distributions, in the "
-        "teacher's env (its preset's, its observation and route parameters). Round 0: the teacher "
+        "teacher's training distribution (its preset's env and curriculum, jump stairs included; its "
+        "observation and route parameters). Round 0: the teacher "
         "plays; then the student plays and the teacher's command replaces its own with a probability "
         "that halves each round (DAgger: the student learns to recover from its own mistakes). The "
         "teacher labels every state with its probabilities and value; after each round the student is "

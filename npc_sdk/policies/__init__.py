@@ -1,7 +1,9 @@
 """Trained policies that ship inside the package, so NPCs navigate right after ``pip install``.
 
 ``guided.onnx`` is the route-guided policy (the ``guided`` preset; ``README.md`` beside it has its
-test figures and the command and config that trained it), ``guided.int8.onnx`` its int8 variant.
+test figures and the command and config that trained it), ``guided.int8.onnx`` its int8 variant, and
+``guided-small.onnx`` the compact policy distilled from it (a twelfth of the operations, the same
+contract; ``policy_path("guided-small")``).
 Both load with :class:`npc_sdk.runtime.OnnxPolicy`; :meth:`npc_sdk.runtime.NpcGroup.from_default_policy`
 uses the float one.
 """

@@ -1,7 +1,9 @@
 """Distillation: a smaller student learns a trained policy's own action distributions.
 
 ``npc-sdk distill TEACHER.onnx --encoder compact --hidden 64 --out RUN`` plays rounds of episodes in the
-teacher's env (its preset's, with its observation and route parameters: ``evaluate.onnx_player``). In
+teacher's training distribution (its preset's env and curriculum, with its observation and route
+parameters: ``evaluate.onnx_player``; the training emphasis included, e.g. the guided preset's quarter
+of hard tasks up jumping stairs, which the test phase's distribution leaves out). In
 round 0 the teacher plays; from round 1 on the student plays and the teacher's command replaces the
 student's with a probability that halves each round (DAgger: the student learns to recover from the
 states its own mistakes lead to). The teacher labels every state visited with its command
@@ -203,7 +205,9 @@ def distill(
         for r in report["rounds"]:
             labels.load(run / "labels" / f"round{r['round']}.npz")
     torch.manual_seed(cfg.seed + len(report["rounds"]))
-    env = make_env(config, test=True, route_params=getattr(teacher, "route_params", None))
+    # The teacher's training distribution, not the test phase's: a student that never sees the jump
+    # stairs the teacher trained on does not learn them (0.54 against the teacher's 0.71 there).
+    env = make_env(config, test=False, route_params=getattr(teacher, "route_params", None))
     report["student"] = model_cost(net)
     started = time.perf_counter()
     t0 = started - float(report["elapsed"])

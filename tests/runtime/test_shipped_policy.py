@@ -81,3 +81,21 @@ def test_typed_sensors_equal_the_dict():
         pos = (oa.controller.x, oa.controller.y, oa.controller.z)
     with pytest.raises(InputError, match="NPC 0 sensors are list, expected an NpcSensors or a mapping"):
         a.update(1 / 60, {0: [pos, 0.0]})
+
+
+def test_the_compact_policy_ships_beside_it_with_the_same_contract_at_an_eighth_of_the_cost():
+    """guided-small.onnx, distilled from guided.onnx (npc-sdk distill): the same observation,
+    commands, controller, animation graph and route metadata, a network of about a twelfth of the
+    operations; its card in the README says how it was made."""
+    big, small = OnnxPolicy(policy_path()), OnnxPolicy(policy_path("guided-small"))
+    same = ("observation", "object_codes", "frame_stack", "commands", "decision_interval")
+    same += ("controller_params", "anim_graph", "route")
+    for key in same:
+        assert small.contract.metadata[key] == big.contract.metadata[key], key
+    cost = small.contract.json("cost")
+    assert cost["parameters"] < 100_000 and cost["flops"] * 8 < 19_984_856  # the teacher's, model_cost
+    assert OnnxPolicy(policy_path("guided-small", int8=True)).contract.metadata == small.contract.metadata
+    readme = policy_path().with_name("README.md").read_text()
+    assert "npc-sdk distill npc_sdk/policies/guided.onnx" in readme and "guided-small.onnx" in readme
+    recipe = json.loads(policy_path().with_name("guided-small-distill.json").read_text())
+    assert recipe["teacher"] == "npc_sdk/policies/guided.onnx" and recipe["encoder"] == "compact"

@@ -338,10 +338,14 @@ def test_a_run_on_a_two_node_cluster_loses_a_node_and_goes_on(tmp_path):
         if driver is not None and driver.poll() is None:
             driver.kill()
             driver.wait(timeout=30)
-        for p in _processes_of(token):
-            try:
-                os.kill(p, signal.SIGKILL)
-            except ProcessLookupError:
-                continue
+        # Until none is left: a raylet killed mid-sweep may have started a worker just before.
+        sweep_until = time.monotonic() + 30
+        while (left := _processes_of(token)) and time.monotonic() < sweep_until:
+            for p in left:
+                try:
+                    os.kill(p, signal.SIGKILL)
+                except ProcessLookupError:
+                    continue
+            time.sleep(0.2)
         shutil.rmtree(temp, ignore_errors=True)
     assert _processes_of(token) == []

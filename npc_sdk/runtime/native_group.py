@@ -22,12 +22,12 @@ from typing import Any
 import numpy as np
 
 from npc_sdk.errors import ContractError, InputError, NpcSdkError
+from npc_sdk.runtime.capi import NPC_MAX_EVENTS
 from npc_sdk.runtime.contract import IMAGE_SIZE
 from npc_sdk.runtime.native_level import native_library
 
 __all__ = ["OUTPUT", "SENSORS", "NativeNpcGroup"]
 
-MAX_EVENTS = 32
 PIXELS = IMAGE_SIZE * IMAGE_SIZE
 
 
@@ -77,7 +77,7 @@ class _Output(ctypes.Structure):
         ("previous_state", ctypes.c_int32),
         ("blend_weight", ctypes.c_double),
         ("event_count", ctypes.c_int32),
-        ("events", ctypes.c_int32 * MAX_EVENTS),
+        ("events", ctypes.c_int32 * NPC_MAX_EVENTS),
         ("off_route", ctypes.c_int32),
         ("blocked", ctypes.c_int32),
         ("route_progress", ctypes.c_double),

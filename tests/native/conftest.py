@@ -29,3 +29,26 @@ def conformance_script(tmp_path):
     script = tmp_path / "script.txt"
     script.write_text("\n".join(lines) + "\n")
     return contract, script, expected
+
+
+@pytest.fixture
+def add_twins():
+    """``add_twins(a, b, tasks, world, props=())``: each task's NPC added to the groups ``a`` and ``b``
+    (the same ids), with a body in ``world`` among ``props``; returns ``(bodies, state)``, each NPC's
+    body and its (x, y, z, yaw, touched) to begin."""
+    return _add_twins
+
+
+def _add_twins(a, b, tasks, world, props=()):
+    from npc_sdk.sim_reference.body import AgentBody
+
+    bodies, state = {}, {}
+    for t in tasks:
+        i = a.add(t.spawn, t.yaw, t.goal, route=t.route)
+        assert b.add(t.spawn, t.yaw, t.goal, route=t.route) == i
+        bodies[i] = AgentBody(world)
+        bodies[i].reset(*t.spawn, t.yaw)
+        if props:
+            bodies[i].set_obstacles(props)
+        state[i] = (*t.spawn, t.yaw, False)
+    return bodies, state

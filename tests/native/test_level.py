@@ -163,13 +163,12 @@ def test_a_broken_level_file_is_refused_with_its_field_named(lib, tmp_path):
     assert c.npc_level_destroy(level) == c.NPC_OK
 
 
-def test_the_python_group_senses_through_the_native_core(tmp_path, monkeypatch):
+def test_the_python_group_senses_through_the_native_core(tmp_path, monkeypatch, add_twins):
     """NpcGroup.sense_in(NativeLevel): the Python host passes positions only; three NPCs among a
     bench level's props decide as a group fed the sim's own sensors (props and each other's bodies)."""
     from npc_sdk.policies import policy_path
     from npc_sdk.runtime import NpcGroup, OnnxPolicy
     from npc_sdk.runtime.native_level import NativeLevel
-    from npc_sdk.sim_reference.body import AgentBody
     from npc_sdk.sim_reference.env import NavEnv
     from npc_sdk.sim_reference.world import Obstacle
 
@@ -185,14 +184,8 @@ def test_the_python_group_senses_through_the_native_core(tmp_path, monkeypatch):
     py, native = NpcGroup(policy, greedy=True, seed=2), NpcGroup(policy, greedy=True, seed=2)
     level = NativeLevel(write_level(env.world, tmp_path / "office.npclevel"))
     native.sense_in(level, rows)
-    sensor, bodies, state = RaySensor(env.world.heightfield), {}, {}
-    for t in tasks:
-        i = py.add(t.spawn, t.yaw, t.goal, route=t.route)
-        assert native.add(t.spawn, t.yaw, t.goal, route=t.route) == i
-        bodies[i] = AgentBody(env.world)
-        bodies[i].reset(*t.spawn, t.yaw)
-        bodies[i].set_obstacles(props)
-        state[i] = (*t.spawn, t.yaw, False)
+    sensor = RaySensor(env.world.heightfield)
+    bodies, state = add_twins(py, native, tasks, env.world, props)
     p = py.params
     moved = 0.0
     for _ in range(300):

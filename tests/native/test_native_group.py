@@ -12,7 +12,6 @@ from npc_sdk.runtime import NpcGroup, OnnxPolicy
 from npc_sdk.runtime.contract import GOAL_HEIGHT, GOAL_RADIUS
 from npc_sdk.runtime.native_group import OUTPUT, NativeNpcGroup
 from npc_sdk.runtime.native_level import NativeLevel
-from npc_sdk.sim_reference.body import AgentBody
 from npc_sdk.sim_reference.env import NavEnv
 from npc_sdk.sim_reference.level_file import write_level
 from npc_sdk.sim_reference.raycast import RaySensor
@@ -29,20 +28,15 @@ def tasks():
 
 
 @pytest.mark.parametrize("sensed", [False, True], ids=["host-senses", "core-senses"])
-def test_the_native_group_answers_as_the_python_group(tasks, tmp_path, monkeypatch, sensed):
+def test_the_native_group_answers_as_the_python_group(tasks, tmp_path, monkeypatch, sensed, add_twins):
     monkeypatch.setenv("NPC_SDK_CACHE", str(tmp_path / "cache"))
     env, ts = tasks
     py = NpcGroup(OnnxPolicy(policy_path()), greedy=True, seed=4)
     nat = NativeNpcGroup(policy_path(), greedy=True, seed=4)
     if sensed:
         nat.sense_in(NativeLevel(write_level(env.world, tmp_path / "parking.npclevel")))
-    sensor, bodies, state = RaySensor(env.world.heightfield), {}, {}
-    for t in ts:
-        i = py.add(t.spawn, t.yaw, t.goal, route=t.route)
-        assert nat.add(t.spawn, t.yaw, t.goal, route=t.route) == i
-        bodies[i] = AgentBody(env.world)
-        bodies[i].reset(*t.spawn, t.yaw)
-        state[i] = (*t.spawn, t.yaw, False)
+    sensor = RaySensor(env.world.heightfield)
+    bodies, state = add_twins(py, nat, ts, env.world)
     p, decided = py.params, 0
     r, h = p.body_radius, p.body_height
     for _ in range(240):

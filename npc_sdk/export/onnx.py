@@ -83,8 +83,8 @@ def _lstm(ckpt: dict[str, Any]) -> tuple[int, int] | None:
     return (int(spec["lstm_layers"]), int(spec["lstm_size"])) if spec["core"] == "lstm" else None
 
 
-def contract_metadata(ckpt: dict[str, Any]) -> dict[str, str]:
-    """The metadata_props of an exported policy, from its checkpoint."""
+def contract_metadata(ckpt: dict[str, Any], net: NavNet) -> dict[str, str]:
+    """The metadata_props of an exported policy, from its checkpoint and its network (built from it)."""
     config = config_from_dict(ckpt["config"], file=ckpt.get("path"))
     params = ControllerParams()
     status, route = config.env.animation_status, config.env.route
@@ -139,7 +139,7 @@ def contract_metadata(ckpt: dict[str, Any]) -> dict[str, str]:
         "training": json.dumps(training),
         **({"route": json.dumps(route_metadata())} if route else {}),
         "host": json.dumps(contract.host_layout(status, route, config.env.frame_stack, _lstm(ckpt))),
-        "cost": json.dumps(model_cost(build_model(ckpt).eval())),
+        "cost": json.dumps(model_cost(net)),
     }
 
 
@@ -255,7 +255,7 @@ def export_policy(
             ckpt = load_checkpoint(source)
             net = build_model(ckpt).eval()
             _quantize(report, ckpt, net, Path(report.path), seed, out)
-        meta = contract_metadata(ckpt)
+        meta = contract_metadata(ckpt, net)
         quantized = onnx.load(str(out))
         del quantized.metadata_props[:]  # exactly the float model's contract, nothing the quantizer added
         for key, value in meta.items():
@@ -294,7 +294,7 @@ def export_policy(
     if program is None:
         raise NpcSdkError(f"{ckpt['path']}: torch.onnx.export returned no program")
     model = _lower_opset(program.model_proto, opset)
-    meta = contract_metadata(ckpt)
+    meta = contract_metadata(ckpt, net)
     for key, value in meta.items():
         model.metadata_props.add(key=key, value=value)
     model.producer_name = "npc-sdk"

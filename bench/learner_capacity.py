@@ -4,21 +4,29 @@ the real learner loop (``ray_backend.RayWorkers``: the results in since the last
 one optimizer step, the weights put once per step).
 
 For the base and the guided networks it first times real rollouts (a ``Worker`` of the preset on its
-env, one core) to know one worker's gradients per second, then offers the learner 1 to 64 synthetic
-actors, each replaying at that real worker's rate times ``--speedup`` (so few actors saturate the
-learner without the cores they would need), and counts the gradients the learner absorbs per second
-(``RUN/learner.csv``). The learner's capacity in worker-equivalents is its saturated absorb rate over
-one real worker's rate. Writes bench/results/learner_capacity.json.
+env, one core, each gradient flattened and compressed as an actor sends it) to know one worker's
+gradients per second, then offers the learner 1 to 64 synthetic actors, each replaying that worker's
+last gradient at its rate times ``--speedup`` (so few actors saturate the learner without the cores
+they would need), and counts the gradients the learner absorbs per second and the CPU its process
+spends on each (every thread of it: the learner loop and Ray's own threads). Two capacities follow:
 
-    .venv/bin/python bench/learner_capacity.py [--seconds 20] [--speedup 40]
+- the learner's own: gradients per second of its process's CPU (1 / its CPU per gradient at
+  saturation), what it absorbs on a core of its own, as on a cluster's head node where the actors'
+  work is on their nodes. The learner's capacity in worker-equivalents is that over one real
+  worker's rate;
+- on these 2 shared cores: the gradients per second it absorbed while the 64 synthetic actors' own
+  Ray calls (1 to 2.5 ms of CPU each on this machine) shared the two cores with it.
+
+Each is measured with whole gradients and with the sparse ones actors send by default
+(``a3c.gradient_density``). bench/ray_scaling.py runs it (its ``learner`` part):
+
+    .venv/bin/python bench/ray_scaling.py --parts learner [--capacity-seconds 20] [--speedup 40]
 """
 
 from __future__ import annotations
 
-import argparse
 import csv
 import json
-import sys
 import tempfile
 import threading
 import time
@@ -27,36 +35,50 @@ from types import SimpleNamespace
 
 import numpy as np
 
-BUDGET = {"guided_worker_equivalents": 64}
 
+def _worker_rate(preset: str, rollouts: int, density: float) -> tuple[float, object, int]:
+    """(gradients/s of one real worker of ``preset``, the last gradient it sent, decisions a rollout).
 
-def _worker_rate(preset: str, rollouts: int) -> tuple[float, np.ndarray, int]:
-    """(gradients/s of one real worker of ``preset``, one flat gradient it computed, decisions a rollout)."""
+    The worker does what a Ray actor does per rollout: ``Worker.compute``, the gradient flattened, and
+    at ``density`` < 1 its largest entries picked (``GradientCompressor``), all of it timed."""
     import torch
 
     from npc_sdk.train.a3c import Worker, worker_envs
     from npc_sdk.train.config import load_config
     from npc_sdk.train.envs import model_spec
-    from npc_sdk.train.ray_backend import _flat
+    from npc_sdk.train.ray_backend import GradientCompressor
 
     torch.set_num_threads(1)
     config = load_config(None, preset)
     cfg, envs = worker_envs(config.to_dict(), 0, None)
     worker = Worker(envs, None, None, cfg, 0, lambda: "hard", None, spec=model_spec(cfg))
     worker.compute(sync=False)  # the envs' first resets and the first batches out of the way
+    compressor = GradientCompressor(sum(p.numel() for p in worker.local.parameters()), density)
     t = time.perf_counter()
     played = 0
-    grads = None
+    sent = None
     for _ in range(rollouts):
         _, _, n, g = worker.compute(sync=False)
         played += n
-        grads = g if g is not None else grads
+        sent = compressor.encode_tensors(g) if g is not None else sent
     seconds = time.perf_counter() - t
-    assert grads is not None
-    return rollouts / seconds, _flat(grads), played // rollouts
+    assert sent is not None
+    return rollouts / seconds, sent, played // rollouts
 
 
-def _absorb(preset: str, grads: np.ndarray, played: int, period: float, actors: int, seconds: float) -> dict:
+def _nbytes(sent) -> int:
+    return sum(a.nbytes for a in sent) if isinstance(sent, tuple) else sent.nbytes
+
+
+def _cpu() -> float:
+    """CPU seconds of this process, every thread: the learner's loop and Ray's own threads in it."""
+    import resource
+
+    r = resource.getrusage(resource.RUSAGE_SELF)
+    return r.ru_utime + r.ru_stime
+
+
+def _absorb(preset: str, grads, played: int, period: float, actors: int, seconds: float) -> dict:
     """Gradients per second the learner applies with ``actors`` synthetic actors of ``period`` s."""
     import ray
     import torch
@@ -103,18 +125,20 @@ def _absorb(preset: str, grads: np.ndarray, played: int, period: float, actors: 
         torch.set_num_threads(1)
         workers = RayWorkers(run, pool, None)
         time.sleep(min(2.0, seconds / 4))  # the first calls' round trips
-        d0, t0 = workers.decisions.value, time.perf_counter()
+        d0, t0, c0 = workers.decisions.value, time.perf_counter(), _cpu()
         time.sleep(seconds)
-        d1, t1 = workers.decisions.value, time.perf_counter()
+        d1, t1, c1 = workers.decisions.value, time.perf_counter(), _cpu()
         workers.shut_down()
         assert workers.error is None, workers.error
         with (Path(tmp) / "learner.csv").open(newline="") as f:
             steps = list(csv.DictReader(f))
     applied = (d1 - d0) / played / (t1 - t0)  # each gradient counts its rollout's decisions
+    cpu_ms = (c1 - c0) * 1000 / max((d1 - d0) / played, 1)
     return {
         "actors": actors,
         "offered_per_s": round(actors / period, 1),
         "absorbed_per_s": round(applied, 1),
+        "learner_cpu_ms_per_gradient": round(cpu_ms, 3),
         "mean_gradients_per_step": round(sum(int(r["gradients"]) for r in steps) / max(len(steps), 1), 2),
         "mean_staleness": round(float(np.mean([float(r["mean_staleness"]) for r in steps])), 2)
         if steps
@@ -122,48 +146,33 @@ def _absorb(preset: str, grads: np.ndarray, played: int, period: float, actors: 
     }
 
 
-def main() -> int:
-    sys.path.insert(0, str(Path(__file__).parent))
-    from machine import machine
+def measure(seconds: float = 20.0, speedup: float = 40.0, rollouts: int = 60, actors: str = "1,4,16,64",
+            densities: list[float] | None = None) -> dict:  # fmt: skip
+    """The learner's capacity for the base and the guided networks at each gradient density (default:
+    whole gradients and ``a3c.gradient_density``'s default), with ``ray`` already started on this
+    machine's cores."""
+    from npc_sdk.train.config import A3CConfig
 
-    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--seconds", type=float, default=20.0, help="seconds each learner measurement runs")
-    ap.add_argument("--speedup", type=float, default=40.0, help="synthetic actors replay this much faster")
-    ap.add_argument("--rollouts", type=int, default=20, help="real rollouts timed per preset")
-    ap.add_argument("--actors", default="1,4,16,64", help="synthetic actor counts")
-    ap.add_argument("--out", default=str(Path(__file__).parent / "results" / "learner_capacity.json"))
-    args = ap.parse_args()
-    import ray
-
-    from npc_sdk.io import atomic_write_text
-
-    result: dict = {"command": ".venv/bin/python bench/learner_capacity.py", "budget": BUDGET, "presets": {}}
-    ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False)
-    try:
-        for preset in ("base", "guided"):
-            rate, grads, played = _worker_rate(preset, args.rollouts)
-            period = 1.0 / (rate * args.speedup)
-            rows = [
-                _absorb(preset, grads, played, period, int(n), args.seconds) for n in args.actors.split(",")
-            ]
-            capacity = max(r["absorbed_per_s"] for r in rows)
+    if densities is None:
+        densities = sorted({1.0, A3CConfig().gradient_density}, reverse=True)
+    result: dict = {"speedup": speedup, "seconds": seconds, "presets": {}}
+    for preset in ("base", "guided"):
+        for density in densities:
+            rate, grads, played = _worker_rate(preset, rollouts, density)
+            period = 1.0 / (rate * speedup)
+            rows = [_absorb(preset, grads, played, period, int(n), seconds) for n in actors.split(",")]
+            shared = max(r["absorbed_per_s"] for r in rows)
+            cpu_ms = min(r["learner_cpu_ms_per_gradient"] for r in rows)
             entry = {
                 "worker_gradients_per_s": round(rate, 3),
                 "decisions_per_rollout": played,
-                "gradient_mb": round(grads.nbytes / 1e6, 2),
+                "gradient_mb": round(_nbytes(grads) / 1e6, 3),
                 "rows": rows,
-                "capacity_gradients_per_s": capacity,
-                "worker_equivalents": round(capacity / rate, 1),
+                "capacity_gradients_per_s": round(1000.0 / cpu_ms, 1),
+                "worker_equivalents": round(1000.0 / cpu_ms / rate, 1),
+                "shared_cores_gradients_per_s": shared,
+                "shared_cores_worker_equivalents": round(shared / rate, 1),
             }
-            print(json.dumps({preset: entry}))
-            result["presets"][preset] = entry
-    finally:
-        ray.shutdown()
-    result["machine"] = machine(cores_used=2)
-    atomic_write_text(Path(args.out), json.dumps(result, indent=2) + "\n")
-    print(f"wrote {args.out}")
-    return 0
-
-
-if __name__ == "__main__":
-    raise SystemExit(main())
+            print(json.dumps({preset: {f"{density:g}": entry}}), flush=True)
+            result["presets"].setdefault(preset, {})[f"{density:g}"] = entry
+    return result

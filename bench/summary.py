@@ -29,7 +29,7 @@ def _cmd(result: dict, default: str) -> str:
 
 
 def _sensing_and_learner_rows() -> list[tuple[str, str, str, str]]:
-    """The rows of bench/native_sensing.py and bench/learner_capacity.py, when their results are in."""
+    """The rows of bench/native_sensing.py, when its results are in."""
     out = []
     ns = _load("native_sensing.json")
     if ns:
@@ -46,15 +46,6 @@ def _sensing_and_learner_rows() -> list[tuple[str, str, str, str]]:
                     (f"native core sensing itself: whole NPC per decision, {n} NPCs (host casting with numba)",
                      f"{r['core_sensing_us_per_npc']:,.0f} µs ({r['host_numba_sensing_us_per_npc']:,.0f} µs)", "(lower)", cmd)
                 )  # fmt: skip
-    lc = _load("learner_capacity.json")
-    if lc:
-        cmd = _cmd(lc, "bench/learner_capacity.py")
-        for preset, e in lc["presets"].items():
-            out.append(
-                (f"Ray learner capacity, {preset} network: worker-equivalents (gradients/s)",
-                 f"{e['worker_equivalents']:,.1f} ({e['capacity_gradients_per_s']:,.0f})",
-                 f">= {lc['budget']['guided_worker_equivalents']}" if preset == "guided" else "", cmd)
-            )  # fmt: skip
     return out
 
 
@@ -184,16 +175,22 @@ def rows() -> list[tuple[str, str, str, str]]:
     rs = _load("ray_scaling.json")
     if rs:
         cmd = _cmd(rs, "bench/ray_scaling.py")
-        for r in rs["runs"]:
+        for r in rs.get("runs", []):
             if r["backend"] == "ray":
                 out.append(
                     (f"Ray backend decisions/s against local, {r['workers']} worker(s)",
-                     f"{r['vs_local']:.2f}x", f">= {1 - rs['budget']['ray_throughput_within_pct'] / 100:.2f}x", cmd)
+                     f"{r['vs_local']:.2f}x", "(2 cores: actors and learner share them)", cmd)
                 )  # fmt: skip
-        out.append(
-            ("Ray learner: updates/s it can apply (base network)", f"{rs['learner']['updates_per_s']:,.0f}",
-             "(saturation)", cmd)
-        )  # fmt: skip
+        lc = rs.get("learner", {})
+        for preset, by_density in lc.get("presets", {}).items():
+            for density, e in by_density.items():
+                sent = "whole gradients" if float(density) == 1 else f"gradient density {density}"
+                out.append(
+                    (f"Ray learner capacity, {preset} network, {sent}: worker-equivalents on its own core "
+                     "(on 2 cores shared with 64 synthetic actors)",
+                     f"{e['worker_equivalents']:,.1f} ({e['shared_cores_worker_equivalents']:,.1f})",
+                     f">= {rs['budget']['guided_worker_equivalents']}" if preset == "guided" else "", cmd)
+                )  # fmt: skip
     tr = _load("train_to_success/train_to_success.json")
     if tr:
         cmd = "bench/train_to_success.py --minutes M (resumable)"
@@ -281,31 +278,69 @@ def runtime_block() -> str | None:
 
 
 def ray_block() -> str | None:
-    """The Ray backend's table, from ray_scaling.json."""
+    """The Ray backend's tables, from ray_scaling.json: throughput, then the learner's capacity."""
     rs = _load("ray_scaling.json")
     if not rs:
         return None
-    m, le = rs["machine"], rs["learner"]
-    lines = [
-        f"`{rs['command']}`, {_when(m)} (`bench/results/ray_scaling.json`); steady state after "
-        f"{rs['warmup']:.0f} s of each {rs['seconds_per_run']:.0f} s run, base preset, the city's easy tasks:",
-        "",
-        "| backend | workers | decisions/s | episodes/min | Ray against local |",
-        "|---|---|---|---|---|",
-    ]
-    for r in rs["runs"]:
-        vs = f"{r['vs_local']:.2f}x" if "vs_local" in r else ""
-        lines.append(
-            f"| {r['backend']} | {r['workers']} | {r['decisions_per_s']:,.0f} | {r['episodes_per_min']:.1f} | {vs} |"
+    lines: list[str] = []
+    if "runs" in rs:
+        lines += [
+            f"`{rs['command']}`, {_when(rs['machine'])} (`bench/results/ray_scaling.json`); steady state "
+            f"after {rs['warmup']:.0f} s of each {rs['seconds_per_run']:.0f} s run, base preset, the city's "
+            "easy tasks:",
+            "",
+            "| backend | workers | decisions/s | episodes/min | Ray against local |",
+            "|---|---|---|---|---|",
+        ]
+        for r in rs["runs"]:
+            vs = f"{r['vs_local']:.2f}x" if "vs_local" in r else ""
+            lines.append(
+                f"| {r['backend']} | {r['workers']} | {r['decisions_per_s']:,.0f} | {r['episodes_per_min']:.1f} "
+                f"| {vs} |"
+            )
+    le = rs.get("learner")
+    if le:
+        cells = [(p, d, e) for p, by in le["presets"].items() for d, e in by.items()]
+        head = [f"{p}, {'whole' if float(d) == 1 else f'density {d}'}" for p, d, _ in cells]
+        lines += [
+            "",
+            f"The learner's capacity: `{le['command']}`, {_when(le['machine'])}; synthetic actors replaying "
+            f"a real worker's gradient {le['speedup']:g} times faster than it makes one, the real learner loop "
+            "absorbing them (gradients absorbed/s on the 2 shared cores, per optimizer step in brackets, and the "
+            "learner process's CPU per gradient):",
+            "",
+            "| synthetic actors | " + " | ".join(head) + " |",
+            "|---|" + "---|" * len(cells),
+        ]
+        for i, row in enumerate(cells[0][2]["rows"]):
+            values = [e["rows"][i] for _, _, e in cells]
+            lines.append(
+                f"| {row['actors']} | "
+                + " | ".join(
+                    f"{v['absorbed_per_s']:,.0f} ({v['mean_gradients_per_step']:g}), "
+                    f"{v['learner_cpu_ms_per_gradient']:.2f} ms"
+                    for v in values
+                )
+                + " |"
+            )
+        summary_rows = (
+            ("gradient sent", lambda e: f"{e['gradient_mb']:g} MB"),
+            ("one real worker, gradients/s", lambda e: f"{e['worker_gradients_per_s']:.1f}"),
+            (
+                "learner CPU per gradient, at its best",
+                lambda e: f"{1000 / e['capacity_gradients_per_s']:.2f} ms",
+            ),
+            (
+                "**worker-equivalents, the learner's own core**",
+                lambda e: f"**{e['worker_equivalents']:,.1f}**",
+            ),
+            (
+                "worker-equivalents, 2 cores shared with the actors",
+                lambda e: f"{e['shared_cores_worker_equivalents']:,.1f}",
+            ),
         )
-    demand = ", ".join(f"{n} workers {v:,.0f}/s" for n, v in le["demand_updates_per_s"].items())
-    lines += [
-        "",
-        f"The learner alone applies {le['updates_per_s']:,.0f} updates/s ({le['ms_per_update']} ms each: the flat "
-        f"gradient back to tensors, Adam on {le['parameters']:,} parameters, the new weights flattened and put in "
-        f"the object store). A Ray worker sends {le['updates_per_worker_per_s']} updates/s, so one learner keeps "
-        f"up with about {le['workers_one_learner_keeps_up_with']} workers; the demand would be {demand}.",
-    ]
+        for name, cell in summary_rows:
+            lines.append(f"| {name} | " + " | ".join(cell(e) for _, _, e in cells) + " |")
     return "\n".join(lines)
 
 

@@ -197,6 +197,13 @@ class A3CConfig:
     returns stay Eq. 2. 0 turns it off (the paper's reward alone)."""
     max_grad_norm: float = _real(40.0, positive=True)
     """Gradient clipping (global L2 norm) per worker update."""
+    gradient_density: float = _real(0.003, 1.0, positive=True)
+    """Ray backend only: the share of its gradient's entries an actor sends the learner per rollout,
+    the largest by magnitude; the rest is carried into its next gradient (error feedback, as in Deep
+    Gradient Compression, Lin et al. 2018), so no part of a gradient is dropped, only delayed. At 0.003
+    a base or guided gradient travels as 0.07 MB instead of 11.6 MB, small enough for Ray to return it
+    inline, and the learner absorbs it for a fraction of the cost (docs/training-at-scale.md). 1 sends
+    it whole; the local backend, whose workers update the shared model in place, ignores it."""
     torch_threads: int = _int(1, 64, lo=1)
     """Torch threads per worker (1 avoids oversubscribing the cores)."""
 

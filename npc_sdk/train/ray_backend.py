@@ -14,9 +14,13 @@ learner's work and the transfers overlap the rollouts, and its cost per worker f
 object-store reference for every actor. Each gradient is computed on weights that lack the actor's
 own two previous gradients and those the other actors sent meanwhile: asynchronous, as with Hogwild;
 ``RUN/learner.csv`` records each step's gradients and their staleness (the steps taken since the
-weights each was computed on). The loss, the n-step/GAE returns and the optimizer are the local
-backend's own code, and the local backend (one step per gradient) is the reference it is tested
-against.
+weights each was computed on). An actor sends its gradient's largest entries only
+(``a3c.gradient_density``, 0.3 % by default: :class:`GradientCompressor`, top-k with error
+feedback), carrying the rest into its next gradient: 0.07 MB instead of 11.6 MB a rollout, which
+is what lets one learner keep up with about 60 workers (docs/training-at-scale.md). The loss, the
+n-step/GAE returns and the optimizer are the local backend's own code, and the local backend (one
+step per gradient) is the reference it is tested against (with whole gradients, the same first
+update).
 
 Everything else is the local backend's (:mod:`npc_sdk.train.trainer`): the config, the curriculum
 (owned by the driver, its stage sent with every call), ``metrics.csv``, ``losses.csv``, checkpoints,
@@ -42,7 +46,7 @@ import time
 import traceback
 import warnings
 from pathlib import Path
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 import torch
@@ -61,7 +65,16 @@ from npc_sdk.train.a3c import Report, Worker, apply_gradients, worker_envs, work
 from npc_sdk.train.curriculum import STAGES
 from npc_sdk.train.models import ModelSpec, NavNet
 
-__all__ = ["RayEpisodes", "RayWorkers", "RolloutActor", "actor_name", "start_actors", "start_ray"]
+__all__ = [
+    "GradientCompressor",
+    "RayEpisodes",
+    "RayWorkers",
+    "RolloutActor",
+    "SparseGradient",
+    "actor_name",
+    "start_actors",
+    "start_ray",
+]
 
 MAX_FAILURES_IN_A_ROW = 3
 """Consecutive failures of one actor's slot after which the run stops with the error."""
@@ -89,6 +102,90 @@ def _tensor(flat: np.ndarray) -> torch.Tensor:
         return torch.from_numpy(flat)
 
 
+class SparseGradient(NamedTuple):
+    """A gradient's largest entries: their flat ``indices`` (unique, int32) and ``values`` (float32)."""
+
+    indices: np.ndarray
+    values: np.ndarray
+
+
+THRESHOLD_SAMPLE = 100_000
+"""Entries the compressor's magnitude threshold is estimated from (every n-th one of the gradient)."""
+
+
+class GradientCompressor:
+    """Top-k sparsification with error feedback (``a3c.gradient_density``; Lin et al. 2018, Deep
+    Gradient Compression): each gradient is added to what the previous ones left unsent, the entries of
+    the largest magnitude (``density`` of them) are sent and zeroed, the rest waits for the next
+    rollout. Nothing is dropped, only delayed. The threshold is the magnitude the sent share would
+    have in an evenly strided sample of :data:`THRESHOLD_SAMPLE` entries (a full selection costs 3x
+    more), so a gradient sends about, not exactly, that share. At density 1 the gradient goes whole."""
+
+    def __init__(self, size: int, density: float) -> None:
+        self.size, self.density = size, density
+        self.residual = np.zeros(size, np.float32) if density < 1.0 else None
+        self.stride = max(1, size // THRESHOLD_SAMPLE)
+        # Buffers reused every rollout: fresh 11.6 MB arrays cost their page faults each time.
+        self._magnitude = np.empty(size if density < 1.0 else 0, np.float32)
+        self._mask = np.empty(size if density < 1.0 else 0, np.bool_)
+
+    def encode(self, flat: np.ndarray) -> np.ndarray | SparseGradient:
+        """What to send of the flat gradient ``flat``: itself at density 1, else its largest entries."""
+        if self.residual is None:
+            return flat
+        self.residual += flat
+        return self._select()
+
+    def encode_tensors(self, grads: list[torch.Tensor]) -> np.ndarray | SparseGradient:
+        """:meth:`encode` of a gradient given one tensor per parameter (added into the carried entries
+        in place, without building the flat copy first)."""
+        if self.residual is None:
+            return _flat(grads)
+        offset = 0
+        for g in grads:
+            n = g.numel()
+            self.residual[offset : offset + n] += g.detach().reshape(-1).numpy()
+            offset += n
+        if offset != self.size:
+            raise ValueError(f"a gradient of {offset} entries for a compressor of {self.size}")
+        return self._select()
+
+    def _select(self) -> SparseGradient:
+        acc = self.residual
+        assert acc is not None
+        magnitude = np.abs(acc, out=self._magnitude)
+        sample = magnitude[:: self.stride]
+        keep = max(1, round(len(sample) * self.density))
+        threshold = np.partition(sample, len(sample) - keep)[len(sample) - keep]
+        if threshold == 0:
+            np.greater(magnitude, threshold, out=self._mask)
+        else:
+            np.greater_equal(magnitude, threshold, out=self._mask)
+        chosen = np.flatnonzero(self._mask)
+        sent = SparseGradient(chosen.astype(np.int32), acc[chosen])  # fancy indexing copies
+        acc[chosen] = 0.0
+        return sent
+
+
+def _add(total: np.ndarray, grads: np.ndarray | SparseGradient) -> None:
+    """Add an actor's gradient, whole or sparse, into ``total`` (its indices are unique)."""
+    if isinstance(grads, SparseGradient):
+        total[grads.indices] += grads.values
+    else:
+        total += grads
+
+
+def _mean(batch: list[np.ndarray | SparseGradient], size: int) -> np.ndarray:
+    """The mean of the gradients in ``batch`` (a lone whole one is returned as it is, unread)."""
+    if len(batch) == 1 and not isinstance(batch[0], SparseGradient):
+        return batch[0]
+    total = np.zeros(size, np.float32)
+    for g in batch:
+        _add(total, g)
+    total /= len(batch)
+    return total
+
+
 @ray.remote(num_cpus=1)
 class RolloutActor:
     """One rollout worker: its envs, a copy of the network, a :class:`Worker` over them."""
@@ -104,6 +201,7 @@ class RolloutActor:
         self.stage = "easy"
         self.worker: Worker | None = None
         self.replay = replay
+        self.compressor: GradientCompressor | None = None
 
     def _worker(self) -> Worker:
         if self.worker is None:
@@ -113,7 +211,9 @@ class RolloutActor:
         return self.worker
 
     def step(self, weights: np.ndarray, stage: str):
-        """A rollout and its gradient from ``weights``: ``(episodes, stats, played, flat gradient)``.
+        """A rollout and its gradient from ``weights``: ``(episodes, stats, played, gradient)``, the
+        gradient flat and whole, or its largest entries (:class:`GradientCompressor`, at
+        ``a3c.gradient_density`` < 1), or None when nothing was played.
 
         The weights go straight into the network the worker plays (one copy, from the object store's
         read-only array)."""
@@ -121,7 +221,12 @@ class RolloutActor:
         worker = self._worker()
         vector_to_parameters(_tensor(weights), worker.local.parameters())
         episodes, stats, played, grads = worker.compute(sync=False)
-        return episodes, stats, played, None if grads is None else _flat(grads)
+        if grads is None:
+            return episodes, stats, played, None
+        if self.compressor is None:
+            size = sum(g.numel() for g in grads)
+            self.compressor = GradientCompressor(size, self.config.a3c.gradient_density)
+        return episodes, stats, played, self.compressor.encode_tensors(grads)
 
     def node(self) -> str:
         """Where this actor runs: its node's IP and id (for the run's events.log)."""
@@ -243,6 +348,12 @@ class RayWorkers:
             ray.get([a.set_replay.remote(self._replay) for a in actors])
         for rank, where in enumerate(ray.get([a.node.remote() for a in actors])):
             self._log(f"worker {rank} runs on node {where}")
+        density = config.a3c.gradient_density
+        if density < 1.0:
+            self._log(
+                f"actors send the largest {density:.2%} of each gradient's entries, the rest carried over "
+                "(a3c.gradient_density)"
+            )
         self._stop = threading.Event()
         self._thread = threading.Thread(target=self._learn, name="npc-sdk-ray-learner", daemon=True)
         self._thread.start()
@@ -284,6 +395,7 @@ class RayWorkers:
         inflight: dict = {}  # call -> (rank, which actor of that rank: self.started[rank], version)
         failures = [0] * self.count
         log = _LearnerLog(self.run.dir / "learner.csv")
+        size = sum(p.numel() for p in self.run.shared.parameters())
 
         def submit(rank: int, count: int = 1) -> None:
             for _ in range(count):
@@ -300,11 +412,12 @@ class RayWorkers:
                 if rest:  # every other result that is in already: one step for them all
                     more, _ = ray.wait(rest, num_returns=len(rest), timeout=0)
                     ready += more
-                batch: list[np.ndarray] = []
+                batch: list[np.ndarray | SparseGradient] = []
                 staleness: list[int] = []
+                results = _gather(ready)
                 for call in ready:
                     rank, which, v = inflight.pop(call)
-                    outcome = self._outcome(call, rank, which == self.started[rank], failures)
+                    outcome = self._outcome(results[call], rank, which == self.started[rank], failures)
                     if outcome is None:
                         return  # self.error says why
                     episodes, stats, played, grads, calls = outcome
@@ -320,7 +433,7 @@ class RayWorkers:
                     if stats is not None:
                         self.queue.put(Report("update", rank, stats))
                 if batch:
-                    mean = batch[0] if len(batch) == 1 else np.mean(batch, axis=0)
+                    mean = _mean(batch, size)
                     with self.run.lock:
                         apply_gradients(self.run.shared, self.run.optimizer, _unflat(mean, self.run.shared))
                     version += 1
@@ -329,12 +442,12 @@ class RayWorkers:
         finally:
             log.close()
 
-    def _outcome(self, call, rank: int, current: bool, failures: list[int]):
-        """One call's result: ``(episodes, stats, played, gradient or None, calls to submit)``; a dead
-        actor is replaced (its queue refilled); None when a worker failed too often (``self.error``)."""
-        try:
-            episodes, stats, played, grads = ray.get(call)
-        except RayError as e:  # the actor died, its env raised, or its node (and the result) was lost
+    def _outcome(self, result, rank: int, current: bool, failures: list[int]):
+        """One call's ``result`` (its return value, or the RayError it raised):
+        ``(episodes, stats, played, gradient or None, calls to submit)``; a dead actor is replaced (its
+        queue refilled); None when a worker failed too often (``self.error``)."""
+        if isinstance(result, RayError):  # the actor died, its env raised, or its node (and result) was lost
+            e = result
             if not current:  # a call queued on an actor already replaced: it died with it
                 return [], None, 0, None, 0
             failures[rank] += 1
@@ -350,6 +463,7 @@ class RayWorkers:
                 self._log(f"worker {rank}: ray.kill of the dead actor said {kill_error}")
             self.actors[rank] = self._new(rank, seed)
             return [], None, 0, None, CALLS_IN_FLIGHT  # the new actor's queue
+        episodes, stats, played, grads = result
         if current:
             failures[rank] = 0
         # Pipelined: the actor has its next call queued already and plays it while this gradient is
@@ -372,6 +486,21 @@ class RayWorkers:
                 ray.kill(a)
             except Exception as e:  # an actor that is gone already
                 print(f"{self.run.dir}: stopping a Ray actor: {e}", file=sys.stderr)
+
+
+def _gather(calls: list) -> dict:
+    """Each call's return value, or the RayError it raised: one ``ray.get`` for them all (about 0.15
+    ms of the learner's CPU a call less than one each, at 64 actors), one each when one of them failed."""
+    try:
+        return dict(zip(calls, ray.get(calls), strict=True))
+    except RayError:
+        out: dict = {}
+        for call in calls:
+            try:
+                out[call] = ray.get(call)
+            except RayError as e:
+                out[call] = e
+        return out
 
 
 class _LearnerLog:

@@ -90,7 +90,9 @@ def test_the_ray_backend_learns_a_goal_straight_ahead(tiny_config, tmp_path):
 
 
 def test_with_one_worker_and_a_seed_both_backends_make_the_same_first_update(tiny_config):
-    config = tiny_config("base", a3c={"workers": 1})
+    """With whole gradients (``a3c.gradient_density`` 1) the first update is the local backend's; with
+    sparse ones (the default) the actor sends that same gradient's largest entries, exactly."""
+    config = tiny_config("base", a3c={"workers": 1, "gradient_density": 1.0})
     seed = worker_seeds(config.seed, 0, 1)[0]
 
     def fresh():
@@ -109,8 +111,20 @@ def test_with_one_worker_and_a_seed_both_backends_make_the_same_first_update(tin
         actor = ray_backend.RolloutActor.remote(0, seed, config.to_dict())
         flat = ray_backend._flat(learner.parameters())
         _, stats, played, grads = ray.get(actor.step.remote(flat, "easy"))
+        ray.kill(actor)  # its CPU, the local instance's only one, for the next
+        sparse_config = tiny_config("base", a3c={"workers": 1})
+        sparse_actor = ray_backend.RolloutActor.remote(0, seed, sparse_config.to_dict())
+        _, _, _, sparse = ray.get(sparse_actor.step.remote(flat, "easy"))
     finally:
         ray.shutdown()
+    assert isinstance(grads, np.ndarray) and isinstance(sparse, ray_backend.SparseGradient)
+    density = sparse_config.a3c.gradient_density
+    assert density == 0.003  # the default
+    assert 0.8 * density < sparse.indices.size / grads.size < 1.2 * density
+    assert sparse.indices.nbytes + sparse.values.nbytes < 100_000  # Ray returns it inline
+    np.testing.assert_array_equal(sparse.values, grads[sparse.indices])  # the same rollout's gradient
+    unsent = np.delete(np.abs(grads), sparse.indices)
+    assert np.abs(sparse.values).min() >= unsent.max()  # its largest entries
     apply_gradients(learner, opt, ray_backend._unflat(grads, learner))
     assert played == config.a3c.n_steps and np.isfinite(stats["loss"])
     for (name, a), b in zip(local.state_dict().items(), learner.state_dict().values(), strict=True):
@@ -349,3 +363,52 @@ def test_a_run_on_a_two_node_cluster_loses_a_node_and_goes_on(tmp_path):
             time.sleep(0.2)
         shutil.rmtree(temp, ignore_errors=True)
     assert _processes_of(token) == []
+
+
+def test_the_gradient_compressor_sends_the_largest_entries_and_carries_the_rest():
+    """Error feedback: what each gradient does not send waits in the residual, so over rounds the
+    entries sent plus the residual add up to every gradient given; each round sends the entries of the
+    largest magnitude, about ``density`` of them."""
+    rng = np.random.default_rng(0)
+    size, density = 2_888_815, 0.01  # the base network's parameters
+    compressor = ray_backend.GradientCompressor(size, density)
+    given = np.zeros(size, np.float64)
+    sent = np.zeros(size, np.float64)
+    for _ in range(4):
+        g = rng.standard_normal(size).astype(np.float32) * rng.uniform(0.1, 2.0, size).astype(np.float32)
+        before = compressor.residual.copy()
+        out = compressor.encode(g)
+        assert isinstance(out, ray_backend.SparseGradient)
+        assert out.indices.dtype == np.int32 and out.values.dtype == np.float32
+        assert np.unique(out.indices).size == out.indices.size
+        assert 0.9 * density < out.indices.size / size < 1.1 * density  # the sampled threshold's share
+        carried = before + g
+        np.testing.assert_array_equal(out.values, carried[out.indices])
+        assert np.abs(out.values).min() >= np.abs(compressor.residual).max()  # the largest went
+        assert not compressor.residual[out.indices].any()
+        given += g
+        sent[out.indices] += out.values
+    np.testing.assert_allclose(sent + compressor.residual, given, atol=1e-4)
+    # A small gradient is sampled whole: exactly the top share, here 3 of 300.
+    small = ray_backend.GradientCompressor(300, density)
+    out = small.encode(np.arange(300, dtype=np.float32) - 150.0)
+    assert sorted(out.indices.tolist()) == [0, 1, 299]  # |-150|, |-149| and |149|
+    # An all-zero gradient sends nothing rather than everything.
+    assert ray_backend.GradientCompressor(300, density).encode(np.zeros(300, np.float32)).indices.size == 0
+    # At density 1 the gradient goes whole, as it is.
+    whole = rng.standard_normal(10).astype(np.float32)
+    assert ray_backend.GradientCompressor(10, 1.0).encode(whole) is whole
+
+
+def test_the_learner_averages_whole_and_sparse_gradients_alike():
+    rng = np.random.default_rng(1)
+    dense = [rng.standard_normal(50).astype(np.float32) for _ in range(3)]
+    idx = np.array([3, 7, 49], np.int32)
+    sparse = ray_backend.SparseGradient(idx, np.array([1.0, -2.0, 4.0], np.float32))
+    as_dense = np.zeros(50, np.float32)
+    as_dense[idx] = sparse.values
+    np.testing.assert_allclose(
+        ray_backend._mean([*dense, sparse], 50), np.mean([*dense, as_dense], axis=0), rtol=1e-6
+    )
+    assert ray_backend._mean(dense[:1], 50) is dense[0]  # one whole gradient: applied as it came
+    np.testing.assert_array_equal(ray_backend._mean([sparse], 50), as_dense)

@@ -146,7 +146,7 @@ def _absorb(preset: str, grads, played: int, period: float, actors: int, seconds
     }
 
 
-def measure(seconds: float = 20.0, speedup: float = 40.0, rollouts: int = 60, actors: str = "1,4,16,64",
+def measure(seconds: float = 20.0, speedup: float = 40.0, rollouts: int = 20, actors: str = "1,4,16,64",
             densities: list[float] | None = None) -> dict:  # fmt: skip
     """The learner's capacity for the base and the guided networks at each gradient density (default:
     whole gradients and ``a3c.gradient_density``'s default), with ``ray`` already started on this

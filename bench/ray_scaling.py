@@ -115,7 +115,7 @@ def learner(args) -> dict:
 
     ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False)
     try:
-        result = measure(args.capacity_seconds, args.speedup, 20, args.actors)
+        result = measure(args.capacity_seconds, args.speedup, actors=args.actors)
     finally:
         ray.shutdown()
     result["command"] = " ".join([".venv/bin/python", "bench/ray_scaling.py", *sys.argv[1:]])

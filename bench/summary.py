@@ -28,7 +28,7 @@ def _cmd(result: dict, default: str) -> str:
     return recorded.removeprefix(".venv/bin/python ") if recorded else default
 
 
-def _sensing_and_learner_rows() -> list[tuple[str, str, str, str]]:
+def _sensing_rows() -> list[tuple[str, str, str, str]]:
     """The rows of bench/native_sensing.py, when its results are in."""
     out = []
     ns = _load("native_sensing.json")
@@ -170,7 +170,7 @@ def rows() -> list[tuple[str, str, str, str]]:
                 ("native core: decision overhead over session.run, 128 NPCs", f"{r128['decision_overhead_pct']:+.1f} %",
                  f"<= {b['decision_overhead_pct_batch128']} %", cmd),
             ]  # fmt: skip
-    out += _sensing_and_learner_rows()
+    out += _sensing_rows()
     out += _small_policy_rows()
     rs = _load("ray_scaling.json")
     if rs:
